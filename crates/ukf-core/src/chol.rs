@@ -1,0 +1,726 @@
+//! Cholesky factorisation with an explicit failure policy, rank-1 updates and
+//! the nearest-SPD projection.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::{Quantity, UkfError};
+use crate::math;
+
+/// What to do when a covariance that must be factorised is not positive
+/// definite (the most common way FilterPy, mherb/kalman and robot_localization
+/// end a run: an exception, a NaN, or a silently corrupted filter).
+///
+/// Whatever the policy, a filter step either succeeds with finite values or
+/// returns an error and leaves the filter unchanged. A repair, when one
+/// happens, is reported in the step record ([`Repair`]).
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::Matrix2;
+/// use ukf_core::{cholesky, CholeskyPolicy, Quantity, Repair};
+/// let not_pd = Matrix2::new(1.0, 2.0, 2.0, 1.0); // eigenvalues 3 and -1
+/// assert!(cholesky(&not_pd, CholeskyPolicy::Fail, Quantity::StateCovariance).is_err());
+/// let f = cholesky(&not_pd, CholeskyPolicy::NEAREST_SPD, Quantity::StateCovariance).unwrap();
+/// assert_eq!(f.repair, Repair::NearestSpd);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "policy", rename_all = "snake_case"))]
+#[non_exhaustive]
+pub enum CholeskyPolicy {
+    /// Return [`UkfError::NotPositiveDefinite`] naming the matrix; the filter
+    /// is left unchanged. The default: nothing is altered behind your back.
+    Fail,
+    /// Symmetrize `A ← (A + Aᵀ)/2`, then retry the factorisation of
+    /// `A + εI` with `ε = initial · s`, `s = max(mean |Aᵢᵢ|, f64::MIN_POSITIVE)`,
+    /// multiplying ε by `growth` after each failure, at most `max_tries` times.
+    /// Fails like [`Fail`](Self::Fail) if every try fails. Cheap; biases the
+    /// covariance upward by the final ε.
+    Jitter {
+        /// First jitter relative to the mean diagonal (e.g. `1e-10`).
+        initial: f64,
+        /// Growth factor per try (> 1, e.g. 10).
+        growth: f64,
+        /// Maximum number of tries (≥ 1).
+        max_tries: u32,
+    },
+    /// Project onto the nearest symmetric positive definite matrix in the
+    /// Frobenius norm (Higham 1988): symmetrize, eigen-decompose and clip the
+    /// eigenvalues to `min_ratio · max(λ_max, f64::MIN_POSITIVE)`.
+    /// The smallest change that restores definiteness; costs an eigen
+    /// decomposition.
+    ///
+    /// # References
+    ///
+    /// N. J. Higham, "Computing a nearest symmetric positive semidefinite
+    /// matrix", *Linear Algebra Appl.* 103 (1988) 103–118.
+    NearestSpd {
+        /// Eigenvalue floor relative to the largest eigenvalue (e.g. `1e-12`).
+        min_ratio: f64,
+    },
+}
+
+impl CholeskyPolicy {
+    /// A jitter policy with sensible defaults: `1e-10`, ×10, 12 tries.
+    pub const JITTER: CholeskyPolicy = CholeskyPolicy::Jitter {
+        initial: 1e-10,
+        growth: 10.0,
+        max_tries: 12,
+    };
+    /// Nearest SPD with an eigenvalue floor of `1e-12 · λ_max`.
+    pub const NEAREST_SPD: CholeskyPolicy = CholeskyPolicy::NearestSpd { min_ratio: 1e-12 };
+
+    /// Check the policy's own parameters.
+    ///
+    /// # Errors
+    ///
+    /// [`UkfError::InvalidOption`] for non-finite or non-positive jitter,
+    /// growth ≤ 1, zero tries, or a floor outside `(0, 1)`.
+    pub fn validate(&self) -> Result<(), UkfError> {
+        match *self {
+            CholeskyPolicy::Fail => Ok(()),
+            CholeskyPolicy::Jitter {
+                initial,
+                growth,
+                max_tries,
+            } => {
+                if !(initial.is_finite() && initial > 0.0) {
+                    return Err(UkfError::InvalidOption {
+                        reason: "jitter `initial` must be finite and > 0",
+                    });
+                }
+                if !(growth.is_finite() && growth > 1.0) {
+                    return Err(UkfError::InvalidOption {
+                        reason: "jitter `growth` must be finite and > 1",
+                    });
+                }
+                if max_tries == 0 {
+                    return Err(UkfError::InvalidOption {
+                        reason: "jitter `max_tries` must be >= 1",
+                    });
+                }
+                Ok(())
+            }
+            CholeskyPolicy::NearestSpd { min_ratio } => {
+                if !(min_ratio.is_finite() && min_ratio > 0.0 && min_ratio < 1.0) {
+                    return Err(UkfError::InvalidOption {
+                        reason: "nearest-SPD `min_ratio` must be in (0, 1)",
+                    });
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+impl Default for CholeskyPolicy {
+    fn default() -> Self {
+        CholeskyPolicy::Fail
+    }
+}
+
+/// Which repair a factorisation needed.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Repair {
+    /// The matrix factorised as given.
+    #[default]
+    None,
+    /// [`CholeskyPolicy::Jitter`] added `added · I`.
+    Jitter {
+        /// The absolute jitter that was added to the diagonal.
+        added: f64,
+    },
+    /// [`CholeskyPolicy::NearestSpd`] replaced the matrix by its projection.
+    NearestSpd,
+}
+
+impl Repair {
+    /// Whether any repair happened.
+    pub fn happened(&self) -> bool {
+        !matches!(self, Repair::None)
+    }
+
+    /// Combine two repairs (keeps the more invasive one).
+    pub(crate) fn or(self, other: Repair) -> Repair {
+        match (self, other) {
+            (Repair::None, o) => o,
+            (s, Repair::None) => s,
+            (Repair::NearestSpd, _) | (_, Repair::NearestSpd) => Repair::NearestSpd,
+            (Repair::Jitter { added: a }, Repair::Jitter { added: b }) => Repair::Jitter {
+                added: if a > b { a } else { b },
+            },
+        }
+    }
+}
+
+/// A successful factorisation `A' = L Lᵀ`, where `A'` is the (possibly
+/// repaired) matrix that was factorised.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Factor<const D: usize> {
+    /// Lower-triangular factor.
+    pub l: SMatrix<f64, D, D>,
+    /// The matrix actually factorised (equal to the input unless repaired).
+    pub matrix: SMatrix<f64, D, D>,
+    /// Which repair, if any, was applied.
+    pub repair: Repair,
+}
+
+impl<const D: usize> Factor<D> {
+    /// Solve `A' X = B` for `X` by forward/back substitution.
+    pub fn solve<const C: usize>(&self, b: &SMatrix<f64, D, C>) -> SMatrix<f64, D, C> {
+        let y = forward_substitute(&self.l, b);
+        back_substitute_transposed(&self.l, &y)
+    }
+
+    /// `ln det A' = 2 Σ ln Lᵢᵢ`.
+    pub fn ln_det(&self) -> f64 {
+        let mut s = 0.0;
+        for i in 0..D {
+            s += math::ln(self.l[(i, i)]);
+        }
+        2.0 * s
+    }
+}
+
+/// Plain lower Cholesky of a symmetric matrix, `None` unless every pivot is
+/// strictly positive and finite. Reads only the lower triangle.
+fn plain_cholesky<const D: usize>(a: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>> {
+    let mut l = SMatrix::<f64, D, D>::zeros();
+    for j in 0..D {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let ljj = math::sqrt(d);
+        l[(j, j)] = ljj;
+        for i in (j + 1)..D {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / ljj;
+        }
+    }
+    Some(l)
+}
+
+/// Factorise `a = L Lᵀ` under `policy`. `what` names the matrix in errors.
+///
+/// # Errors
+///
+/// [`UkfError::NonFinite`] if `a` has NaN/∞; [`UkfError::NotPositiveDefinite`]
+/// if the matrix is not PD and the policy is [`CholeskyPolicy::Fail`] or its
+/// repair also failed.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::Matrix2;
+/// use ukf_core::{cholesky, CholeskyPolicy, Quantity};
+/// let f = cholesky(&Matrix2::new(4.0, 2.0, 2.0, 5.0), CholeskyPolicy::Fail, Quantity::StateCovariance).unwrap();
+/// assert_eq!(f.l, Matrix2::new(2.0, 0.0, 1.0, 2.0));
+/// ```
+pub fn cholesky<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    policy: CholeskyPolicy,
+    what: Quantity,
+) -> Result<Factor<D>, UkfError> {
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(UkfError::NonFinite(what));
+    }
+    if let Some(l) = plain_cholesky(a) {
+        return Ok(Factor {
+            l,
+            matrix: *a,
+            repair: Repair::None,
+        });
+    }
+    match policy {
+        CholeskyPolicy::Fail => Err(UkfError::NotPositiveDefinite(what)),
+        CholeskyPolicy::Jitter {
+            initial,
+            growth,
+            max_tries,
+        } => {
+            let sym = symmetrize(a);
+            let mut scale = 0.0;
+            for i in 0..D {
+                scale += sym[(i, i)].abs();
+            }
+            scale /= D.max(1) as f64;
+            if scale <= f64::MIN_POSITIVE {
+                scale = f64::MIN_POSITIVE;
+            }
+            let mut eps = initial * scale;
+            for _ in 0..max_tries {
+                let mut m = sym;
+                for i in 0..D {
+                    m[(i, i)] += eps;
+                }
+                if let Some(l) = plain_cholesky(&m) {
+                    return Ok(Factor {
+                        l,
+                        matrix: m,
+                        repair: Repair::Jitter { added: eps },
+                    });
+                }
+                eps *= growth;
+            }
+            Err(UkfError::NotPositiveDefinite(what))
+        }
+        CholeskyPolicy::NearestSpd { min_ratio } => {
+            let m = nearest_spd(a, min_ratio);
+            match plain_cholesky(&m) {
+                Some(l) => Ok(Factor {
+                    l,
+                    matrix: m,
+                    repair: Repair::NearestSpd,
+                }),
+                None => Err(UkfError::NotPositiveDefinite(what)),
+            }
+        }
+    }
+}
+
+/// `(A + Aᵀ) / 2`.
+pub fn symmetrize<const D: usize>(a: &SMatrix<f64, D, D>) -> SMatrix<f64, D, D> {
+    (a + a.transpose()) * 0.5
+}
+
+/// Relative asymmetry `max |A − Aᵀ| / max(1, max |A|)`.
+pub fn asymmetry<const D: usize>(a: &SMatrix<f64, D, D>) -> f64 {
+    let mut worst = 0.0_f64;
+    let mut big = 1.0_f64;
+    for i in 0..D {
+        for j in 0..D {
+            worst = worst.max((a[(i, j)] - a[(j, i)]).abs());
+            big = big.max(a[(i, j)].abs());
+        }
+    }
+    worst / big
+}
+
+/// Nearest symmetric positive definite matrix (Higham 1988): symmetrize,
+/// eigen-decompose `B = V Λ Vᵀ`, clip `λᵢ ← max(λᵢ, min_ratio · max(λ_max, MIN_POSITIVE))`.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::Matrix2;
+/// let m = ukf_core::nearest_spd(&Matrix2::new(1.0, 2.0, 2.0, 1.0), 1e-12);
+/// // Eigenvalues 3 and -1: the projection keeps 3 and clips -1 to ~0.
+/// assert!((m[(0, 0)] - 1.5).abs() < 1e-9 && (m[(0, 1)] - 1.5).abs() < 1e-9);
+/// ```
+pub fn nearest_spd<const D: usize>(a: &SMatrix<f64, D, D>, min_ratio: f64) -> SMatrix<f64, D, D> {
+    let (mut vals, v) = symmetric_eigen(&symmetrize(a));
+    let mut lmax = f64::MIN_POSITIVE;
+    for &l in vals.iter() {
+        if l > lmax {
+            lmax = l;
+        }
+    }
+    let floor = min_ratio * lmax;
+    for x in vals.iter_mut() {
+        if *x < floor {
+            *x = floor;
+        }
+    }
+    symmetrize(&(v * SMatrix::<f64, D, D>::from_diagonal(&vals) * v.transpose()))
+}
+
+/// A square root `L` with `A = L Lᵀ` of a symmetric PSD matrix: the Cholesky
+/// factor when `A` is PD, otherwise `V √max(Λ, 0)` from the eigen
+/// decomposition (not triangular). Used for noise covariances, which may be
+/// singular (e.g. `Q = 0` on some states).
+///
+/// # Errors
+///
+/// [`UkfError::NonFinite`] for NaN/∞, [`UkfError::NotPositiveDefinite`] if an
+/// eigenvalue is below `−1e-9 · max(1, λ_max)`.
+pub fn psd_sqrt<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    what: Quantity,
+) -> Result<SMatrix<f64, D, D>, UkfError> {
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(UkfError::NonFinite(what));
+    }
+    if let Some(l) = plain_cholesky(a) {
+        return Ok(l);
+    }
+    let (vals, vecs) = symmetric_eigen(&symmetrize(a));
+    let lmax = vals.iter().fold(1.0_f64, |m, &v| m.max(v));
+    let mut s = SVector::<f64, D>::zeros();
+    for i in 0..D {
+        let l = vals[i];
+        if l < -1e-9 * lmax {
+            return Err(UkfError::NotPositiveDefinite(what));
+        }
+        s[i] = math::sqrt(l.max(0.0));
+    }
+    Ok(vecs * SMatrix::<f64, D, D>::from_diagonal(&s))
+}
+
+/// Eigen decomposition `A = V diag(λ) Vᵀ` of a symmetric matrix by the
+/// cyclic Jacobi method: allocation-free for any const `D` (nalgebra's
+/// `SymmetricEigen` needs type-level `D − 1`), accurate to a few ulps of
+/// `‖A‖` for the small matrices filters use. Reads the whole matrix; pass a
+/// symmetric one.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::Matrix2;
+/// let (vals, vecs) = ukf_core::symmetric_eigen(&Matrix2::new(2.0, 1.0, 1.0, 2.0));
+/// let mut v = [vals[0], vals[1]];
+/// v.sort_by(f64::total_cmp);
+/// assert!((v[0] - 1.0).abs() < 1e-14 && (v[1] - 3.0).abs() < 1e-14);
+/// assert!((vecs * vecs.transpose() - Matrix2::identity()).norm() < 1e-14);
+/// ```
+pub fn symmetric_eigen<const D: usize>(a: &SMatrix<f64, D, D>) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
+    let mut m = *a;
+    let mut v = SMatrix::<f64, D, D>::identity();
+    let scale = m.iter().fold(0.0_f64, |s, x| s + x * x);
+    for _sweep in 0..64 {
+        let mut off = 0.0;
+        for i in 0..D {
+            for j in (i + 1)..D {
+                off += m[(i, j)] * m[(i, j)];
+            }
+        }
+        if off <= 1e-30 * scale || off == 0.0 {
+            break;
+        }
+        for p in 0..D {
+            for q in (p + 1)..D {
+                let apq = m[(p, q)];
+                if apq == 0.0 {
+                    continue;
+                }
+                let theta = (m[(q, q)] - m[(p, p)]) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + math::sqrt(theta * theta + 1.0));
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / math::sqrt(t * t + 1.0);
+                let s = t * c;
+                for k in 0..D {
+                    let mkp = m[(k, p)];
+                    let mkq = m[(k, q)];
+                    m[(k, p)] = c * mkp - s * mkq;
+                    m[(k, q)] = s * mkp + c * mkq;
+                }
+                for k in 0..D {
+                    let mpk = m[(p, k)];
+                    let mqk = m[(q, k)];
+                    m[(p, k)] = c * mpk - s * mqk;
+                    m[(q, k)] = s * mpk + c * mqk;
+                }
+                for k in 0..D {
+                    let vkp = v[(k, p)];
+                    let vkq = v[(k, q)];
+                    v[(k, p)] = c * vkp - s * vkq;
+                    v[(k, q)] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    (m.diagonal(), v)
+}
+
+/// Check that `a` is finite, symmetric (relative asymmetry ≤ 1e-9) and
+/// positive semi-definite (`a + τI` factorises with `τ = 1e-12 · mean|diag|`).
+pub(crate) fn check_psd<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    what: Quantity,
+) -> Result<(), UkfError> {
+    check_symmetric(a, what)?;
+    let mut tau = 0.0;
+    for i in 0..D {
+        tau += a[(i, i)].abs();
+    }
+    tau = (1e-12 * tau / D.max(1) as f64).max(f64::MIN_POSITIVE);
+    let mut m = *a;
+    for i in 0..D {
+        m[(i, i)] += tau;
+    }
+    plain_cholesky(&m)
+        .map(|_| ())
+        .ok_or(UkfError::NotPositiveDefinite(what))
+}
+
+/// Check that `a` is finite, symmetric and positive definite.
+pub(crate) fn check_spd<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    what: Quantity,
+) -> Result<SMatrix<f64, D, D>, UkfError> {
+    check_symmetric(a, what)?;
+    plain_cholesky(a).ok_or(UkfError::NotPositiveDefinite(what))
+}
+
+fn check_symmetric<const D: usize>(a: &SMatrix<f64, D, D>, what: Quantity) -> Result<(), UkfError> {
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(UkfError::NonFinite(what));
+    }
+    let asym = asymmetry(a);
+    if asym > 1e-9 {
+        return Err(UkfError::NotSymmetric {
+            what,
+            asymmetry: asym,
+        });
+    }
+    Ok(())
+}
+
+/// Rank-1 update of a lower Cholesky factor in place: `L Lᵀ ← L Lᵀ + v vᵀ`.
+///
+/// Written with Givens rotations (`c = Lₖₖ/r`, `s = vₖ/r`), so it also works
+/// from a zero (or singular) `L`: applying it to the rows of a compound matrix
+/// `[Aᵀ]` one row at a time *is* the QR triangularisation of that matrix,
+/// which is how the square-root UKF forms `qr([√Wᵢ(𝒳ᵢ − x̄), √Q])` without
+/// a buffer of dynamic width.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::{Matrix2, Vector2};
+/// let mut l = Matrix2::identity();
+/// ukf_core::chol_update(&mut l, &Vector2::new(1.0, 1.0));
+/// let p = l * l.transpose();
+/// assert!((p - Matrix2::new(2.0, 1.0, 1.0, 2.0)).norm() < 1e-14);
+/// ```
+pub fn chol_update<const D: usize>(l: &mut SMatrix<f64, D, D>, v: &SVector<f64, D>) {
+    let mut x = *v;
+    for k in 0..D {
+        let lkk = l[(k, k)];
+        let xk = x[k];
+        let r = math::sqrt(lkk * lkk + xk * xk);
+        if r == 0.0 {
+            continue;
+        }
+        let c = lkk / r;
+        let s = xk / r;
+        l[(k, k)] = r;
+        for i in (k + 1)..D {
+            let lik = l[(i, k)];
+            l[(i, k)] = c * lik + s * x[i];
+            x[i] = c * x[i] - s * lik;
+        }
+    }
+}
+
+/// Rank-1 downdate of a lower Cholesky factor: `L Lᵀ ← L Lᵀ − v vᵀ`
+/// (hyperbolic rotations). Returns `false`, leaving `l` **unchanged**, if the
+/// result would not be positive definite.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::{Matrix2, Vector2};
+/// let mut l = Matrix2::new(2.0f64.sqrt(), 0.0, 1.0 / 2.0f64.sqrt(), (1.5f64).sqrt());
+/// assert!(ukf_core::chol_downdate(&mut l, &Vector2::new(1.0, 1.0)));
+/// assert!((l * l.transpose() - Matrix2::identity()).norm() < 1e-14);
+/// assert!(!ukf_core::chol_downdate(&mut l, &Vector2::new(2.0, 0.0)));
+/// ```
+pub fn chol_downdate<const D: usize>(l: &mut SMatrix<f64, D, D>, v: &SVector<f64, D>) -> bool {
+    let mut out = *l;
+    let mut x = *v;
+    for k in 0..D {
+        let lkk = out[(k, k)];
+        let xk = x[k];
+        let r2 = lkk * lkk - xk * xk;
+        if !(r2 > 0.0 && r2.is_finite()) {
+            return false;
+        }
+        let r = math::sqrt(r2);
+        let c = r / lkk;
+        let s = xk / lkk;
+        out[(k, k)] = r;
+        for i in (k + 1)..D {
+            let lik = out[(i, k)];
+            let li = (lik - s * x[i]) / c;
+            out[(i, k)] = li;
+            x[i] = c * x[i] - s * li;
+        }
+    }
+    *l = out;
+    true
+}
+
+/// Solve `L Y = B` for lower-triangular `L`.
+pub(crate) fn forward_substitute<const D: usize, const C: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: &SMatrix<f64, D, C>,
+) -> SMatrix<f64, D, C> {
+    let mut y = *b;
+    for c in 0..C {
+        for i in 0..D {
+            let mut s = y[(i, c)];
+            for k in 0..i {
+                s -= l[(i, k)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+    }
+    y
+}
+
+/// Solve `Lᵀ X = Y` for lower-triangular `L`.
+pub(crate) fn back_substitute_transposed<const D: usize, const C: usize>(
+    l: &SMatrix<f64, D, D>,
+    y: &SMatrix<f64, D, C>,
+) -> SMatrix<f64, D, C> {
+    let mut x = *y;
+    for c in 0..C {
+        for i in (0..D).rev() {
+            let mut s = x[(i, c)];
+            for k in (i + 1)..D {
+                s -= l[(k, i)] * x[(k, c)];
+            }
+            x[(i, c)] = s / l[(i, i)];
+        }
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use nalgebra::{Matrix3, Vector3};
+
+    fn not_pd() -> Matrix3<f64> {
+        // Eigenvalues approx 4.56, 1.0, -0.56.
+        Matrix3::new(2.0, 1.0, 1.0, 1.0, 2.0, 2.0, 1.0, 2.0, 1.0)
+    }
+
+    #[test]
+    fn fail_policy_names_the_matrix() {
+        assert_eq!(
+            cholesky(&not_pd(), CholeskyPolicy::Fail, Quantity::InnovationCovariance),
+            Err(UkfError::NotPositiveDefinite(Quantity::InnovationCovariance))
+        );
+        let mut nan = Matrix3::identity();
+        nan[(1, 1)] = f64::NAN;
+        assert_eq!(
+            cholesky(&nan, CholeskyPolicy::JITTER, Quantity::StateCovariance),
+            Err(UkfError::NonFinite(Quantity::StateCovariance))
+        );
+    }
+
+    #[test]
+    fn jitter_policy_adds_growing_diagonal() {
+        // Singular PSD: jitter of ~1e-10 relative suffices.
+        let v = Vector3::new(1.0, 2.0, 3.0);
+        let singular = v * v.transpose();
+        let f = cholesky(&singular, CholeskyPolicy::JITTER, Quantity::StateCovariance).unwrap();
+        let Repair::Jitter { added } = f.repair else {
+            panic!("expected jitter, got {:?}", f.repair)
+        };
+        assert!(added > 0.0 && added < 1e-6, "{added}");
+        assert_relative_eq!(f.l * f.l.transpose(), f.matrix, epsilon = 1e-9);
+        assert_relative_eq!(f.matrix, singular + Matrix3::identity() * added, epsilon = 1e-12);
+        // Indefinite with eigenvalue -0.56: needs ε > 0.56, found by growth.
+        let f = cholesky(&not_pd(), CholeskyPolicy::JITTER, Quantity::StateCovariance).unwrap();
+        let Repair::Jitter { added } = f.repair else {
+            panic!()
+        };
+        assert!(added > 0.56, "{added}");
+        // Too few tries -> error.
+        let short = CholeskyPolicy::Jitter {
+            initial: 1e-12,
+            growth: 2.0,
+            max_tries: 3,
+        };
+        assert!(cholesky(&not_pd(), short, Quantity::StateCovariance).is_err());
+    }
+
+    #[test]
+    fn nearest_spd_is_the_higham_projection() {
+        let a = not_pd();
+        let f = cholesky(&a, CholeskyPolicy::NEAREST_SPD, Quantity::StateCovariance).unwrap();
+        assert_eq!(f.repair, Repair::NearestSpd);
+        let eig_a = a.symmetric_eigen();
+        let eig_m = f.matrix.symmetric_eigen();
+        let mut ea: std::vec::Vec<f64> = eig_a.eigenvalues.iter().copied().collect();
+        let mut em: std::vec::Vec<f64> = eig_m.eigenvalues.iter().copied().collect();
+        ea.sort_by(f64::total_cmp);
+        em.sort_by(f64::total_cmp);
+        // Positive eigenvalues preserved, negative one clipped to the floor.
+        assert_relative_eq!(em[1], ea[1], epsilon = 1e-9);
+        assert_relative_eq!(em[2], ea[2], epsilon = 1e-9);
+        assert!(em[0] > 0.0 && em[0] < 1e-9);
+        // Distance equals |negative eigenvalue| (Frobenius optimality).
+        assert_relative_eq!((f.matrix - a).norm(), -ea[0], epsilon = 1e-9);
+    }
+
+    #[test]
+    fn update_and_downdate_round_trip() {
+        let a = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
+        let mut l = a.cholesky().unwrap().l();
+        let v = Vector3::new(0.3, -1.0, 0.7);
+        chol_update(&mut l, &v);
+        assert_relative_eq!(l * l.transpose(), a + v * v.transpose(), epsilon = 1e-12);
+        assert!(chol_downdate(&mut l, &v));
+        assert_relative_eq!(l * l.transpose(), a, epsilon = 1e-12);
+        let before = l;
+        assert!(!chol_downdate(&mut l, &Vector3::new(10.0, 0.0, 0.0)));
+        assert_eq!(l, before, "failed downdate must not modify L");
+        // From zero: a sequence of updates is a QR of the stacked rows.
+        let mut z = Matrix3::zeros();
+        for c in 0..3 {
+            chol_update(&mut z, &a.cholesky().unwrap().l().column(c).into_owned());
+        }
+        assert_relative_eq!(z * z.transpose(), a, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn psd_sqrt_handles_singular() {
+        let v = Vector3::new(1.0, 0.0, 1.0);
+        let s = v * v.transpose();
+        let r = psd_sqrt(&s, Quantity::ProcessNoise).unwrap();
+        assert_relative_eq!(r * r.transpose(), s, epsilon = 1e-12);
+        assert!(psd_sqrt(&not_pd(), Quantity::ProcessNoise).is_err());
+        assert!(check_psd(&Matrix3::zeros(), Quantity::ProcessNoise).is_ok());
+        assert!(check_psd(&not_pd(), Quantity::ProcessNoise).is_err());
+        let mut asym = Matrix3::identity();
+        asym[(0, 1)] = 0.1;
+        assert!(matches!(
+            check_spd(&asym, Quantity::MeasurementNoise),
+            Err(UkfError::NotSymmetric { .. })
+        ));
+    }
+
+    #[test]
+    fn jacobi_matches_nalgebra() {
+        let a = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, -2.0);
+        let (vals, vecs) = symmetric_eigen(&a);
+        assert_relative_eq!(vecs * Matrix3::from_diagonal(&vals) * vecs.transpose(), a, epsilon = 1e-13);
+        let mut ours: std::vec::Vec<f64> = vals.iter().copied().collect();
+        let mut theirs: std::vec::Vec<f64> = a.symmetric_eigen().eigenvalues.iter().copied().collect();
+        ours.sort_by(f64::total_cmp);
+        theirs.sort_by(f64::total_cmp);
+        for (o, t) in ours.iter().zip(&theirs) {
+            assert_relative_eq!(o, t, epsilon = 1e-13);
+        }
+    }
+
+    #[test]
+    fn factor_solve_and_logdet() {
+        let a = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
+        let f = cholesky(&a, CholeskyPolicy::Fail, Quantity::StateCovariance).unwrap();
+        let b = Vector3::new(1.0, 2.0, 3.0);
+        assert_relative_eq!(a * f.solve(&b), b, epsilon = 1e-12);
+        assert_relative_eq!(f.ln_det(), a.determinant().ln(), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn policy_validation() {
+        assert!(CholeskyPolicy::JITTER.validate().is_ok());
+        assert!(CholeskyPolicy::Jitter { initial: 0.0, growth: 10.0, max_tries: 3 }.validate().is_err());
+        assert!(CholeskyPolicy::Jitter { initial: 1e-9, growth: 1.0, max_tries: 3 }.validate().is_err());
+        assert!(CholeskyPolicy::NearestSpd { min_ratio: 2.0 }.validate().is_err());
+    }
+}

@@ -1,0 +1,115 @@
+//! # ukf-core
+//!
+//! Fixed-size, allocation-free Unscented Kalman Filters for Rust, usable on
+//! their own (`cargo add ukf-core`) and the estimator core of the
+//! reproduction of Cui et al., *An Adaptive Unscented Kalman Filter-based
+//! Controller for Simultaneous Obstacle Avoidance and Tracking of Wheeled
+//! Mobile Robots with Unknown Slipping Parameters* (section 3, eqs 10–18).
+//!
+//! - Models are small traits: [`ProcessModel`] (`x' = f(x, u, dt)`),
+//!   [`MeasurementModel`] (`z = h(x, u)`, input-dependent so velocities can be
+//!   measured) and their noisy forms for the augmented filter.
+//! - [`Manifold`] hooks (residual, addition, weighted mean) with linear
+//!   defaults make headings near ±π work, including with zero or negative
+//!   centre weights ([`mean_with_angles`]).
+//! - Sigma-point families ([`SigmaFamily`]): van der Merwe scaled, Julier,
+//!   simplex (`n + 1` points) and spherical cubature.
+//! - The [`unscented_transform`] is a free function.
+//! - Filters: additive-noise [`Ukf`] (eq 15), augmented-noise
+//!   [`AugmentedUkf`] (eq 13, `P^a = diag(P, Q, R)`) and square-root
+//!   [`SquareRootUkf`] (van der Merwe & Wan 2001), over the same traits.
+//! - Every step fills a plain [`StepRecord`] (innovation, residual, `P_yy`,
+//!   `P_xy`, gain, prior, posterior, NIS, log-likelihood) for adaptive
+//!   schemes, without allocating.
+//! - Cholesky failures follow an explicit [`CholeskyPolicy`]: error, growing
+//!   jitter, or the nearest SPD matrix. A failed step never leaves NaN or a
+//!   half-updated filter.
+//!
+//! `no_std` (math through `libm`, so results are bit-identical with and
+//! without `std`); `std` is the default feature, `serde` is optional.
+//!
+//! # Example
+//!
+//! Track a unicycle from noisy pose measurements, with a wrapped heading:
+//!
+//! ```
+//! use nalgebra::{SMatrix, SVector};
+//! use ukf_core::{
+//!     mean_with_angles, residual_with_angles, sigma_count, FilterOptions, Manifold,
+//!     MeasurementModel, ProcessModel, Ukf,
+//! };
+//!
+//! /// State [x, y, θ]; input [v, ω].
+//! #[derive(Clone, Copy, Debug)]
+//! struct Pose;
+//! impl Manifold<3> for Pose {
+//!     fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
+//!         residual_with_angles(a, b, &[2])
+//!     }
+//!     fn mean<const S: usize>(&self, p: &SMatrix<f64, 3, S>, w: &SVector<f64, S>, n: usize) -> SVector<f64, 3> {
+//!         mean_with_angles(p, w, n, &[2])
+//!     }
+//! }
+//! impl ProcessModel<3, 2> for Pose {
+//!     fn transition(&self, x: &SVector<f64, 3>, u: &SVector<f64, 2>, dt: f64) -> SVector<f64, 3> {
+//!         SVector::<f64, 3>::new(x[0] + dt * u[0] * x[2].cos(), x[1] + dt * u[0] * x[2].sin(), x[2] + dt * u[1])
+//!     }
+//! }
+//! impl MeasurementModel<3, 3, 2> for Pose {
+//!     fn measure(&self, x: &SVector<f64, 3>, _u: &SVector<f64, 2>) -> SVector<f64, 3> { *x }
+//! }
+//!
+//! let mut ukf = Ukf::<3, 3, 2, { sigma_count(3) }, Pose>::with_space(
+//!     Pose,
+//!     SVector::<f64, 3>::new(0.0, 0.0, 3.1),
+//!     SMatrix::identity() * 0.1,
+//!     SMatrix::identity() * 1e-4,
+//!     SMatrix::identity() * 1e-2,
+//!     FilterOptions::default(),
+//! )?;
+//! let u = SVector::<f64, 2>::new(1.0, 0.5);
+//! ukf.predict(&Pose, &u, 0.1)?;
+//! let rec = ukf.update(&Pose, &SVector::<f64, 3>::new(-0.1, 0.0, -3.1), &u)?;
+//! // The heading crossed +π and stayed near it: no 2π jump.
+//! assert!(ukf_core::wrap_angle(rec.posterior_mean[2] - 3.15).abs() < 0.1);
+//! # Ok::<(), ukf_core::UkfError>(())
+//! ```
+//!
+//! # References
+//!
+//! - M. Cui, H. Liu, W. Liu, Y. Qin, *J. Intell. Robot. Syst.* (the spec of
+//!   this workspace; `docs/reproduction.md` records every interpretation).
+//! - E. A. Wan, R. van der Merwe, "The unscented Kalman filter for nonlinear
+//!   estimation", AS-SPCC 2000.
+//! - R. van der Merwe, E. A. Wan, "The square-root unscented Kalman filter for
+//!   state and parameter-estimation", ICASSP 2001.
+
+#![cfg_attr(not(feature = "std"), no_std)]
+#![deny(missing_docs)]
+
+mod augmented;
+mod chol;
+mod error;
+mod math;
+mod model;
+mod record;
+mod sigma;
+mod srukf;
+mod transform;
+mod ukf;
+
+pub use augmented::AugmentedUkf;
+pub use chol::{
+    asymmetry, chol_downdate, chol_update, cholesky, nearest_spd, psd_sqrt, symmetric_eigen, symmetrize,
+    CholeskyPolicy, Factor, Repair,
+};
+pub use error::{Quantity, UkfError};
+pub use model::{
+    linear_mean, mean_with_angles, residual_with_angles, wrap_angle, AdditiveNoise, Manifold,
+    MeasurementModel, NoisyMeasurementModel, NoisyProcessModel, ProcessModel,
+};
+pub use record::{nees, FilterOptions, SigmaRedraw, StepRecord};
+pub use sigma::{sigma_count, SigmaFamily, SigmaWeights};
+pub use srukf::SquareRootUkf;
+pub use transform::{unscented_transform, unscented_transform_on, Euclidean, Transformed};
+pub use ukf::Ukf;

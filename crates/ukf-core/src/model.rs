@@ -1,0 +1,380 @@
+//! The traits a user implements: process and measurement models, and the
+//! [`Manifold`] hooks (residual, addition, weighted mean) they carry.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::math;
+
+/// Hooks that tell the filter how to subtract, add and average vectors of
+/// dimension `D`.
+///
+/// Every method has the linear (Euclidean) default, so `impl Manifold<D> for
+/// MyModel {}` is all a model on a vector space needs. Override them for
+/// states or measurements with angles (see [`wrap_angle`],
+/// [`mean_with_angles`], [`residual_with_angles`]); this mirrors FilterPy's
+/// `residual_x`, `residual_z`, `x_mean_fn` and `z_mean_fn`.
+///
+/// # Example
+///
+/// A planar pose `[x, y, θ]` whose heading wraps:
+///
+/// ```
+/// use nalgebra::{SMatrix, SVector};
+/// use ukf_core::{Manifold, mean_with_angles, residual_with_angles};
+///
+/// struct Pose;
+/// impl Manifold<3> for Pose {
+///     fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
+///         residual_with_angles(a, b, &[2])
+///     }
+///     fn mean<const S: usize>(
+///         &self,
+///         points: &SMatrix<f64, 3, S>,
+///         weights: &SVector<f64, S>,
+///         count: usize,
+///     ) -> SVector<f64, 3> {
+///         mean_with_angles(points, weights, count, &[2])
+///     }
+/// }
+/// let a = SVector::<f64, 3>::new(0.0, 0.0, 3.1);
+/// let b = SVector::<f64, 3>::new(0.0, 0.0, -3.1);
+/// let d = Pose.residual(&a, &b);
+/// assert!((d[2] - (6.2 - 2.0 * core::f64::consts::PI)).abs() < 1e-12);
+/// ```
+pub trait Manifold<const D: usize> {
+    /// `a ⊖ b`: the difference of two points. Default `a - b`.
+    fn residual(&self, a: &SVector<f64, D>, b: &SVector<f64, D>) -> SVector<f64, D> {
+        a - b
+    }
+
+    /// `x ⊕ dx`: move a point by a tangent vector. Default `x + dx`.
+    fn add(&self, x: &SVector<f64, D>, dx: &SVector<f64, D>) -> SVector<f64, D> {
+        x + dx
+    }
+
+    /// Weighted mean of the first `count` columns of `points` with weights
+    /// `weights` (which sum to 1 but may be zero or negative).
+    /// Default `Σ wᵢ pᵢ`.
+    fn mean<const S: usize>(
+        &self,
+        points: &SMatrix<f64, D, S>,
+        weights: &SVector<f64, S>,
+        count: usize,
+    ) -> SVector<f64, D> {
+        linear_mean(points, weights, count)
+    }
+}
+
+/// A process model `x_{k+1} = f(x_k, u_k, dt)` (eq 11 without its additive
+/// noise `w_k`).
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::SVector;
+/// use ukf_core::ProcessModel;
+///
+/// /// Constant velocity in 1-D: state [position, velocity].
+/// struct ConstVel;
+/// impl ProcessModel<2, 1> for ConstVel {
+///     fn transition(&self, x: &SVector<f64, 2>, u: &SVector<f64, 1>, dt: f64) -> SVector<f64, 2> {
+///         SVector::<f64, 2>::new(x[0] + dt * x[1], x[1] + dt * u[0])
+///     }
+/// }
+/// let x = ConstVel.transition(&SVector::<f64, 2>::new(0.0, 1.0), &SVector::<f64, 1>::new(0.5), 0.1);
+/// assert!((x[0] - 0.1).abs() < 1e-15 && (x[1] - 1.05).abs() < 1e-15);
+/// ```
+///
+/// The state's hooks (residual, addition, mean) belong to the filter (its
+/// `X: Manifold<N>` parameter), not to the process model, because the
+/// update step needs them too.
+pub trait ProcessModel<const N: usize, const U: usize> {
+    /// Propagate one state over `dt` with input `u` held constant.
+    fn transition(&self, x: &SVector<f64, N>, u: &SVector<f64, U>, dt: f64) -> SVector<f64, N>;
+}
+
+/// A measurement model `z_k = h(x_k, u_k)` (eq 11 without its additive noise
+/// `v_k`). The input is passed because the paper's "observed output" is the
+/// velocity `[ẋ, ẏ, θ̇]`, which depends on the commanded wheel speeds.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::SVector;
+/// use ukf_core::{Manifold, MeasurementModel};
+///
+/// struct Position;
+/// impl Manifold<1> for Position {}
+/// impl MeasurementModel<2, 1, 1> for Position {
+///     fn measure(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>) -> SVector<f64, 1> {
+///         SVector::<f64, 1>::new(x[0])
+///     }
+/// }
+/// let z = Position.measure(&SVector::<f64, 2>::new(3.0, 1.0), &SVector::<f64, 1>::zeros());
+/// assert_eq!(z[0], 3.0);
+/// ```
+pub trait MeasurementModel<const N: usize, const M: usize, const U: usize>: Manifold<M> {
+    /// Predict the measurement of state `x` under input `u`.
+    fn measure(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, M>;
+}
+
+/// A process model with explicit (non-additive) noise `w ∈ ℝ^W`, used by the
+/// augmented-noise UKF (eq 13, `P^a = diag(P, Q, R)`).
+///
+/// Any additive [`ProcessModel`] becomes one through [`AdditiveNoise`].
+pub trait NoisyProcessModel<const N: usize, const U: usize, const W: usize> {
+    /// Propagate `x` with input `u` and noise sample `w`.
+    fn transition_with_noise(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, U>,
+        w: &SVector<f64, W>,
+        dt: f64,
+    ) -> SVector<f64, N>;
+}
+
+/// A measurement model with explicit (non-additive) noise `v ∈ ℝ^V`, used by
+/// the augmented-noise UKF.
+pub trait NoisyMeasurementModel<const N: usize, const M: usize, const U: usize, const V: usize>:
+    Manifold<M>
+{
+    /// Predict the measurement of `x` under input `u` with noise sample `v`.
+    fn measure_with_noise(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, U>,
+        v: &SVector<f64, V>,
+    ) -> SVector<f64, M>;
+}
+
+/// Adapter that turns an additive model into a noisy one:
+/// `f(x, u, w, dt) = f(x, u, dt) + w` and `h(x, u, v) = h(x, u) ⊕ v`.
+///
+/// With it, the augmented UKF runs any [`ProcessModel`] / [`MeasurementModel`]
+/// and (for linear models) gives exactly the Kalman filter.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::SVector;
+/// use ukf_core::{AdditiveNoise, NoisyProcessModel, ProcessModel};
+/// struct Drift;
+/// impl ProcessModel<1, 1> for Drift {
+///     fn transition(&self, x: &SVector<f64, 1>, u: &SVector<f64, 1>, dt: f64) -> SVector<f64, 1> {
+///         x + u * dt
+///     }
+/// }
+/// let m = AdditiveNoise(Drift);
+/// let x = m.transition_with_noise(
+///     &SVector::<f64, 1>::new(1.0),
+///     &SVector::<f64, 1>::new(2.0),
+///     &SVector::<f64, 1>::new(0.5),
+///     0.5,
+/// );
+/// assert_eq!(x[0], 2.5);
+/// ```
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AdditiveNoise<T>(pub T);
+
+impl<const D: usize, T: Manifold<D>> Manifold<D> for AdditiveNoise<T> {
+    fn residual(&self, a: &SVector<f64, D>, b: &SVector<f64, D>) -> SVector<f64, D> {
+        self.0.residual(a, b)
+    }
+    fn add(&self, x: &SVector<f64, D>, dx: &SVector<f64, D>) -> SVector<f64, D> {
+        self.0.add(x, dx)
+    }
+    fn mean<const S: usize>(
+        &self,
+        points: &SMatrix<f64, D, S>,
+        weights: &SVector<f64, S>,
+        count: usize,
+    ) -> SVector<f64, D> {
+        self.0.mean(points, weights, count)
+    }
+}
+
+impl<const N: usize, const U: usize, T: ProcessModel<N, U>> NoisyProcessModel<N, U, N>
+    for AdditiveNoise<T>
+{
+    fn transition_with_noise(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, U>,
+        w: &SVector<f64, N>,
+        dt: f64,
+    ) -> SVector<f64, N> {
+        self.0.transition(x, u, dt) + w
+    }
+}
+
+impl<const N: usize, const M: usize, const U: usize, T: MeasurementModel<N, M, U>>
+    NoisyMeasurementModel<N, M, U, M> for AdditiveNoise<T>
+{
+    fn measure_with_noise(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, U>,
+        v: &SVector<f64, M>,
+    ) -> SVector<f64, M> {
+        self.0.add(&self.0.measure(x, u), v)
+    }
+}
+
+/// The linear weighted mean `Σ_{i<count} wᵢ pᵢ`.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::{SMatrix, SVector};
+/// let p = SMatrix::<f64, 1, 3>::new(1.0, 2.0, 3.0);
+/// let w = SVector::<f64, 3>::new(0.5, 0.5, 0.0);
+/// assert_eq!(ukf_core::linear_mean(&p, &w, 3)[0], 1.5);
+/// ```
+pub fn linear_mean<const D: usize, const S: usize>(
+    points: &SMatrix<f64, D, S>,
+    weights: &SVector<f64, S>,
+    count: usize,
+) -> SVector<f64, D> {
+    let mut m = SVector::<f64, D>::zeros();
+    for i in 0..count.min(S) {
+        m.axpy(weights[i], &points.column(i), 1.0);
+    }
+    m
+}
+
+/// Wrap an angle into `[-π, π)`.
+///
+/// # Example
+///
+/// ```
+/// use core::f64::consts::PI;
+/// assert!((ukf_core::wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
+/// assert_eq!(ukf_core::wrap_angle(0.25), 0.25);
+/// ```
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = 2.0 * core::f64::consts::PI;
+    if (-core::f64::consts::PI..core::f64::consts::PI).contains(&a) {
+        return a;
+    }
+    let r = a - two_pi * math::floor((a + core::f64::consts::PI) / two_pi);
+    // Guard the half-open interval against rounding.
+    if r >= core::f64::consts::PI {
+        r - two_pi
+    } else {
+        r
+    }
+}
+
+/// `a - b` with the components listed in `angles` wrapped into `[-π, π)`.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::SVector;
+/// let a = SVector::<f64, 2>::new(1.0, 3.0);
+/// let b = SVector::<f64, 2>::new(0.5, -3.0);
+/// let d = ukf_core::residual_with_angles(&a, &b, &[1]);
+/// assert!((d[1] - (6.0 - 2.0 * core::f64::consts::PI)).abs() < 1e-12);
+/// assert_eq!(d[0], 0.5);
+/// ```
+pub fn residual_with_angles<const D: usize>(
+    a: &SVector<f64, D>,
+    b: &SVector<f64, D>,
+    angles: &[usize],
+) -> SVector<f64, D> {
+    let mut d = a - b;
+    for &k in angles {
+        if k < D {
+            d[k] = wrap_angle(d[k]);
+        }
+    }
+    d
+}
+
+/// Weighted mean in which the components listed in `angles` are averaged on
+/// the circle.
+///
+/// Angles are averaged as `θ̄ = wrap(θ_ref + Σ wᵢ wrap(θᵢ − θ_ref))` about the
+/// first point's angle. Because this is a *linear* combination of wrapped
+/// differences, it stays exact when the centre weight is zero or negative
+/// (van der Merwe weights with small α make `W₀` large and negative, which
+/// breaks the usual `atan2(Σ wᵢ sin θᵢ, Σ wᵢ cos θᵢ)`).
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::{SMatrix, SVector};
+/// use core::f64::consts::PI;
+/// // Three headings straddling ±π, with a zero centre weight.
+/// let p = SMatrix::<f64, 1, 3>::new(PI - 0.05, PI - 0.05 + 0.1, PI - 0.05 - 0.1);
+/// let w = SVector::<f64, 3>::new(0.0, 0.5, 0.5);
+/// let m = ukf_core::mean_with_angles(&p, &w, 3, &[0]);
+/// assert!((m[0] - (PI - 0.05)).abs() < 1e-12);
+/// ```
+pub fn mean_with_angles<const D: usize, const S: usize>(
+    points: &SMatrix<f64, D, S>,
+    weights: &SVector<f64, S>,
+    count: usize,
+    angles: &[usize],
+) -> SVector<f64, D> {
+    let count = count.min(S);
+    let mut m = linear_mean(points, weights, count);
+    if count == 0 {
+        return m;
+    }
+    for &k in angles {
+        if k >= D {
+            continue;
+        }
+        let reference = points[(k, 0)];
+        let mut acc = 0.0;
+        for i in 0..count {
+            acc += weights[i] * wrap_angle(points[(k, i)] - reference);
+        }
+        m[k] = wrap_angle(reference + acc);
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use core::f64::consts::PI;
+
+    #[test]
+    fn wrap_angle_range_and_identity() {
+        for k in -50..50 {
+            let a = 0.37 + f64::from(k) * 0.77;
+            let w = wrap_angle(a);
+            assert!((-PI..PI).contains(&w), "{a} -> {w}");
+            let turns = (a - w) / (2.0 * PI);
+            assert_relative_eq!(turns, turns.round(), epsilon = 1e-9);
+        }
+        assert_eq!(wrap_angle(PI), -PI);
+    }
+
+    #[test]
+    fn angle_mean_with_negative_centre_weight() {
+        // Weights of a van der Merwe set with alpha = 1e-3 in n = 1: W0 ≈ -1e6.
+        let n = 1.0_f64;
+        let alpha = 1e-3_f64;
+        let lambda = alpha * alpha * n - n;
+        let w0 = lambda / (n + lambda);
+        let wi = 1.0 / (2.0 * (n + lambda));
+        let centre = PI - 1e-4;
+        let spread = 1e-3;
+        let p = SMatrix::<f64, 1, 3>::new(
+            centre,
+            wrap_angle(centre + spread),
+            wrap_angle(centre - spread),
+        );
+        let w = SVector::<f64, 3>::new(w0, wi, wi);
+        assert!(w0 < -1e5);
+        let m = mean_with_angles(&p, &w, 3, &[0]);
+        assert_relative_eq!(m[0], centre, epsilon = 1e-9);
+        // The naive linear mean is off by ~2π·wi because of the wrap.
+        let naive = linear_mean(&p, &w, 3);
+        assert!((naive[0] - centre).abs() > 1.0);
+    }
+}

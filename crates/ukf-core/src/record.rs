@@ -1,0 +1,289 @@
+//! The per-step record every filter exposes, and the consistency measures.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::chol::{cholesky, symmetrize, CholeskyPolicy, Factor, Repair};
+use crate::model::Manifold;
+use crate::sigma::SigmaWeights;
+use crate::transform::{cross_covariance, deviations, moments};
+use crate::error::{Quantity, UkfError};
+use crate::math;
+
+/// Options shared by all filters.
+///
+/// # Example
+///
+/// ```
+/// use ukf_core::{CholeskyPolicy, FilterOptions, SigmaFamily, SigmaRedraw};
+/// let o = FilterOptions { cholesky: CholeskyPolicy::JITTER, ..FilterOptions::default() };
+/// assert_eq!(o.family, SigmaFamily::PAPER);
+/// assert_eq!(o.redraw, SigmaRedraw::Redraw);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FilterOptions {
+    /// Sigma-point family (default: the paper's α=1, β=2, κ=0).
+    pub family: crate::SigmaFamily,
+    /// Whether the update redraws sigma points from the prior (default).
+    pub redraw: SigmaRedraw,
+    /// What to do when a Cholesky factorisation fails (default: error).
+    pub cholesky: CholeskyPolicy,
+}
+
+/// Whether the measurement update draws fresh sigma points from the predicted
+/// `N(x⁻, P⁻)` or reuses the propagated points `f(𝒳ᵢ)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub enum SigmaRedraw {
+    /// Redraw `𝒳_{k+1,k}` from `(x⁻, P⁻)` as eq 15 does. With additive noise
+    /// this makes the update see `Q`; on a linear model the filter then
+    /// equals the Kalman filter exactly. The default. Costs one Cholesky.
+    #[default]
+    Redraw,
+    /// Reuse the propagated points. Saves a Cholesky and keeps odd moments
+    /// of the propagated cloud, but with additive noise the points do not
+    /// carry `Q`, so `P_xy` misses it (not equal to the KF on linear models).
+    /// In the augmented form the points do carry `Q` and the KF is matched.
+    Reuse,
+}
+
+/// Everything one predict+update produced: what adaptive schemes and
+/// diagnostics need. A plain `Copy` struct of fixed-size matrices; filling it
+/// allocates nothing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRecord<const N: usize, const M: usize> {
+    /// Prior mean `x⁻` (eq 15).
+    pub prior_mean: SVector<f64, N>,
+    /// Prior covariance `P⁻` (eq 15, including `Q`).
+    pub prior_cov: SMatrix<f64, N, N>,
+    /// Posterior mean `x⁺` (eq 18).
+    pub posterior_mean: SVector<f64, N>,
+    /// Posterior covariance `P⁺ = P⁻ − K P_yy Kᵀ` (eq 18), symmetrized.
+    pub posterior_cov: SMatrix<f64, N, N>,
+    /// Predicted measurement `ŷ⁻ = Σ Wᵐ 𝒴ᵢ`.
+    pub predicted_measurement: SVector<f64, M>,
+    /// Innovation `ν = z ⊖ ŷ⁻` (prior).
+    pub innovation: SVector<f64, M>,
+    /// Residual `ε = z ⊖ h(x⁺, u)` (posterior).
+    pub residual: SVector<f64, M>,
+    /// The sigma-point spread of the predicted measurement,
+    /// `Σ Wᶜ (𝒴ᵢ − ŷ⁻)(𝒴ᵢ − ŷ⁻)ᵀ`, i.e. `P_yy − R` in the additive form
+    /// (the sum in eq 19).
+    pub measurement_spread: SMatrix<f64, M, M>,
+    /// Innovation covariance `P_yy` (eq 18, including `R`).
+    pub innovation_cov: SMatrix<f64, M, M>,
+    /// Cross covariance `P_xy` (eq 18).
+    pub cross_cov: SMatrix<f64, N, M>,
+    /// Gain `K = P_xy P_yy⁻¹` (eq 18).
+    pub gain: SMatrix<f64, N, M>,
+    /// The `Q` used in this step's prediction.
+    pub process_noise: SMatrix<f64, N, N>,
+    /// The `R` used in this step's update.
+    pub measurement_noise: SMatrix<f64, M, M>,
+    /// Normalised innovation squared `νᵀ P_yy⁻¹ ν` (χ²_M under consistency).
+    pub nis: f64,
+    /// Gaussian log-likelihood `−½(NIS + ln det(2π P_yy))` of the measurement.
+    pub log_likelihood: f64,
+    /// `false` if the update was skipped (missing measurement).
+    pub measured: bool,
+    /// Repair applied to `P` when drawing the prediction's sigma points.
+    pub predict_repair: Repair,
+    /// Repair applied to `P⁻` (redraw) or `P_yy` in the update.
+    pub update_repair: Repair,
+}
+
+impl<const N: usize, const M: usize> StepRecord<N, M> {
+    pub(crate) fn new(x: SVector<f64, N>, p: SMatrix<f64, N, N>) -> Self {
+        Self {
+            prior_mean: x,
+            prior_cov: p,
+            posterior_mean: x,
+            posterior_cov: p,
+            predicted_measurement: SVector::zeros(),
+            innovation: SVector::zeros(),
+            residual: SVector::zeros(),
+            measurement_spread: SMatrix::zeros(),
+            innovation_cov: SMatrix::zeros(),
+            cross_cov: SMatrix::zeros(),
+            gain: SMatrix::zeros(),
+            process_noise: SMatrix::zeros(),
+            measurement_noise: SMatrix::zeros(),
+            nis: 0.0,
+            log_likelihood: 0.0,
+            measured: false,
+            predict_repair: Repair::None,
+            update_repair: Repair::None,
+        }
+    }
+
+    /// The state correction `K ν` applied in the update.
+    pub fn correction(&self) -> SVector<f64, N> {
+        self.gain * self.innovation
+    }
+
+    pub(crate) fn set_skipped(&mut self, x: SVector<f64, N>, p: SMatrix<f64, N, N>) {
+        self.posterior_mean = x;
+        self.posterior_cov = p;
+        self.innovation = SVector::zeros();
+        self.residual = SVector::zeros();
+        self.gain = SMatrix::zeros();
+        self.nis = 0.0;
+        self.log_likelihood = 0.0;
+        self.measured = false;
+        self.update_repair = Repair::None;
+    }
+}
+
+/// NIS and log-likelihood from the innovation and a factor of `P_yy`.
+pub(crate) fn nis_and_loglik<const M: usize>(nu: &SVector<f64, M>, pyy: &Factor<M>) -> (f64, f64) {
+    let y = crate::chol::forward_substitute(&pyy.l, nu);
+    let nis = y.norm_squared();
+    let ll = -0.5 * (nis + (M as f64) * math::ln(2.0 * core::f64::consts::PI) + pyy.ln_det());
+    (nis, ll)
+}
+
+/// Normalised estimation error squared `(x ⊖ truth)ᵀ P⁻¹ (x ⊖ truth)` given
+/// an already-computed error (χ²_N under consistency).
+///
+/// # Errors
+///
+/// [`UkfError::NotPositiveDefinite`] if `P` is not PD,
+/// [`UkfError::NonFinite`] for NaN/∞ input.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::{Matrix2, Vector2};
+/// let e = Vector2::new(1.0, 2.0);
+/// let p = Matrix2::new(1.0, 0.0, 0.0, 4.0);
+/// assert!((ukf_core::nees(&e, &p).unwrap() - 2.0).abs() < 1e-15);
+/// ```
+pub fn nees<const N: usize>(error: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> Result<f64, UkfError> {
+    if error.iter().any(|v| !v.is_finite()) {
+        return Err(UkfError::NonFinite(Quantity::State));
+    }
+    let f = cholesky(p, CholeskyPolicy::Fail, Quantity::StateCovariance)?;
+    Ok(crate::chol::forward_substitute(&f.l, error).norm_squared())
+}
+
+/// Reject NaN/∞ in a vector.
+pub(crate) fn check_finite<const D: usize>(v: &SVector<f64, D>, what: Quantity) -> Result<(), UkfError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(UkfError::NonFinite(what))
+    }
+}
+
+/// Reject NaN/∞ and non-positive `dt`.
+pub(crate) fn check_dt(dt: f64) -> Result<(), UkfError> {
+    if !dt.is_finite() {
+        return Err(UkfError::NonFinite(Quantity::TimeStep));
+    }
+    if dt <= 0.0 {
+        return Err(UkfError::NonPositiveTimeStep { dt });
+    }
+    Ok(())
+}
+
+/// Reject NaN/∞ in a matrix.
+pub(crate) fn check_finite_mat<const R: usize, const C: usize>(
+    m: &SMatrix<f64, R, C>,
+    what: Quantity,
+) -> Result<(), UkfError> {
+    if m.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(UkfError::NonFinite(what))
+    }
+}
+
+/// The outcome of a sigma-point measurement correction (eq 18), computed
+/// without touching the filter so that a failure leaves it unchanged.
+pub(crate) struct Correction<const N: usize, const M: usize> {
+    pub x: SVector<f64, N>,
+    pub p: SMatrix<f64, N, N>,
+    pub ym: SVector<f64, M>,
+    pub nu: SVector<f64, M>,
+    pub residual: SVector<f64, M>,
+    pub spread: SMatrix<f64, M, M>,
+    pub pyy: SMatrix<f64, M, M>,
+    pub pxy: SMatrix<f64, N, M>,
+    pub gain: SMatrix<f64, N, M>,
+    pub nis: f64,
+    pub ll: f64,
+    pub repair: Repair,
+}
+
+impl<const N: usize, const M: usize> Correction<N, M> {
+    /// Copy into a record (prior fields are the caller's).
+    pub(crate) fn write(&self, rec: &mut StepRecord<N, M>, r: &SMatrix<f64, M, M>, extra: Repair) {
+        rec.posterior_mean = self.x;
+        rec.posterior_cov = self.p;
+        rec.predicted_measurement = self.ym;
+        rec.innovation = self.nu;
+        rec.residual = self.residual;
+        rec.measurement_spread = self.spread;
+        rec.innovation_cov = self.pyy;
+        rec.cross_cov = self.pxy;
+        rec.gain = self.gain;
+        rec.measurement_noise = *r;
+        rec.nis = self.nis;
+        rec.log_likelihood = self.ll;
+        rec.measured = true;
+        rec.update_repair = extra.or(self.repair);
+    }
+}
+
+/// Sigma-point correction shared by the additive and augmented filters:
+/// `P_yy = Σ Wᶜ dz dzᵀ + add_noise`, `P_xy = Σ Wᶜ dx dzᵀ`, `K = P_xy P_yy⁻¹`,
+/// `x⁺ = x⁻ ⊕ K (z ⊖ ŷ)`, `P⁺ = P⁻ − K P_yy Kᵀ`; `h_at` evaluates `h` at the
+/// posterior mean for the residual.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
+    space: &X,
+    zspace: &Z,
+    x: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+    pts: &SMatrix<f64, N, S>,
+    ys: &SMatrix<f64, M, S>,
+    w: &SigmaWeights<S>,
+    z: &SVector<f64, M>,
+    add_noise: &SMatrix<f64, M, M>,
+    policy: CholeskyPolicy,
+    h_at: impl FnOnce(&SVector<f64, N>) -> SVector<f64, M>,
+) -> Result<Correction<N, M>, UkfError>
+where
+    X: Manifold<N> + ?Sized,
+    Z: Manifold<M> + ?Sized,
+{
+    let (ym, dy, spread) = moments(ys, w, zspace);
+    let dx = deviations(pts, x, w.count, space);
+    let pxy = cross_covariance(&dx, &dy, w);
+    let pyy = symmetrize(&(spread + add_noise));
+    let fy = cholesky(&pyy, policy, Quantity::InnovationCovariance)?;
+    let gain = fy.solve(&pxy.transpose()).transpose();
+    let nu = zspace.residual(z, &ym);
+    let xp = space.add(x, &(gain * nu));
+    let pp = symmetrize(&(p - gain * fy.matrix * gain.transpose()));
+    check_finite(&xp, Quantity::State)?;
+    check_finite_mat(&pp, Quantity::StateCovariance)?;
+    let zp = h_at(&xp);
+    check_finite(&zp, Quantity::MeasurementModelOutput)?;
+    let (nis, ll) = nis_and_loglik(&nu, &fy);
+    Ok(Correction {
+        x: xp,
+        p: pp,
+        ym,
+        nu,
+        residual: zspace.residual(z, &zp),
+        spread,
+        pyy: fy.matrix,
+        pxy,
+        gain,
+        nis,
+        ll,
+        repair: fy.repair,
+    })
+}

@@ -1,0 +1,289 @@
+//! The unscented transform, as a free function and as the building blocks the
+//! filters share.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::chol::{cholesky, CholeskyPolicy, Repair};
+use crate::error::{Quantity, UkfError};
+use crate::model::Manifold;
+use crate::sigma::SigmaWeights;
+
+/// Result of an unscented transform `y = g(x)`, `x ~ N(mean, cov)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transformed<const N: usize, const M: usize> {
+    /// `ȳ = Σ Wᵢᵐ g(𝒳ᵢ)` (through the output manifold's mean hook).
+    pub mean: SVector<f64, M>,
+    /// `P_yy = Σ Wᵢᶜ (𝒴ᵢ ⊖ ȳ)(𝒴ᵢ ⊖ ȳ)ᵀ`.
+    pub cov: SMatrix<f64, M, M>,
+    /// `P_xy = Σ Wᵢᶜ (𝒳ᵢ ⊖ x̄)(𝒴ᵢ ⊖ ȳ)ᵀ`.
+    pub cross_cov: SMatrix<f64, N, M>,
+    /// Whether the input covariance had to be repaired to draw the points.
+    pub repair: Repair,
+}
+
+/// Euclidean space of any dimension: the linear default hooks.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Euclidean;
+impl<const D: usize> Manifold<D> for Euclidean {}
+
+/// The unscented transform of `g` at `N(mean, cov)` with Euclidean input and
+/// output (eqs 14–15 without noise).
+///
+/// # Errors
+///
+/// [`UkfError::NotPositiveDefinite`] / [`UkfError::NonFinite`] for a bad `cov`
+/// (subject to `policy`); [`UkfError::NonFinite`] if `g` returns NaN/∞;
+/// [`UkfError::DimensionMismatch`] if `weights` were computed for a
+/// dimension other than `N`.
+///
+/// # Example
+///
+/// Moments of `y = x²` for `x ~ N(μ, σ²)`: `E y = μ² + σ²`,
+/// `Var y = 4μ²σ² + 2σ⁴`. The symmetric 3-point set with κ = 2 (`n + κ = 3`)
+/// matches the Gaussian kurtosis, so both come out exact.
+///
+/// ```
+/// use nalgebra::{SMatrix, SVector};
+/// use ukf_core::{unscented_transform, CholeskyPolicy, SigmaFamily};
+/// let (mu, s2) = (1.5, 0.25);
+/// let w = SigmaFamily::Julier { kappa: 2.0 }.weights::<3>(1).unwrap();
+/// let t = unscented_transform(
+///     &w,
+///     &SVector::<f64, 1>::new(mu),
+///     &SMatrix::<f64, 1, 1>::new(s2),
+///     CholeskyPolicy::Fail,
+///     |x| SVector::<f64, 1>::new(x[0] * x[0]),
+/// )
+/// .unwrap();
+/// assert!((t.mean[0] - (mu * mu + s2)).abs() < 1e-12);
+/// assert!((t.cov[(0, 0)] - (4.0 * mu * mu * s2 + 2.0 * s2 * s2)).abs() < 1e-12);
+/// ```
+pub fn unscented_transform<const N: usize, const M: usize, const S: usize>(
+    weights: &SigmaWeights<S>,
+    mean: &SVector<f64, N>,
+    cov: &SMatrix<f64, N, N>,
+    policy: CholeskyPolicy,
+    g: impl FnMut(&SVector<f64, N>) -> SVector<f64, M>,
+) -> Result<Transformed<N, M>, UkfError> {
+    unscented_transform_on(weights, mean, cov, policy, &Euclidean, &Euclidean, g)
+}
+
+/// The unscented transform with manifold hooks on the input (`in_space`:
+/// point generation by `add`, deviations by `residual`) and output
+/// (`out_space`: `mean` and `residual`), e.g. for headings.
+///
+/// # Errors
+///
+/// As [`unscented_transform`].
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::{SMatrix, SVector};
+/// use ukf_core::{unscented_transform_on, CholeskyPolicy, Euclidean, SigmaFamily};
+/// let w = SigmaFamily::PAPER.weights::<5>(2).unwrap();
+/// let a = SMatrix::<f64, 2, 2>::new(1.0, 2.0, 0.0, 1.0);
+/// let p = SMatrix::<f64, 2, 2>::new(2.0, 0.3, 0.3, 1.0);
+/// let t = unscented_transform_on(&w, &SVector::zeros(), &p, CholeskyPolicy::Fail,
+///     &Euclidean, &Euclidean, |x| a * x).unwrap();
+/// assert!((t.cov - a * p * a.transpose()).norm() < 1e-12);
+/// ```
+pub fn unscented_transform_on<
+    const N: usize,
+    const M: usize,
+    const S: usize,
+    A: Manifold<N> + ?Sized,
+    B: Manifold<M> + ?Sized,
+>(
+    weights: &SigmaWeights<S>,
+    mean: &SVector<f64, N>,
+    cov: &SMatrix<f64, N, N>,
+    policy: CholeskyPolicy,
+    in_space: &A,
+    out_space: &B,
+    mut g: impl FnMut(&SVector<f64, N>) -> SVector<f64, M>,
+) -> Result<Transformed<N, M>, UkfError> {
+    if weights.dim != N {
+        return Err(UkfError::DimensionMismatch {
+            expected: N,
+            found: weights.dim,
+        });
+    }
+    if mean.iter().any(|v| !v.is_finite()) {
+        return Err(UkfError::NonFinite(Quantity::State));
+    }
+    let f = cholesky(cov, policy, Quantity::StateCovariance)?;
+    let mut pts = SMatrix::<f64, N, S>::zeros();
+    weights.points(mean, &f.l, in_space, &mut pts);
+    let ys = map_points(&pts, weights.count, |x| g(x), Quantity::MeasurementModelOutput)?;
+    let (ym, dy, pyy) = moments(&ys, weights, out_space);
+    let dx = deviations(&pts, mean, weights.count, in_space);
+    let pxy = cross_covariance(&dx, &dy, weights);
+    Ok(Transformed {
+        mean: ym,
+        cov: pyy,
+        cross_cov: pxy,
+        repair: f.repair,
+    })
+}
+
+/// Apply `g` to the first `count` columns, checking every output is finite.
+pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
+    pts: &SMatrix<f64, D, S>,
+    count: usize,
+    mut g: impl FnMut(&SVector<f64, D>) -> SVector<f64, E>,
+    what: Quantity,
+) -> Result<SMatrix<f64, E, S>, UkfError> {
+    let mut out = SMatrix::<f64, E, S>::zeros();
+    for i in 0..count {
+        let y = g(&pts.column(i).into_owned());
+        if y.iter().any(|v| !v.is_finite()) {
+            return Err(UkfError::NonFinite(what));
+        }
+        out.set_column(i, &y);
+    }
+    Ok(out)
+}
+
+/// Deviations `𝒳ᵢ ⊖ x̄` of the first `count` columns.
+pub(crate) fn deviations<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
+    pts: &SMatrix<f64, D, S>,
+    mean: &SVector<f64, D>,
+    count: usize,
+    space: &Sp,
+) -> SMatrix<f64, D, S> {
+    let mut d = SMatrix::<f64, D, S>::zeros();
+    for i in 0..count {
+        d.set_column(i, &space.residual(&pts.column(i).into_owned(), mean));
+    }
+    d
+}
+
+/// Mean, deviations and covariance `Σ Wᶜ d dᵀ` of a propagated point set.
+pub(crate) fn moments<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
+    pts: &SMatrix<f64, D, S>,
+    w: &SigmaWeights<S>,
+    space: &Sp,
+) -> (SVector<f64, D>, SMatrix<f64, D, S>, SMatrix<f64, D, D>) {
+    let mean = space.mean(pts, &w.mean, w.count);
+    let dev = deviations(pts, &mean, w.count, space);
+    let cov = cross_covariance(&dev, &dev, w);
+    (mean, dev, cov)
+}
+
+/// `Σ Wᵢᶜ aᵢ bᵢᵀ` over the first `count` columns.
+pub(crate) fn cross_covariance<const D: usize, const E: usize, const S: usize>(
+    a: &SMatrix<f64, D, S>,
+    b: &SMatrix<f64, E, S>,
+    w: &SigmaWeights<S>,
+) -> SMatrix<f64, D, E> {
+    let mut c = SMatrix::<f64, D, E>::zeros();
+    for i in 0..w.count {
+        c.ger(w.cov[i], &a.column(i), &b.column(i), 1.0);
+    }
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sigma::SigmaFamily;
+    use approx::assert_relative_eq;
+    use nalgebra::{Matrix2x3, Matrix3, Vector3};
+
+    fn families() -> [SigmaFamily; 6] {
+        [
+            SigmaFamily::PAPER,
+            SigmaFamily::MerweScaled {
+                alpha: 1e-3,
+                beta: 2.0,
+                kappa: 0.0,
+            },
+            SigmaFamily::MerweScaled {
+                alpha: 0.5,
+                beta: 2.0,
+                kappa: 1.0,
+            },
+            SigmaFamily::Julier { kappa: 0.0 },
+            SigmaFamily::Simplex,
+            SigmaFamily::SphericalCubature,
+        ]
+    }
+
+    #[test]
+    fn linear_map_is_exact_for_every_family() {
+        let a = Matrix2x3::new(1.0, -2.0, 0.5, 0.3, 1.0, 4.0);
+        let b = nalgebra::Vector2::new(0.7, -1.1);
+        let m = Vector3::new(0.5, -1.0, 2.0);
+        let c = Matrix3::new(1.0, 0.2, 0.1, 0.2, 2.0, -0.3, 0.1, -0.3, 0.5);
+        for fam in families() {
+            let w = fam.weights::<7>(3).unwrap();
+            let t = unscented_transform(&w, &m, &c, CholeskyPolicy::Fail, |x| a * x + b).unwrap();
+            // alpha = 1e-3 puts weights of ~1e6 on both signs, so rounding of
+            // ~1e6 ulps is inherent; every other setting is exact to 1e-12.
+            let tol = if matches!(fam, SigmaFamily::MerweScaled { alpha, .. } if alpha < 0.01) {
+                1e-7
+            } else {
+                1e-12
+            };
+            assert_relative_eq!(t.mean, a * m + b, epsilon = tol);
+            assert_relative_eq!(t.cov, a * c * a.transpose(), epsilon = tol);
+            assert_relative_eq!(t.cross_cov, c * a.transpose(), epsilon = tol);
+        }
+    }
+
+    #[test]
+    fn moments_of_square_closed_form() {
+        // E[x²] = μ² + σ² is matched by every family (second moment).
+        let (mu, s2) = (0.8_f64, 0.3_f64);
+        for fam in families() {
+            let w = fam.weights::<3>(1).unwrap();
+            let t = unscented_transform(
+                &w,
+                &SVector::<f64, 1>::new(mu),
+                &SMatrix::<f64, 1, 1>::new(s2),
+                CholeskyPolicy::Fail,
+                |x| SVector::<f64, 1>::new(x[0] * x[0]),
+            )
+            .unwrap();
+            assert_relative_eq!(t.mean[0], mu * mu + s2, epsilon = 1e-9);
+        }
+        // The variance 4μ²σ² + 2σ⁴ needs the fourth moment 3σ⁴, which the
+        // scaled family with α = 1, κ = 2 (n + λ = 3) and β = 0 reproduces
+        // (β = 2 would add 2σ⁴ to it).
+        let w = SigmaFamily::MerweScaled {
+            alpha: 1.0,
+            beta: 0.0,
+            kappa: 2.0,
+        }
+        .weights::<3>(1)
+        .unwrap();
+        let t = unscented_transform(
+            &w,
+            &SVector::<f64, 1>::new(mu),
+            &SMatrix::<f64, 1, 1>::new(s2),
+            CholeskyPolicy::Fail,
+            |x| SVector::<f64, 1>::new(x[0] * x[0]),
+        )
+        .unwrap();
+        assert_relative_eq!(t.cov[(0, 0)], 4.0 * mu * mu * s2 + 2.0 * s2 * s2, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn rejects_wrong_dimension_and_nan_output() {
+        let w = SigmaFamily::PAPER.weights::<9>(4).unwrap();
+        let r = unscented_transform(
+            &w,
+            &Vector3::zeros(),
+            &Matrix3::identity(),
+            CholeskyPolicy::Fail,
+            |x| *x,
+        );
+        assert!(matches!(r, Err(UkfError::DimensionMismatch { .. })));
+        let w = SigmaFamily::PAPER.weights::<7>(3).unwrap();
+        let r = unscented_transform(&w, &Vector3::zeros(), &Matrix3::identity(), CholeskyPolicy::Fail, |x| {
+            if x[0] > 0.5 { Vector3::repeat(f64::NAN) } else { *x }
+        });
+        assert_eq!(r, Err(UkfError::NonFinite(Quantity::MeasurementModelOutput)));
+    }
+}
