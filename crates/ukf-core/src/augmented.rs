@@ -2,12 +2,12 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{check_psd, check_spd, cholesky, psd_sqrt, symmetrize, Repair};
+use crate::chol::{check_psd, check_spd, lower_factor, psd_sqrt, symmetrize, Repair};
 use crate::error::{Quantity, UkfError};
 use crate::model::{Manifold, NoisyMeasurementModel, NoisyProcessModel};
 use crate::record::{
-    check_dt, check_finite, check_finite_mat, correct, nees, FilterOptions, SigmaRedraw,
-    StepRecord,
+    check_dt, check_finite, check_finite_mat, correct, nees, FilterOptions, Records,
+    SigmaRedraw, StepRecord,
 };
 use crate::sigma::SigmaWeights;
 use crate::transform::{map_points, moments, Euclidean};
@@ -103,7 +103,7 @@ pub struct AugmentedUkf<
     propagated: SMatrix<f64, N, S>,
     noise_v: SMatrix<f64, V, S>,
     fresh: bool,
-    record: StepRecord<N, M>,
+    records: Records<N, M>,
 }
 
 impl<
@@ -185,7 +185,7 @@ impl<
             propagated: SMatrix::zeros(),
             noise_v: SMatrix::zeros(),
             fresh: false,
-            record: StepRecord::new(x0, p0),
+            records: Records::new(x0, p0),
         })
     }
 
@@ -207,7 +207,7 @@ impl<
     }
     /// The record of the most recent predict/update.
     pub fn last_step(&self) -> &StepRecord<N, M> {
-        &self.record
+        self.records.current()
     }
 
     /// Replace `Q`.
@@ -270,9 +270,10 @@ impl<
     ) -> Result<&StepRecord<N, M>, UkfError> {
         check_dt(dt)?;
         check_finite(u, Quantity::Input)?;
-        let factor = cholesky(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
-        let pts = self.augmented_points(&self.x, &factor.l, &self.r_sqrt);
-        let prop = map_points(
+        let (chol_p, repair_p) = lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
+        let pts = self.augmented_points(&self.x, &chol_p, &self.r_sqrt);
+        let mut prop = SMatrix::<f64, N, S>::zeros();
+        map_points(
             &pts,
             self.weights.count,
             |xa| {
@@ -284,25 +285,30 @@ impl<
                 )
             },
             Quantity::ProcessModelOutput,
+            &mut prop,
         )?;
-        let (xm, _dev, spread) = moments(&prop, &self.weights, &self.space);
+        let mut dev = SMatrix::<f64, N, S>::zeros();
+        let (xm, spread) = moments(&prop, &self.weights, &self.space, &mut dev);
         let pm = symmetrize(&spread);
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         check_finite_mat(&pm, Quantity::StateCovariance)?;
-        self.x = xm;
-        self.p = pm;
-        self.propagated = prop;
-        self.noise_v = pts.fixed_rows::<V>(N + W).into_owned();
-        self.fresh = true;
-        let rec = &mut self.record;
+        let rec = self.records.pending();
         rec.prior_mean = xm;
         rec.prior_cov = pm;
         rec.posterior_mean = xm;
         rec.posterior_cov = pm;
         rec.process_noise = if W == N { embed(&self.q) } else { SMatrix::zeros() };
-        rec.predict_repair = factor.repair;
+        rec.predict_repair = repair_p;
+        rec.update_repair = Repair::None;
         rec.measured = false;
-        Ok(&self.record)
+        self.x = xm;
+        self.p = pm;
+        self.noise_v = pts.fixed_rows::<V>(N + W).into_owned();
+        if self.options.redraw == SigmaRedraw::Reuse {
+            self.propagated = prop;
+        }
+        self.fresh = true;
+        Ok(self.records.commit())
     }
 
     /// Measurement update with the filter's `R`.
@@ -337,9 +343,8 @@ impl<
     ) -> Result<&StepRecord<N, M>, UkfError> {
         check_finite(u, Quantity::Input)?;
         let Some(z) = z else {
-            self.record.set_skipped(self.x, self.p);
             self.fresh = false;
-            return Ok(&self.record);
+            return Ok(self.records.skip(self.x, self.p));
         };
         check_finite(z, Quantity::Measurement)?;
         let (r, r_sqrt) = match r {
@@ -358,9 +363,9 @@ impl<
             };
             (self.propagated, v)
         } else {
-            let factor = cholesky(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
-            repair = factor.repair;
-            let a = self.augmented_points(&self.x, &factor.l, &r_sqrt);
+            let (chol_p, repair_p) = lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
+            repair = repair_p;
+            let a = self.augmented_points(&self.x, &chol_p, &r_sqrt);
             (
                 a.fixed_rows::<N>(0).into_owned(),
                 a.fixed_rows::<V>(N + W).into_owned(),
@@ -368,7 +373,8 @@ impl<
         };
         let w = &self.weights;
         let mut i = 0usize;
-        let ys = map_points(
+        let mut ys = SMatrix::<f64, M, S>::zeros();
+        map_points(
             &pts,
             w.count,
             |x| {
@@ -377,8 +383,12 @@ impl<
                 y
             },
             Quantity::MeasurementModelOutput,
+            &mut ys,
         )?;
-        let mut c = correct(
+        let process_noise = self.records.current().process_noise;
+        let predict_repair = self.records.current().predict_repair;
+        let rec = self.records.pending();
+        correct(
             &self.space,
             h,
             &self.x,
@@ -390,18 +400,20 @@ impl<
             &SMatrix::zeros(),
             self.options.cholesky,
             |x| h.measure_with_noise(x, u, &SVector::zeros()),
+            rec,
         )?;
         // The points carry the noise, so `P_yy` includes it; report the spread
         // without it (and R itself) where noise and measurement share a size.
         let r_rec = if V == M { embed(&r) } else { SMatrix::zeros() };
-        c.spread = c.pyy - r_rec;
-        self.record.prior_mean = self.x;
-        self.record.prior_cov = self.p;
-        c.write(&mut self.record, &r_rec, repair);
-        self.x = c.x;
-        self.p = c.p;
+        rec.measurement_spread = rec.innovation_cov - r_rec;
+        rec.measurement_noise = r_rec;
+        rec.process_noise = process_noise;
+        rec.predict_repair = predict_repair;
+        rec.update_repair = repair.or(rec.update_repair);
+        self.x = rec.posterior_mean;
+        self.p = rec.posterior_cov;
         self.fresh = false;
-        Ok(&self.record)
+        Ok(self.records.commit())
     }
 
     /// NEES of the current estimate against `truth` (state residual hook).

@@ -170,43 +170,51 @@ pub struct Factor<const D: usize> {
 impl<const D: usize> Factor<D> {
     /// Solve `A' X = B` for `X` by forward/back substitution.
     pub fn solve<const C: usize>(&self, b: &SMatrix<f64, D, C>) -> SMatrix<f64, D, C> {
-        let y = forward_substitute(&self.l, b);
-        back_substitute_transposed(&self.l, &y)
+        llt_solve(&self.l, b)
     }
 
     /// `ln det A' = 2 Σ ln Lᵢᵢ`.
     pub fn ln_det(&self) -> f64 {
-        let mut s = 0.0;
-        for i in 0..D {
-            s += math::ln(self.l[(i, i)]);
-        }
-        2.0 * s
+        llt_ln_det(&self.l)
     }
 }
 
 /// Plain lower Cholesky of a symmetric matrix, `None` unless every pivot is
-/// strictly positive and finite. Reads only the lower triangle.
+/// strictly positive and finite. Reads only the lower triangle. Works on the
+/// column-major slices so the inner loops are contiguous dot products.
+#[inline]
 fn plain_cholesky<const D: usize>(a: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>> {
     let mut l = SMatrix::<f64, D, D>::zeros();
+    let src = a.as_slice();
+    // Row-major scratch of L so that row j is contiguous for the dot products.
+    let ls = l.as_mut_slice();
     for j in 0..D {
-        let mut d = a[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
+        // L is stored transposed in `ls` during the loop: ls[j*D + k] = L[j][k].
+        let row_j = &mut ls[j * D..(j + 1) * D];
+        let mut d = src[j * D + j];
+        for v in &row_j[..j] {
+            d -= v * v;
         }
         if !(d > 0.0 && d.is_finite()) {
             return None;
         }
         let ljj = math::sqrt(d);
-        l[(j, j)] = ljj;
+        row_j[j] = ljj;
         for i in (j + 1)..D {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
+            // L[i][j] = (A[i][j] - Σ_k L[i][k] L[j][k]) / L[j][j]; row i not
+            // yet finished, so accumulate into it in place.
+            let (head, tail) = ls.split_at_mut(i * D);
+            let row_j = &head[j * D..j * D + j];
+            let row_i = &mut tail[..D];
+            let mut s = src[j * D + i];
+            for (x, y) in row_i[..j].iter().zip(row_j) {
+                s -= x * y;
             }
-            l[(i, j)] = s / ljj;
+            row_i[j] = s / ljj;
         }
     }
-    Some(l)
+    // `ls` holds Lᵀ in column-major order, i.e. L row-major: transpose back.
+    Some(l.transpose())
 }
 
 /// Factorise `a = L Lᵀ` under `policy`. `what` names the matrix in errors.
@@ -230,15 +238,38 @@ pub fn cholesky<const D: usize>(
     policy: CholeskyPolicy,
     what: Quantity,
 ) -> Result<Factor<D>, UkfError> {
+    let mut matrix = *a;
+    let (l, repair) = factor_repairing(&mut matrix, policy, what)?;
+    Ok(Factor { l, matrix, repair })
+}
+
+/// The filters' fast path: the lower factor and the repair, without a copy
+/// of the (possibly repaired) matrix.
+#[inline]
+pub(crate) fn lower_factor<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    policy: CholeskyPolicy,
+    what: Quantity,
+) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
+    if let Some(l) = plain_cholesky(a) {
+        return Ok((l, Repair::None));
+    }
+    let mut m = *a;
+    factor_repairing(&mut m, policy, what)
+}
+
+/// Factorise `a` under `policy`; when a repair is applied, `a` is replaced
+/// by the repaired matrix (the one `L Lᵀ` equals).
+pub(crate) fn factor_repairing<const D: usize>(
+    a: &mut SMatrix<f64, D, D>,
+    policy: CholeskyPolicy,
+    what: Quantity,
+) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
+    if let Some(l) = plain_cholesky(a) {
+        return Ok((l, Repair::None));
+    }
     if a.iter().any(|v| !v.is_finite()) {
         return Err(UkfError::NonFinite(what));
-    }
-    if let Some(l) = plain_cholesky(a) {
-        return Ok(Factor {
-            l,
-            matrix: *a,
-            repair: Repair::None,
-        });
     }
     match policy {
         CholeskyPolicy::Fail => Err(UkfError::NotPositiveDefinite(what)),
@@ -263,11 +294,8 @@ pub fn cholesky<const D: usize>(
                     m[(i, i)] += eps;
                 }
                 if let Some(l) = plain_cholesky(&m) {
-                    return Ok(Factor {
-                        l,
-                        matrix: m,
-                        repair: Repair::Jitter { added: eps },
-                    });
+                    *a = m;
+                    return Ok((l, Repair::Jitter { added: eps }));
                 }
                 eps *= growth;
             }
@@ -276,15 +304,33 @@ pub fn cholesky<const D: usize>(
         CholeskyPolicy::NearestSpd { min_ratio } => {
             let m = nearest_spd(a, min_ratio);
             match plain_cholesky(&m) {
-                Some(l) => Ok(Factor {
-                    l,
-                    matrix: m,
-                    repair: Repair::NearestSpd,
-                }),
+                Some(l) => {
+                    *a = m;
+                    Ok((l, Repair::NearestSpd))
+                }
                 None => Err(UkfError::NotPositiveDefinite(what)),
             }
         }
     }
+}
+
+/// Solve `(L Lᵀ) X = B`.
+#[inline]
+pub(crate) fn llt_solve<const D: usize, const C: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: &SMatrix<f64, D, C>,
+) -> SMatrix<f64, D, C> {
+    back_substitute_transposed(l, &forward_substitute(l, b))
+}
+
+/// `ln det(L Lᵀ) = 2 Σ ln Lᵢᵢ`.
+#[inline]
+pub(crate) fn llt_ln_det<const D: usize>(l: &SMatrix<f64, D, D>) -> f64 {
+    let mut s = 0.0;
+    for i in 0..D {
+        s += math::ln(l[(i, i)]);
+    }
+    2.0 * s
 }
 
 /// `(A + Aᵀ) / 2`.
@@ -535,12 +581,14 @@ pub fn chol_downdate<const D: usize>(l: &mut SMatrix<f64, D, D>, v: &SVector<f64
             return false;
         }
         let r = math::sqrt(r2);
-        let c = r / lkk;
-        let s = xk / lkk;
+        let inv_lkk = 1.0 / lkk;
+        let c = r * inv_lkk;
+        let s = xk * inv_lkk;
+        let inv_c = lkk / r;
         out[(k, k)] = r;
         for i in (k + 1)..D {
             let lik = out[(i, k)];
-            let li = (lik - s * x[i]) / c;
+            let li = (lik - s * x[i]) * inv_c;
             out[(i, k)] = li;
             x[i] = c * x[i] - s * li;
         }
@@ -550,36 +598,45 @@ pub fn chol_downdate<const D: usize>(l: &mut SMatrix<f64, D, D>, v: &SVector<f64
 }
 
 /// Solve `L Y = B` for lower-triangular `L`.
+#[inline]
 pub(crate) fn forward_substitute<const D: usize, const C: usize>(
     l: &SMatrix<f64, D, D>,
     b: &SMatrix<f64, D, C>,
 ) -> SMatrix<f64, D, C> {
     let mut y = *b;
+    let lt = l.transpose();
+    let ls = lt.as_slice(); // row i of L is contiguous: ls[i*D .. i*D + D]
     for c in 0..C {
+        let col = &mut y.as_mut_slice()[c * D..(c + 1) * D];
         for i in 0..D {
-            let mut s = y[(i, c)];
-            for k in 0..i {
-                s -= l[(i, k)] * y[(k, c)];
+            let row = &ls[i * D..i * D + i];
+            let mut s = col[i];
+            for (lv, yv) in row.iter().zip(&col[..i]) {
+                s -= lv * yv;
             }
-            y[(i, c)] = s / l[(i, i)];
+            col[i] = s / ls[i * D + i];
         }
     }
     y
 }
 
 /// Solve `Lᵀ X = Y` for lower-triangular `L`.
+#[inline]
 pub(crate) fn back_substitute_transposed<const D: usize, const C: usize>(
     l: &SMatrix<f64, D, D>,
     y: &SMatrix<f64, D, C>,
 ) -> SMatrix<f64, D, C> {
     let mut x = *y;
+    let ls = l.as_slice(); // column i of L is contiguous: ls[i*D .. i*D + D]
     for c in 0..C {
+        let col = &mut x.as_mut_slice()[c * D..(c + 1) * D];
         for i in (0..D).rev() {
-            let mut s = x[(i, c)];
+            let lc = &ls[i * D..(i + 1) * D];
+            let mut s = col[i];
             for k in (i + 1)..D {
-                s -= l[(k, i)] * x[(k, c)];
+                s -= lc[k] * col[k];
             }
-            x[(i, c)] = s / l[(i, i)];
+            col[i] = s / lc[i];
         }
     }
     x

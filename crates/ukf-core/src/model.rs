@@ -230,6 +230,7 @@ impl<const N: usize, const M: usize, const U: usize, T: MeasurementModel<N, M, U
 /// let w = SVector::<f64, 3>::new(0.5, 0.5, 0.0);
 /// assert_eq!(ukf_core::linear_mean(&p, &w, 3)[0], 1.5);
 /// ```
+#[inline]
 pub fn linear_mean<const D: usize, const S: usize>(
     points: &SMatrix<f64, D, S>,
     weights: &SVector<f64, S>,
@@ -251,6 +252,7 @@ pub fn linear_mean<const D: usize, const S: usize>(
 /// assert!((ukf_core::wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
 /// assert_eq!(ukf_core::wrap_angle(0.25), 0.25);
 /// ```
+#[inline]
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = 2.0 * core::f64::consts::PI;
     if (-core::f64::consts::PI..core::f64::consts::PI).contains(&a) {
@@ -277,6 +279,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// assert!((d[1] - (6.0 - 2.0 * core::f64::consts::PI)).abs() < 1e-12);
 /// assert_eq!(d[0], 0.5);
 /// ```
+#[inline]
 pub fn residual_with_angles<const D: usize>(
     a: &SVector<f64, D>,
     b: &SVector<f64, D>,
@@ -311,6 +314,7 @@ pub fn residual_with_angles<const D: usize>(
 /// let m = ukf_core::mean_with_angles(&p, &w, 3, &[0]);
 /// assert!((m[0] - (PI - 0.05)).abs() < 1e-12);
 /// ```
+#[inline]
 pub fn mean_with_angles<const D: usize, const S: usize>(
     points: &SMatrix<f64, D, S>,
     weights: &SVector<f64, S>,

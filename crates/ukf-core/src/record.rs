@@ -2,12 +2,11 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{cholesky, symmetrize, CholeskyPolicy, Factor, Repair};
+use crate::chol::{cholesky, factor_repairing, llt_ln_det, llt_solve, symmetrize, CholeskyPolicy, Repair};
 use crate::model::Manifold;
 use crate::sigma::SigmaWeights;
 use crate::transform::{cross_covariance, deviations, moments};
 use crate::error::{Quantity, UkfError};
-use crate::math;
 
 /// Options shared by all filters.
 ///
@@ -136,10 +135,10 @@ impl<const N: usize, const M: usize> StepRecord<N, M> {
 }
 
 /// NIS and log-likelihood from the innovation and a factor of `P_yy`.
-pub(crate) fn nis_and_loglik<const M: usize>(nu: &SVector<f64, M>, pyy: &Factor<M>) -> (f64, f64) {
-    let y = crate::chol::forward_substitute(&pyy.l, nu);
+pub(crate) fn nis_and_loglik<const M: usize>(nu: &SVector<f64, M>, l: &SMatrix<f64, M, M>) -> (f64, f64) {
+    let y = crate::chol::forward_substitute(l, nu);
     let nis = y.norm_squared();
-    let ll = -0.5 * (nis + (M as f64) * math::ln(2.0 * core::f64::consts::PI) + pyy.ln_det());
+    let ll = -0.5 * (nis + (M as f64) * LN_2PI + llt_ln_det(l));
     (nis, ll)
 }
 
@@ -199,47 +198,47 @@ pub(crate) fn check_finite_mat<const R: usize, const C: usize>(
     }
 }
 
-/// The outcome of a sigma-point measurement correction (eq 18), computed
-/// without touching the filter so that a failure leaves it unchanged.
-pub(crate) struct Correction<const N: usize, const M: usize> {
-    pub x: SVector<f64, N>,
-    pub p: SMatrix<f64, N, N>,
-    pub ym: SVector<f64, M>,
-    pub nu: SVector<f64, M>,
-    pub residual: SVector<f64, M>,
-    pub spread: SMatrix<f64, M, M>,
-    pub pyy: SMatrix<f64, M, M>,
-    pub pxy: SMatrix<f64, N, M>,
-    pub gain: SMatrix<f64, N, M>,
-    pub nis: f64,
-    pub ll: f64,
-    pub repair: Repair,
+/// Two step records, one current and one being written: a step fills the
+/// pending one and flips only on success, so a failed step leaves the
+/// current record (and the filter) untouched without copying records.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Records<const N: usize, const M: usize> {
+    slots: [StepRecord<N, M>; 2],
+    cur: usize,
 }
 
-impl<const N: usize, const M: usize> Correction<N, M> {
-    /// Copy into a record (prior fields are the caller's).
-    pub(crate) fn write(&self, rec: &mut StepRecord<N, M>, r: &SMatrix<f64, M, M>, extra: Repair) {
-        rec.posterior_mean = self.x;
-        rec.posterior_cov = self.p;
-        rec.predicted_measurement = self.ym;
-        rec.innovation = self.nu;
-        rec.residual = self.residual;
-        rec.measurement_spread = self.spread;
-        rec.innovation_cov = self.pyy;
-        rec.cross_cov = self.pxy;
-        rec.gain = self.gain;
-        rec.measurement_noise = *r;
-        rec.nis = self.nis;
-        rec.log_likelihood = self.ll;
-        rec.measured = true;
-        rec.update_repair = extra.or(self.repair);
+impl<const N: usize, const M: usize> Records<N, M> {
+    pub(crate) fn new(x: SVector<f64, N>, p: SMatrix<f64, N, N>) -> Self {
+        let r = StepRecord::new(x, p);
+        Self { slots: [r, r], cur: 0 }
+    }
+    pub(crate) fn current(&self) -> &StepRecord<N, M> {
+        &self.slots[self.cur]
+    }
+    pub(crate) fn pending(&mut self) -> &mut StepRecord<N, M> {
+        &mut self.slots[1 - self.cur]
+    }
+    /// Make the pending record current.
+    pub(crate) fn commit(&mut self) -> &StepRecord<N, M> {
+        self.cur = 1 - self.cur;
+        &self.slots[self.cur]
+    }
+    /// A skipped update: the pending record is the current one, marked unmeasured.
+    pub(crate) fn skip(&mut self, x: SVector<f64, N>, p: SMatrix<f64, N, N>) -> &StepRecord<N, M> {
+        let cur = self.slots[self.cur];
+        let pend = self.pending();
+        *pend = cur;
+        pend.set_skipped(x, p);
+        self.commit()
     }
 }
 
-/// Sigma-point correction shared by the additive and augmented filters:
+/// Sigma-point correction shared by the additive and augmented filters,
+/// written into `rec` (the pending record):
 /// `P_yy = Σ Wᶜ dz dzᵀ + add_noise`, `P_xy = Σ Wᶜ dx dzᵀ`, `K = P_xy P_yy⁻¹`,
 /// `x⁺ = x⁻ ⊕ K (z ⊖ ŷ)`, `P⁺ = P⁻ − K P_yy Kᵀ`; `h_at` evaluates `h` at the
-/// posterior mean for the residual.
+/// posterior mean for the residual. Prior fields and the noise fields are
+/// the caller's.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
     space: &X,
@@ -253,37 +252,53 @@ pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
     add_noise: &SMatrix<f64, M, M>,
     policy: CholeskyPolicy,
     h_at: impl FnOnce(&SVector<f64, N>) -> SVector<f64, M>,
-) -> Result<Correction<N, M>, UkfError>
+    rec: &mut StepRecord<N, M>,
+) -> Result<(), UkfError>
 where
     X: Manifold<N> + ?Sized,
     Z: Manifold<M> + ?Sized,
 {
-    let (ym, dy, spread) = moments(ys, w, zspace);
-    let dx = deviations(pts, x, w.count, space);
+    let mut dy = SMatrix::<f64, M, S>::zeros();
+    let (ym, spread) = moments(ys, w, zspace, &mut dy);
+    let mut dx = SMatrix::<f64, N, S>::zeros();
+    deviations(pts, x, w.count, space, &mut dx);
     let pxy = cross_covariance(&dx, &dy, w);
-    let pyy = symmetrize(&(spread + add_noise));
-    let fy = cholesky(&pyy, policy, Quantity::InnovationCovariance)?;
-    let gain = fy.solve(&pxy.transpose()).transpose();
+    let mut pyy = symmetrize(&(spread + add_noise));
+    let (ly, repair) = factor_repairing(&mut pyy, policy, Quantity::InnovationCovariance)?;
+    let gain = llt_solve(&ly, &pxy.transpose()).transpose();
     let nu = zspace.residual(z, &ym);
     let xp = space.add(x, &(gain * nu));
-    let pp = symmetrize(&(p - gain * fy.matrix * gain.transpose()));
+    let pp = symmetrize(&(p - gain * pyy * gain.transpose()));
     check_finite(&xp, Quantity::State)?;
     check_finite_mat(&pp, Quantity::StateCovariance)?;
     let zp = h_at(&xp);
     check_finite(&zp, Quantity::MeasurementModelOutput)?;
-    let (nis, ll) = nis_and_loglik(&nu, &fy);
-    Ok(Correction {
-        x: xp,
-        p: pp,
-        ym,
-        nu,
-        residual: zspace.residual(z, &zp),
-        spread,
-        pyy: fy.matrix,
-        pxy,
-        gain,
-        nis,
-        ll,
-        repair: fy.repair,
-    })
+    let (nis, ll) = nis_and_loglik(&nu, &ly);
+    rec.prior_mean = *x;
+    rec.prior_cov = *p;
+    rec.posterior_mean = xp;
+    rec.posterior_cov = pp;
+    rec.predicted_measurement = ym;
+    rec.innovation = nu;
+    rec.residual = zspace.residual(z, &zp);
+    rec.measurement_spread = spread;
+    rec.innovation_cov = pyy;
+    rec.cross_cov = pxy;
+    rec.gain = gain;
+    rec.nis = nis;
+    rec.log_likelihood = ll;
+    rec.measured = true;
+    rec.update_repair = repair;
+    Ok(())
+}
+
+/// `ln(2π)`.
+pub(crate) const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn ln_2pi_constant() {
+        assert!((super::LN_2PI - (2.0 * core::f64::consts::PI).ln()).abs() < 1e-15);
+    }
 }

@@ -259,7 +259,7 @@ impl<const S: usize> SigmaWeights<S> {
     /// of `out`, using the manifold's `add` hook: `𝒳ᵢ = x ⊕ γ Lᵢ` (eq 14).
     ///
     /// `sqrt_cov` is any square root `L` with `P = L Lᵀ` (the filters pass the
-    /// lower Cholesky factor). Slots past `count` are zeroed.
+    /// lower Cholesky factor). Slots past `count` are left untouched.
     ///
     /// # Example
     ///
@@ -280,7 +280,6 @@ impl<const S: usize> SigmaWeights<S> {
         space: &Sp,
         out: &mut SMatrix<f64, D, S>,
     ) {
-        out.fill(0.0);
         let n = self.dim.min(D);
         match self.family {
             SigmaFamily::MerweScaled { .. } | SigmaFamily::Julier { .. } => {

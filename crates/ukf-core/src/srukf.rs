@@ -3,12 +3,12 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{
-    back_substitute_transposed, check_psd, check_spd, chol_downdate, chol_update, cholesky,
+    back_substitute_transposed, check_psd, check_spd, chol_downdate, cholesky,
     forward_substitute, psd_sqrt, Repair,
 };
 use crate::error::{Quantity, UkfError};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
-use crate::record::{check_dt, check_finite, nees, FilterOptions, SigmaRedraw, StepRecord};
+use crate::record::{check_dt, check_finite, nees, FilterOptions, Records, SigmaRedraw, StepRecord};
 use crate::sigma::SigmaWeights;
 use crate::transform::{cross_covariance, deviations, map_points, Euclidean};
 use crate::math;
@@ -18,10 +18,10 @@ use crate::math;
 /// by construction and the per-step Cholesky of `P` disappears.
 ///
 /// Prediction: `S⁻ = qr([√W₁ᶜ(𝒳*₁:₂ₙ − x⁻), √Q])` followed by
-/// `cholupdate(S⁻, 𝒳*₀ − x⁻, W₀ᶜ)` (a downdate when `W₀ᶜ < 0`). The QR is
-/// computed row by row with Givens rotations ([`chol_update`]), which is
-/// exactly the triangularisation of the compound matrix without a buffer of
-/// dynamic width. Update: `S_y` likewise from `√R`,
+/// `cholupdate(S⁻, 𝒳*₀ − x⁻, W₀ᶜ)`. The QR is a Householder QR of the
+/// compound matrix held as two fixed-size blocks; when `W₀ᶜ ≥ 0` (the paper's
+/// setting) the centre point joins the QR and only a negative `W₀ᶜ` needs a
+/// rank-1 downdate ([`chol_downdate`](crate::chol_downdate)). Update: `S_y` likewise from `√R`,
 /// `K = (P_xy / S_yᵀ) / S_y`, and `S⁺ = cholupdate(S⁻, K S_y, −1)` (one
 /// downdate per column of `K S_y`).
 ///
@@ -71,7 +71,7 @@ pub struct SquareRootUkf<const N: usize, const M: usize, const U: usize, const S
     weights: SigmaWeights<S>,
     propagated: SMatrix<f64, N, S>,
     fresh: bool,
-    record: StepRecord<N, M>,
+    records: Records<N, M>,
 }
 
 impl<const N: usize, const M: usize, const U: usize, const S: usize>
@@ -93,30 +93,137 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize>
     }
 }
 
-/// Build a lower-triangular `T` with `T Tᵀ = B Bᵀ + Σ wᵢ dᵢ dᵢᵀ` from any
-/// square root `B` and weighted deviations (QR by Givens rows; negative
-/// weights are applied last, as downdates).
+/// Lower-triangular `T` with `T Tᵀ = Aᵀᵀ Aᵀ + B Bᵀ`, i.e. `T = Rᵀ` where
+/// `R` is the triangular factor of `qr([Bᵀ; Aᵀ])` (van der Merwe & Wan's
+/// `qr([√W(𝒳 − x̄), √Q]ᵀ)`), by Householder reflections on the columns of
+/// the stacked matrix. The stack is held as two fixed-size blocks because its
+/// height `D + count` is not a const; only the first `count` rows of `at` are
+/// used, and `at` is overwritten.
+fn qr_lower<const D: usize, const S: usize>(
+    at: &mut SMatrix<f64, S, D>,
+    count: usize,
+    b: &SMatrix<f64, D, D>,
+) -> SMatrix<f64, D, D> {
+    let mut bt = b.transpose();
+    let count = count.min(S);
+    for k in 0..D {
+        // Householder vector from column k, rows k.. of Bᵀ and all of Aᵀ.
+        let (x0, sq) = {
+            let bc = &bt.as_slice()[k * D..(k + 1) * D];
+            let ac = &at.as_slice()[k * S..k * S + count];
+            let mut sq = 0.0;
+            for v in &bc[k..] {
+                sq += v * v;
+            }
+            for v in ac {
+                sq += v * v;
+            }
+            (bc[k], sq)
+        };
+        if sq == 0.0 {
+            continue;
+        }
+        let norm = math::sqrt(sq);
+        let alpha = if x0 >= 0.0 { -norm } else { norm };
+        let v0 = x0 - alpha;
+        let beta = sq - x0 * x0 + v0 * v0;
+        if beta == 0.0 {
+            continue;
+        }
+        let mut vb = SVector::<f64, D>::zeros();
+        vb.as_mut_slice()[k..].copy_from_slice(&bt.as_slice()[k * D + k..(k + 1) * D]);
+        vb[k] = v0;
+        let mut va = SVector::<f64, S>::zeros();
+        va.as_mut_slice()[..count].copy_from_slice(&at.as_slice()[k * S..k * S + count]);
+        let scale = 2.0 / beta;
+        for r in k..D {
+            let bc = &mut bt.as_mut_slice()[r * D..(r + 1) * D];
+            let ac = &mut at.as_mut_slice()[r * S..r * S + count];
+            let mut s = 0.0;
+            for (x, v) in bc[k..].iter().zip(&vb.as_slice()[k..]) {
+                s += x * v;
+            }
+            for (x, v) in ac.iter().zip(&va.as_slice()[..count]) {
+                s += x * v;
+            }
+            let f = scale * s;
+            for (x, v) in bc[k..].iter_mut().zip(&vb.as_slice()[k..]) {
+                *x -= f * v;
+            }
+            for (x, v) in ac.iter_mut().zip(&va.as_slice()[..count]) {
+                *x -= f * v;
+            }
+        }
+        // Positive diagonal: flip row k of R (final from here on).
+        if bt[(k, k)] < 0.0 {
+            for r in k..D {
+                bt[(k, r)] = -bt[(k, r)];
+            }
+        }
+    }
+    // T = Rᵀ; clear the rounding-level strictly lower part of R.
+    let mut t = bt.transpose();
+    for j in 1..D {
+        for i in 0..j {
+            t[(i, j)] = 0.0;
+        }
+    }
+    t
+}
+
+/// Lower-triangular `T` with `T Tᵀ = B Bᵀ + Σ Wᵢᶜ dᵢ dᵢᵀ`: one QR over the
+/// non-negative weights, then a rank-1 downdate per negative weight (e.g. a
+/// negative `W₀ᶜ`).
 fn triangular_sqrt<const D: usize, const S: usize>(
     base: &SMatrix<f64, D, D>,
     dev: &SMatrix<f64, D, S>,
     w: &SigmaWeights<S>,
     what: Quantity,
 ) -> Result<SMatrix<f64, D, D>, UkfError> {
-    let mut t = SMatrix::<f64, D, D>::zeros();
-    for j in 0..D {
-        chol_update(&mut t, &base.column(j).into_owned());
-    }
+    let mut at = SMatrix::<f64, S, D>::zeros();
     for i in 0..w.count {
         if w.cov[i] > 0.0 {
-            chol_update(&mut t, &(dev.column(i) * math::sqrt(w.cov[i])));
+            let c = math::sqrt(w.cov[i]);
+            for k in 0..D {
+                at[(i, k)] = dev[(k, i)] * c;
+            }
         }
     }
+    let mut t = qr_lower(&mut at, w.count, base);
     for i in 0..w.count {
         if w.cov[i] < 0.0 && !chol_downdate(&mut t, &(dev.column(i) * math::sqrt(-w.cov[i]))) {
             return Err(UkfError::NotPositiveDefinite(what));
         }
     }
     Ok(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use nalgebra::{Matrix3, Matrix3x4};
+
+    #[test]
+    fn qr_matches_the_gram_matrix() {
+        let a = Matrix3x4::new(1.0, -2.0, 0.5, 0.0, 0.3, 1.0, 4.0, 2.0, -1.0, 0.2, 0.1, 3.0);
+        let a0 = a;
+        let b = Matrix3::new(0.5, 0.1, 0.0, 2.0, -0.3, 0.0, 0.0, 1.0, 0.7);
+        let mut at = a.transpose();
+        let t = qr_lower(&mut at, 4, &b);
+        assert_relative_eq!(t * t.transpose(), a0 * a0.transpose() + b * b.transpose(), epsilon = 1e-12);
+        for i in 0..3 {
+            assert!(t[(i, i)] > 0.0);
+            for j in (i + 1)..3 {
+                assert_eq!(t[(i, j)], 0.0);
+            }
+        }
+        // Only `count` rows of Aᵀ are used.
+        let mut at = a0.transpose();
+        let t = qr_lower(&mut at, 2, &b);
+        let a2 = a0.fixed_columns::<2>(0).into_owned();
+        assert_relative_eq!(t * t.transpose(), a2 * a2.transpose() + b * b.transpose(), epsilon = 1e-12);
+    }
 }
 
 impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold<N>>
@@ -155,7 +262,7 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
             weights,
             propagated: SMatrix::zeros(),
             fresh: false,
-            record: StepRecord::new(x0, p0),
+            records: Records::new(x0, p0),
         })
     }
 
@@ -181,7 +288,7 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
     }
     /// The record of the most recent predict/update.
     pub fn last_step(&self) -> &StepRecord<N, M> {
-        &self.record
+        self.records.current()
     }
 
     /// Replace `Q`.
@@ -234,10 +341,12 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         let w = &self.weights;
         let mut pts = SMatrix::<f64, N, S>::zeros();
         w.points(&self.x, &self.s, &self.space, &mut pts);
-        let prop = map_points(&pts, w.count, |x| f.transition(x, u, dt), Quantity::ProcessModelOutput)?;
+        let mut prop = SMatrix::<f64, N, S>::zeros();
+        map_points(&pts, w.count, |x| f.transition(x, u, dt), Quantity::ProcessModelOutput, &mut prop)?;
         let xm = self.space.mean(&prop, &w.mean, w.count);
         check_finite(&xm, Quantity::ProcessModelOutput)?;
-        let dev = deviations(&prop, &xm, w.count, &self.space);
+        let mut dev = SMatrix::<f64, N, S>::zeros();
+        deviations(&prop, &xm, w.count, &self.space, &mut dev);
         let (sm, repair) = match triangular_sqrt(&self.q_sqrt, &dev, w, Quantity::SqrtCovariance) {
             Ok(t) => (t, Repair::None),
             Err(e) => {
@@ -250,20 +359,23 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         if sm.iter().any(|v| !v.is_finite()) {
             return Err(UkfError::NonFinite(Quantity::SqrtCovariance));
         }
-        self.x = xm;
-        self.s = sm;
-        self.propagated = prop;
-        self.fresh = true;
         let pm = sm * sm.transpose();
-        let rec = &mut self.record;
+        let rec = self.records.pending();
         rec.prior_mean = xm;
         rec.prior_cov = pm;
         rec.posterior_mean = xm;
         rec.posterior_cov = pm;
         rec.process_noise = self.q;
         rec.predict_repair = repair;
+        rec.update_repair = Repair::None;
         rec.measured = false;
-        Ok(&self.record)
+        self.x = xm;
+        self.s = sm;
+        if self.options.redraw == SigmaRedraw::Reuse {
+            self.propagated = prop;
+        }
+        self.fresh = true;
+        Ok(self.records.commit())
     }
 
     /// Measurement update with the filter's `R`.
@@ -297,9 +409,8 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         check_finite(u, Quantity::Input)?;
         let Some(z) = z else {
             let p = self.covariance();
-            self.record.set_skipped(self.x, p);
             self.fresh = false;
-            return Ok(&self.record);
+            return Ok(self.records.skip(self.x, p));
         };
         check_finite(z, Quantity::Measurement)?;
         let (r, r_sqrt) = match r {
@@ -307,17 +418,20 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
             None => (self.r, self.r_sqrt),
         };
         let w = &self.weights;
+        let mut drawn = SMatrix::<f64, N, S>::zeros();
         let pts = if self.fresh && self.options.redraw == SigmaRedraw::Reuse {
-            self.propagated
+            &self.propagated
         } else {
-            let mut pts = SMatrix::<f64, N, S>::zeros();
-            w.points(&self.x, &self.s, &self.space, &mut pts);
-            pts
+            w.points(&self.x, &self.s, &self.space, &mut drawn);
+            &drawn
         };
-        let ys = map_points(&pts, w.count, |x| h.measure(x, u), Quantity::MeasurementModelOutput)?;
+        let mut ys = SMatrix::<f64, M, S>::zeros();
+        map_points(pts, w.count, |x| h.measure(x, u), Quantity::MeasurementModelOutput, &mut ys)?;
         let ym = h.mean(&ys, &w.mean, w.count);
-        let dy = deviations(&ys, &ym, w.count, h);
-        let dx = deviations(&pts, &self.x, w.count, &self.space);
+        let mut dy = SMatrix::<f64, M, S>::zeros();
+        deviations(&ys, &ym, w.count, h, &mut dy);
+        let mut dx = SMatrix::<f64, N, S>::zeros();
+        deviations(pts, &self.x, w.count, &self.space, &mut dx);
         let pxy = cross_covariance(&dx, &dy, w);
         let mut repair = Repair::None;
         let sy = match triangular_sqrt(&r_sqrt, &dy, w, Quantity::InnovationCovariance) {
@@ -370,10 +484,14 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         for i in 0..M {
             ln_det += 2.0 * math::ln(sy[(i, i)].abs());
         }
-        let ll = -0.5 * (nis + (M as f64) * math::ln(2.0 * core::f64::consts::PI) + ln_det);
+        let ll = -0.5 * (nis + (M as f64) * crate::record::LN_2PI + ln_det);
         let pyy = sy * sy.transpose();
         let prior_cov = self.s * self.s.transpose();
-        let rec = &mut self.record;
+        let process_noise = self.records.current().process_noise;
+        let predict_repair = self.records.current().predict_repair;
+        let rec = self.records.pending();
+        rec.process_noise = process_noise;
+        rec.predict_repair = predict_repair;
         rec.prior_mean = self.x;
         rec.prior_cov = prior_cov;
         rec.posterior_mean = xp;
@@ -393,7 +511,7 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         self.x = xp;
         self.s = sp;
         self.fresh = false;
-        Ok(&self.record)
+        Ok(self.records.commit())
     }
 
     /// NEES of the current estimate against `truth`.

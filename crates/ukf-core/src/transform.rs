@@ -115,9 +115,12 @@ pub fn unscented_transform_on<
     let f = cholesky(cov, policy, Quantity::StateCovariance)?;
     let mut pts = SMatrix::<f64, N, S>::zeros();
     weights.points(mean, &f.l, in_space, &mut pts);
-    let ys = map_points(&pts, weights.count, |x| g(x), Quantity::MeasurementModelOutput)?;
-    let (ym, dy, pyy) = moments(&ys, weights, out_space);
-    let dx = deviations(&pts, mean, weights.count, in_space);
+    let mut ys = SMatrix::<f64, M, S>::zeros();
+    map_points(&pts, weights.count, |x| g(x), Quantity::MeasurementModelOutput, &mut ys)?;
+    let mut dy = SMatrix::<f64, M, S>::zeros();
+    let (ym, pyy) = moments(&ys, weights, out_space, &mut dy);
+    let mut dx = SMatrix::<f64, N, S>::zeros();
+    deviations(&pts, mean, weights.count, in_space, &mut dx);
     let pxy = cross_covariance(&dx, &dy, weights);
     Ok(Transformed {
         mean: ym,
@@ -127,14 +130,15 @@ pub fn unscented_transform_on<
     })
 }
 
-/// Apply `g` to the first `count` columns, checking every output is finite.
+/// Apply `g` to the first `count` columns into `out`, checking every output
+/// is finite (columns past `count` are left as they are).
 pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
     pts: &SMatrix<f64, D, S>,
     count: usize,
     mut g: impl FnMut(&SVector<f64, D>) -> SVector<f64, E>,
     what: Quantity,
-) -> Result<SMatrix<f64, E, S>, UkfError> {
-    let mut out = SMatrix::<f64, E, S>::zeros();
+    out: &mut SMatrix<f64, E, S>,
+) -> Result<(), UkfError> {
     for i in 0..count {
         let y = g(&pts.column(i).into_owned());
         if y.iter().any(|v| !v.is_finite()) {
@@ -142,36 +146,40 @@ pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
         }
         out.set_column(i, &y);
     }
-    Ok(out)
+    Ok(())
 }
 
-/// Deviations `𝒳ᵢ ⊖ x̄` of the first `count` columns.
+/// Deviations `𝒳ᵢ ⊖ x̄` of the first `count` columns, into `out`.
+#[inline]
 pub(crate) fn deviations<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
     pts: &SMatrix<f64, D, S>,
     mean: &SVector<f64, D>,
     count: usize,
     space: &Sp,
-) -> SMatrix<f64, D, S> {
-    let mut d = SMatrix::<f64, D, S>::zeros();
+    out: &mut SMatrix<f64, D, S>,
+) {
     for i in 0..count {
-        d.set_column(i, &space.residual(&pts.column(i).into_owned(), mean));
+        out.set_column(i, &space.residual(&pts.column(i).into_owned(), mean));
     }
-    d
 }
 
-/// Mean, deviations and covariance `Σ Wᶜ d dᵀ` of a propagated point set.
+/// Mean and covariance `Σ Wᶜ d dᵀ` of a point set; the deviations `d` go
+/// into `dev`.
+#[inline]
 pub(crate) fn moments<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
     pts: &SMatrix<f64, D, S>,
     w: &SigmaWeights<S>,
     space: &Sp,
-) -> (SVector<f64, D>, SMatrix<f64, D, S>, SMatrix<f64, D, D>) {
+    dev: &mut SMatrix<f64, D, S>,
+) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
     let mean = space.mean(pts, &w.mean, w.count);
-    let dev = deviations(pts, &mean, w.count, space);
-    let cov = cross_covariance(&dev, &dev, w);
-    (mean, dev, cov)
+    deviations(pts, &mean, w.count, space, dev);
+    let cov = cross_covariance(dev, dev, w);
+    (mean, cov)
 }
 
 /// `Σ Wᵢᶜ aᵢ bᵢᵀ` over the first `count` columns.
+#[inline]
 pub(crate) fn cross_covariance<const D: usize, const E: usize, const S: usize>(
     a: &SMatrix<f64, D, S>,
     b: &SMatrix<f64, E, S>,

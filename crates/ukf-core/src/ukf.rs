@@ -2,12 +2,12 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{check_psd, check_spd, cholesky, symmetrize, Repair};
+use crate::chol::{check_psd, check_spd, lower_factor, symmetrize, Repair};
 use crate::error::{Quantity, UkfError};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
 use crate::record::{
-    check_dt, check_finite, check_finite_mat, correct, nees, FilterOptions, SigmaRedraw,
-    StepRecord,
+    check_dt, check_finite, check_finite_mat, correct, nees, FilterOptions, Records,
+    SigmaRedraw, StepRecord,
 };
 use crate::sigma::SigmaWeights;
 use crate::transform::{map_points, moments, Euclidean};
@@ -64,7 +64,7 @@ pub struct Ukf<const N: usize, const M: usize, const U: usize, const S: usize, X
     propagated: SMatrix<f64, N, S>,
     /// Whether `propagated` belongs to the current prior.
     fresh: bool,
-    record: StepRecord<N, M>,
+    records: Records<N, M>,
 }
 
 impl<const N: usize, const M: usize, const U: usize, const S: usize> Ukf<N, M, U, S, Euclidean> {
@@ -122,7 +122,7 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
             weights,
             propagated: SMatrix::zeros(),
             fresh: false,
-            record: StepRecord::new(x0, p0),
+            records: Records::new(x0, p0),
         })
     }
 
@@ -152,7 +152,7 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
     }
     /// The record of the most recent predict/update.
     pub fn last_step(&self) -> &StepRecord<N, M> {
-        &self.record
+        self.records.current()
     }
 
     /// Replace `Q` (e.g. from an adaptive scheme).
@@ -208,32 +208,33 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
     ) -> Result<&StepRecord<N, M>, UkfError> {
         check_dt(dt)?;
         check_finite(u, Quantity::Input)?;
-        let factor = cholesky(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
+        let (chol_p, repair_p) = lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
         let mut pts = SMatrix::<f64, N, S>::zeros();
-        self.weights.points(&self.x, &factor.l, &self.space, &mut pts);
-        let prop = map_points(
-            &pts,
-            self.weights.count,
-            |x| f.transition(x, u, dt),
-            Quantity::ProcessModelOutput,
-        )?;
-        let (xm, _dev, spread) = moments(&prop, &self.weights, &self.space);
+        self.weights.points(&self.x, &chol_p, &self.space, &mut pts);
+        let mut prop = SMatrix::<f64, N, S>::zeros();
+        map_points(&pts, self.weights.count, |x| f.transition(x, u, dt), Quantity::ProcessModelOutput, &mut prop)?;
+        let mut dev = SMatrix::<f64, N, S>::zeros();
+        let (xm, spread) = moments(&prop, &self.weights, &self.space, &mut dev);
         let pm = symmetrize(&(spread + self.q));
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         check_finite_mat(&pm, Quantity::StateCovariance)?;
+        let rec = self.records.pending();
+        rec.prior_mean = xm;
+        rec.prior_cov = pm;
+        rec.posterior_mean = xm;
+        rec.posterior_cov = pm;
+        rec.process_noise = self.q;
+        rec.predict_repair = repair_p;
+        rec.update_repair = Repair::None;
+        rec.measured = false;
         // Commit.
         self.x = xm;
         self.p = pm;
-        self.propagated = prop;
+        if self.options.redraw == SigmaRedraw::Reuse {
+            self.propagated = prop;
+        }
         self.fresh = true;
-        self.record.prior_mean = xm;
-        self.record.prior_cov = pm;
-        self.record.posterior_mean = xm;
-        self.record.posterior_cov = pm;
-        self.record.process_noise = self.q;
-        self.record.predict_repair = factor.repair;
-        self.record.measured = false;
-        Ok(&self.record)
+        Ok(self.records.commit())
     }
 
     /// Measurement update (eq 18) with the filter's own `R`.
@@ -271,9 +272,8 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
     ) -> Result<&StepRecord<N, M>, UkfError> {
         check_finite(u, Quantity::Input)?;
         let Some(z) = z else {
-            self.record.set_skipped(self.x, self.p);
             self.fresh = false;
-            return Ok(&self.record);
+            return Ok(self.records.skip(self.x, self.p));
         };
         check_finite(z, Quantity::Measurement)?;
         let r = match r {
@@ -285,37 +285,43 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         };
         let w = &self.weights;
         let mut redraw_repair = Repair::None;
+        let mut drawn = SMatrix::<f64, N, S>::zeros();
         let pts = if self.fresh && self.options.redraw == SigmaRedraw::Reuse {
-            self.propagated
+            &self.propagated
         } else {
-            let factor = cholesky(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
-            redraw_repair = factor.repair;
-            let mut pts = SMatrix::<f64, N, S>::zeros();
-            w.points(&self.x, &factor.l, &self.space, &mut pts);
-            pts
+            let (chol_p, repair_p) = lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
+            redraw_repair = repair_p;
+            w.points(&self.x, &chol_p, &self.space, &mut drawn);
+            &drawn
         };
-        let ys = map_points(&pts, w.count, |x| h.measure(x, u), Quantity::MeasurementModelOutput)?;
-        let c = correct(
+        let mut ys = SMatrix::<f64, M, S>::zeros();
+        map_points(pts, w.count, |x| h.measure(x, u), Quantity::MeasurementModelOutput, &mut ys)?;
+        let process_noise = self.records.current().process_noise;
+        let predict_repair = self.records.current().predict_repair;
+        let rec = self.records.pending();
+        correct(
             &self.space,
             h,
             &self.x,
             &self.p,
-            &pts,
+            pts,
             &ys,
             w,
             z,
             &r,
             self.options.cholesky,
             |x| h.measure(x, u),
+            rec,
         )?;
+        rec.measurement_noise = r;
+        rec.process_noise = process_noise;
+        rec.predict_repair = predict_repair;
+        rec.update_repair = redraw_repair.or(rec.update_repair);
         // Commit.
-        self.record.prior_mean = self.x;
-        self.record.prior_cov = self.p;
-        c.write(&mut self.record, &r, redraw_repair);
-        self.x = c.x;
-        self.p = c.p;
+        self.x = rec.posterior_mean;
+        self.p = rec.posterior_cov;
         self.fresh = false;
-        Ok(&self.record)
+        Ok(self.records.commit())
     }
 
     /// NEES `(x ⊖ truth)ᵀ P⁻¹ (x ⊖ truth)` of the current estimate, using

@@ -1,0 +1,249 @@
+//! Bad input gets a typed error and leaves the filter unchanged; Cholesky
+//! policies behave as documented inside the filters; headings wrap.
+
+mod common;
+
+use approx::assert_relative_eq;
+use common::{p0, q, r, x0, PoseSensor, PoseSpace, Unicycle};
+use core::f64::consts::PI;
+use nalgebra::{SMatrix, SVector};
+use ukf_core::{
+    AdditiveNoise, AugmentedUkf, CholeskyPolicy, FilterOptions, Manifold, MeasurementModel,
+    ProcessModel, Quantity, Repair, SigmaFamily, SquareRootUkf, Ukf, UkfError,
+};
+
+type Filter = Ukf<6, 3, 2, 13, PoseSpace>;
+
+fn filter(opts: FilterOptions) -> Filter {
+    Filter::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts).unwrap()
+}
+
+fn u() -> SVector<f64, 2> {
+    SVector::<f64, 2>::new(1.0, 0.2)
+}
+
+fn snapshot(f: &Filter) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>, ukf_core::StepRecord<6, 3>) {
+    (*f.state(), *f.covariance(), *f.last_step())
+}
+
+#[test]
+fn bad_inputs_are_typed_errors_and_change_nothing() {
+    let mut f = filter(FilterOptions::default());
+    f.predict(&Unicycle, &u(), 0.02).unwrap();
+    let before = snapshot(&f);
+    let nan_u = SVector::<f64, 2>::new(f64::NAN, 0.0);
+    assert_eq!(f.predict(&Unicycle, &nan_u, 0.02).unwrap_err(), UkfError::NonFinite(Quantity::Input));
+    assert_eq!(f.predict(&Unicycle, &u(), f64::INFINITY).unwrap_err(), UkfError::NonFinite(Quantity::TimeStep));
+    assert_eq!(f.predict(&Unicycle, &u(), 0.0).unwrap_err(), UkfError::NonPositiveTimeStep { dt: 0.0 });
+    assert_eq!(f.predict(&Unicycle, &u(), -0.1).unwrap_err(), UkfError::NonPositiveTimeStep { dt: -0.1 });
+    let z_nan = SVector::<f64, 3>::new(0.0, f64::NAN, 0.0);
+    assert_eq!(f.update(&PoseSensor, &z_nan, &u()).unwrap_err(), UkfError::NonFinite(Quantity::Measurement));
+    let z_inf = SVector::<f64, 3>::new(f64::NEG_INFINITY, 0.0, 0.0);
+    assert_eq!(f.update(&PoseSensor, &z_inf, &u()).unwrap_err(), UkfError::NonFinite(Quantity::Measurement));
+    let bad_r = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(1.0, -1.0, 1.0));
+    assert_eq!(
+        f.update_with(&PoseSensor, Some(&SVector::zeros()), &u(), Some(&bad_r)).unwrap_err(),
+        UkfError::NotPositiveDefinite(Quantity::MeasurementNoise)
+    );
+    assert_eq!(snapshot(&f), before, "a failed call changed the filter");
+}
+
+/// A model that returns NaN once the heading passes a threshold.
+struct Poisoned;
+impl ProcessModel<6, 2> for Poisoned {
+    fn transition(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>, dt: f64) -> SVector<f64, 6> {
+        let y = Unicycle.transition(x, u, dt);
+        if x[0] > 0.2 { SVector::repeat(f64::NAN) } else { y }
+    }
+}
+struct PoisonedSensor;
+impl Manifold<3> for PoisonedSensor {}
+impl MeasurementModel<6, 3, 2> for PoisonedSensor {
+    fn measure(&self, x: &SVector<f64, 6>, _u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        SVector::<f64, 3>::new(x[0], f64::INFINITY, x[2])
+    }
+}
+
+#[test]
+fn non_finite_model_output_is_rejected_atomically() {
+    let mut f = filter(FilterOptions::default());
+    let before = snapshot(&f);
+    assert_eq!(f.predict(&Poisoned, &u(), 0.02).unwrap_err(), UkfError::NonFinite(Quantity::ProcessModelOutput));
+    assert_eq!(snapshot(&f), before);
+    f.predict(&Unicycle, &u(), 0.02).unwrap();
+    let before = snapshot(&f);
+    assert_eq!(
+        f.update(&PoisonedSensor, &SVector::zeros(), &u()).unwrap_err(),
+        UkfError::NonFinite(Quantity::MeasurementModelOutput)
+    );
+    assert_eq!(snapshot(&f), before);
+}
+
+#[test]
+fn construction_rejects_bad_covariances_and_parameters() {
+    let mut asym = p0();
+    asym[(0, 1)] = 0.05;
+    assert!(matches!(
+        Filter::with_space(PoseSpace, x0(0.0), asym, q(), r(), FilterOptions::default()),
+        Err(UkfError::NotSymmetric { what: Quantity::StateCovariance, .. })
+    ));
+    let mut indef = p0();
+    indef[(3, 3)] = -1.0;
+    assert_eq!(
+        Filter::with_space(PoseSpace, x0(0.0), indef, q(), r(), FilterOptions::default()).unwrap_err(),
+        UkfError::NotPositiveDefinite(Quantity::StateCovariance)
+    );
+    let mut qneg = q();
+    qneg[(0, 0)] = -1e-3;
+    assert_eq!(
+        Filter::with_space(PoseSpace, x0(0.0), p0(), qneg, r(), FilterOptions::default()).unwrap_err(),
+        UkfError::NotPositiveDefinite(Quantity::ProcessNoise)
+    );
+    // Q = 0 is a valid (PSD) process noise.
+    assert!(Filter::with_space(PoseSpace, x0(0.0), p0(), SMatrix::zeros(), r(), FilterOptions::default()).is_ok());
+    let mut xnan = x0(0.0);
+    xnan[4] = f64::NAN;
+    assert_eq!(
+        Filter::with_space(PoseSpace, xnan, p0(), q(), r(), FilterOptions::default()).unwrap_err(),
+        UkfError::NonFinite(Quantity::State)
+    );
+    let bad_family = FilterOptions { family: SigmaFamily::Julier { kappa: -6.0 }, ..FilterOptions::default() };
+    assert!(matches!(
+        Filter::with_space(PoseSpace, x0(0.0), p0(), q(), r(), bad_family),
+        Err(UkfError::InvalidSigmaParameters { .. })
+    ));
+    assert!(matches!(
+        Ukf::<6, 3, 2, 7>::new(x0(0.0), p0(), q(), r(), FilterOptions::default()),
+        Err(UkfError::SigmaCapacity { needed: 13, capacity: 7 })
+    ));
+    assert!(matches!(
+        AugmentedUkf::<6, 3, 2, 6, 3, 14, 31>::new(x0(0.0), p0(), q(), r(), FilterOptions::default()),
+        Err(UkfError::DimensionMismatch { expected: 15, found: 14 })
+    ));
+}
+
+/// Measures a constant: P_yy = R only, so its definiteness is R's.
+struct Constant;
+impl Manifold<3> for Constant {}
+impl MeasurementModel<6, 3, 2> for Constant {
+    fn measure(&self, _x: &SVector<f64, 6>, _u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        SVector::zeros()
+    }
+}
+
+/// `100 (x − c)²` centred on the prior mean. With a negative centre weight
+/// (Julier κ = −5.5 at n = 6: W₀ = −11, Wᵢ = 1, γ = √0.5) its sigma spread
+/// is −2g² < 0, so `P_yy = spread + R` is indefinite although R is SPD.
+struct Quadratic(f64);
+impl Manifold<3> for Quadratic {}
+impl MeasurementModel<6, 3, 2> for Quadratic {
+    fn measure(&self, x: &SVector<f64, 6>, _u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        let d = x[0] - self.0;
+        SVector::<f64, 3>::new(d * d * 100.0, 0.0, 0.0)
+    }
+}
+
+#[test]
+fn cholesky_policies_inside_the_filter() {
+    let family = SigmaFamily::Julier { kappa: -5.5 };
+    let tiny_r = SMatrix::<f64, 3, 3>::identity() * 1e-6;
+    let mk = |policy| {
+        let mut f = Filter::with_space(
+            PoseSpace,
+            x0(0.0),
+            p0(),
+            q(),
+            tiny_r,
+            FilterOptions { family, cholesky: policy, ..FilterOptions::default() },
+        )
+        .unwrap();
+        f.predict(&Unicycle, &u(), 0.02).unwrap();
+        f
+    };
+    let z = SVector::<f64, 3>::new(0.5, 0.0, 0.0);
+
+    let mut f = mk(CholeskyPolicy::Fail);
+    let before = snapshot(&f);
+    let h = Quadratic(f.state()[0]);
+    assert_eq!(
+        f.update(&h, &z, &u()).unwrap_err(),
+        UkfError::NotPositiveDefinite(Quantity::InnovationCovariance)
+    );
+    assert_eq!(snapshot(&f), before);
+
+    for policy in [CholeskyPolicy::JITTER, CholeskyPolicy::NEAREST_SPD] {
+        let mut f = mk(policy);
+        let h = Quadratic(f.state()[0]);
+        let rec = *f.update(&h, &z, &u()).unwrap();
+        match policy {
+            CholeskyPolicy::Jitter { .. } => assert!(matches!(rec.update_repair, Repair::Jitter { added } if added > 0.0)),
+            _ => assert_eq!(rec.update_repair, Repair::NearestSpd),
+        }
+        assert!(rec.posterior_mean.iter().all(|v| v.is_finite()));
+        assert!(rec.posterior_cov.iter().all(|v| v.is_finite()));
+        assert!(rec.innovation_cov.cholesky().is_some(), "repaired P_yy must be PD");
+    }
+    // A well-posed update reports no repair.
+    let mut f = filter(FilterOptions::default());
+    f.predict(&Unicycle, &u(), 0.02).unwrap();
+    let rec = *f.update(&Constant, &SVector::zeros(), &u()).unwrap();
+    assert_eq!(rec.update_repair, Repair::None);
+}
+
+#[test]
+fn missing_measurement_keeps_the_prior() {
+    let mut f = filter(FilterOptions::default());
+    let prior = *f.predict(&Unicycle, &u(), 0.02).unwrap();
+    let rec = *f.update_with(&PoseSensor, None, &u(), None).unwrap();
+    assert!(!rec.measured);
+    assert_eq!(rec.posterior_mean, prior.prior_mean);
+    assert_eq!(*f.covariance(), prior.prior_cov);
+}
+
+#[test]
+fn per_call_r_is_used_once() {
+    let mut a = filter(FilterOptions::default());
+    let mut b = filter(FilterOptions::default());
+    let big = r() * 100.0;
+    let z = SVector::<f64, 3>::new(0.1, 0.05, 0.35);
+    a.predict(&Unicycle, &u(), 0.02).unwrap();
+    b.predict(&Unicycle, &u(), 0.02).unwrap();
+    b.set_measurement_noise(big).unwrap();
+    let ra = *a.update_with(&PoseSensor, Some(&z), &u(), Some(&big)).unwrap();
+    let rb = *b.update(&PoseSensor, &z, &u()).unwrap();
+    assert_relative_eq!(ra.posterior_mean, rb.posterior_mean, epsilon = 1e-15);
+    assert_eq!(*a.measurement_noise(), r(), "per-call R must not persist");
+}
+
+#[test]
+fn heading_across_the_wrap_does_not_jump() {
+    // Drive a circle through θ = ±π with pose measurements; the estimate
+    // must follow the truth on the circle without 2π jumps, for all forms.
+    let dt = 0.02;
+    let uu = SVector::<f64, 2>::new(1.0, 1.0);
+    let mut truth = x0(PI - 0.2);
+    let mut add = Filter::with_space(PoseSpace, truth, p0(), q(), r(), FilterOptions::default()).unwrap();
+    let mut sr = SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, truth, p0(), q(), r(), FilterOptions::default()).unwrap();
+    let mut aug = AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
+        PoseSpace, truth, p0(), q(), r(), FilterOptions::default()).unwrap();
+    let mut crossed = false;
+    let mut last = [truth[2]; 3];
+    for _ in 0..40 {
+        truth = Unicycle.transition(&truth, &uu, dt);
+        let z = SVector::<f64, 3>::new(truth[0], truth[1], truth[2]);
+        add.predict(&Unicycle, &uu, dt).unwrap();
+        add.update(&PoseSensor, &z, &uu).unwrap();
+        sr.predict(&Unicycle, &uu, dt).unwrap();
+        sr.update(&PoseSensor, &z, &uu).unwrap();
+        aug.predict(&AdditiveNoise(Unicycle), &uu, dt).unwrap();
+        aug.update(&AdditiveNoise(PoseSensor), &z, &uu).unwrap();
+        for (k, th) in [add.state()[2], sr.state()[2], aug.state()[2]].into_iter().enumerate() {
+            assert!((-PI..PI).contains(&th));
+            assert!(ukf_core::wrap_angle(th - truth[2]).abs() < 0.05, "form {k}: {th} vs {}", truth[2]);
+            assert!(ukf_core::wrap_angle(th - last[k]).abs() < 0.1, "form {k} jumped");
+            last[k] = th;
+        }
+        crossed |= truth[2] < 0.0;
+    }
+    assert!(crossed, "the test must actually cross ±π");
+}
