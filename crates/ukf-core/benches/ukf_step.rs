@@ -6,8 +6,8 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use common::{p0, q, r, x0, PoseSensor, PoseSpace, Unicycle};
-use criterion::{criterion_group, criterion_main, Criterion};
+use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
+use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::SVector;
 use std::hint::black_box;
 use ukf_core::{AdditiveNoise, AugmentedUkf, FilterOptions, SquareRootUkf, Ukf};
@@ -18,7 +18,9 @@ fn bench(c: &mut Criterion) {
     let opts = FilterOptions::default();
     let mut g = c.benchmark_group("ukf_step_n6_m3");
     {
-        let mut f = Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts).unwrap();
+        let mut f =
+            Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts)
+                .unwrap();
         g.bench_function("additive", |b| {
             b.iter(|| {
                 f.predict(&Unicycle, black_box(&u), 0.02).unwrap();
@@ -27,7 +29,15 @@ fn bench(c: &mut Criterion) {
         });
     }
     {
-        let mut f = SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts).unwrap();
+        let mut f = SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap();
         g.bench_function("square_root", |b| {
             b.iter(|| {
                 f.predict(&Unicycle, black_box(&u), 0.02).unwrap();
@@ -36,11 +46,24 @@ fn bench(c: &mut Criterion) {
         });
     }
     {
-        let mut f = AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts).unwrap();
+        let mut f = AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap();
         g.bench_function("augmented", |b| {
             b.iter(|| {
-                f.predict(&AdditiveNoise(Unicycle), black_box(&u), 0.02).unwrap();
-                black_box(f.update(&AdditiveNoise(PoseSensor), black_box(&z), &u).unwrap().nis)
+                f.predict(&AdditiveNoise(Unicycle), black_box(&u), 0.02)
+                    .unwrap();
+                black_box(
+                    f.update(&AdditiveNoise(PoseSensor), black_box(&z), &u)
+                        .unwrap()
+                        .nis,
+                )
             })
         });
     }

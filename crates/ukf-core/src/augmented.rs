@@ -2,15 +2,15 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{check_psd, check_spd, lower_factor, psd_sqrt, symmetrize, Repair};
+use crate::chol::{Repair, check_psd, check_spd, lower_factor, psd_sqrt, symmetrize};
 use crate::error::{Quantity, UkfError};
 use crate::model::{Manifold, NoisyMeasurementModel, NoisyProcessModel};
 use crate::record::{
-    check_dt, check_finite, check_finite_mat, correct, nees, FilterOptions, Records,
-    SigmaRedraw, StepRecord,
+    FilterOptions, Records, SigmaRedraw, StepRecord, check_dt, check_finite, check_finite_mat,
+    correct, nees,
 };
 use crate::sigma::SigmaWeights;
-use crate::transform::{map_points, moments, Euclidean};
+use crate::transform::{Euclidean, map_points, moments};
 
 /// Copy the overlapping top-left block of a square matrix into another size
 /// (used where the noise and the state/measurement dimensions coincide).
@@ -270,7 +270,8 @@ impl<
     ) -> Result<&StepRecord<N, M>, UkfError> {
         check_dt(dt)?;
         check_finite(u, Quantity::Input)?;
-        let (chol_p, repair_p) = lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
+        let (chol_p, repair_p) =
+            lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
         let pts = self.augmented_points(&self.x, &chol_p, &self.r_sqrt);
         let mut prop = SMatrix::<f64, N, S>::zeros();
         map_points(
@@ -297,7 +298,11 @@ impl<
         rec.prior_cov = pm;
         rec.posterior_mean = xm;
         rec.posterior_cov = pm;
-        rec.process_noise = if W == N { embed(&self.q) } else { SMatrix::zeros() };
+        rec.process_noise = if W == N {
+            embed(&self.q)
+        } else {
+            SMatrix::zeros()
+        };
         rec.predict_repair = repair_p;
         rec.update_repair = Repair::None;
         rec.measured = false;
@@ -363,7 +368,8 @@ impl<
             };
             (self.propagated, v)
         } else {
-            let (chol_p, repair_p) = lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
+            let (chol_p, repair_p) =
+                lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
             repair = repair_p;
             let a = self.augmented_points(&self.x, &chol_p, &r_sqrt);
             (

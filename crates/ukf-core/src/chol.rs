@@ -24,13 +24,14 @@ use crate::math;
 /// let f = cholesky(&not_pd, CholeskyPolicy::NEAREST_SPD, Quantity::StateCovariance).unwrap();
 /// assert_eq!(f.repair, Repair::NearestSpd);
 /// ```
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(tag = "policy", rename_all = "snake_case"))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 #[non_exhaustive]
 pub enum CholeskyPolicy {
     /// Return [`UkfError::NotPositiveDefinite`] naming the matrix; the filter
     /// is left unchanged. The default: nothing is altered behind your back.
+    #[default]
     Fail,
     /// Symmetrize `A ← (A + Aᵀ)/2`, then retry the factorisation of
     /// `A + εI` with `ε = initial · s`, `s = max(mean |Aᵢᵢ|, f64::MIN_POSITIVE)`,
@@ -114,12 +115,6 @@ impl CholeskyPolicy {
     }
 }
 
-impl Default for CholeskyPolicy {
-    fn default() -> Self {
-        CholeskyPolicy::Fail
-    }
-}
-
 /// Which repair a factorisation needed.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -180,41 +175,40 @@ impl<const D: usize> Factor<D> {
 }
 
 /// Plain lower Cholesky of a symmetric matrix, `None` unless every pivot is
-/// strictly positive and finite. Reads only the lower triangle. Works on the
-/// column-major slices so the inner loops are contiguous dot products.
+/// strictly positive and finite. Reads only the lower triangle. Left-looking
+/// by columns on the column-major storage, so every inner loop is a
+/// contiguous axpy.
 #[inline]
 fn plain_cholesky<const D: usize>(a: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>> {
-    let mut l = SMatrix::<f64, D, D>::zeros();
-    let src = a.as_slice();
-    // Row-major scratch of L so that row j is contiguous for the dot products.
-    let ls = l.as_mut_slice();
+    let mut l = *a;
+    let s = l.as_mut_slice();
     for j in 0..D {
-        // L is stored transposed in `ls` during the loop: ls[j*D + k] = L[j][k].
-        let row_j = &mut ls[j * D..(j + 1) * D];
-        let mut d = src[j * D + j];
-        for v in &row_j[..j] {
-            d -= v * v;
+        let (left, right) = s.split_at_mut(j * D);
+        let col_j = &mut right[j..D];
+        for k in 0..j {
+            let col_k = &left[k * D + j..(k + 1) * D];
+            let f = col_k[0];
+            for (x, y) in col_j.iter_mut().zip(col_k) {
+                *x -= f * y;
+            }
         }
+        let d = col_j[0];
         if !(d > 0.0 && d.is_finite()) {
             return None;
         }
-        let ljj = math::sqrt(d);
-        row_j[j] = ljj;
-        for i in (j + 1)..D {
-            // L[i][j] = (A[i][j] - Σ_k L[i][k] L[j][k]) / L[j][j]; row i not
-            // yet finished, so accumulate into it in place.
-            let (head, tail) = ls.split_at_mut(i * D);
-            let row_j = &head[j * D..j * D + j];
-            let row_i = &mut tail[..D];
-            let mut s = src[j * D + i];
-            for (x, y) in row_i[..j].iter().zip(row_j) {
-                s -= x * y;
-            }
-            row_i[j] = s / ljj;
+        let r = math::sqrt(d);
+        let inv = 1.0 / r;
+        col_j[0] = r;
+        for x in &mut col_j[1..] {
+            *x *= inv;
         }
     }
-    // `ls` holds Lᵀ in column-major order, i.e. L row-major: transpose back.
-    Some(l.transpose())
+    for j in 1..D {
+        for x in &mut s[j * D..j * D + j] {
+            *x = 0.0;
+        }
+    }
+    Some(l)
 }
 
 /// Factorise `a = L Lᵀ` under `policy`. `what` names the matrix in errors.
@@ -427,7 +421,9 @@ pub fn psd_sqrt<const D: usize>(
 /// assert!((v[0] - 1.0).abs() < 1e-14 && (v[1] - 3.0).abs() < 1e-14);
 /// assert!((vecs * vecs.transpose() - Matrix2::identity()).norm() < 1e-14);
 /// ```
-pub fn symmetric_eigen<const D: usize>(a: &SMatrix<f64, D, D>) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
+pub fn symmetric_eigen<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
     let mut m = *a;
     let mut v = SMatrix::<f64, D, D>::identity();
     let scale = m.iter().fold(0.0_f64, |s, x| s + x * x);
@@ -656,8 +652,14 @@ mod tests {
     #[test]
     fn fail_policy_names_the_matrix() {
         assert_eq!(
-            cholesky(&not_pd(), CholeskyPolicy::Fail, Quantity::InnovationCovariance),
-            Err(UkfError::NotPositiveDefinite(Quantity::InnovationCovariance))
+            cholesky(
+                &not_pd(),
+                CholeskyPolicy::Fail,
+                Quantity::InnovationCovariance
+            ),
+            Err(UkfError::NotPositiveDefinite(
+                Quantity::InnovationCovariance
+            ))
         );
         let mut nan = Matrix3::identity();
         nan[(1, 1)] = f64::NAN;
@@ -678,7 +680,11 @@ mod tests {
         };
         assert!(added > 0.0 && added < 1e-6, "{added}");
         assert_relative_eq!(f.l * f.l.transpose(), f.matrix, epsilon = 1e-9);
-        assert_relative_eq!(f.matrix, singular + Matrix3::identity() * added, epsilon = 1e-12);
+        assert_relative_eq!(
+            f.matrix,
+            singular + Matrix3::identity() * added,
+            epsilon = 1e-12
+        );
         // Indefinite with eigenvalue -0.56: needs ε > 0.56, found by growth.
         let f = cholesky(&not_pd(), CholeskyPolicy::JITTER, Quantity::StateCovariance).unwrap();
         let Repair::Jitter { added } = f.repair else {
@@ -754,9 +760,14 @@ mod tests {
     fn jacobi_matches_nalgebra() {
         let a = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, -2.0);
         let (vals, vecs) = symmetric_eigen(&a);
-        assert_relative_eq!(vecs * Matrix3::from_diagonal(&vals) * vecs.transpose(), a, epsilon = 1e-13);
+        assert_relative_eq!(
+            vecs * Matrix3::from_diagonal(&vals) * vecs.transpose(),
+            a,
+            epsilon = 1e-13
+        );
         let mut ours: std::vec::Vec<f64> = vals.iter().copied().collect();
-        let mut theirs: std::vec::Vec<f64> = a.symmetric_eigen().eigenvalues.iter().copied().collect();
+        let mut theirs: std::vec::Vec<f64> =
+            a.symmetric_eigen().eigenvalues.iter().copied().collect();
         ours.sort_by(f64::total_cmp);
         theirs.sort_by(f64::total_cmp);
         for (o, t) in ours.iter().zip(&theirs) {
@@ -776,8 +787,28 @@ mod tests {
     #[test]
     fn policy_validation() {
         assert!(CholeskyPolicy::JITTER.validate().is_ok());
-        assert!(CholeskyPolicy::Jitter { initial: 0.0, growth: 10.0, max_tries: 3 }.validate().is_err());
-        assert!(CholeskyPolicy::Jitter { initial: 1e-9, growth: 1.0, max_tries: 3 }.validate().is_err());
-        assert!(CholeskyPolicy::NearestSpd { min_ratio: 2.0 }.validate().is_err());
+        assert!(
+            CholeskyPolicy::Jitter {
+                initial: 0.0,
+                growth: 10.0,
+                max_tries: 3
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            CholeskyPolicy::Jitter {
+                initial: 1e-9,
+                growth: 1.0,
+                max_tries: 3
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            CholeskyPolicy::NearestSpd { min_ratio: 2.0 }
+                .validate()
+                .is_err()
+        );
     }
 }

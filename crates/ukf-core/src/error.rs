@@ -111,7 +111,10 @@ impl fmt::Display for UkfError {
                 write!(f, "time step dt must be > 0, got {dt}")
             }
             UkfError::NotSymmetric { what, asymmetry } => {
-                write!(f, "{what} is not symmetric (relative asymmetry {asymmetry:e})")
+                write!(
+                    f,
+                    "{what} is not symmetric (relative asymmetry {asymmetry:e})"
+                )
             }
             UkfError::NotPositiveDefinite(q) => write!(
                 f,

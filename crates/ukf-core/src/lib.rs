@@ -100,16 +100,16 @@ mod ukf;
 
 pub use augmented::AugmentedUkf;
 pub use chol::{
-    asymmetry, chol_downdate, chol_update, cholesky, nearest_spd, psd_sqrt, symmetric_eigen, symmetrize,
-    CholeskyPolicy, Factor, Repair,
+    CholeskyPolicy, Factor, Repair, asymmetry, chol_downdate, chol_update, cholesky, nearest_spd,
+    psd_sqrt, symmetric_eigen, symmetrize,
 };
 pub use error::{Quantity, UkfError};
 pub use model::{
-    linear_mean, mean_with_angles, residual_with_angles, wrap_angle, AdditiveNoise, Manifold,
-    MeasurementModel, NoisyMeasurementModel, NoisyProcessModel, ProcessModel,
+    AdditiveNoise, Manifold, MeasurementModel, NoisyMeasurementModel, NoisyProcessModel,
+    ProcessModel, linear_mean, mean_with_angles, residual_with_angles, wrap_angle,
 };
-pub use record::{nees, FilterOptions, SigmaRedraw, StepRecord};
-pub use sigma::{sigma_count, SigmaFamily, SigmaWeights};
+pub use record::{FilterOptions, SigmaRedraw, StepRecord, nees};
+pub use sigma::{SigmaFamily, SigmaWeights, sigma_count};
 pub use srukf::SquareRootUkf;
-pub use transform::{unscented_transform, unscented_transform_on, Euclidean, Transformed};
+pub use transform::{Euclidean, Transformed, unscented_transform, unscented_transform_on};
 pub use ukf::Ukf;

@@ -2,11 +2,13 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{cholesky, factor_repairing, llt_ln_det, llt_solve, symmetrize, CholeskyPolicy, Repair};
+use crate::chol::{
+    CholeskyPolicy, Repair, cholesky, factor_repairing, llt_ln_det, llt_solve, symmetrize,
+};
+use crate::error::{Quantity, UkfError};
 use crate::model::Manifold;
 use crate::sigma::SigmaWeights;
 use crate::transform::{cross_covariance, deviations, moments};
-use crate::error::{Quantity, UkfError};
 
 /// Options shared by all filters.
 ///
@@ -135,7 +137,10 @@ impl<const N: usize, const M: usize> StepRecord<N, M> {
 }
 
 /// NIS and log-likelihood from the innovation and a factor of `P_yy`.
-pub(crate) fn nis_and_loglik<const M: usize>(nu: &SVector<f64, M>, l: &SMatrix<f64, M, M>) -> (f64, f64) {
+pub(crate) fn nis_and_loglik<const M: usize>(
+    nu: &SVector<f64, M>,
+    l: &SMatrix<f64, M, M>,
+) -> (f64, f64) {
     let y = crate::chol::forward_substitute(l, nu);
     let nis = y.norm_squared();
     let ll = -0.5 * (nis + (M as f64) * LN_2PI + llt_ln_det(l));
@@ -158,7 +163,10 @@ pub(crate) fn nis_and_loglik<const M: usize>(nu: &SVector<f64, M>, l: &SMatrix<f
 /// let p = Matrix2::new(1.0, 0.0, 0.0, 4.0);
 /// assert!((ukf_core::nees(&e, &p).unwrap() - 2.0).abs() < 1e-15);
 /// ```
-pub fn nees<const N: usize>(error: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> Result<f64, UkfError> {
+pub fn nees<const N: usize>(
+    error: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+) -> Result<f64, UkfError> {
     if error.iter().any(|v| !v.is_finite()) {
         return Err(UkfError::NonFinite(Quantity::State));
     }
@@ -167,7 +175,10 @@ pub fn nees<const N: usize>(error: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> 
 }
 
 /// Reject NaN/∞ in a vector.
-pub(crate) fn check_finite<const D: usize>(v: &SVector<f64, D>, what: Quantity) -> Result<(), UkfError> {
+pub(crate) fn check_finite<const D: usize>(
+    v: &SVector<f64, D>,
+    what: Quantity,
+) -> Result<(), UkfError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
@@ -210,7 +221,10 @@ pub(crate) struct Records<const N: usize, const M: usize> {
 impl<const N: usize, const M: usize> Records<N, M> {
     pub(crate) fn new(x: SVector<f64, N>, p: SMatrix<f64, N, N>) -> Self {
         let r = StepRecord::new(x, p);
-        Self { slots: [r, r], cur: 0 }
+        Self {
+            slots: [r, r],
+            cur: 0,
+        }
     }
     pub(crate) fn current(&self) -> &StepRecord<N, M> {
         &self.slots[self.cur]

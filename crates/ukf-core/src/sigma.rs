@@ -48,7 +48,7 @@ pub const fn sigma_count(n: usize) -> usize {
 /// - I. Arasaratnam, S. Haykin, "Cubature Kalman filters", IEEE TAC 54(6), 2009.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(tag = "family", rename_all = "snake_case"))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 #[non_exhaustive]
 pub enum SigmaFamily {
     /// Van der Merwe's scaled points (eqs 14, 16, 17):
@@ -138,7 +138,9 @@ impl SigmaFamily {
     pub fn lambda(&self, n: usize) -> Option<f64> {
         let nf = n as f64;
         match *self {
-            SigmaFamily::MerweScaled { alpha, kappa, .. } => Some(alpha * alpha * (nf + kappa) - nf),
+            SigmaFamily::MerweScaled { alpha, kappa, .. } => {
+                Some(alpha * alpha * (nf + kappa) - nf)
+            }
             SigmaFamily::Julier { kappa } => Some(kappa),
             _ => None,
         }
@@ -334,7 +336,15 @@ mod tests {
         }
         .weights::<7>(3)
         .unwrap();
-        assert_eq!(SigmaFamily::MerweScaled { alpha: 1.0, beta: 2.0, kappa: 1.0 }.lambda(3), Some(1.0));
+        assert_eq!(
+            SigmaFamily::MerweScaled {
+                alpha: 1.0,
+                beta: 2.0,
+                kappa: 1.0
+            }
+            .lambda(3),
+            Some(1.0)
+        );
         assert_relative_eq!(w.gamma, 2.0, epsilon = 1e-15);
         assert_relative_eq!(w.mean[0], 0.25, epsilon = 1e-15);
         assert_relative_eq!(w.cov[0], 2.25, epsilon = 1e-15);

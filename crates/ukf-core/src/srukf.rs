@@ -3,15 +3,17 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{
-    back_substitute_transposed, check_psd, check_spd, chol_downdate, cholesky,
-    forward_substitute, psd_sqrt, Repair,
+    Repair, back_substitute_transposed, check_psd, check_spd, chol_downdate, cholesky,
+    forward_substitute, psd_sqrt,
 };
 use crate::error::{Quantity, UkfError};
-use crate::model::{Manifold, MeasurementModel, ProcessModel};
-use crate::record::{check_dt, check_finite, nees, FilterOptions, Records, SigmaRedraw, StepRecord};
-use crate::sigma::SigmaWeights;
-use crate::transform::{cross_covariance, deviations, map_points, Euclidean};
 use crate::math;
+use crate::model::{Manifold, MeasurementModel, ProcessModel};
+use crate::record::{
+    FilterOptions, Records, SigmaRedraw, StepRecord, check_dt, check_finite, nees,
+};
+use crate::sigma::SigmaWeights;
+use crate::transform::{Euclidean, cross_covariance, deviations, map_points};
 
 /// The square-root UKF: it propagates a lower-triangular `S` with
 /// `P = S Sᵀ` instead of `P`, so `P` stays symmetric positive semi-definite
@@ -58,8 +60,13 @@ use crate::math;
 /// R. van der Merwe, E. A. Wan, "The square-root unscented Kalman filter for
 /// state and parameter-estimation", ICASSP 2001.
 #[derive(Clone, Debug)]
-pub struct SquareRootUkf<const N: usize, const M: usize, const U: usize, const S: usize, X = Euclidean>
-{
+pub struct SquareRootUkf<
+    const N: usize,
+    const M: usize,
+    const U: usize,
+    const S: usize,
+    X = Euclidean,
+> {
     space: X,
     x: SVector<f64, N>,
     s: SMatrix<f64, N, N>,
@@ -198,34 +205,6 @@ fn triangular_sqrt<const D: usize, const S: usize>(
     Ok(t)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use approx::assert_relative_eq;
-    use nalgebra::{Matrix3, Matrix3x4};
-
-    #[test]
-    fn qr_matches_the_gram_matrix() {
-        let a = Matrix3x4::new(1.0, -2.0, 0.5, 0.0, 0.3, 1.0, 4.0, 2.0, -1.0, 0.2, 0.1, 3.0);
-        let a0 = a;
-        let b = Matrix3::new(0.5, 0.1, 0.0, 2.0, -0.3, 0.0, 0.0, 1.0, 0.7);
-        let mut at = a.transpose();
-        let t = qr_lower(&mut at, 4, &b);
-        assert_relative_eq!(t * t.transpose(), a0 * a0.transpose() + b * b.transpose(), epsilon = 1e-12);
-        for i in 0..3 {
-            assert!(t[(i, i)] > 0.0);
-            for j in (i + 1)..3 {
-                assert_eq!(t[(i, j)], 0.0);
-            }
-        }
-        // Only `count` rows of Aᵀ are used.
-        let mut at = a0.transpose();
-        let t = qr_lower(&mut at, 2, &b);
-        let a2 = a0.fixed_columns::<2>(0).into_owned();
-        assert_relative_eq!(t * t.transpose(), a2 * a2.transpose() + b * b.transpose(), epsilon = 1e-12);
-    }
-}
-
 impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold<N>>
     SquareRootUkf<N, M, U, S, X>
 {
@@ -342,7 +321,13 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         let mut pts = SMatrix::<f64, N, S>::zeros();
         w.points(&self.x, &self.s, &self.space, &mut pts);
         let mut prop = SMatrix::<f64, N, S>::zeros();
-        map_points(&pts, w.count, |x| f.transition(x, u, dt), Quantity::ProcessModelOutput, &mut prop)?;
+        map_points(
+            &pts,
+            w.count,
+            |x| f.transition(x, u, dt),
+            Quantity::ProcessModelOutput,
+            &mut prop,
+        )?;
         let xm = self.space.mean(&prop, &w.mean, w.count);
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         let mut dev = SMatrix::<f64, N, S>::zeros();
@@ -426,7 +411,13 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
             &drawn
         };
         let mut ys = SMatrix::<f64, M, S>::zeros();
-        map_points(pts, w.count, |x| h.measure(x, u), Quantity::MeasurementModelOutput, &mut ys)?;
+        map_points(
+            pts,
+            w.count,
+            |x| h.measure(x, u),
+            Quantity::MeasurementModelOutput,
+            &mut ys,
+        )?;
         let ym = h.mean(&ys, &w.mean, w.count);
         let mut dy = SMatrix::<f64, M, S>::zeros();
         deviations(&ys, &ym, w.count, h, &mut dy);
@@ -522,5 +513,41 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
     pub fn nees(&self, truth: &SVector<f64, N>) -> Result<f64, UkfError> {
         check_finite(truth, Quantity::State)?;
         nees(&self.space.residual(&self.x, truth), &self.covariance())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use nalgebra::{Matrix3, Matrix3x4};
+
+    #[test]
+    fn qr_matches_the_gram_matrix() {
+        let a = Matrix3x4::new(1.0, -2.0, 0.5, 0.0, 0.3, 1.0, 4.0, 2.0, -1.0, 0.2, 0.1, 3.0);
+        let a0 = a;
+        let b = Matrix3::new(0.5, 0.1, 0.0, 2.0, -0.3, 0.0, 0.0, 1.0, 0.7);
+        let mut at = a.transpose();
+        let t = qr_lower(&mut at, 4, &b);
+        assert_relative_eq!(
+            t * t.transpose(),
+            a0 * a0.transpose() + b * b.transpose(),
+            epsilon = 1e-12
+        );
+        for i in 0..3 {
+            assert!(t[(i, i)] > 0.0);
+            for j in (i + 1)..3 {
+                assert_eq!(t[(i, j)], 0.0);
+            }
+        }
+        // Only `count` rows of Aᵀ are used.
+        let mut at = a0.transpose();
+        let t = qr_lower(&mut at, 2, &b);
+        let a2 = a0.fixed_columns::<2>(0).into_owned();
+        assert_relative_eq!(
+            t * t.transpose(),
+            a2 * a2.transpose() + b * b.transpose(),
+            epsilon = 1e-12
+        );
     }
 }

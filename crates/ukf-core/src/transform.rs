@@ -3,7 +3,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{cholesky, CholeskyPolicy, Repair};
+use crate::chol::{CholeskyPolicy, Repair, cholesky};
 use crate::error::{Quantity, UkfError};
 use crate::model::Manifold;
 use crate::sigma::SigmaWeights;
@@ -116,7 +116,13 @@ pub fn unscented_transform_on<
     let mut pts = SMatrix::<f64, N, S>::zeros();
     weights.points(mean, &f.l, in_space, &mut pts);
     let mut ys = SMatrix::<f64, M, S>::zeros();
-    map_points(&pts, weights.count, |x| g(x), Quantity::MeasurementModelOutput, &mut ys)?;
+    map_points(
+        &pts,
+        weights.count,
+        |x| g(x),
+        Quantity::MeasurementModelOutput,
+        &mut ys,
+    )?;
     let mut dy = SMatrix::<f64, M, S>::zeros();
     let (ym, pyy) = moments(&ys, weights, out_space, &mut dy);
     let mut dx = SMatrix::<f64, N, S>::zeros();
@@ -274,7 +280,11 @@ mod tests {
             |x| SVector::<f64, 1>::new(x[0] * x[0]),
         )
         .unwrap();
-        assert_relative_eq!(t.cov[(0, 0)], 4.0 * mu * mu * s2 + 2.0 * s2 * s2, epsilon = 1e-12);
+        assert_relative_eq!(
+            t.cov[(0, 0)],
+            4.0 * mu * mu * s2 + 2.0 * s2 * s2,
+            epsilon = 1e-12
+        );
     }
 
     #[test]
@@ -289,9 +299,22 @@ mod tests {
         );
         assert!(matches!(r, Err(UkfError::DimensionMismatch { .. })));
         let w = SigmaFamily::PAPER.weights::<7>(3).unwrap();
-        let r = unscented_transform(&w, &Vector3::zeros(), &Matrix3::identity(), CholeskyPolicy::Fail, |x| {
-            if x[0] > 0.5 { Vector3::repeat(f64::NAN) } else { *x }
-        });
-        assert_eq!(r, Err(UkfError::NonFinite(Quantity::MeasurementModelOutput)));
+        let r = unscented_transform(
+            &w,
+            &Vector3::zeros(),
+            &Matrix3::identity(),
+            CholeskyPolicy::Fail,
+            |x| {
+                if x[0] > 0.5 {
+                    Vector3::repeat(f64::NAN)
+                } else {
+                    *x
+                }
+            },
+        );
+        assert_eq!(
+            r,
+            Err(UkfError::NonFinite(Quantity::MeasurementModelOutput))
+        );
     }
 }

@@ -2,15 +2,15 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{check_psd, check_spd, lower_factor, symmetrize, Repair};
+use crate::chol::{Repair, check_psd, check_spd, lower_factor, symmetrize};
 use crate::error::{Quantity, UkfError};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
 use crate::record::{
-    check_dt, check_finite, check_finite_mat, correct, nees, FilterOptions, Records,
-    SigmaRedraw, StepRecord,
+    FilterOptions, Records, SigmaRedraw, StepRecord, check_dt, check_finite, check_finite_mat,
+    correct, nees,
 };
 use crate::sigma::SigmaWeights;
-use crate::transform::{map_points, moments, Euclidean};
+use crate::transform::{Euclidean, map_points, moments};
 
 /// The additive-noise Unscented Kalman Filter of eqs 12–18:
 /// `x_{k+1} = f(x_k, u_k, dt) + w_k`, `z_k = h(x_k, u_k) + v_k`,
@@ -208,11 +208,18 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
     ) -> Result<&StepRecord<N, M>, UkfError> {
         check_dt(dt)?;
         check_finite(u, Quantity::Input)?;
-        let (chol_p, repair_p) = lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
+        let (chol_p, repair_p) =
+            lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
         let mut pts = SMatrix::<f64, N, S>::zeros();
         self.weights.points(&self.x, &chol_p, &self.space, &mut pts);
         let mut prop = SMatrix::<f64, N, S>::zeros();
-        map_points(&pts, self.weights.count, |x| f.transition(x, u, dt), Quantity::ProcessModelOutput, &mut prop)?;
+        map_points(
+            &pts,
+            self.weights.count,
+            |x| f.transition(x, u, dt),
+            Quantity::ProcessModelOutput,
+            &mut prop,
+        )?;
         let mut dev = SMatrix::<f64, N, S>::zeros();
         let (xm, spread) = moments(&prop, &self.weights, &self.space, &mut dev);
         let pm = symmetrize(&(spread + self.q));
@@ -289,13 +296,20 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         let pts = if self.fresh && self.options.redraw == SigmaRedraw::Reuse {
             &self.propagated
         } else {
-            let (chol_p, repair_p) = lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
+            let (chol_p, repair_p) =
+                lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
             redraw_repair = repair_p;
             w.points(&self.x, &chol_p, &self.space, &mut drawn);
             &drawn
         };
         let mut ys = SMatrix::<f64, M, S>::zeros();
-        map_points(pts, w.count, |x| h.measure(x, u), Quantity::MeasurementModelOutput, &mut ys)?;
+        map_points(
+            pts,
+            w.count,
+            |x| h.measure(x, u),
+            Quantity::MeasurementModelOutput,
+            &mut ys,
+        )?;
         let process_noise = self.records.current().process_noise;
         let predict_repair = self.records.current().predict_repair;
         let rec = self.records.pending();

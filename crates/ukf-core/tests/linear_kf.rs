@@ -40,7 +40,14 @@ struct Kf {
     p: SMatrix<f64, N, N>,
 }
 impl Kf {
-    fn step(&mut self, m: &Linear, q: &SMatrix<f64, N, N>, r: &SMatrix<f64, M, M>, u: &SVector<f64, U>, z: &SVector<f64, M>) {
+    fn step(
+        &mut self,
+        m: &Linear,
+        q: &SMatrix<f64, N, N>,
+        r: &SMatrix<f64, M, M>,
+        u: &SVector<f64, U>,
+        z: &SVector<f64, M>,
+    ) {
         let x = m.f * self.x + m.b * u;
         let p = m.f * self.p * m.f.transpose() + q;
         let s = m.h * p * m.h.transpose() + r;
@@ -98,8 +105,14 @@ fn data(seed: u64) -> Vec<(SVector<f64, U>, SVector<f64, M>)> {
 fn families() -> Vec<SigmaFamily> {
     vec![
         SigmaFamily::PAPER,
-        SigmaFamily::MerweScaled { alpha: 0.5, beta: 2.0, kappa: 0.0 },
-        SigmaFamily::Julier { kappa: 3.0 - N as f64 },
+        SigmaFamily::MerweScaled {
+            alpha: 0.5,
+            beta: 2.0,
+            kappa: 0.0,
+        },
+        SigmaFamily::Julier {
+            kappa: 3.0 - N as f64,
+        },
         SigmaFamily::Simplex,
         SigmaFamily::SphericalCubature,
     ]
@@ -110,9 +123,15 @@ fn additive_ukf_equals_kalman_filter() {
     let m = model();
     let (q, r, p0) = noises();
     for family in families() {
-        let opts = FilterOptions { family, ..FilterOptions::default() };
+        let opts = FilterOptions {
+            family,
+            ..FilterOptions::default()
+        };
         let mut ukf = Ukf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, opts).unwrap();
-        let mut kf = Kf { x: SVector::zeros(), p: p0 };
+        let mut kf = Kf {
+            x: SVector::zeros(),
+            p: p0,
+        };
         for (u, z) in data(7) {
             ukf.predict(&m, &u, 0.1).unwrap();
             ukf.update(&m, &z, &u).unwrap();
@@ -129,10 +148,19 @@ fn augmented_ukf_equals_kalman_filter_with_and_without_redraw() {
     let (q, r, p0) = noises();
     for redraw in [SigmaRedraw::Redraw, SigmaRedraw::Reuse] {
         for family in families() {
-            let opts = FilterOptions { family, redraw, ..FilterOptions::default() };
+            let opts = FilterOptions {
+                family,
+                redraw,
+                ..FilterOptions::default()
+            };
             // NA = 4 + 4 + 2 = 10, S = 21.
-            let mut ukf = AugmentedUkf::<N, M, U, N, M, 10, 21>::new(SVector::zeros(), p0, q, r, opts).unwrap();
-            let mut kf = Kf { x: SVector::zeros(), p: p0 };
+            let mut ukf =
+                AugmentedUkf::<N, M, U, N, M, 10, 21>::new(SVector::zeros(), p0, q, r, opts)
+                    .unwrap();
+            let mut kf = Kf {
+                x: SVector::zeros(),
+                p: p0,
+            };
             for (u, z) in data(11) {
                 ukf.predict(&m, &u, 0.1).unwrap();
                 ukf.update(&m, &z, &u).unwrap();
@@ -149,9 +177,15 @@ fn square_root_ukf_equals_kalman_filter() {
     let m = model();
     let (q, r, p0) = noises();
     for family in families() {
-        let opts = FilterOptions { family, ..FilterOptions::default() };
+        let opts = FilterOptions {
+            family,
+            ..FilterOptions::default()
+        };
         let mut ukf = SquareRootUkf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, opts).unwrap();
-        let mut kf = Kf { x: SVector::zeros(), p: p0 };
+        let mut kf = Kf {
+            x: SVector::zeros(),
+            p: p0,
+        };
         for (u, z) in data(13) {
             ukf.predict(&m, &u, 0.1).unwrap();
             let rec = *ukf.update(&m, &z, &u).unwrap();
@@ -175,10 +209,22 @@ fn negative_centre_weight_square_root_still_matches() {
     // Julier with κ = -1 at n = 4 has W0 = -1/3 < 0: exercises the downdate path.
     let m = model();
     let (q, r, p0) = noises();
-    let opts = FilterOptions { family: SigmaFamily::Julier { kappa: -1.0 }, ..FilterOptions::default() };
+    let opts = FilterOptions {
+        family: SigmaFamily::Julier { kappa: -1.0 },
+        ..FilterOptions::default()
+    };
     let mut ukf = SquareRootUkf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, opts).unwrap();
-    assert!(ukf_core::SigmaFamily::Julier { kappa: -1.0 }.weights::<9>(N).unwrap().cov[0] < 0.0);
-    let mut kf = Kf { x: SVector::zeros(), p: p0 };
+    assert!(
+        ukf_core::SigmaFamily::Julier { kappa: -1.0 }
+            .weights::<9>(N)
+            .unwrap()
+            .cov[0]
+            < 0.0
+    );
+    let mut kf = Kf {
+        x: SVector::zeros(),
+        p: p0,
+    };
     for (u, z) in data(17) {
         ukf.predict(&m, &u, 0.1).unwrap();
         ukf.update(&m, &z, &u).unwrap();
@@ -193,9 +239,15 @@ fn reusing_points_in_the_additive_form_is_not_the_kalman_filter() {
     // Documents why Redraw is the default: without it P_xy misses Q.
     let m = model();
     let (q, r, p0) = noises();
-    let opts = FilterOptions { redraw: SigmaRedraw::Reuse, ..FilterOptions::default() };
+    let opts = FilterOptions {
+        redraw: SigmaRedraw::Reuse,
+        ..FilterOptions::default()
+    };
     let mut ukf = Ukf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, opts).unwrap();
-    let mut kf = Kf { x: SVector::zeros(), p: p0 };
+    let mut kf = Kf {
+        x: SVector::zeros(),
+        p: p0,
+    };
     let mut worst = 0.0_f64;
     for (u, z) in data(7) {
         ukf.predict(&m, &u, 0.1).unwrap();
@@ -211,7 +263,8 @@ fn consistency_measures_match_closed_form() {
     // NIS and log-likelihood of the first update against the KF's S and ν.
     let m = model();
     let (q, r, p0) = noises();
-    let mut ukf = Ukf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, FilterOptions::default()).unwrap();
+    let mut ukf =
+        Ukf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, FilterOptions::default()).unwrap();
     let (u, z) = data(3)[0];
     ukf.predict(&m, &u, 0.1).unwrap();
     let rec = *ukf.update(&m, &z, &u).unwrap();
@@ -224,7 +277,11 @@ fn consistency_measures_match_closed_form() {
     assert_relative_eq!(rec.nis, nis, epsilon = 1e-10);
     assert_relative_eq!(rec.log_likelihood, ll, epsilon = 1e-10);
     assert_relative_eq!(rec.innovation, nu, epsilon = 1e-12);
-    assert_relative_eq!(rec.measurement_spread, m.h * p * m.h.transpose(), epsilon = 1e-10);
+    assert_relative_eq!(
+        rec.measurement_spread,
+        m.h * p * m.h.transpose(),
+        epsilon = 1e-10
+    );
     // NEES against a truth one standard deviation away along x0 is 1/P00.
     let mut truth = *ukf.state();
     truth[0] += 1.0;

@@ -5,7 +5,7 @@ mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use common::{p0, q, r, x0, PoseSensor, PoseSpace, Unicycle};
+use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
 use nalgebra::SVector;
 use ukf_core::{AdditiveNoise, AugmentedUkf, CholeskyPolicy, FilterOptions, SquareRootUkf, Ukf};
 
@@ -34,12 +34,33 @@ fn count<F: FnMut()>(mut f: F) -> usize {
 // One test function so no other test thread allocates concurrently.
 #[test]
 fn filter_steps_do_not_allocate() {
-    let opts = FilterOptions { cholesky: CholeskyPolicy::NEAREST_SPD, ..FilterOptions::default() };
+    let opts = FilterOptions {
+        cholesky: CholeskyPolicy::NEAREST_SPD,
+        ..FilterOptions::default()
+    };
     let u = SVector::<f64, 2>::new(1.0, 0.3);
     let z = SVector::<f64, 3>::new(0.02, 0.01, 0.3);
-    let mut add = Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts).unwrap();
-    let mut sr = SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts).unwrap();
-    let mut aug = AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts).unwrap();
+    let mut add =
+        Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x0(0.3), p0(), q(), r(), opts)
+            .unwrap();
+    let mut sr = SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
+        PoseSpace,
+        x0(0.3),
+        p0(),
+        q(),
+        r(),
+        opts,
+    )
+    .unwrap();
+    let mut aug = AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
+        PoseSpace,
+        x0(0.3),
+        p0(),
+        q(),
+        r(),
+        opts,
+    )
+    .unwrap();
     let n = count(|| {
         for _ in 0..100 {
             add.predict(&Unicycle, &u, 0.02).unwrap();

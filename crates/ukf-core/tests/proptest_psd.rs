@@ -56,9 +56,15 @@ fn model() -> impl Strategy<Value = RandomModel> {
 fn check_psd(p: &SMatrix<f64, N, N>) -> Result<(), TestCaseError> {
     prop_assert!(p.iter().all(|v| v.is_finite()), "non-finite P: {p}");
     let asym = (p - p.transpose()).abs().max();
-    prop_assert!(asym <= 1e-12 * p.abs().max().max(1.0), "asymmetric P: {asym}");
+    prop_assert!(
+        asym <= 1e-12 * p.abs().max().max(1.0),
+        "asymmetric P: {asym}"
+    );
     let min_eig = p.symmetric_eigen().eigenvalues.min();
-    prop_assert!(min_eig >= -1e-9 * p.abs().max().max(1.0), "not PSD: λmin = {min_eig}");
+    prop_assert!(
+        min_eig >= -1e-9 * p.abs().max().max(1.0),
+        "not PSD: λmin = {min_eig}"
+    );
     Ok(())
 }
 

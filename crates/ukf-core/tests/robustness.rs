@@ -4,7 +4,7 @@
 mod common;
 
 use approx::assert_relative_eq;
-use common::{p0, q, r, x0, PoseSensor, PoseSpace, Unicycle};
+use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
 use core::f64::consts::PI;
 use nalgebra::{SMatrix, SVector};
 use ukf_core::{
@@ -22,7 +22,13 @@ fn u() -> SVector<f64, 2> {
     SVector::<f64, 2>::new(1.0, 0.2)
 }
 
-fn snapshot(f: &Filter) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>, ukf_core::StepRecord<6, 3>) {
+fn snapshot(
+    f: &Filter,
+) -> (
+    SVector<f64, 6>,
+    SMatrix<f64, 6, 6>,
+    ukf_core::StepRecord<6, 3>,
+) {
     (*f.state(), *f.covariance(), *f.last_step())
 }
 
@@ -32,17 +38,36 @@ fn bad_inputs_are_typed_errors_and_change_nothing() {
     f.predict(&Unicycle, &u(), 0.02).unwrap();
     let before = snapshot(&f);
     let nan_u = SVector::<f64, 2>::new(f64::NAN, 0.0);
-    assert_eq!(f.predict(&Unicycle, &nan_u, 0.02).unwrap_err(), UkfError::NonFinite(Quantity::Input));
-    assert_eq!(f.predict(&Unicycle, &u(), f64::INFINITY).unwrap_err(), UkfError::NonFinite(Quantity::TimeStep));
-    assert_eq!(f.predict(&Unicycle, &u(), 0.0).unwrap_err(), UkfError::NonPositiveTimeStep { dt: 0.0 });
-    assert_eq!(f.predict(&Unicycle, &u(), -0.1).unwrap_err(), UkfError::NonPositiveTimeStep { dt: -0.1 });
+    assert_eq!(
+        f.predict(&Unicycle, &nan_u, 0.02).unwrap_err(),
+        UkfError::NonFinite(Quantity::Input)
+    );
+    assert_eq!(
+        f.predict(&Unicycle, &u(), f64::INFINITY).unwrap_err(),
+        UkfError::NonFinite(Quantity::TimeStep)
+    );
+    assert_eq!(
+        f.predict(&Unicycle, &u(), 0.0).unwrap_err(),
+        UkfError::NonPositiveTimeStep { dt: 0.0 }
+    );
+    assert_eq!(
+        f.predict(&Unicycle, &u(), -0.1).unwrap_err(),
+        UkfError::NonPositiveTimeStep { dt: -0.1 }
+    );
     let z_nan = SVector::<f64, 3>::new(0.0, f64::NAN, 0.0);
-    assert_eq!(f.update(&PoseSensor, &z_nan, &u()).unwrap_err(), UkfError::NonFinite(Quantity::Measurement));
+    assert_eq!(
+        f.update(&PoseSensor, &z_nan, &u()).unwrap_err(),
+        UkfError::NonFinite(Quantity::Measurement)
+    );
     let z_inf = SVector::<f64, 3>::new(f64::NEG_INFINITY, 0.0, 0.0);
-    assert_eq!(f.update(&PoseSensor, &z_inf, &u()).unwrap_err(), UkfError::NonFinite(Quantity::Measurement));
+    assert_eq!(
+        f.update(&PoseSensor, &z_inf, &u()).unwrap_err(),
+        UkfError::NonFinite(Quantity::Measurement)
+    );
     let bad_r = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(1.0, -1.0, 1.0));
     assert_eq!(
-        f.update_with(&PoseSensor, Some(&SVector::zeros()), &u(), Some(&bad_r)).unwrap_err(),
+        f.update_with(&PoseSensor, Some(&SVector::zeros()), &u(), Some(&bad_r))
+            .unwrap_err(),
         UkfError::NotPositiveDefinite(Quantity::MeasurementNoise)
     );
     assert_eq!(snapshot(&f), before, "a failed call changed the filter");
@@ -53,7 +78,11 @@ struct Poisoned;
 impl ProcessModel<6, 2> for Poisoned {
     fn transition(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>, dt: f64) -> SVector<f64, 6> {
         let y = Unicycle.transition(x, u, dt);
-        if x[0] > 0.2 { SVector::repeat(f64::NAN) } else { y }
+        if x[0] > 0.2 {
+            SVector::repeat(f64::NAN)
+        } else {
+            y
+        }
     }
 }
 struct PoisonedSensor;
@@ -68,12 +97,16 @@ impl MeasurementModel<6, 3, 2> for PoisonedSensor {
 fn non_finite_model_output_is_rejected_atomically() {
     let mut f = filter(FilterOptions::default());
     let before = snapshot(&f);
-    assert_eq!(f.predict(&Poisoned, &u(), 0.02).unwrap_err(), UkfError::NonFinite(Quantity::ProcessModelOutput));
+    assert_eq!(
+        f.predict(&Poisoned, &u(), 0.02).unwrap_err(),
+        UkfError::NonFinite(Quantity::ProcessModelOutput)
+    );
     assert_eq!(snapshot(&f), before);
     f.predict(&Unicycle, &u(), 0.02).unwrap();
     let before = snapshot(&f);
     assert_eq!(
-        f.update(&PoisonedSensor, &SVector::zeros(), &u()).unwrap_err(),
+        f.update(&PoisonedSensor, &SVector::zeros(), &u())
+            .unwrap_err(),
         UkfError::NonFinite(Quantity::MeasurementModelOutput)
     );
     assert_eq!(snapshot(&f), before);
@@ -85,40 +118,84 @@ fn construction_rejects_bad_covariances_and_parameters() {
     asym[(0, 1)] = 0.05;
     assert!(matches!(
         Filter::with_space(PoseSpace, x0(0.0), asym, q(), r(), FilterOptions::default()),
-        Err(UkfError::NotSymmetric { what: Quantity::StateCovariance, .. })
+        Err(UkfError::NotSymmetric {
+            what: Quantity::StateCovariance,
+            ..
+        })
     ));
     let mut indef = p0();
     indef[(3, 3)] = -1.0;
     assert_eq!(
-        Filter::with_space(PoseSpace, x0(0.0), indef, q(), r(), FilterOptions::default()).unwrap_err(),
+        Filter::with_space(
+            PoseSpace,
+            x0(0.0),
+            indef,
+            q(),
+            r(),
+            FilterOptions::default()
+        )
+        .unwrap_err(),
         UkfError::NotPositiveDefinite(Quantity::StateCovariance)
     );
     let mut qneg = q();
     qneg[(0, 0)] = -1e-3;
     assert_eq!(
-        Filter::with_space(PoseSpace, x0(0.0), p0(), qneg, r(), FilterOptions::default()).unwrap_err(),
+        Filter::with_space(
+            PoseSpace,
+            x0(0.0),
+            p0(),
+            qneg,
+            r(),
+            FilterOptions::default()
+        )
+        .unwrap_err(),
         UkfError::NotPositiveDefinite(Quantity::ProcessNoise)
     );
     // Q = 0 is a valid (PSD) process noise.
-    assert!(Filter::with_space(PoseSpace, x0(0.0), p0(), SMatrix::zeros(), r(), FilterOptions::default()).is_ok());
+    assert!(
+        Filter::with_space(
+            PoseSpace,
+            x0(0.0),
+            p0(),
+            SMatrix::zeros(),
+            r(),
+            FilterOptions::default()
+        )
+        .is_ok()
+    );
     let mut xnan = x0(0.0);
     xnan[4] = f64::NAN;
     assert_eq!(
         Filter::with_space(PoseSpace, xnan, p0(), q(), r(), FilterOptions::default()).unwrap_err(),
         UkfError::NonFinite(Quantity::State)
     );
-    let bad_family = FilterOptions { family: SigmaFamily::Julier { kappa: -6.0 }, ..FilterOptions::default() };
+    let bad_family = FilterOptions {
+        family: SigmaFamily::Julier { kappa: -6.0 },
+        ..FilterOptions::default()
+    };
     assert!(matches!(
         Filter::with_space(PoseSpace, x0(0.0), p0(), q(), r(), bad_family),
         Err(UkfError::InvalidSigmaParameters { .. })
     ));
     assert!(matches!(
         Ukf::<6, 3, 2, 7>::new(x0(0.0), p0(), q(), r(), FilterOptions::default()),
-        Err(UkfError::SigmaCapacity { needed: 13, capacity: 7 })
+        Err(UkfError::SigmaCapacity {
+            needed: 13,
+            capacity: 7
+        })
     ));
     assert!(matches!(
-        AugmentedUkf::<6, 3, 2, 6, 3, 14, 31>::new(x0(0.0), p0(), q(), r(), FilterOptions::default()),
-        Err(UkfError::DimensionMismatch { expected: 15, found: 14 })
+        AugmentedUkf::<6, 3, 2, 6, 3, 14, 31>::new(
+            x0(0.0),
+            p0(),
+            q(),
+            r(),
+            FilterOptions::default()
+        ),
+        Err(UkfError::DimensionMismatch {
+            expected: 15,
+            found: 14
+        })
     ));
 }
 
@@ -154,7 +231,11 @@ fn cholesky_policies_inside_the_filter() {
             p0(),
             q(),
             tiny_r,
-            FilterOptions { family, cholesky: policy, ..FilterOptions::default() },
+            FilterOptions {
+                family,
+                cholesky: policy,
+                ..FilterOptions::default()
+            },
         )
         .unwrap();
         f.predict(&Unicycle, &u(), 0.02).unwrap();
@@ -176,12 +257,17 @@ fn cholesky_policies_inside_the_filter() {
         let h = Quadratic(f.state()[0]);
         let rec = *f.update(&h, &z, &u()).unwrap();
         match policy {
-            CholeskyPolicy::Jitter { .. } => assert!(matches!(rec.update_repair, Repair::Jitter { added } if added > 0.0)),
+            CholeskyPolicy::Jitter { .. } => {
+                assert!(matches!(rec.update_repair, Repair::Jitter { added } if added > 0.0))
+            }
             _ => assert_eq!(rec.update_repair, Repair::NearestSpd),
         }
         assert!(rec.posterior_mean.iter().all(|v| v.is_finite()));
         assert!(rec.posterior_cov.iter().all(|v| v.is_finite()));
-        assert!(rec.innovation_cov.cholesky().is_some(), "repaired P_yy must be PD");
+        assert!(
+            rec.innovation_cov.cholesky().is_some(),
+            "repaired P_yy must be PD"
+        );
     }
     // A well-posed update reports no repair.
     let mut f = filter(FilterOptions::default());
@@ -209,7 +295,9 @@ fn per_call_r_is_used_once() {
     a.predict(&Unicycle, &u(), 0.02).unwrap();
     b.predict(&Unicycle, &u(), 0.02).unwrap();
     b.set_measurement_noise(big).unwrap();
-    let ra = *a.update_with(&PoseSensor, Some(&z), &u(), Some(&big)).unwrap();
+    let ra = *a
+        .update_with(&PoseSensor, Some(&z), &u(), Some(&big))
+        .unwrap();
     let rb = *b.update(&PoseSensor, &z, &u()).unwrap();
     assert_relative_eq!(ra.posterior_mean, rb.posterior_mean, epsilon = 1e-15);
     assert_eq!(*a.measurement_noise(), r(), "per-call R must not persist");
@@ -222,10 +310,26 @@ fn heading_across_the_wrap_does_not_jump() {
     let dt = 0.02;
     let uu = SVector::<f64, 2>::new(1.0, 1.0);
     let mut truth = x0(PI - 0.2);
-    let mut add = Filter::with_space(PoseSpace, truth, p0(), q(), r(), FilterOptions::default()).unwrap();
-    let mut sr = SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, truth, p0(), q(), r(), FilterOptions::default()).unwrap();
+    let mut add =
+        Filter::with_space(PoseSpace, truth, p0(), q(), r(), FilterOptions::default()).unwrap();
+    let mut sr = SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
+        PoseSpace,
+        truth,
+        p0(),
+        q(),
+        r(),
+        FilterOptions::default(),
+    )
+    .unwrap();
     let mut aug = AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
-        PoseSpace, truth, p0(), q(), r(), FilterOptions::default()).unwrap();
+        PoseSpace,
+        truth,
+        p0(),
+        q(),
+        r(),
+        FilterOptions::default(),
+    )
+    .unwrap();
     let mut crossed = false;
     let mut last = [truth[2]; 3];
     for _ in 0..40 {
@@ -237,10 +341,20 @@ fn heading_across_the_wrap_does_not_jump() {
         sr.update(&PoseSensor, &z, &uu).unwrap();
         aug.predict(&AdditiveNoise(Unicycle), &uu, dt).unwrap();
         aug.update(&AdditiveNoise(PoseSensor), &z, &uu).unwrap();
-        for (k, th) in [add.state()[2], sr.state()[2], aug.state()[2]].into_iter().enumerate() {
+        for (k, th) in [add.state()[2], sr.state()[2], aug.state()[2]]
+            .into_iter()
+            .enumerate()
+        {
             assert!((-PI..PI).contains(&th));
-            assert!(ukf_core::wrap_angle(th - truth[2]).abs() < 0.05, "form {k}: {th} vs {}", truth[2]);
-            assert!(ukf_core::wrap_angle(th - last[k]).abs() < 0.1, "form {k} jumped");
+            assert!(
+                ukf_core::wrap_angle(th - truth[2]).abs() < 0.05,
+                "form {k}: {th} vs {}",
+                truth[2]
+            );
+            assert!(
+                ukf_core::wrap_angle(th - last[k]).abs() < 0.1,
+                "form {k} jumped"
+            );
             last[k] = th;
         }
         crossed |= truth[2] < 0.0;

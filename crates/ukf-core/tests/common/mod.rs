@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use nalgebra::{SMatrix, SVector};
-use ukf_core::{mean_with_angles, residual_with_angles, Manifold, MeasurementModel, ProcessModel};
+use ukf_core::{Manifold, MeasurementModel, ProcessModel, mean_with_angles, residual_with_angles};
 
 /// State [x, y, θ, s_v, s_ω, δ]; input [v, ω]:
 /// ẋ = s_v v (cos θ + δ sin θ), ẏ = s_v v (sin θ − δ cos θ), θ̇ = s_ω ω,
@@ -23,7 +23,12 @@ impl Manifold<6> for PoseSpace {
         y[2] = ukf_core::wrap_angle(y[2]);
         y
     }
-    fn mean<const S: usize>(&self, p: &SMatrix<f64, 6, S>, w: &SVector<f64, S>, n: usize) -> SVector<f64, 6> {
+    fn mean<const S: usize>(
+        &self,
+        p: &SMatrix<f64, 6, S>,
+        w: &SVector<f64, S>,
+        n: usize,
+    ) -> SVector<f64, 6> {
         mean_with_angles(p, w, n, &[2])
     }
 }
@@ -48,7 +53,12 @@ impl Manifold<3> for PoseSensor {
     fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
         residual_with_angles(a, b, &[2])
     }
-    fn mean<const S: usize>(&self, p: &SMatrix<f64, 3, S>, w: &SVector<f64, S>, n: usize) -> SVector<f64, 3> {
+    fn mean<const S: usize>(
+        &self,
+        p: &SMatrix<f64, 3, S>,
+        w: &SVector<f64, S>,
+        n: usize,
+    ) -> SVector<f64, 3> {
         mean_with_angles(p, w, n, &[2])
     }
 }
