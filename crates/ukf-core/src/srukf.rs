@@ -505,6 +505,33 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         Ok(self.records.commit())
     }
 
+    /// The sigma-point spread of `h` at the current estimate (`H P⁺ Hᵀ`
+    /// after an update); see [`Ukf::measurement_spread`](crate::Ukf::measurement_spread).
+    ///
+    /// # Errors
+    ///
+    /// NaN/∞ in `u`, a non-finite `h`.
+    pub fn measurement_spread<H: MeasurementModel<N, M, U> + ?Sized>(
+        &self,
+        h: &H,
+        u: &SVector<f64, U>,
+    ) -> Result<SMatrix<f64, M, M>, UkfError> {
+        check_finite(u, Quantity::Input)?;
+        let w = &self.weights;
+        let mut pts = SMatrix::<f64, N, S>::zeros();
+        w.points(&self.x, &self.s, &self.space, &mut pts);
+        let mut ys = SMatrix::<f64, M, S>::zeros();
+        map_points(
+            &pts,
+            w.count,
+            |x| h.measure(x, u),
+            Quantity::MeasurementModelOutput,
+            &mut ys,
+        )?;
+        let mut dy = SMatrix::<f64, M, S>::zeros();
+        Ok(crate::transform::moments(&ys, w, h, &mut dy).1)
+    }
+
     /// NEES of the current estimate against `truth`.
     ///
     /// # Errors

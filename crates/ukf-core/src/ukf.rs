@@ -338,6 +338,48 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         Ok(self.records.commit())
     }
 
+    /// The sigma-point spread of `h` at the current estimate,
+    /// `Σ Wᶜ (h(𝒳ᵢ) ⊖ ȳ)(h(𝒳ᵢ) ⊖ ȳ)ᵀ` for `𝒳ᵢ` drawn from `(x, P)`. Called after
+    /// an update it is `H P⁺ Hᵀ` by sigma points, which residual-based noise
+    /// adaptation needs (`R = C_ε + H P⁺ Hᵀ`).
+    ///
+    /// # Errors
+    ///
+    /// NaN/∞ in `u`, a non-PD `P` under the `Fail` policy, a non-finite `h`.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use nalgebra::{SMatrix, SVector};
+    /// use ukf_core::{FilterOptions, Manifold, MeasurementModel, Ukf};
+    /// struct Twice;
+    /// impl Manifold<1> for Twice {}
+    /// impl MeasurementModel<1, 1, 1> for Twice {
+    ///     fn measure(&self, x: &SVector<f64, 1>, _u: &SVector<f64, 1>) -> SVector<f64, 1> { x * 2.0 }
+    /// }
+    /// let f = Ukf::<1, 1, 1, 3>::new(SVector::zeros(), SMatrix::identity() * 0.5,
+    ///     SMatrix::zeros(), SMatrix::identity(), FilterOptions::default()).unwrap();
+    /// let s = f.measurement_spread(&Twice, &SVector::zeros()).unwrap();
+    /// assert!((s[(0, 0)] - 2.0).abs() < 1e-12); // H P Hᵀ = 4 · 0.5
+    /// ```
+    pub fn measurement_spread<H: MeasurementModel<N, M, U> + ?Sized>(
+        &self,
+        h: &H,
+        u: &SVector<f64, U>,
+    ) -> Result<SMatrix<f64, M, M>, UkfError> {
+        check_finite(u, Quantity::Input)?;
+        let t = crate::transform::unscented_transform_on(
+            &self.weights,
+            &self.x,
+            &self.p,
+            self.options.cholesky,
+            &self.space,
+            h,
+            |x| h.measure(x, u),
+        )?;
+        Ok(t.cov)
+    }
+
     /// NEES `(x ⊖ truth)ᵀ P⁻¹ (x ⊖ truth)` of the current estimate, using
     /// the state space's residual (so headings wrap).
     ///
