@@ -1,0 +1,244 @@
+//! Reference trajectories (eq 25) and what happens to the reference inside
+//! the detection region (Assumption 4).
+
+use avoidance_potential::{Obstacle, Obstacles, Region};
+
+use crate::law::Reference;
+
+/// A sample of the reference robot of eq 25.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RefSample {
+    /// x_r.
+    pub x: f64,
+    /// y_r.
+    pub y: f64,
+    /// Reference heading (of the reference robot, not eq 26's θ_r).
+    pub theta: f64,
+    /// ẋ_r.
+    pub xdot: f64,
+    /// ẏ_r.
+    pub ydot: f64,
+}
+
+/// A reference trajectory, sampled by time.
+pub trait Trajectory {
+    /// The reference at time `t`.
+    fn sample(&self, t: f64) -> RefSample;
+}
+
+/// The reference robot of eq 25 with constant `v_r`, `ω_r` from a start
+/// pose: a straight line for `ω_r = 0`, a circle of radius `v_r/ω_r`
+/// otherwise. Closed form.
+///
+/// # Example
+///
+/// ```
+/// use unified_control::{Trajectory, UnicycleReference};
+/// let line = UnicycleReference { x0: 0.0, y0: 0.0, theta0: 0.0, v: 2.0, omega: 0.0 };
+/// assert_eq!(line.sample(3.0).x, 6.0);
+/// let circle = UnicycleReference { x0: 10.0, y0: 0.0, theta0: core::f64::consts::FRAC_PI_2, v: 2.0, omega: 0.2 };
+/// let s = circle.sample(5.0 * core::f64::consts::PI); // half a turn
+/// assert!((s.x + 10.0).abs() < 1e-9 && s.y.abs() < 1e-9);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct UnicycleReference {
+    /// x_r(0).
+    pub x0: f64,
+    /// y_r(0).
+    pub y0: f64,
+    /// θ_r(0) of the reference robot.
+    pub theta0: f64,
+    /// v_r.
+    pub v: f64,
+    /// ω_r.
+    pub omega: f64,
+}
+
+impl Trajectory for UnicycleReference {
+    fn sample(&self, t: f64) -> RefSample {
+        let th = self.theta0 + self.omega * t;
+        let (xdot, ydot) = (self.v * libm::cos(th), self.v * libm::sin(th));
+        let (x, y) = if (self.omega * t).abs() < 1e-12 {
+            (
+                self.x0 + self.v * t * libm::cos(self.theta0),
+                self.y0 + self.v * t * libm::sin(self.theta0),
+            )
+        } else {
+            let k = self.v / self.omega;
+            (
+                self.x0 + k * (libm::sin(th) - libm::sin(self.theta0)),
+                self.y0 - k * (libm::cos(th) - libm::cos(self.theta0)),
+            )
+        };
+        RefSample {
+            x,
+            y,
+            theta: th,
+            xdot,
+            ydot,
+        }
+    }
+}
+
+/// What the reference does while the robot is inside a detection region.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[non_exhaustive]
+pub enum DetectionPolicy {
+    /// Assumption 4 as printed: freeze the reference at its value on entry
+    /// (`ẋ_r = ẏ_r = 0`); on exit, jump to the time-indexed reference.
+    FreezeAndJump,
+    /// Freeze on entry; on exit, resume from the frozen point (the reference
+    /// clock is paused while inside).
+    FreezeAndResume,
+    /// Freeze, but at the first point of the reference trajectory that lies
+    /// *beyond* the obstacle — outside every detection region and moving
+    /// away from the nearest obstacle — searched up to `horizon` seconds
+    /// ahead; on exit, resume from that point. Keeps Assumption 4
+    /// (`ẋ_r = ẏ_r = 0` inside) without parking the goal at the detection
+    /// boundary.
+    FreezeBeyond,
+    /// Never freeze: the reference keeps moving and the potential alone
+    /// deflects the robot. Default (see `docs/reproduction.md`: the
+    /// paper's freeze stalls on the paper's straight line).
+    #[default]
+    Continue,
+}
+
+/// How far ahead (s) [`DetectionPolicy::FreezeBeyond`] searches, and its step.
+const BEYOND_HORIZON: f64 = 60.0;
+const BEYOND_STEP: f64 = 0.02;
+
+/// Applies a [`DetectionPolicy`] to a [`Trajectory`].
+///
+/// # Example
+///
+/// ```
+/// use avoidance_potential::{Obstacle, Obstacles, Region};
+/// use unified_control::{DetectionPolicy, ReferenceGovernor, UnicycleReference};
+/// let line = UnicycleReference { x0: 0.0, y0: 0.0, theta0: 0.0, v: 1.0, omega: 0.0 };
+/// let mut g = ReferenceGovernor::new(line, DetectionPolicy::FreezeAndResume);
+/// assert_eq!(g.reference(1.0, Region::Outside, &[]).x, 1.0);
+/// assert_eq!(g.reference(2.0, Region::Detection, &[]).x, 2.0); // frozen here
+/// assert_eq!(g.reference(3.0, Region::Detection, &[]).xdot, 0.0);
+/// assert_eq!(g.reference(4.0, Region::Outside, &[]).x, 2.0); // resumes from the frozen point
+/// ```
+#[derive(Clone, Debug)]
+pub struct ReferenceGovernor<T> {
+    trajectory: T,
+    policy: DetectionPolicy,
+    frozen: Option<(Reference, f64)>,
+    /// Reference-clock offset: the trajectory is sampled at `t − paused`.
+    paused: f64,
+    /// Trajectory time at which a `FreezeBeyond` freeze resumes.
+    resume_at: Option<f64>,
+}
+
+impl<T: Trajectory> ReferenceGovernor<T> {
+    /// A governor over `trajectory`.
+    pub fn new(trajectory: T, policy: DetectionPolicy) -> Self {
+        Self {
+            trajectory,
+            policy,
+            frozen: None,
+            paused: 0.0,
+            resume_at: None,
+        }
+    }
+
+    /// The policy.
+    pub fn policy(&self) -> DetectionPolicy {
+        self.policy
+    }
+
+    /// The trajectory.
+    pub fn trajectory(&self) -> &T {
+        &self.trajectory
+    }
+
+    /// Whether the reference is frozen now.
+    pub fn is_frozen(&self) -> bool {
+        self.frozen.is_some()
+    }
+
+    /// The reference for time `t`, given the region the robot is in (and
+    /// the obstacles, which [`DetectionPolicy::FreezeBeyond`] looks at).
+    pub fn reference(&mut self, t: f64, region: Region, obstacles: &[Obstacle]) -> Reference {
+        let inside = region != Region::Outside;
+        let live = |tau: f64, tr: &T| {
+            let s = tr.sample(tau);
+            Reference {
+                x: s.x,
+                y: s.y,
+                xdot: s.xdot,
+                ydot: s.ydot,
+            }
+        };
+        match self.policy {
+            DetectionPolicy::Continue => live(t, &self.trajectory),
+            DetectionPolicy::FreezeAndJump
+            | DetectionPolicy::FreezeAndResume
+            | DetectionPolicy::FreezeBeyond => {
+                if inside {
+                    if self.frozen.is_none() {
+                        let tau = t - self.paused;
+                        let at = if self.policy == DetectionPolicy::FreezeBeyond {
+                            beyond(&self.trajectory, tau, obstacles)
+                        } else {
+                            tau
+                        };
+                        self.resume_at = Some(at);
+                        let r = live(at, &self.trajectory);
+                        self.frozen = Some((
+                            Reference {
+                                xdot: 0.0,
+                                ydot: 0.0,
+                                ..r
+                            },
+                            t,
+                        ));
+                    }
+                    self.frozen
+                        .map_or_else(|| live(t - self.paused, &self.trajectory), |(r, _)| r)
+                } else {
+                    if let Some((_, _since)) = self.frozen.take() {
+                        match self.policy {
+                            DetectionPolicy::FreezeAndResume | DetectionPolicy::FreezeBeyond => {
+                                // Resume the trajectory clock at the frozen point.
+                                if let Some(at) = self.resume_at.take() {
+                                    self.paused = t - at;
+                                }
+                            }
+                            _ => {}
+                        }
+                    }
+                    live(t - self.paused, &self.trajectory)
+                }
+            }
+        }
+    }
+}
+
+/// The first trajectory time ≥ `tau` at which the reference is outside
+/// every detection region and moving away from the nearest obstacle.
+fn beyond<T: Trajectory>(tr: &T, tau: f64, obstacles: &[Obstacle]) -> f64 {
+    let field = Obstacles(obstacles);
+    let mut k = 0.0;
+    while k <= BEYOND_HORIZON {
+        let s = tr.sample(tau + k);
+        if field.region(s.x, s.y) == Region::Outside {
+            let away = field.clearance(s.x, s.y).is_none_or(|(i, _)| {
+                let o = &obstacles[i];
+                (s.x - o.x) * s.xdot + (s.y - o.y) * s.ydot > 0.0
+            });
+            if away {
+                return tau + k;
+            }
+        }
+        k += BEYOND_STEP;
+    }
+    tau
+}

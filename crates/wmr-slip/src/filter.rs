@@ -1,0 +1,203 @@
+//! Estimation models for `ukf-core`: the joint pose/slip state of section 3.
+
+use nalgebra::{SMatrix, SVector};
+use ukf_core::{
+    Manifold, MeasurementModel, ProcessModel, mean_with_angles, residual_with_angles, wrap_angle,
+};
+
+use crate::integrate::Integrator;
+use crate::kinematics::{Pose, WheelSpeeds, body_velocity, pose_rate};
+use crate::params::{Robot, SlipParams};
+
+/// Indices of the joint state `P̄ = [x, y, θ, i_R, i_L, δ]` (section 3; note
+/// the order i_R before i_L, unlike section 5).
+pub mod idx {
+    /// x.
+    pub const X: usize = 0;
+    /// y.
+    pub const Y: usize = 1;
+    /// θ.
+    pub const THETA: usize = 2;
+    /// i_R.
+    pub const I_R: usize = 3;
+    /// i_L.
+    pub const I_L: usize = 4;
+    /// δ.
+    pub const DELTA: usize = 5;
+}
+
+/// The joint state as a vector.
+pub type State = SVector<f64, 6>;
+
+/// Build the joint state from a pose and slip.
+///
+/// # Example
+///
+/// ```
+/// use wmr_slip::{filter::{idx, join_state, split_state}, Pose, SlipParams};
+/// let x = join_state(&Pose { x: 1.0, y: 2.0, theta: 0.3 }, &SlipParams { i_l: 0.1, i_r: -0.1, delta: 0.05 });
+/// assert_eq!(x[idx::I_R], -0.1);
+/// assert_eq!(split_state(&x).1.i_l, 0.1);
+/// ```
+pub fn join_state(pose: &Pose, slip: &SlipParams) -> State {
+    State::from([pose.x, pose.y, pose.theta, slip.i_r, slip.i_l, slip.delta])
+}
+
+/// Split the joint state into pose and slip.
+pub fn split_state(x: &State) -> (Pose, SlipParams) {
+    (
+        Pose {
+            x: x[idx::X],
+            y: x[idx::Y],
+            theta: x[idx::THETA],
+        },
+        SlipParams {
+            i_l: x[idx::I_L],
+            i_r: x[idx::I_R],
+            delta: x[idx::DELTA],
+        },
+    )
+}
+
+/// The state space of the joint state: θ wraps in residuals, additions and
+/// means.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SlipStateSpace;
+
+impl Manifold<6> for SlipStateSpace {
+    fn residual(&self, a: &State, b: &State) -> State {
+        residual_with_angles(a, b, &[idx::THETA])
+    }
+    fn add(&self, x: &State, dx: &State) -> State {
+        let mut y = x + dx;
+        y[idx::THETA] = wrap_angle(y[idx::THETA]);
+        y
+    }
+    fn mean<const S: usize>(&self, p: &SMatrix<f64, 6, S>, w: &SVector<f64, S>, n: usize) -> State {
+        mean_with_angles(p, w, n, &[idx::THETA])
+    }
+}
+
+/// The process model of eqs 10–11: the pose moves by the slip kinematics
+/// (eq 5) under wheel speeds `u = [ω_L, ω_R]`, integrated over `dt` with
+/// `integrator` (the paper: Euler); the slip parameters are a random walk
+/// (eq 10, their noise is in `Q`).
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::SVector;
+/// use ukf_core::ProcessModel;
+/// use wmr_slip::{filter::SlipProcess, Integrator, Robot};
+/// let f = SlipProcess { robot: Robot::PAPER, integrator: Integrator::Euler };
+/// let x = f.transition(&SVector::<f64, 6>::zeros(), &SVector::<f64, 2>::new(8.0, 8.0), 0.1);
+/// assert!((x[0] - 0.1).abs() < 1e-15); // v = r ω = 1 m/s
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlipProcess {
+    /// Geometry.
+    pub robot: Robot,
+    /// Discretisation.
+    pub integrator: Integrator,
+}
+
+fn wheels(u: &SVector<f64, 2>) -> WheelSpeeds {
+    WheelSpeeds {
+        left: u[0],
+        right: u[1],
+    }
+}
+
+impl ProcessModel<6, 2> for SlipProcess {
+    fn transition(&self, x: &State, u: &SVector<f64, 2>, dt: f64) -> State {
+        let (pose, slip) = split_state(x);
+        let body = body_velocity(&self.robot, &slip, &wheels(u));
+        match self.integrator.step(&pose, &slip, &body, dt) {
+            Ok(p) => {
+                let mut y = *x;
+                y[idx::X] = p.x;
+                y[idx::Y] = p.y;
+                y[idx::THETA] = wrap_angle(p.theta);
+                y
+            }
+            // Non-finite input: report it as a non-finite model output,
+            // which the filter turns into a typed error.
+            Err(_) => State::repeat(f64::NAN),
+        }
+    }
+}
+
+/// Pose measurement `z = [x, y, θ]` (camera / encoder odometry), wrapped
+/// heading residual.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PoseSensor;
+
+impl Manifold<3> for PoseSensor {
+    fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
+        residual_with_angles(a, b, &[2])
+    }
+    fn mean<const S: usize>(
+        &self,
+        p: &SMatrix<f64, 3, S>,
+        w: &SVector<f64, S>,
+        n: usize,
+    ) -> SVector<f64, 3> {
+        mean_with_angles(p, w, n, &[2])
+    }
+}
+
+impl MeasurementModel<6, 3, 2> for PoseSensor {
+    fn measure(&self, x: &State, _u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        SVector::<f64, 3>::new(x[idx::X], x[idx::Y], x[idx::THETA])
+    }
+}
+
+/// The paper's "observed output" `y = [ẋ, ẏ, θ̇]` (section 3): the
+/// velocities of eq 5, which depend on the wheel-speed input `u`.
+#[derive(Clone, Copy, Debug)]
+pub struct VelocitySensor {
+    /// Geometry.
+    pub robot: Robot,
+}
+
+impl Manifold<3> for VelocitySensor {}
+
+fn velocities(robot: &Robot, x: &State, u: &SVector<f64, 2>) -> [f64; 3] {
+    let (pose, slip) = split_state(x);
+    let r = pose_rate(&pose, &slip, &body_velocity(robot, &slip, &wheels(u)));
+    [r.x, r.y, r.theta]
+}
+
+impl MeasurementModel<6, 3, 2> for VelocitySensor {
+    fn measure(&self, x: &State, u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        SVector::<f64, 3>::from(velocities(&self.robot, x, u))
+    }
+}
+
+/// Pose and velocity together, `z = [x, y, θ, ẋ, ẏ, θ̇]`.
+#[derive(Clone, Copy, Debug)]
+pub struct PoseVelocitySensor {
+    /// Geometry.
+    pub robot: Robot,
+}
+
+impl Manifold<6> for PoseVelocitySensor {
+    fn residual(&self, a: &SVector<f64, 6>, b: &SVector<f64, 6>) -> SVector<f64, 6> {
+        residual_with_angles(a, b, &[2])
+    }
+    fn mean<const S: usize>(
+        &self,
+        p: &SMatrix<f64, 6, S>,
+        w: &SVector<f64, S>,
+        n: usize,
+    ) -> SVector<f64, 6> {
+        mean_with_angles(p, w, n, &[2])
+    }
+}
+
+impl MeasurementModel<6, 6, 2> for PoseVelocitySensor {
+    fn measure(&self, x: &State, u: &SVector<f64, 2>) -> SVector<f64, 6> {
+        let v = velocities(&self.robot, x, u);
+        SVector::<f64, 6>::from([x[idx::X], x[idx::Y], x[idx::THETA], v[0], v[1], v[2]])
+    }
+}

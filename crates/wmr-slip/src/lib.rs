@@ -1,0 +1,60 @@
+//! # wmr-slip
+//!
+//! Kinematics of a differential-drive wheeled mobile robot whose wheels slip
+//! (Cui et al., section 2, eqs 1–9): longitudinal slip ratios `i_L`, `i_R`
+//! and lateral slip `δ = tan α`.
+//!
+//! - [`SlipParams`] (named fields, Assumptions 1–2 with margins) and
+//!   [`Robot`] geometry.
+//! - [`t_matrix`] / [`t_inverse`] (eqs 6–8, typed error near `i = 1`),
+//!   [`body_velocity`], [`wheel_speeds`], [`pose_rate`] (eq 9),
+//!   [`kinematics`] (eq 5).
+//! - Wheel-speed saturation with a per-wheel `ω_max` ([`WheelLimits`]) and a
+//!   policy ([`Saturation`]): clip each wheel, or scale both to keep the
+//!   curvature (Remark 6, generalised).
+//! - [`Integrator`]: explicit Euler (the paper), RK4, and the exact arc for
+//!   held inputs.
+//! - [`SlipProfile`]: the true slip over time from composable, serde-able
+//!   [`Profile`]s with clipped Gaussian noise from a seeded RNG.
+//! - [`filter`]: `ukf-core` models on the joint state
+//!   `[x, y, θ, i_R, i_L, δ]` (eqs 10–11) with pose, velocity, or
+//!   pose+velocity measurements and wrapped headings.
+//!
+//! `no_std` + `alloc` (profiles use `Box`/`Vec`); `std` is the default.
+//!
+//! # Example
+//!
+//! ```
+//! use wmr_slip::{body_velocity, wheel_speeds, BodyVelocity, Integrator, Pose, Robot, SlipParams};
+//! let slip = SlipParams { i_l: 0.15, i_r: -0.15, delta: 0.1 };
+//! // Wheel speeds that realise v = 2 m/s, ω = 0 despite the slip (eq 8).
+//! let w = wheel_speeds(&Robot::PAPER, &slip, &BodyVelocity { v: 2.0, omega: 0.0 }, 1e-6)?;
+//! let body = body_velocity(&Robot::PAPER, &slip, &w);
+//! let p = Integrator::Exact.step(&Pose::default(), &slip, &body, 1.0)?;
+//! // The lateral slip pushes the robot off its heading by α = atan 0.1.
+//! assert!((p.y / p.x + 0.1).abs() < 1e-12);
+//! # Ok::<(), wmr_slip::SlipError>(())
+//! ```
+
+#![cfg_attr(not(feature = "std"), no_std)]
+#![deny(missing_docs)]
+
+extern crate alloc;
+
+mod error;
+pub mod filter;
+mod integrate;
+mod kinematics;
+mod params;
+mod profile;
+
+pub use error::{SlipError, SlipField};
+pub use integrate::Integrator;
+pub use kinematics::{
+    BodyVelocity, Pose, PoseRate, Saturation, WheelLimits, WheelSpeeds, body_velocity, kinematics,
+    pose_rate, saturate, t_inverse, t_matrix, wheel_speeds,
+};
+pub use params::{Robot, SlipParams};
+pub use profile::{Profile, Segment, SlipNoise, SlipProfile};
+/// Wrap an angle into `[-π, π)` (re-exported from `ukf-core`).
+pub use ukf_core::wrap_angle;
