@@ -1,0 +1,446 @@
+//! Scenario files (TOML) and their validation.
+
+use serde::{Deserialize, Serialize};
+use ukf_adaptive::{AdaptTarget, MatchSignal, Normalisation, QStructure};
+use unified_control::{
+    ControllerConfig, DetectionPolicy, DiscreteBarrier, Gains, SignConvention, ThetaRate,
+    UnicycleReference,
+};
+use wmr_slip::{Integrator, Pose, Robot, Saturation, SlipParams, SlipProfile, WheelLimits};
+
+use crate::error::ScenarioError;
+
+/// One obstacle as written in a scenario file (`alpha_c`, `beta_c` default
+/// to 1, a circle; the radii are required).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    /// x_o (m).
+    pub x: f64,
+    /// y_o (m).
+    pub y: f64,
+    /// Avoidance radius l (m).
+    pub l: f64,
+    /// Detection radius L (m).
+    pub big_l: f64,
+    /// Ellipse coefficient α_c.
+    #[serde(default = "one")]
+    pub alpha_c: f64,
+    /// Ellipse coefficient β_c.
+    #[serde(default = "one")]
+    pub beta_c: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Which quantities the sensors measure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorKind {
+    /// Pose `[x, y, θ]`.
+    Pose,
+    /// The paper's "observed output" `[ẋ, ẏ, θ̇]`.
+    Velocity,
+    /// Both (default for the paper studies; see `docs/reproduction.md`).
+    PoseVelocity,
+}
+
+/// Sensor model: Gaussian noise with these standard deviations.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sensors {
+    /// What is measured.
+    pub kind: SensorKind,
+    /// Std of the pose measurement `[x (m), y (m), θ (rad)]`.
+    pub pose_std: [f64; 3],
+    /// Std of the velocity measurement `[ẋ (m/s), ẏ (m/s), θ̇ (rad/s)]`.
+    pub velocity_std: [f64; 3],
+}
+
+/// Controller settings (`unified-control`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// k₁.
+    pub k1: f64,
+    /// k₂.
+    pub k2: f64,
+    /// Per-wheel limit ω_max (rad/s).
+    pub omega_max: f64,
+    /// Saturation policy.
+    #[serde(default)]
+    pub saturation: Saturation,
+    /// Sign convention.
+    #[serde(default)]
+    pub convention: SignConvention,
+    /// θ̇_r estimator.
+    #[serde(default)]
+    pub theta_rate: ThetaRate,
+    /// Reference policy inside the detection region.
+    #[serde(default)]
+    pub detection_policy: DetectionPolicy,
+    /// Discrete barrier γ; omit for none.
+    #[serde(default)]
+    pub barrier_gamma: Option<f64>,
+    /// Lyapunov step guard with a frozen reference.
+    #[serde(default = "yes")]
+    pub lyapunov_guard: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Settings of the adaptive schemes.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptiveSpec {
+    /// Window L̄ of the matching schemes (the paper: 100).
+    pub window: usize,
+    /// Signal E of eq 20.
+    #[serde(default)]
+    pub signal: MatchSignal,
+    /// Sum or mean in eq 20.
+    #[serde(default)]
+    pub normalisation: Normalisation,
+    /// Adapt Q, R or both.
+    #[serde(default)]
+    pub target: AdaptTarget,
+    /// Part of Q that is adapted.
+    #[serde(default)]
+    pub q_structure: QStructure,
+    /// Eigenvalue floor of Q.
+    pub q_floor: f64,
+    /// Eigenvalue floor of R.
+    pub r_floor: f64,
+    /// Forgetting factor α of the forgetting-factor scheme.
+    #[serde(default = "default_alpha")]
+    pub forgetting: f64,
+    /// Fading factor b of Sage–Husa.
+    #[serde(default = "default_alpha")]
+    pub fading: f64,
+}
+
+fn default_alpha() -> f64 {
+    0.99
+}
+
+/// Estimator settings (`ukf-core`, `ukf-adaptive`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorSpec {
+    /// Diagonal of P₀ on `[x, y, θ, i_R, i_L, δ]`.
+    pub p0: [f64; 6],
+    /// Diagonal of Q on `[x, y, θ, i_R, i_L, δ]` (the UKF's fixed Q and the
+    /// adaptive schemes' nominal one).
+    pub q: [f64; 6],
+    /// The filter's R is `r_scale² ×` the true sensor covariance.
+    #[serde(default = "one")]
+    pub r_scale: f64,
+    /// Initial slip estimate (the paper: zero).
+    pub initial_slip: SlipParams,
+    /// Adaptive-scheme settings.
+    pub adaptive: AdaptiveSpec,
+}
+
+/// Settings of the metrics.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MetricsSpec {
+    /// Settling band as a fraction of the initial position error (the
+    /// paper's experiments quote 0.5 %).
+    pub settle_fraction: f64,
+    /// A second, absolute settling band (m).
+    pub settle_abs: f64,
+}
+
+impl Default for MetricsSpec {
+    fn default() -> Self {
+        Self {
+            settle_fraction: 0.005,
+            settle_abs: 0.1,
+        }
+    }
+}
+
+/// A complete scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name.
+    pub name: String,
+    /// What it reproduces.
+    #[serde(default)]
+    pub description: String,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// Sampling period T_s (s).
+    pub ts: f64,
+    /// Plant integrator (the paper: Euler).
+    #[serde(default)]
+    pub integrator: Integrator,
+    /// Robot geometry.
+    pub robot: Robot,
+    /// True initial pose.
+    pub initial: Pose,
+    /// Reference robot (eq 25).
+    pub reference: UnicycleReference,
+    /// Obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+    /// True slip over time.
+    pub slip: SlipProfile,
+    /// Sensors.
+    pub sensors: Sensors,
+    /// Controller.
+    pub controller: ControllerSpec,
+    /// Estimator.
+    pub estimator: EstimatorSpec,
+    /// Metrics.
+    #[serde(default)]
+    pub metrics: MetricsSpec,
+}
+
+/// The paper's straight-line study (section 5.1 (1)), as shipped in
+/// `scenarios/paper-line.toml`.
+pub const PAPER_LINE: &str = include_str!("../scenarios/paper-line.toml");
+/// The paper's circle study (section 5.1 (2)), `scenarios/paper-circle.toml`.
+pub const PAPER_CIRCLE: &str = include_str!("../scenarios/paper-circle.toml");
+
+/// The built-in scenarios: `(name, TOML)`.
+pub const BUILTINS: &[(&str, &str)] = &[("paper-line", PAPER_LINE), ("paper-circle", PAPER_CIRCLE)];
+
+fn invalid(field: &str, problem: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: field.to_string(),
+        problem: problem.into(),
+    }
+}
+
+impl Scenario {
+    /// Parse and validate TOML.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Parse`] (unknown key, wrong type, missing field — the
+    /// message names it and its line), [`ScenarioError::Invalid`] naming the
+    /// field and the problem.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// let s = wmr_scenario::Scenario::builtin("paper-line")?;
+    /// assert_eq!(s.ts, 0.02);
+    /// let bad = wmr_scenario::PAPER_LINE.replace("ts = 0.02", "ts = -1.0");
+    /// let e = wmr_scenario::Scenario::from_toml(&bad).unwrap_err().to_string();
+    /// assert!(e.contains("ts"), "{e}");
+    /// # Ok::<(), wmr_scenario::ScenarioError>(())
+    /// ```
+    pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// A built-in scenario by name.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::UnknownBuiltin`].
+    pub fn builtin(name: &str) -> Result<Self, ScenarioError> {
+        let (_, text) = BUILTINS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| ScenarioError::UnknownBuiltin(name.to_string()))?;
+        Self::from_toml(text)
+    }
+
+    /// Load a built-in by name, or else a TOML file by path.
+    ///
+    /// # Errors
+    ///
+    /// As [`from_toml`](Self::from_toml), or [`ScenarioError::Io`].
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if BUILTINS.iter().any(|(n, _)| *n == name_or_path) {
+            return Self::builtin(name_or_path);
+        }
+        let text = std::fs::read_to_string(name_or_path).map_err(|e| ScenarioError::Io {
+            path: name_or_path.to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(&text)
+    }
+
+    /// Number of steps.
+    pub fn steps(&self) -> usize {
+        (self.duration / self.ts).round() as usize
+    }
+
+    /// The obstacles as validated `avoidance-potential` values.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Invalid`] naming the obstacle.
+    pub fn obstacles(&self) -> Result<Vec<avoidance_potential::Obstacle>, ScenarioError> {
+        self.obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                avoidance_potential::Obstacle::new(o.x, o.y, o.l, o.big_l, o.alpha_c, o.beta_c)
+                    .map_err(|e| invalid(&format!("obstacles[{i}]"), e.to_string()))
+            })
+            .collect()
+    }
+
+    /// The controller configuration.
+    pub fn controller_config(&self) -> ControllerConfig {
+        let c = &self.controller;
+        ControllerConfig {
+            gains: Gains { k1: c.k1, k2: c.k2 },
+            robot: self.robot,
+            limits: WheelLimits {
+                left: c.omega_max,
+                right: c.omega_max,
+            },
+            saturation: c.saturation,
+            ts: self.ts,
+            convention: c.convention,
+            theta_rate: c.theta_rate,
+            singular_eps: 1e-9,
+            slip_margin: 0.05,
+            barrier: c.barrier_gamma.map(|gamma| DiscreteBarrier { gamma }),
+            lyapunov_guard: c.lyapunov_guard,
+        }
+    }
+
+    /// Check every field; errors name the field.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Invalid`].
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !pos(self.ts) {
+            return Err(invalid(
+                "ts",
+                format!("sampling period must be > 0, got {}", self.ts),
+            ));
+        }
+        if !pos(self.duration) {
+            return Err(invalid(
+                "duration",
+                format!("must be > 0, got {}", self.duration),
+            ));
+        }
+        if self.steps() == 0 {
+            return Err(invalid("duration", "shorter than one sampling period"));
+        }
+        self.robot
+            .validate()
+            .map_err(|e| invalid("robot", e.to_string()))?;
+        for (f, v) in [
+            ("initial.x", self.initial.x),
+            ("initial.y", self.initial.y),
+            ("initial.theta", self.initial.theta),
+        ] {
+            if !v.is_finite() {
+                return Err(invalid(f, "must be finite"));
+            }
+        }
+        let r = &self.reference;
+        for (f, v) in [
+            ("reference.x0", r.x0),
+            ("reference.y0", r.y0),
+            ("reference.theta0", r.theta0),
+            ("reference.v", r.v),
+            ("reference.omega", r.omega),
+        ] {
+            if !v.is_finite() {
+                return Err(invalid(f, "must be finite"));
+            }
+        }
+        self.obstacles()?;
+        self.slip
+            .validate()
+            .map_err(|e| invalid("slip", e.to_string()))?;
+        // Assumptions 1–2 on the nominal slip along the whole run.
+        for k in 0..=self.steps() {
+            let t = k as f64 * self.ts;
+            let s = self.slip.nominal(t);
+            s.validate(0.05, 0.05)
+                .map_err(|e| invalid("slip", format!("at t = {t:.2} s: {e}")))?;
+        }
+        for (i, v) in self
+            .sensors
+            .pose_std
+            .iter()
+            .chain(&self.sensors.velocity_std)
+            .enumerate()
+        {
+            if !(v.is_finite() && *v > 0.0) {
+                let f = if i < 3 {
+                    "sensors.pose_std"
+                } else {
+                    "sensors.velocity_std"
+                };
+                return Err(invalid(
+                    f,
+                    format!("standard deviations must be > 0, got {v}"),
+                ));
+            }
+        }
+        let cs = self.controller_config();
+        cs.validate()
+            .map_err(|e| invalid("controller", e.to_string()))?;
+        let e = &self.estimator;
+        for (f, arr) in [("estimator.p0", &e.p0), ("estimator.q", &e.q)] {
+            if arr.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(invalid(f, "variances must be finite and >= 0"));
+            }
+        }
+        if e.p0.iter().any(|v| *v <= 0.0) {
+            return Err(invalid(
+                "estimator.p0",
+                "variances must be > 0 (P0 must be positive definite)",
+            ));
+        }
+        if !pos(e.r_scale) {
+            return Err(invalid("estimator.r_scale", "must be > 0"));
+        }
+        e.initial_slip
+            .validate(0.05, 0.05)
+            .map_err(|err| invalid("estimator.initial_slip", err.to_string()))?;
+        let a = &e.adaptive;
+        if a.window == 0 || a.window > crate::sim::MAX_WINDOW {
+            return Err(invalid(
+                "estimator.adaptive.window",
+                format!(
+                    "must be in 1..={}, got {}",
+                    crate::sim::MAX_WINDOW,
+                    a.window
+                ),
+            ));
+        }
+        if !(a.forgetting > 0.0 && a.forgetting < 1.0) {
+            return Err(invalid(
+                "estimator.adaptive.forgetting",
+                "must be in (0, 1)",
+            ));
+        }
+        if !(a.fading > 0.0 && a.fading < 1.0) {
+            return Err(invalid("estimator.adaptive.fading", "must be in (0, 1)"));
+        }
+        if !(a.q_floor.is_finite() && a.q_floor >= 0.0) {
+            return Err(invalid("estimator.adaptive.q_floor", "must be >= 0"));
+        }
+        if !pos(a.r_floor) {
+            return Err(invalid("estimator.adaptive.r_floor", "must be > 0"));
+        }
+        if !(self.metrics.settle_fraction > 0.0 && self.metrics.settle_abs > 0.0) {
+            return Err(invalid("metrics", "settling bands must be > 0"));
+        }
+        Ok(())
+    }
+}

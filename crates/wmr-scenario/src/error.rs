@@ -1,0 +1,76 @@
+//! The crate's error type.
+
+use core::fmt;
+
+/// Errors of `wmr-scenario`.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum ScenarioError {
+    /// The TOML did not parse (unknown key, wrong type, missing field); the
+    /// message names the key and its position.
+    Parse(String),
+    /// A field is out of range: which one and why.
+    Invalid {
+        /// Dotted field path, e.g. `controller.k1`.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// No built-in scenario of that name.
+    UnknownBuiltin(String),
+    /// No such estimator.
+    UnknownFilter(String),
+    /// A file could not be read or written.
+    Io {
+        /// The path.
+        path: String,
+        /// The OS error.
+        message: String,
+    },
+    /// The closed loop failed at a step (the partial log is not kept as a
+    /// result).
+    Simulation {
+        /// Step index.
+        step: usize,
+        /// Simulated time (s).
+        time: f64,
+        /// What failed.
+        cause: String,
+    },
+    /// A figure could not be drawn.
+    Plot(String),
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ScenarioError::Parse(m) => write!(f, "scenario file: {m}"),
+            ScenarioError::Invalid { field, problem } => {
+                write!(f, "scenario field `{field}`: {problem}")
+            }
+            ScenarioError::UnknownBuiltin(n) => write!(
+                f,
+                "no built-in scenario `{n}` (try `wmr scenarios`) and no such file"
+            ),
+            ScenarioError::UnknownFilter(n) => write!(
+                f,
+                "unknown filter `{n}`; one of: {}",
+                crate::FilterKind::ALL
+                    .iter()
+                    .map(|k| k.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            ScenarioError::Io { path, message } => write!(f, "{path}: {message}"),
+            ScenarioError::Simulation { step, time, cause } => {
+                write!(
+                    f,
+                    "simulation failed at step {step} (t = {time:.2} s): {cause}"
+                )
+            }
+            ScenarioError::Plot(m) => write!(f, "plot: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}

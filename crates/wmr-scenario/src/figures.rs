@@ -1,0 +1,227 @@
+//! The panels (a)–(j) of the paper's Figs 4 and 5 for one or more runs.
+
+use std::path::Path;
+
+use plotters::style::RGBColor;
+use unified_control::Trajectory;
+
+use crate::config::Scenario;
+use crate::error::ScenarioError;
+use crate::plots::{HLine, Series, chart, palette};
+use crate::sim::{LogRow, RunLog};
+
+/// One run to draw, with its legend label and colour.
+#[derive(Clone, Copy, Debug)]
+pub struct Drawn<'a> {
+    /// Legend label.
+    pub label: &'a str,
+    /// The run.
+    pub log: &'a RunLog,
+    /// Colour.
+    pub color: RGBColor,
+}
+
+fn ts(log: &RunLog, f: fn(&LogRow) -> f64) -> Vec<(f64, f64)> {
+    log.rows.iter().map(|r| (r.t, f(r))).collect()
+}
+
+/// The file stems of the panels, in order (a)–(j).
+pub const PANELS: [&str; 10] = [
+    "a_trajectory",
+    "b_e1",
+    "c_e2",
+    "d_e3",
+    "e_distance",
+    "f_i_l",
+    "g_i_r",
+    "h_delta",
+    "i_omega_l",
+    "j_omega_r",
+];
+
+/// Draw panels (a)–(j) into `dir` as `<panel>.svg` and `<panel>.png`.
+/// `figure` prefixes the titles (e.g. "Fig. 4").
+///
+/// # Errors
+///
+/// [`ScenarioError::Plot`].
+pub fn draw_panels(
+    dir: &Path,
+    figure: &str,
+    sc: &Scenario,
+    runs: &[Drawn<'_>],
+) -> Result<(), ScenarioError> {
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let rf = sc.reference;
+    let reference: Vec<(f64, f64)> = first
+        .log
+        .rows
+        .iter()
+        .map(|r| {
+            let s = rf.sample(r.t);
+            (s.x, s.y)
+        })
+        .collect();
+    let mut traj = vec![Series {
+        label: "reference".into(),
+        points: reference,
+        color: palette::TRUTH,
+        dashed: true,
+    }];
+    for d in runs {
+        traj.push(Series {
+            label: format!("robot, {}", d.label),
+            points: d.log.rows.iter().map(|r| (r.x, r.y)).collect(),
+            color: d.color,
+            dashed: false,
+        });
+    }
+    let p = |name: &str| dir.join(name);
+    chart(
+        &p(PANELS[0]),
+        &format!("{figure}(a) trajectory and obstacle"),
+        "x (m)",
+        "y (m)",
+        &traj,
+        &[],
+        &sc.obstacles,
+        true,
+    )?;
+    let per_run = |f: fn(&LogRow) -> f64| -> Vec<Series> {
+        runs.iter()
+            .map(|d| Series {
+                label: d.label.to_string(),
+                points: ts(d.log, f),
+                color: d.color,
+                dashed: false,
+            })
+            .collect()
+    };
+    let zero = [HLine {
+        label: "0".into(),
+        y: 0.0,
+        color: RGBColor(150, 150, 150),
+    }];
+    chart(
+        &p(PANELS[1]),
+        &format!("{figure}(b) tracking error e1 = x - x_r"),
+        "t (s)",
+        "e1 (m)",
+        &per_run(|r| r.e1),
+        &zero,
+        &[],
+        false,
+    )?;
+    chart(
+        &p(PANELS[2]),
+        &format!("{figure}(c) tracking error e2 = y - y_r"),
+        "t (s)",
+        "e2 (m)",
+        &per_run(|r| r.e2),
+        &zero,
+        &[],
+        false,
+    )?;
+    chart(
+        &p(PANELS[3]),
+        &format!("{figure}(d) tracking error e3 = theta - theta_r"),
+        "t (s)",
+        "e3 (rad)",
+        &per_run(|r| r.e3),
+        &zero,
+        &[],
+        false,
+    )?;
+    let mut radii = Vec::new();
+    if let Some(o) = sc.obstacles.first() {
+        radii.push(HLine {
+            label: format!("avoidance radius l = {} m", o.l),
+            y: o.l,
+            color: palette::AVOID,
+        });
+        radii.push(HLine {
+            label: format!("detection radius L = {} m", o.big_l),
+            y: o.big_l,
+            color: palette::DETECT,
+        });
+    }
+    chart(
+        &p(PANELS[4]),
+        &format!("{figure}(e) distance to the obstacle"),
+        "t (s)",
+        "d_ro (m)",
+        &per_run(|r| r.d_ro),
+        &radii,
+        &[],
+        false,
+    )?;
+    let slip = |name: &str,
+                stem: &str,
+                est: fn(&LogRow) -> f64,
+                nominal: fn(&LogRow) -> f64,
+                unit: &str| {
+        let mut s = per_run(est);
+        for x in &mut s {
+            x.label = format!("estimate, {}", x.label);
+        }
+        s.push(Series {
+            label: "true (noise-free)".into(),
+            points: ts(first.log, nominal),
+            color: palette::TRUTH,
+            dashed: true,
+        });
+        chart(
+            &p(stem),
+            &format!("{figure}({}) slip parameter {name} estimation", &stem[..1]),
+            "t (s)",
+            unit,
+            &s,
+            &[],
+            &[],
+            false,
+        )
+    };
+    slip(
+        "i_L",
+        PANELS[5],
+        |r| r.est_i_l,
+        |r| r.nominal_i_l,
+        "i_L (-)",
+    )?;
+    slip(
+        "i_R",
+        PANELS[6],
+        |r| r.est_i_r,
+        |r| r.nominal_i_r,
+        "i_R (-)",
+    )?;
+    slip(
+        "delta",
+        PANELS[7],
+        |r| r.est_delta,
+        |r| r.nominal_delta,
+        "delta (-)",
+    )?;
+    chart(
+        &p(PANELS[8]),
+        &format!("{figure}(i) left wheel speed"),
+        "t (s)",
+        "omega_L (rad/s)",
+        &per_run(|r| r.omega_l),
+        &[],
+        &[],
+        false,
+    )?;
+    chart(
+        &p(PANELS[9]),
+        &format!("{figure}(j) right wheel speed"),
+        "t (s)",
+        "omega_R (rad/s)",
+        &per_run(|r| r.omega_r),
+        &[],
+        &[],
+        false,
+    )
+}

@@ -1,0 +1,50 @@
+//! # wmr-scenario
+//!
+//! The closed loop of Cui et al.'s Fig. 3 as a reusable runner: the true
+//! plant (slip kinematics with a slip profile and noise), sensors (pose
+//! and/or velocity with noise), an estimator (the UKF, every `ukf-adaptive`
+//! scheme, an oracle, a slip-blind controller) and the unified controller,
+//! at a fixed sampling period.
+//!
+//! - [`Scenario`]: a TOML file (`deny_unknown_fields`; errors name the field
+//!   and the problem), with the paper's two studies built in
+//!   ([`BUILTINS`]) and shipped under `scenarios/`.
+//! - [`simulate`]: one run, a [`LogRow`] per step.
+//! - [`Metrics`]: slip-estimation errors against the nominal and the noisy
+//!   truth, obstacle clearance, tracking, settling, effort, saturation.
+//! - [`monte_carlo`]: seeds in parallel (rayon), bit-identical results.
+//! - [`output`]: CSV/JSON and atomic output directories; [`plots`] and
+//!   [`figures`] (feature `plots`): the panels of Figs 4–5 as SVG and PNG.
+//!
+//! # Example
+//!
+//! ```
+//! use wmr_scenario::{simulate, FilterKind, Metrics, Scenario};
+//! let sc = Scenario::builtin("paper-line")?;
+//! let log = simulate(&sc, FilterKind::Aukf, 0)?;
+//! let m = Metrics::of(&sc, &log);
+//! assert!(!m.collided);
+//! # Ok::<(), wmr_scenario::ScenarioError>(())
+//! ```
+
+#![deny(missing_docs)]
+
+mod config;
+mod error;
+#[cfg(feature = "plots")]
+pub mod figures;
+mod mc;
+mod metrics;
+pub mod output;
+#[cfg(feature = "plots")]
+pub mod plots;
+mod sim;
+
+pub use config::{
+    AdaptiveSpec, BUILTINS, ControllerSpec, EstimatorSpec, MetricsSpec, ObstacleSpec, PAPER_CIRCLE,
+    PAPER_LINE, Scenario, SensorKind, Sensors,
+};
+pub use error::ScenarioError;
+pub use mc::{MetricFn, MonteCarlo, SUMMARISED, monte_carlo};
+pub use metrics::{ErrorStats, Metrics, ParamErrors, Summary};
+pub use sim::{FilterKind, LogRow, MAX_WINDOW, RunLog, simulate};

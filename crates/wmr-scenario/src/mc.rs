@@ -1,0 +1,112 @@
+//! Monte Carlo over seeds, in parallel (rayon), bit-identical for the same
+//! seeds and scenario.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::config::Scenario;
+use crate::error::ScenarioError;
+use crate::metrics::{Metrics, Summary};
+use crate::sim::{FilterKind, simulate};
+
+/// The per-seed metrics of a Monte-Carlo study and their summaries.
+#[derive(Clone, Debug, Serialize)]
+pub struct MonteCarlo {
+    /// Estimator.
+    pub filter: String,
+    /// Seeds `first..first + runs`.
+    pub seeds: Vec<u64>,
+    /// One entry per seed, in seed order.
+    pub runs: Vec<Metrics>,
+}
+
+/// A named scalar of [`Metrics`], for summaries.
+pub type MetricFn = fn(&Metrics) -> f64;
+
+/// The scalars summarised by [`MonteCarlo::summaries`].
+pub const SUMMARISED: &[(&str, MetricFn)] = &[
+    ("i_l.max_abs", |m| m.i_l.vs_nominal.max_abs),
+    ("i_l.mean_abs", |m| m.i_l.vs_nominal.mean_abs),
+    ("i_r.max_abs", |m| m.i_r.vs_nominal.max_abs),
+    ("i_r.mean_abs", |m| m.i_r.vs_nominal.mean_abs),
+    ("delta.max_abs", |m| m.delta.vs_nominal.max_abs),
+    ("delta.mean_abs", |m| m.delta.vs_nominal.mean_abs),
+    ("min_distance", |m| m.min_distance),
+    ("time_in_detection", |m| m.time_in_detection),
+    ("tracking_rmse_outside", |m| m.tracking_rmse_outside),
+    ("final_position_error", |m| m.final_position_error),
+    ("control_effort", |m| m.control_effort),
+    ("saturation_fraction", |m| m.saturation_fraction),
+];
+
+/// Run `runs` seeds starting at `first` with `threads` worker threads
+/// (`0`: rayon's default), calling `progress` after each run.
+///
+/// # Errors
+///
+/// The first failing run's error, with its step and time.
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::{monte_carlo, FilterKind, Scenario};
+/// let sc = Scenario::builtin("paper-line")?;
+/// let a = monte_carlo(&sc, FilterKind::Ukf, 0, 3, 0, &|| {})?;
+/// let b = monte_carlo(&sc, FilterKind::Ukf, 0, 3, 1, &|| {})?;
+/// assert_eq!(a.runs, b.runs); // bit-identical on 1 thread and on many
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+pub fn monte_carlo(
+    sc: &Scenario,
+    kind: FilterKind,
+    first: u64,
+    runs: usize,
+    threads: usize,
+    progress: &(dyn Fn() + Sync),
+) -> Result<MonteCarlo, ScenarioError> {
+    let seeds: Vec<u64> = (first..first + runs as u64).collect();
+    let work = || -> Result<Vec<Metrics>, ScenarioError> {
+        seeds
+            .par_iter()
+            .map(|&seed| {
+                let log = simulate(sc, kind, seed)?;
+                progress();
+                Ok(Metrics::of(sc, &log))
+            })
+            .collect()
+    };
+    let runs = if threads == 0 {
+        work()?
+    } else {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| ScenarioError::Plot(format!("thread pool: {e}")))?
+            .install(work)?
+    };
+    Ok(MonteCarlo {
+        filter: kind.name().to_string(),
+        seeds,
+        runs,
+    })
+}
+
+impl MonteCarlo {
+    /// Summaries of the [`SUMMARISED`] scalars.
+    pub fn summaries(&self) -> Vec<(&'static str, Summary)> {
+        SUMMARISED
+            .iter()
+            .map(|(name, f)| {
+                (
+                    *name,
+                    Summary::of(&self.runs.iter().map(f).collect::<Vec<_>>()),
+                )
+            })
+            .collect()
+    }
+
+    /// Number of runs with a collision.
+    pub fn collisions(&self) -> usize {
+        self.runs.iter().filter(|m| m.collided).count()
+    }
+}

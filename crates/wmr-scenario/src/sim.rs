@@ -1,0 +1,576 @@
+//! The closed loop of the paper's Fig. 3: plant, sensors, estimator,
+//! controller.
+
+use avoidance_potential::{Obstacle, Obstacles, Region};
+use nalgebra::{SMatrix, SVector};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::Serialize;
+use ukf_adaptive::{
+    AdaptOptions, Bounds, CovarianceMatching, ForgettingFactor, InnovationMatching, NoiseAdapter,
+    ResidualMatching, SageHusa,
+};
+use ukf_core::{FilterOptions, MeasurementModel, Ukf};
+use unified_control::{ReferenceGovernor, UnifiedController};
+use wmr_slip::filter::{
+    PoseSensor, PoseVelocitySensor, SlipProcess, SlipStateSpace, VelocitySensor, idx, join_state,
+    split_state,
+};
+use wmr_slip::{Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate};
+
+use crate::config::{Scenario, SensorKind};
+use crate::error::ScenarioError;
+
+/// The largest adaptive window the runner supports (the window's const
+/// capacity).
+pub const MAX_WINDOW: usize = 200;
+
+/// Which estimator feeds the controller.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FilterKind {
+    /// Standard UKF with fixed Q, R (section 3(i)).
+    Ukf,
+    /// The paper's AUKF: covariance matching of eqs 19–20.
+    Aukf,
+    /// Innovation-based matching (Mohamed & Schwarz).
+    Innovation,
+    /// Residual-based matching (Mohamed & Schwarz).
+    Residual,
+    /// Forgetting factor (Akhlaghi et al.).
+    Forgetting,
+    /// Sage–Husa.
+    SageHusa,
+    /// The controller is given the true pose and the true slip.
+    Oracle,
+    /// The UKF's pose, but the controller assumes no slip.
+    SlipBlind,
+}
+
+impl FilterKind {
+    /// Every kind.
+    pub const ALL: [FilterKind; 8] = [
+        FilterKind::Ukf,
+        FilterKind::Aukf,
+        FilterKind::Innovation,
+        FilterKind::Residual,
+        FilterKind::Forgetting,
+        FilterKind::SageHusa,
+        FilterKind::Oracle,
+        FilterKind::SlipBlind,
+    ];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            FilterKind::Ukf => "ukf",
+            FilterKind::Aukf => "aukf",
+            FilterKind::Innovation => "innovation",
+            FilterKind::Residual => "residual",
+            FilterKind::Forgetting => "forgetting",
+            FilterKind::SageHusa => "sage-husa",
+            FilterKind::Oracle => "oracle",
+            FilterKind::SlipBlind => "slip-blind",
+        }
+    }
+
+    /// Parse a command-line name.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::UnknownFilter`].
+    pub fn parse(s: &str) -> Result<Self, ScenarioError> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| ScenarioError::UnknownFilter(s.to_string()))
+    }
+}
+
+/// One logged step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LogRow {
+    /// Time (s).
+    pub t: f64,
+    /// True pose.
+    pub x: f64,
+    /// True pose.
+    pub y: f64,
+    /// True heading.
+    pub theta: f64,
+    /// True (noisy) slip i_L.
+    pub i_l: f64,
+    /// True (noisy) slip i_R.
+    pub i_r: f64,
+    /// True (noisy) slip δ.
+    pub delta: f64,
+    /// Noise-free nominal i_L.
+    pub nominal_i_l: f64,
+    /// Noise-free nominal i_R.
+    pub nominal_i_r: f64,
+    /// Noise-free nominal δ.
+    pub nominal_delta: f64,
+    /// Estimated x.
+    pub est_x: f64,
+    /// Estimated y.
+    pub est_y: f64,
+    /// Estimated θ.
+    pub est_theta: f64,
+    /// Estimated i_L.
+    pub est_i_l: f64,
+    /// Estimated i_R.
+    pub est_i_r: f64,
+    /// Estimated δ.
+    pub est_delta: f64,
+    /// Posterior variance of x.
+    pub var_x: f64,
+    /// Posterior variance of y.
+    pub var_y: f64,
+    /// Posterior variance of θ.
+    pub var_theta: f64,
+    /// Posterior variance of i_R.
+    pub var_i_r: f64,
+    /// Posterior variance of i_L.
+    pub var_i_l: f64,
+    /// Posterior variance of δ.
+    pub var_delta: f64,
+    /// Reference x_r (after the detection policy).
+    pub ref_x: f64,
+    /// Reference y_r.
+    pub ref_y: f64,
+    /// True e₁ = x − x_r.
+    pub e1: f64,
+    /// True e₂ = y − y_r.
+    pub e2: f64,
+    /// True e₃ = θ − θ_r (θ_r of the controller).
+    pub e3: f64,
+    /// Elliptical distance of the true robot to the nearest obstacle.
+    pub d_ro: f64,
+    /// V (eq 40) at the true pose.
+    pub lyapunov: f64,
+    /// V_ob at the true pose.
+    pub v_ob: f64,
+    /// Commanded v.
+    pub v: f64,
+    /// Commanded ω.
+    pub omega: f64,
+    /// Applied left wheel speed.
+    pub omega_l: f64,
+    /// Applied right wheel speed.
+    pub omega_r: f64,
+    /// NIS of the update (0 without a filter).
+    pub nis: f64,
+    /// Whether a wheel saturated.
+    pub saturated: bool,
+    /// 0 outside, 1 detection, 2 avoidance (true pose).
+    pub region: u8,
+    /// Whether the reference was frozen.
+    pub frozen: bool,
+}
+
+/// A complete run.
+#[derive(Clone, Debug)]
+pub struct RunLog {
+    /// The estimator used.
+    pub filter: FilterKind,
+    /// The seed.
+    pub seed: u64,
+    /// One row per step.
+    pub rows: Vec<LogRow>,
+    /// Steps at which the *estimated* pose was inside an avoidance region
+    /// (the controller then stops the wheels).
+    pub estimate_collisions: usize,
+}
+
+/// What an estimator gives the controller, plus diagnostics.
+struct Estimate {
+    pose: Pose,
+    slip: SlipParams,
+    var: [f64; 6],
+    nis: f64,
+}
+
+/// The measurement available at one step (both kinds are always drawn, so
+/// the random streams do not depend on the sensor configuration).
+struct Measurement {
+    pose: [f64; 3],
+    velocity: [f64; 3],
+}
+
+trait Estimator: Send {
+    fn step(
+        &mut self,
+        k: usize,
+        m: &Measurement,
+        u_prev: &SVector<f64, 2>,
+        truth: (&Pose, &SlipParams),
+    ) -> Result<Estimate, String>;
+}
+
+/// A UKF (optionally adaptive) on the joint state with measurement size M.
+struct FilterEstimator<const M: usize, H> {
+    ukf: Ukf<6, M, 2, 13, SlipStateSpace>,
+    process: SlipProcess,
+    h: H,
+    pick: fn(&Measurement) -> SVector<f64, M>,
+    adapter: Option<Box<dyn NoiseAdapter<6, M> + Send>>,
+    ts: f64,
+    blind: bool,
+}
+
+impl<const M: usize, H: MeasurementModel<6, M, 2> + Send> Estimator for FilterEstimator<M, H> {
+    fn step(
+        &mut self,
+        k: usize,
+        m: &Measurement,
+        u_prev: &SVector<f64, 2>,
+        _truth: (&Pose, &SlipParams),
+    ) -> Result<Estimate, String> {
+        if k > 0 {
+            self.ukf
+                .predict(&self.process, u_prev, self.ts)
+                .map_err(|e| format!("UKF predict: {e}"))?;
+        }
+        let z = (self.pick)(m);
+        let nis = self
+            .ukf
+            .update(&self.h, &z, u_prev)
+            .map_err(|e| format!("UKF update: {e}"))?
+            .nis;
+        if let Some(a) = self.adapter.as_mut() {
+            let spread = if a.needs_posterior_spread() {
+                Some(
+                    self.ukf
+                        .measurement_spread(&self.h, u_prev)
+                        .map_err(|e| format!("posterior spread: {e}"))?,
+                )
+            } else {
+                None
+            };
+            ukf_adaptive::adapt_step(&mut self.ukf, a.as_mut(), spread.as_ref())
+                .map_err(|e| format!("adaptation: {e}"))?;
+        }
+        let (pose, slip) = split_state(self.ukf.state());
+        let p = self.ukf.covariance();
+        let var = [
+            p[(0, 0)],
+            p[(1, 1)],
+            p[(2, 2)],
+            p[(3, 3)],
+            p[(4, 4)],
+            p[(5, 5)],
+        ];
+        Ok(Estimate {
+            pose,
+            slip: if self.blind { SlipParams::NONE } else { slip },
+            var,
+            nis,
+        })
+    }
+}
+
+/// The controller sees the truth.
+struct OracleEstimator;
+
+impl Estimator for OracleEstimator {
+    fn step(
+        &mut self,
+        _k: usize,
+        _m: &Measurement,
+        _u: &SVector<f64, 2>,
+        truth: (&Pose, &SlipParams),
+    ) -> Result<Estimate, String> {
+        Ok(Estimate {
+            pose: *truth.0,
+            slip: *truth.1,
+            var: [0.0; 6],
+            nis: 0.0,
+        })
+    }
+}
+
+fn diag<const D: usize>(v: &[f64]) -> SMatrix<f64, D, D> {
+    SMatrix::<f64, D, D>::from_diagonal(&SVector::<f64, D>::from_iterator(v.iter().copied()))
+}
+
+fn adapter<const M: usize>(
+    kind: FilterKind,
+    sc: &Scenario,
+    q: SMatrix<f64, 6, 6>,
+    r: SMatrix<f64, M, M>,
+) -> Result<Option<Box<dyn NoiseAdapter<6, M> + Send>>, ScenarioError> {
+    let a = &sc.estimator.adaptive;
+    let opts = AdaptOptions {
+        target: a.target,
+        q_structure: a.q_structure,
+        warmup: None,
+        q_bounds: Bounds {
+            floor: a.q_floor,
+            ceiling: 1e3,
+        },
+        r_bounds: Bounds {
+            floor: a.r_floor,
+            ceiling: 1e3,
+        },
+        ..AdaptOptions::default()
+    };
+    let bad = |e: ukf_adaptive::AdaptError| ScenarioError::Invalid {
+        field: "estimator.adaptive".into(),
+        problem: e.to_string(),
+    };
+    Ok(match kind {
+        FilterKind::Aukf => Some(Box::new(
+            CovarianceMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts)
+                .map_err(bad)?
+                .with_signal(a.signal)
+                .with_normalisation(a.normalisation),
+        )),
+        FilterKind::Innovation => Some(Box::new(
+            InnovationMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts).map_err(bad)?,
+        )),
+        FilterKind::Residual => Some(Box::new(
+            ResidualMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts).map_err(bad)?,
+        )),
+        FilterKind::Forgetting => Some(Box::new(
+            ForgettingFactor::<6, M>::new(a.forgetting, q, r, opts).map_err(bad)?,
+        )),
+        FilterKind::SageHusa => Some(Box::new(
+            SageHusa::<6, M>::new(a.fading, q, r, opts).map_err(bad)?,
+        )),
+        _ => None,
+    })
+}
+
+fn filter_estimator<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static>(
+    kind: FilterKind,
+    sc: &Scenario,
+    h: H,
+    r_std: &[f64],
+    pick: fn(&Measurement) -> SVector<f64, M>,
+) -> Result<Box<dyn Estimator>, ScenarioError> {
+    let e = &sc.estimator;
+    let x0 = join_state(&sc.initial, &e.initial_slip);
+    let p0 = diag::<6>(&e.p0);
+    let q = diag::<6>(&e.q);
+    let rv: Vec<f64> = r_std.iter().map(|s| (s * e.r_scale).powi(2)).collect();
+    let r = diag::<M>(&rv);
+    let ukf = Ukf::<6, M, 2, 13, SlipStateSpace>::with_space(
+        SlipStateSpace,
+        x0,
+        p0,
+        q,
+        r,
+        FilterOptions::default(),
+    )
+    .map_err(|err| ScenarioError::Invalid {
+        field: "estimator".into(),
+        problem: err.to_string(),
+    })?;
+    Ok(Box::new(FilterEstimator {
+        ukf,
+        process: SlipProcess {
+            robot: sc.robot,
+            integrator: sc.integrator,
+        },
+        h,
+        pick,
+        adapter: adapter::<M>(kind, sc, q, r)?,
+        ts: sc.ts,
+        blind: kind == FilterKind::SlipBlind,
+    }))
+}
+
+fn make_estimator(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn Estimator>, ScenarioError> {
+    if kind == FilterKind::Oracle {
+        return Ok(Box::new(OracleEstimator));
+    }
+    let s = &sc.sensors;
+    match s.kind {
+        SensorKind::Pose => filter_estimator::<3, _>(kind, sc, PoseSensor, &s.pose_std, |m| {
+            SVector::<f64, 3>::from(m.pose)
+        }),
+        SensorKind::Velocity => filter_estimator::<3, _>(
+            kind,
+            sc,
+            VelocitySensor { robot: sc.robot },
+            &s.velocity_std,
+            |m| SVector::<f64, 3>::from(m.velocity),
+        ),
+        SensorKind::PoseVelocity => {
+            let std: Vec<f64> = s.pose_std.iter().chain(&s.velocity_std).copied().collect();
+            filter_estimator::<6, _>(
+                kind,
+                sc,
+                PoseVelocitySensor { robot: sc.robot },
+                &std,
+                |m| {
+                    SVector::<f64, 6>::from([
+                        m.pose[0],
+                        m.pose[1],
+                        m.pose[2],
+                        m.velocity[0],
+                        m.velocity[1],
+                        m.velocity[2],
+                    ])
+                },
+            )
+        }
+    }
+}
+
+/// Seed of the slip-noise stream for a run seed (independent of the sensor
+/// stream).
+fn slip_seed(seed: u64) -> u64 {
+    seed ^ 0x5EED_511B_u64.rotate_left(17)
+}
+
+/// Run one closed loop.
+///
+/// # Errors
+///
+/// [`ScenarioError::Simulation`] naming the step and time at which the loop
+/// failed (a filter error, a non-finite plant state); invalid scenario
+/// errors.
+///
+/// # Example
+///
+/// ```
+/// let sc = wmr_scenario::Scenario::builtin("paper-line")?;
+/// let log = wmr_scenario::simulate(&sc, wmr_scenario::FilterKind::Aukf, 0)?;
+/// assert_eq!(log.rows.len(), sc.steps());
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, ScenarioError> {
+    let obstacles: Vec<Obstacle> = sc.obstacles()?;
+    let mut estimator = make_estimator(kind, sc)?;
+    let cfg = sc.controller_config();
+    let mut ctl = UnifiedController::new(cfg).map_err(|e| ScenarioError::Invalid {
+        field: "controller".into(),
+        problem: e.to_string(),
+    })?;
+    let mut governor = ReferenceGovernor::new(sc.reference, sc.controller.detection_policy);
+    let mut sensor_rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut slip_rng = ChaCha8Rng::seed_from_u64(slip_seed(seed));
+    let field = Obstacles(&obstacles);
+    let steps = sc.steps();
+    let mut rows = Vec::with_capacity(steps);
+    let mut truth = sc.initial;
+    let mut u_prev = WheelSpeeds::default();
+    let mut slip_prev = sc.slip.nominal(0.0);
+    let mut estimate_collisions = 0;
+    let fail = |step: usize, cause: String| ScenarioError::Simulation {
+        step,
+        time: step as f64 * sc.ts,
+        cause,
+    };
+    for k in 0..steps {
+        let t = k as f64 * sc.ts;
+        let slip = sc.slip.sample(t, &mut slip_rng);
+        let nominal = sc.slip.nominal(t);
+        // Sensors: pose now, velocity over the last step.
+        let rate = pose_rate(
+            &truth,
+            &slip_prev,
+            &body_velocity(&sc.robot, &slip_prev, &u_prev),
+        );
+        let mut g = || -> f64 { StandardNormal.sample(&mut sensor_rng) };
+        let ps = sc.sensors.pose_std;
+        let vs = sc.sensors.velocity_std;
+        let m = Measurement {
+            pose: [
+                truth.x + ps[0] * g(),
+                truth.y + ps[1] * g(),
+                wmr_slip::wrap_angle(truth.theta + ps[2] * g()),
+            ],
+            velocity: [
+                rate.x + vs[0] * g(),
+                rate.y + vs[1] * g(),
+                rate.theta + vs[2] * g(),
+            ],
+        };
+        let u_vec = SVector::<f64, 2>::new(u_prev.left, u_prev.right);
+        let est = estimator
+            .step(k, &m, &u_vec, (&truth, &slip))
+            .map_err(|c| fail(k, c))?;
+        let region_est = field.region(est.pose.x, est.pose.y);
+        let reference = governor.reference(t, region_est, &obstacles);
+        let (wheels, out) = match ctl.step(&est.pose, &est.slip, &reference, &obstacles) {
+            Ok(out) => (out.wheels, Some(out)),
+            Err(unified_control::ControlError::Collision { .. }) => {
+                estimate_collisions += 1;
+                (WheelSpeeds::default(), None)
+            }
+            Err(e) => return Err(fail(k, format!("controller: {e}"))),
+        };
+        let theta_r = out.map_or(truth.theta, |o| o.theta_r);
+        let region = field.region(truth.x, truth.y);
+        let d_ro = obstacles
+            .iter()
+            .map(|o| o.distance(truth.x, truth.y))
+            .fold(f64::INFINITY, f64::min);
+        rows.push(LogRow {
+            t,
+            x: truth.x,
+            y: truth.y,
+            theta: truth.theta,
+            i_l: slip.i_l,
+            i_r: slip.i_r,
+            delta: slip.delta,
+            nominal_i_l: nominal.i_l,
+            nominal_i_r: nominal.i_r,
+            nominal_delta: nominal.delta,
+            est_x: est.pose.x,
+            est_y: est.pose.y,
+            est_theta: est.pose.theta,
+            est_i_l: est.slip.i_l,
+            est_i_r: est.slip.i_r,
+            est_delta: est.slip.delta,
+            var_x: est.var[idx::X],
+            var_y: est.var[idx::Y],
+            var_theta: est.var[idx::THETA],
+            var_i_r: est.var[idx::I_R],
+            var_i_l: est.var[idx::I_L],
+            var_delta: est.var[idx::DELTA],
+            ref_x: reference.x,
+            ref_y: reference.y,
+            e1: truth.x - reference.x,
+            e2: truth.y - reference.y,
+            e3: wmr_slip::wrap_angle(truth.theta - theta_r),
+            d_ro,
+            lyapunov: unified_control::lyapunov::lyapunov(
+                &truth,
+                &reference,
+                &obstacles,
+                cfg.convention,
+            ),
+            v_ob: field.value(truth.x, truth.y),
+            v: out.map_or(0.0, |o| o.command.v),
+            omega: out.map_or(0.0, |o| o.command.omega),
+            omega_l: wheels.left,
+            omega_r: wheels.right,
+            nis: est.nis,
+            saturated: out.is_some_and(|o| o.saturated),
+            region: match region {
+                Region::Outside => 0,
+                Region::Detection => 1,
+                Region::Avoidance => 2,
+            },
+            frozen: governor.is_frozen(),
+        });
+        let body = body_velocity(&sc.robot, &slip, &wheels);
+        truth = sc
+            .integrator
+            .step(&truth, &slip, &body, sc.ts)
+            .map_err(|e| fail(k, format!("plant: {e}")))?;
+        truth.theta = wmr_slip::wrap_angle(truth.theta);
+        u_prev = wheels;
+        slip_prev = slip;
+    }
+    Ok(RunLog {
+        filter: kind,
+        seed,
+        rows,
+        estimate_collisions,
+    })
+}
