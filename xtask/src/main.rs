@@ -7,11 +7,16 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod ci;
+mod reproduce;
 
 const USAGE: &str = "\
 cargo xtask <task>
 
 Tasks:
+  reproduce [--quick] [--check] [--runs N]
+            the paper's Figs 4-5 and Tables 1-2 into docs/results/
+            (--quick: 8 seeds into target/reproduce-quick/;
+             --check: fail if the committed tables/README are stale)
   ci        run what .ci/run runs: fmt --check, clippy -D warnings, tests
   help      print this message
 ";
@@ -20,6 +25,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("ci") => ci::run(&args[1..]),
+        Some("reproduce") => reproduce::run(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
             print!("{USAGE}");
             Ok(())
@@ -42,4 +48,16 @@ pub fn project_root() -> PathBuf {
         .nth(1)
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The committed `docs/results/` tables and README must match what the
+    /// code produces now (rust-analyzer's `ensure_file_contents` pattern).
+    #[test]
+    fn committed_results_are_fresh() {
+        if let Err(e) = crate::reproduce::run(&["--check".to_string()]) {
+            panic!("{e}");
+        }
+    }
 }

@@ -90,6 +90,8 @@ pub mod palette {
     pub const TRUTH: RGBColor = RGBColor(40, 40, 40);
     /// A failing variant shown for comparison.
     pub const FAIL: RGBColor = RGBColor(255, 127, 14);
+    /// A second failing variant.
+    pub const FAIL2: RGBColor = RGBColor(148, 103, 189);
     /// Avoidance radius.
     pub const AVOID: RGBColor = RGBColor(200, 0, 0);
     /// Detection radius.

@@ -1,0 +1,215 @@
+//! `wmr`: run the closed-loop scenarios of Cui et al. from the command line.
+//!
+//! ```text
+//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--no-plots]
+//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE]
+//! wmr scenarios
+//! ```
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use wmr_scenario::output::{build_dir_atomically, log_csv, write_atomic};
+use wmr_scenario::{BUILTINS, FilterKind, Metrics, Scenario, ScenarioError, monte_carlo, simulate};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "wmr",
+    version,
+    about = "Closed-loop AUKF + unified controller scenarios (Cui et al.)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one scenario: writes log.csv, metrics.json, scenario.toml and
+    /// plots/ into the output directory (atomically).
+    Run {
+        /// A built-in name (see `wmr scenarios`) or a TOML file.
+        scenario: String,
+        /// Estimator: ukf, aukf, innovation, residual, forgetting, sage-husa, oracle, slip-blind.
+        #[arg(long, default_value = "aukf")]
+        filter: String,
+        /// Seed of the noise.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output directory (default: out/<scenario>-<filter>-<seed>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Skip the SVG/PNG plots.
+        #[arg(long)]
+        no_plots: bool,
+    },
+    /// Monte Carlo over seeds: prints a summary table.
+    Mc {
+        /// A built-in name or a TOML file.
+        scenario: String,
+        /// Number of seeds.
+        #[arg(long)]
+        runs: usize,
+        /// Estimator.
+        #[arg(long, default_value = "aukf")]
+        filter: String,
+        /// First seed.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
+        /// Worker threads (0: all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Also write every run's metrics as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// List the built-in scenarios.
+    Scenarios,
+}
+
+fn io_err(path: &std::path::Path, e: impl std::fmt::Display) -> ScenarioError {
+    ScenarioError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn run(
+    scenario: &str,
+    filter: &str,
+    seed: u64,
+    out: Option<PathBuf>,
+    no_plots: bool,
+) -> Result<(), ScenarioError> {
+    let sc = Scenario::load(scenario)?;
+    let kind = FilterKind::parse(filter)?;
+    let out =
+        out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-{seed}", sc.name, kind.name())));
+    let log = simulate(&sc, kind, seed)?;
+    let metrics = Metrics::of(&sc, &log);
+    build_dir_atomically(&out, |dir| {
+        write_atomic(&dir.join("log.csv"), &log_csv(&log.rows)?)?;
+        let json = serde_json::to_vec_pretty(&metrics)
+            .map_err(|e| io_err(&dir.join("metrics.json"), e))?;
+        write_atomic(&dir.join("metrics.json"), &json)?;
+        let toml = toml::to_string(&sc).map_err(|e| io_err(&dir.join("scenario.toml"), e))?;
+        write_atomic(&dir.join("scenario.toml"), toml.as_bytes())?;
+        if !no_plots {
+            let plots = dir.join("plots");
+            std::fs::create_dir_all(&plots).map_err(|e| io_err(&plots, e))?;
+            let drawn = [wmr_scenario::figures::Drawn {
+                label: kind.name(),
+                log: &log,
+                color: wmr_scenario::plots::palette::AUKF,
+            }];
+            wmr_scenario::figures::draw_panels(&plots, &sc.name, &sc, &drawn)?;
+        }
+        Ok(())
+    })?;
+    println!(
+        "{} with {} (seed {seed}): min d_ro {:.3} m, collided {}, i_L/i_R/δ mean |err| {:.4}/{:.4}/{:.4}; wrote {}",
+        sc.name,
+        kind.name(),
+        metrics.min_distance,
+        metrics.collided,
+        metrics.i_l.vs_nominal.mean_abs,
+        metrics.i_r.vs_nominal.mean_abs,
+        metrics.delta.vs_nominal.mean_abs,
+        out.display()
+    );
+    Ok(())
+}
+
+fn mc(
+    scenario: &str,
+    runs: usize,
+    filter: &str,
+    first: u64,
+    threads: usize,
+    json: Option<PathBuf>,
+) -> Result<(), ScenarioError> {
+    if runs == 0 {
+        return Err(ScenarioError::Invalid {
+            field: "--runs".into(),
+            problem: "must be at least 1".into(),
+        });
+    }
+    let sc = Scenario::load(scenario)?;
+    let kind = FilterKind::parse(filter)?;
+    let bar = ProgressBar::new(runs as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs ({eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let result = monte_carlo(&sc, kind, first, runs, threads, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let result = result?;
+    println!(
+        "{} with {}: {} runs (seeds {}..{}), {} collisions",
+        sc.name,
+        kind.name(),
+        runs,
+        first,
+        first + runs as u64,
+        result.collisions()
+    );
+    println!(
+        "{:<24} {:>12} {:>12} {:>12} {:>12} {:>12}",
+        "metric", "mean", "std", "95% CI ±", "min", "max"
+    );
+    for (name, s) in result.summaries() {
+        println!(
+            "{name:<24} {:>12.5} {:>12.5} {:>12.5} {:>12.5} {:>12.5}",
+            s.mean, s.std, s.ci95, s.min, s.max
+        );
+    }
+    if let Some(path) = json {
+        let bytes = serde_json::to_vec_pretty(&result).map_err(|e| io_err(&path, e))?;
+        write_atomic(&path, &bytes)?;
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run {
+            scenario,
+            filter,
+            seed,
+            out,
+            no_plots,
+        } => run(&scenario, &filter, seed, out, no_plots),
+        Command::Mc {
+            scenario,
+            runs,
+            filter,
+            first_seed,
+            threads,
+            json,
+        } => mc(&scenario, runs, &filter, first_seed, threads, json),
+        Command::Scenarios => {
+            for (name, text) in BUILTINS {
+                match Scenario::from_toml(text) {
+                    Ok(s) => println!(
+                        "{name:<14} {} s at {} s: {}",
+                        s.duration, s.ts, s.description
+                    ),
+                    Err(e) => println!("{name:<14} (invalid: {e})"),
+                }
+            }
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,679 @@
+//! `cargo xtask reproduce [--quick] [--check] [--runs N]`: the paper's
+//! Figs 4–5 and Tables 1–2 into `docs/results/`.
+//!
+//! - default: seed-0 runs, a Monte Carlo over 100 seeds, tables (Markdown,
+//!   CSV), every panel (a)–(j) as SVG and PNG, and `README.md` with the
+//!   claims of section 5.1 checked, all written to `docs/results/`;
+//! - `--quick`: 8 seeds, written to `target/reproduce-quick/` (the CI smoke
+//!   run; the committed results are not touched);
+//! - `--check`: recompute the tables and the README in memory and fail if
+//!   the committed ones differ (no figures are drawn).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use ukf_adaptive::AdaptTarget;
+use unified_control::DetectionPolicy;
+use wmr_scenario::figures::{Drawn, draw_panels};
+use wmr_scenario::output::{log_csv, write_atomic};
+use wmr_scenario::plots::{HLine, Series, chart, palette};
+use wmr_scenario::{
+    FilterKind, Metrics, MonteCarlo, RunLog, Scenario, Summary, monte_carlo, simulate,
+};
+
+use crate::project_root;
+
+/// `(filter, parameter, max, mean)` as printed in the paper.
+type PaperTable = [(&'static str, &'static str, f64, f64); 6];
+
+/// Cui et al., Table 1 (straight line): the paper's numbers, shown only in
+/// the columns labelled as the paper's.
+const PAPER_TABLE1: PaperTable = [
+    ("UKF", "i_L", 0.2273, 0.0032),
+    ("UKF", "i_R", 0.0682, 0.0033),
+    ("UKF", "delta", 0.0205, 0.0042),
+    ("AUKF", "i_L", 0.1774, 0.0018),
+    ("AUKF", "i_R", 0.0465, 0.0017),
+    ("AUKF", "delta", 0.0052, 0.0012),
+];
+
+/// Cui et al., Table 2 (circle): the paper's numbers.
+const PAPER_TABLE2: PaperTable = [
+    ("UKF", "i_L", 0.3997, 0.0033),
+    ("UKF", "i_R", 0.1398, 0.0023),
+    ("UKF", "delta", 0.4897, 0.0048),
+    ("AUKF", "i_L", 0.3245, 0.0023),
+    ("AUKF", "i_R", 0.1138, 0.0012),
+    ("AUKF", "delta", 0.2686, 0.0037),
+];
+
+struct Study {
+    builtin: &'static str,
+    figure: &'static str,
+    fig_dir: &'static str,
+    table: &'static str,
+    paper: &'static PaperTable,
+}
+
+const STUDIES: [Study; 2] = [
+    Study {
+        builtin: "paper-line",
+        figure: "Fig. 4",
+        fig_dir: "fig4",
+        table: "table1",
+        paper: &PAPER_TABLE1,
+    },
+    Study {
+        builtin: "paper-circle",
+        figure: "Fig. 5",
+        fig_dir: "fig5",
+        table: "table2",
+        paper: &PAPER_TABLE2,
+    },
+];
+
+/// The paper's AUKF exactly as printed: Q and R both adapted (eq 19).
+fn as_printed(sc: &Scenario) -> Scenario {
+    let mut s = sc.clone();
+    s.estimator.adaptive.target = AdaptTarget::Both;
+    s
+}
+
+/// Assumption 4 as printed: the reference frozen inside the detection region.
+fn paper_freeze(sc: &Scenario) -> Scenario {
+    let mut s = sc.clone();
+    s.controller.detection_policy = DetectionPolicy::FreezeAndJump;
+    s
+}
+
+/// One Monte-Carlo arm of a study.
+struct Arm {
+    label: &'static str,
+    mc: MonteCarlo,
+}
+
+/// Everything computed for one study.
+struct StudyResult {
+    scenario: Scenario,
+    ukf0: RunLog,
+    aukf0: RunLog,
+    printed0: RunLog,
+    freeze0: RunLog,
+    arms: Vec<Arm>,
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+fn compute(study: &Study, seeds: usize) -> Result<StudyResult, String> {
+    let sc = Scenario::builtin(study.builtin).map_err(err)?;
+    let printed = as_printed(&sc);
+    let freeze = paper_freeze(&sc);
+    let ukf0 = simulate(&sc, FilterKind::Ukf, 0).map_err(err)?;
+    let aukf0 = simulate(&sc, FilterKind::Aukf, 0).map_err(err)?;
+    let printed0 = simulate(&printed, FilterKind::Aukf, 0).map_err(err)?;
+    let freeze0 = simulate(&freeze, FilterKind::Aukf, 0).map_err(err)?;
+    let none = || {};
+    let arms = vec![
+        Arm {
+            label: "UKF",
+            mc: monte_carlo(&sc, FilterKind::Ukf, 0, seeds, 0, &none).map_err(err)?,
+        },
+        Arm {
+            label: "AUKF",
+            mc: monte_carlo(&sc, FilterKind::Aukf, 0, seeds, 0, &none).map_err(err)?,
+        },
+        Arm {
+            label: "AUKF as printed (Q and R adapted)",
+            mc: monte_carlo(&printed, FilterKind::Aukf, 0, seeds, 0, &none).map_err(err)?,
+        },
+    ];
+    Ok(StudyResult {
+        scenario: sc,
+        ukf0,
+        aukf0,
+        printed0,
+        freeze0,
+        arms,
+    })
+}
+
+type Pick = fn(&Metrics) -> f64;
+
+fn param_picks(param: &str) -> (Pick, Pick) {
+    match param {
+        "i_L" => (|m| m.i_l.vs_nominal.max_abs, |m| m.i_l.vs_nominal.mean_abs),
+        "i_R" => (|m| m.i_r.vs_nominal.max_abs, |m| m.i_r.vs_nominal.mean_abs),
+        _ => (
+            |m| m.delta.vs_nominal.max_abs,
+            |m| m.delta.vs_nominal.mean_abs,
+        ),
+    }
+}
+
+fn summary(mc: &MonteCarlo, f: Pick) -> Summary {
+    Summary::of(&mc.runs.iter().map(f).collect::<Vec<_>>())
+}
+
+/// One row of a table.
+struct Row {
+    filter: &'static str,
+    param: &'static str,
+    seed0: (f64, f64),
+    mc_max: Summary,
+    mc_mean: Summary,
+    paper: (f64, f64),
+}
+
+fn rows(study: &Study, r: &StudyResult) -> Vec<Row> {
+    study
+        .paper
+        .iter()
+        .map(|&(filter, param, pmax, pmean)| {
+            let (fmax, fmean) = param_picks(param);
+            let (log, arm) = if filter == "UKF" {
+                (&r.ukf0, &r.arms[0])
+            } else {
+                (&r.aukf0, &r.arms[1])
+            };
+            let m0 = Metrics::of(&r.scenario, log);
+            Row {
+                filter,
+                param,
+                seed0: (fmax(&m0), fmean(&m0)),
+                mc_max: summary(&arm.mc, fmax),
+                mc_mean: summary(&arm.mc, fmean),
+                paper: (pmax, pmean),
+            }
+        })
+        .collect()
+}
+
+fn table_md(study: &Study, rows: &[Row], seeds: usize) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# {} — estimation errors of the slip parameters ({})\n",
+        study.table.replace("table", "Table "),
+        study.builtin
+    );
+    let _ = writeln!(
+        s,
+        "Errors are against the noise-free nominal slip, over every step of the run: **max** = max_k |ê_k − s_k|, \
+         **mean** = mean_k |ê_k − s_k|. \"seed 0\" is one run; \"MC\" is the mean ± 95 % CI (Student t) over {seeds} seeds \
+         (0..{seeds}). The last two columns are the paper's printed values, for comparison only.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| filter | parameter | max, seed 0 | mean, seed 0 | max, MC mean ± 95% CI | mean, MC mean ± 95% CI | max (paper) | mean (paper) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.4} | {:.4} | {:.4} ± {:.4} | {:.4} ± {:.4} | {:.4} | {:.4} |",
+            r.filter,
+            r.param,
+            r.seed0.0,
+            r.seed0.1,
+            r.mc_max.mean,
+            r.mc_max.ci95,
+            r.mc_mean.mean,
+            r.mc_mean.ci95,
+            r.paper.0,
+            r.paper.1
+        );
+    }
+    s
+}
+
+fn table_csv(rows: &[Row], seeds: usize) -> String {
+    let mut s = String::from(
+        "filter,parameter,max_seed0,mean_seed0,max_mc_mean,max_mc_ci95,mean_mc_mean,mean_mc_ci95,mc_seeds,max_paper,mean_paper\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{}",
+            r.filter,
+            r.param,
+            r.seed0.0,
+            r.seed0.1,
+            r.mc_max.mean,
+            r.mc_max.ci95,
+            r.mc_mean.mean,
+            r.mc_mean.ci95,
+            seeds,
+            r.paper.0,
+            r.paper.1
+        );
+    }
+    s
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "never".to_string(), |t| format!("{t:.2} s"))
+}
+
+fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Reproduction of section 5.1 (Figs 4–5, Tables 1–2)\n");
+    let _ = writeln!(
+        s,
+        "Generated by `cargo xtask reproduce` ({seeds} Monte-Carlo seeds); `cargo xtask reproduce --check` fails when this \
+         file or the tables are stale. Every number below comes from that command. The interpretation of every setting the \
+         paper leaves open is in [`docs/reproduction.md`](../reproduction.md); the scenario files are \
+         [`scenarios/paper-line.toml`](../../scenarios/paper-line.toml) and [`scenarios/paper-circle.toml`](../../scenarios/paper-circle.toml).\n"
+    );
+    let _ = writeln!(
+        s,
+        "- Table 1 (straight line): [`table1.md`](table1.md), [`table1.csv`](table1.csv); Fig. 4 panels (a)–(j): [`fig4/`](fig4/)."
+    );
+    let _ = writeln!(
+        s,
+        "- Table 2 (circle): [`table2.md`](table2.md), [`table2.csv`](table2.csv); Fig. 5 panels (a)–(j): [`fig5/`](fig5/)."
+    );
+    let _ = writeln!(
+        s,
+        "- Failing paper settings, shown next to the repaired defaults: [`failures/`](failures/).\n"
+    );
+    let _ = writeln!(
+        s,
+        "\"AUKF\" is the paper's covariance matching (eqs 19–20, window 100, mean over the window, residual signal) adapting **R**; \
+         \"AUKF as printed\" also adapts **Q** by `Q = K C Kᵀ`, which diverges (R18 in `docs/reproduction.md`).\n"
+    );
+    // Claim 1: no collision.
+    let _ = writeln!(s, "## Claim 1 — no collision, in every run\n");
+    let _ = writeln!(
+        s,
+        "| study | filter | runs with a collision | min d_ro over all runs (m) | l (m) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    let mut claim1 = true;
+    for (study, r, _) in results {
+        let l = r.scenario.obstacles.first().map_or(f64::NAN, |o| o.l);
+        for arm in &r.arms {
+            let c = arm.mc.collisions();
+            let dmin = arm
+                .mc
+                .runs
+                .iter()
+                .map(|m| m.min_distance)
+                .fold(f64::INFINITY, f64::min);
+            if arm.label == "UKF" || arm.label == "AUKF" {
+                claim1 &= c == 0;
+            }
+            let _ = writeln!(
+                s,
+                "| {} | {} | {c} of {} | {dmin:.3} | {l} |",
+                study.builtin,
+                arm.label,
+                arm.mc.runs.len()
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n**{}** for the UKF and the AUKF (the defaults).\n",
+        if claim1 { "Holds" } else { "Does not hold" }
+    );
+    // Claim 2: tracking converges outside the detection region.
+    let _ = writeln!(
+        s,
+        "## Claim 2 — the tracking errors converge outside the detection region\n"
+    );
+    let _ = writeln!(
+        s,
+        "The paper says the errors converge to zero; eq 45 only proves a bound, and eq 33 has no feed-forward, so a lag \
+         k₁‖e‖ = v_r (= 2/50 = 0.04 m) remains. Position error ‖(e₁, e₂)‖ at the end of the run and settling times (first \
+         time after which the error stays inside the band whenever the robot is outside the detection region; the 0.5 % band \
+         is 0.5 % of the initial error):\n"
+    );
+    let _ = writeln!(
+        s,
+        "| study | filter | final error, MC mean ± 95% CI (m) | RMSE outside detection, MC mean (m) | settled to 0.1 m (runs) | settled to 0.5 % (runs) | seed 0: settling to 0.1 m |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    let mut claim2 = true;
+    for (study, r, _) in results {
+        for arm in &r.arms {
+            let fin = summary(&arm.mc, |m| m.final_position_error);
+            let rmse = summary(&arm.mc, |m| m.tracking_rmse_outside);
+            let s_abs = arm
+                .mc
+                .runs
+                .iter()
+                .filter(|m| m.settling_time_abs.is_some())
+                .count();
+            let s_frac = arm
+                .mc
+                .runs
+                .iter()
+                .filter(|m| m.settling_time_fraction.is_some())
+                .count();
+            let log0 = if arm.label == "UKF" {
+                &r.ukf0
+            } else if arm.label == "AUKF" {
+                &r.aukf0
+            } else {
+                &r.printed0
+            };
+            let m0 = Metrics::of(&r.scenario, log0);
+            if arm.label == "UKF" || arm.label == "AUKF" {
+                claim2 &= fin.mean < 0.1 && s_abs == arm.mc.runs.len();
+            }
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.4} ± {:.4} | {:.4} | {s_abs} of {n} | {s_frac} of {n} | {} |",
+                study.builtin,
+                arm.label,
+                fin.mean,
+                fin.ci95,
+                rmse.mean,
+                fmt_opt(m0.settling_time_abs),
+                n = arm.mc.runs.len()
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n**{}** as a bounded error (within 0.1 m at the end of every UKF and AUKF run); **not** to zero — the 0.5 % band \
+         is not reached because of the lag.\n",
+        if claim2 { "Holds" } else { "Does not hold" }
+    );
+    // Claim 3: AUKF beats UKF.
+    let _ = writeln!(
+        s,
+        "## Claim 3 — the AUKF beats the UKF on every max and mean entry of both tables\n"
+    );
+    let _ = writeln!(
+        s,
+        "Compared on the Monte-Carlo means (seed-0 values in the tables):\n"
+    );
+    let _ = writeln!(
+        s,
+        "| study | parameter | entry | UKF | AUKF | AUKF smaller | CIs separate |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    let (mut wins, mut total) = (0, 0);
+    for (study, _, rows) in results {
+        for p in ["i_L", "i_R", "delta"] {
+            let u = rows.iter().find(|r| r.filter == "UKF" && r.param == p);
+            let a = rows.iter().find(|r| r.filter == "AUKF" && r.param == p);
+            if let (Some(u), Some(a)) = (u, a) {
+                for (entry, su, sa) in [("max", u.mc_max, a.mc_max), ("mean", u.mc_mean, a.mc_mean)]
+                {
+                    total += 1;
+                    let better = sa.mean < su.mean;
+                    wins += usize::from(better);
+                    let separate = (sa.mean - su.mean).abs() > sa.ci95 + su.ci95;
+                    let _ = writeln!(
+                        s,
+                        "| {} | {p} | {entry} | {:.4} | {:.4} | {} | {} |",
+                        study.builtin,
+                        su.mean,
+                        sa.mean,
+                        if better { "yes" } else { "no" },
+                        if separate { "yes" } else { "no" }
+                    );
+                }
+            }
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n**{}**: the AUKF is smaller on {wins} of {total} entries.\n",
+        if wins == total {
+            "Holds"
+        } else {
+            "Does not hold"
+        }
+    );
+    let held = usize::from(claim1) + usize::from(claim2) + usize::from(wins == total);
+    let _ = writeln!(s, "## Summary\n");
+    let _ = writeln!(
+        s,
+        "{held} of 3 claims hold as stated (claim 2 only as a bounded error, see above).\n"
+    );
+    // Failures.
+    let _ = writeln!(s, "## Paper settings that make the loop fail (seed 0)\n");
+    let _ = writeln!(
+        s,
+        "| study | variant | distance to the time-indexed reference at the end (m) | min d_ro (m) | collided | time in detection (s) | reference frozen (s) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for (study, r, _) in results {
+        for (label, log) in [
+            ("AUKF (default)", &r.aukf0),
+            ("AUKF as printed: Q and R adapted", &r.printed0),
+            ("Assumption 4 as printed: reference frozen", &r.freeze0),
+        ] {
+            let m = Metrics::of(&r.scenario, log);
+            let gap = log.rows.last().map_or(f64::NAN, |row| {
+                use unified_control::Trajectory;
+                let rs = r.scenario.reference.sample(row.t);
+                (row.x - rs.x).hypot(row.y - rs.y)
+            });
+            let _ = writeln!(
+                s,
+                "| {} | {label} | {gap:.3} | {:.3} | {} | {:.2} | {:.2} |",
+                study.builtin, m.min_distance, m.collided, m.time_in_detection, m.time_frozen
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nWith both noises adapted the slip variance collapses (Q = K C Kᵀ shrinks while the slip is constant), the jump then \
+         inflates R, the filter stops following the measurements and the pose estimate drifts off; freezing the reference parks \
+         the robot at the zero of E = e + ∇V_ob inside the detection region. Trajectories: `failures/`.\n"
+    );
+    s
+}
+
+fn draw_failures(dir: &Path, study: &Study, r: &StudyResult) -> Result<(), String> {
+    let rf = r.scenario.reference;
+    use unified_control::Trajectory;
+    let reference: Vec<(f64, f64)> = r
+        .aukf0
+        .rows
+        .iter()
+        .map(|row| {
+            let s = rf.sample(row.t);
+            (s.x, s.y)
+        })
+        .collect();
+    let path = |log: &RunLog| {
+        log.rows
+            .iter()
+            .map(|row| (row.x, row.y))
+            .collect::<Vec<_>>()
+    };
+    let series = vec![
+        Series {
+            label: "reference".into(),
+            points: reference,
+            color: palette::TRUTH,
+            dashed: true,
+        },
+        Series {
+            label: "AUKF (default: R adapted)".into(),
+            points: path(&r.aukf0),
+            color: palette::AUKF,
+            dashed: false,
+        },
+        Series {
+            label: "AUKF as printed (Q and R adapted)".into(),
+            points: path(&r.printed0),
+            color: palette::FAIL2,
+            dashed: false,
+        },
+        Series {
+            label: "reference frozen inside detection (Assumption 4)".into(),
+            points: path(&r.freeze0),
+            color: palette::FAIL,
+            dashed: false,
+        },
+    ];
+    chart(
+        &dir.join(format!("{}_trajectories", study.fig_dir)),
+        &format!(
+            "{}: failing paper settings against the defaults (seed 0)",
+            study.figure
+        ),
+        "x (m)",
+        "y (m)",
+        &series,
+        &[],
+        &r.scenario.obstacles,
+        true,
+    )
+    .map_err(err)?;
+    let est_err = |log: &RunLog| {
+        log.rows
+            .iter()
+            .map(|row| (row.t, (row.est_x - row.x).hypot(row.est_y - row.y)))
+            .collect::<Vec<_>>()
+    };
+    let series = vec![
+        Series {
+            label: "AUKF (default)".into(),
+            points: est_err(&r.aukf0),
+            color: palette::AUKF,
+            dashed: false,
+        },
+        Series {
+            label: "AUKF as printed".into(),
+            points: est_err(&r.printed0),
+            color: palette::FAIL2,
+            dashed: false,
+        },
+    ];
+    chart(
+        &dir.join(format!("{}_estimation_error", study.fig_dir)),
+        &format!(
+            "{}: position estimation error, default vs as printed",
+            study.figure
+        ),
+        "t (s)",
+        "|estimated - true position| (m)",
+        &series,
+        &[HLine {
+            label: "0".into(),
+            y: 0.0,
+            color: palette::TRUTH,
+        }],
+        &[],
+        false,
+    )
+    .map_err(err)
+}
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    let mut quick = false;
+    let mut check = false;
+    let mut seeds = None;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--quick" => quick = true,
+            "--check" => check = true,
+            "--runs" => {
+                let v = it.next().ok_or("--runs needs a number")?;
+                seeds = Some(v.parse::<usize>().map_err(|e| format!("--runs {v}: {e}"))?);
+            }
+            other => {
+                return Err(format!(
+                    "unknown argument `{other}` (expected --quick, --check, --runs N)"
+                ));
+            }
+        }
+    }
+    let seeds = seeds.unwrap_or(if quick { 8 } else { 100 });
+    if seeds < 2 {
+        return Err("--runs must be at least 2 (a confidence interval needs two runs)".into());
+    }
+    let root = project_root();
+    let out: PathBuf = if quick {
+        root.join("target/reproduce-quick")
+    } else {
+        root.join("docs/results")
+    };
+    let start = Instant::now();
+    let mut results = Vec::new();
+    for study in &STUDIES {
+        let r = compute(study, seeds)?;
+        let rows = rows(study, &r);
+        results.push((study, r, rows));
+    }
+    let computed = start.elapsed();
+    let mut files: Vec<(PathBuf, String)> = Vec::new();
+    for (study, _, rows) in &results {
+        files.push((
+            out.join(format!("{}.md", study.table)),
+            table_md(study, rows, seeds),
+        ));
+        files.push((
+            out.join(format!("{}.csv", study.table)),
+            table_csv(rows, seeds),
+        ));
+    }
+    files.push((out.join("README.md"), readme(&results, seeds)));
+    if check {
+        let stale: Vec<String> = files
+            .iter()
+            .filter(|(p, text)| std::fs::read_to_string(p).map_or(true, |old| old != *text))
+            .map(|(p, _)| p.display().to_string())
+            .collect();
+        if !stale.is_empty() {
+            return Err(format!(
+                "stale results (run `cargo xtask reproduce` and commit): {}",
+                stale.join(", ")
+            ));
+        }
+        println!(
+            "docs/results is up to date ({seeds} seeds, computed in {:.1} s)",
+            computed.as_secs_f64()
+        );
+        return Ok(());
+    }
+    for (path, text) in &files {
+        write_atomic(path, text.as_bytes()).map_err(err)?;
+    }
+    for (study, r, _) in &results {
+        let dir = out.join(study.fig_dir);
+        std::fs::create_dir_all(&dir).map_err(err)?;
+        let drawn = [
+            Drawn {
+                label: "UKF",
+                log: &r.ukf0,
+                color: palette::UKF,
+            },
+            Drawn {
+                label: "AUKF",
+                log: &r.aukf0,
+                color: palette::AUKF,
+            },
+        ];
+        draw_panels(&dir, &format!("{} ", study.figure), &r.scenario, &drawn).map_err(err)?;
+        let fails = out.join("failures");
+        std::fs::create_dir_all(&fails).map_err(err)?;
+        draw_failures(&fails, study, r)?;
+        if quick {
+            write_atomic(
+                &dir.join("aukf_seed0.csv"),
+                &log_csv(&r.aukf0.rows).map_err(err)?,
+            )
+            .map_err(err)?;
+        }
+    }
+    println!(
+        "wrote {} ({} seeds): simulations {:.1} s, total {:.1} s",
+        out.display(),
+        seeds,
+        computed.as_secs_f64(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
