@@ -1,0 +1,195 @@
+//! Scenario files, determinism, metrics and output.
+
+use approx::assert_relative_eq;
+use wmr_scenario::output::{build_dir_atomically, log_csv};
+use wmr_scenario::{
+    FilterKind, Metrics, PAPER_LINE, Scenario, ScenarioError, Summary, monte_carlo, simulate,
+};
+
+fn field_error(text: &str) -> (String, String) {
+    match Scenario::from_toml(text) {
+        Err(ScenarioError::Invalid { field, problem }) => (field, problem),
+        other => panic!("expected an Invalid error, got {other:?}"),
+    }
+}
+
+#[test]
+fn bad_files_name_the_field_and_the_problem() {
+    // Unknown key.
+    let e = Scenario::from_toml(&PAPER_LINE.replace("[robot]\n", "[robot]\nwheels = 4\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown field `wheels`"), "{e}");
+    // Wrong type.
+    let e = Scenario::from_toml(&PAPER_LINE.replace("k1 = 50.0", "k1 = \"fast\""))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("k1") || e.contains("invalid type"), "{e}");
+    // Missing obstacle radius.
+    let e = Scenario::from_toml(&PAPER_LINE.replace("l = 2.0\nbig_l = 4.0", "big_l = 4.0"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing field `l`"), "{e}");
+    // l ≥ L.
+    let (f, p) = field_error(&PAPER_LINE.replace("l = 2.0\nbig_l = 4.0", "l = 4.0\nbig_l = 4.0"));
+    assert_eq!(f, "obstacles[0]");
+    assert!(p.contains("L > l"), "{p}");
+    // A slip of 1.
+    let (f, p) = field_error(&PAPER_LINE.replace(
+        "after = { kind = \"constant\", value = 0.15 }",
+        "after = { kind = \"constant\", value = 1.0 }",
+    ));
+    assert_eq!(f, "slip");
+    assert!(p.contains("t = 8.00") && p.contains("i_l"), "{p}");
+    // Ts ≤ 0.
+    let (f, _) = field_error(&PAPER_LINE.replace("ts = 0.02", "ts = 0.0"));
+    assert_eq!(f, "ts");
+    // Gains, limits, windows.
+    assert_eq!(
+        field_error(&PAPER_LINE.replace("k2 = 20.0", "k2 = -1.0")).0,
+        "controller"
+    );
+    assert_eq!(
+        field_error(&PAPER_LINE.replace("omega_max = 40.0", "omega_max = 0.0")).0,
+        "controller"
+    );
+    assert_eq!(
+        field_error(&PAPER_LINE.replace("window = 100", "window = 0")).0,
+        "estimator.adaptive.window"
+    );
+    assert!(matches!(
+        Scenario::load("no-such-scenario"),
+        Err(ScenarioError::Io { .. })
+    ));
+    assert!(matches!(
+        FilterKind::parse("kalman"),
+        Err(ScenarioError::UnknownFilter(_))
+    ));
+}
+
+#[test]
+fn builtins_round_trip_through_toml() {
+    for (name, _) in wmr_scenario::BUILTINS {
+        let sc = Scenario::builtin(name).unwrap();
+        let text = toml::to_string(&sc).unwrap();
+        assert_eq!(Scenario::from_toml(&text).unwrap(), sc, "{name}");
+    }
+}
+
+#[test]
+fn same_seed_same_config_gives_bit_identical_logs() {
+    let sc = Scenario::builtin("paper-line").unwrap();
+    for kind in [FilterKind::Ukf, FilterKind::Aukf, FilterKind::SageHusa] {
+        let a = simulate(&sc, kind, 7).unwrap();
+        let b = simulate(&sc, kind, 7).unwrap();
+        assert_eq!(log_csv(&a.rows).unwrap(), log_csv(&b.rows).unwrap());
+        let c = simulate(&sc, kind, 8).unwrap();
+        assert_ne!(a.rows, c.rows, "different seeds must differ");
+    }
+    // Parallel Monte Carlo equals the sequential one.
+    let par = monte_carlo(&sc, FilterKind::Aukf, 3, 4, 2, &|| {}).unwrap();
+    let seq: Vec<Metrics> = (3..7)
+        .map(|s| Metrics::of(&sc, &simulate(&sc, FilterKind::Aukf, s).unwrap()))
+        .collect();
+    assert_eq!(par.runs, seq);
+}
+
+/// Value stability (rand's `value_stability.rs` pattern): a few logged
+/// numbers of the fixed-seed paper run, to 1e-12. A change here means the
+/// numerics changed; update only on purpose and regenerate docs/results.
+#[test]
+fn value_stability_of_the_paper_line_run() {
+    let sc = Scenario::builtin("paper-line").unwrap();
+    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let r = &log.rows[500]; // t = 10 s
+    let got = [r.x, r.y, r.est_i_l, r.est_i_r, r.est_delta, r.omega_l];
+    let golden = golden();
+    for (g, w) in got.iter().zip(golden.iter()) {
+        assert_relative_eq!(g, w, epsilon = 1e-12, max_relative = 1e-12);
+    }
+}
+
+fn golden() -> [f64; 6] {
+    include!("golden_paper_line_t10.txt")
+}
+
+#[test]
+fn metrics_match_hand_computed_values() {
+    let s = Summary::of(&[1.0, 2.0, 3.0, 4.0]);
+    assert_relative_eq!(s.mean, 2.5);
+    assert_relative_eq!(s.std, (5.0f64 / 3.0).sqrt(), epsilon = 1e-15);
+    assert_relative_eq!(s.ci95, 3.182 * s.std / 2.0, epsilon = 1e-12);
+    // The oracle's slip error is exactly the noise it does not see: zero
+    // against the noisy truth.
+    let sc = Scenario::builtin("paper-line").unwrap();
+    let m = Metrics::of(&sc, &simulate(&sc, FilterKind::Oracle, 0).unwrap());
+    assert_eq!(m.i_l.vs_truth.max_abs, 0.0);
+    assert!(
+        m.i_l.vs_nominal.max_abs <= 0.1 + 1e-12,
+        "the noise is clipped at 0.1"
+    );
+    // The slip-blind controller "estimates" zero: its error against the
+    // nominal is the nominal itself, max 0.15 after t = 8 s.
+    let b = Metrics::of(&sc, &simulate(&sc, FilterKind::SlipBlind, 0).unwrap());
+    assert_relative_eq!(b.i_l.vs_nominal.max_abs, 0.15, epsilon = 1e-12);
+    assert!(!m.collided && !b.collided);
+}
+
+#[test]
+fn failed_output_leaves_nothing_behind() {
+    let dir = std::env::temp_dir().join(format!("wmr-atomic-{}", std::process::id()));
+    let out = dir.join("run");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("metrics.json"), "old").unwrap();
+    let r = build_dir_atomically(&out, |d| {
+        std::fs::write(d.join("log.csv"), "half").unwrap();
+        Err(ScenarioError::Simulation {
+            step: 3,
+            time: 0.06,
+            cause: "boom".into(),
+        })
+    });
+    assert!(r.is_err());
+    // The old result is intact, and no partial directory remains.
+    assert_eq!(
+        std::fs::read_to_string(out.join("metrics.json")).unwrap(),
+        "old"
+    );
+    assert!(!out.join("log.csv").exists());
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter(|e| e.file_name() != "run")
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    build_dir_atomically(&out, |d| {
+        std::fs::write(d.join("metrics.json"), "new")
+            .map_err(|e| ScenarioError::Plot(e.to_string()))
+    })
+    .unwrap();
+    assert_eq!(
+        std::fs::read_to_string(out.join("metrics.json")).unwrap(),
+        "new"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_failing_run_reports_step_and_time() {
+    // A filter that believes its sensors are perfect (R ~ 1e-300): the
+    // posterior covariance loses definiteness to rounding and the next
+    // Cholesky fails (the default policy is to fail, not to repair).
+    let mut sc = Scenario::builtin("paper-line").unwrap();
+    sc.estimator.r_scale = 1e-150;
+    match simulate(&sc, FilterKind::Ukf, 0) {
+        Err(ScenarioError::Simulation { step, time, cause }) => {
+            assert!(step < sc.steps());
+            assert_relative_eq!(time, step as f64 * sc.ts);
+            assert!(!cause.is_empty());
+        }
+        other => panic!(
+            "expected a simulation error, got {:?}",
+            other.map(|l| l.rows.len())
+        ),
+    }
+}
