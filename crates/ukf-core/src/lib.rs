@@ -89,6 +89,8 @@
 
 mod augmented;
 mod chol;
+#[cfg(feature = "dynamic")]
+pub mod dynamic;
 mod error;
 mod math;
 mod model;

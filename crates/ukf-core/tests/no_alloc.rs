@@ -72,6 +72,79 @@ fn filter_steps_do_not_allocate() {
         }
     });
     assert_eq!(n, 0, "filter steps allocated {n} times");
+    // The dynamic filter: everything is allocated in `new`; at n = 6 and
+    // n = 60 the steps allocate nothing.
+    {
+        use ukf_core::dynamic::{
+            DynAngles, DynEuclidean, DynManifold, DynMeasurementModel, DynProcessModel, DynUkf,
+            StaticModel,
+        };
+        struct Pose;
+        impl DynManifold for Pose {
+            fn residual(&self, a: &[f64], b: &[f64], out: &mut [f64]) {
+                DynAngles(&[2]).residual(a, b, out)
+            }
+        }
+        impl DynMeasurementModel for Pose {
+            fn measure(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+                StaticModel::<_, 6, 3, 2>(PoseSensor).measure(x, u, out)
+            }
+        }
+        let f = StaticModel::<_, 6, 3, 2>(Unicycle);
+        let fm = |m: &nalgebra::SMatrix<f64, 6, 6>| faer::Mat::from_fn(6, 6, |i, j| m[(i, j)]);
+        let rm = faer::Mat::from_fn(3, 3, |i, j| r()[(i, j)]);
+        let mut d = DynUkf::new(
+            DynAngles(&[2]),
+            x0(0.3).as_slice(),
+            fm(&p0()),
+            fm(&q()),
+            rm,
+            2,
+            opts,
+        )
+        .unwrap();
+        let n = count(|| {
+            for _ in 0..100 {
+                d.predict(&f, u.as_slice(), 0.02).unwrap();
+                d.update(&Pose, z.as_slice(), u.as_slice()).unwrap();
+            }
+        });
+        assert_eq!(n, 0, "dynamic n = 6 allocated {n} times");
+        // n = 60: a chain of integrators, the first 30 measured.
+        struct Chain;
+        impl DynProcessModel for Chain {
+            fn transition(&self, x: &[f64], _u: &[f64], dt: f64, out: &mut [f64]) {
+                for i in 0..x.len() {
+                    out[i] = x[i] + dt * x.get(i + 1).copied().unwrap_or(0.0).sin();
+                }
+            }
+        }
+        impl DynManifold for Chain {}
+        impl DynMeasurementModel for Chain {
+            fn measure(&self, x: &[f64], _u: &[f64], out: &mut [f64]) {
+                out.copy_from_slice(&x[..out.len()]);
+            }
+        }
+        let eye = |k: usize, v: f64| faer::Mat::from_fn(k, k, |i, j| if i == j { v } else { 0.0 });
+        let mut big = DynUkf::new(
+            DynEuclidean,
+            &vec![0.1; 60],
+            eye(60, 1.0),
+            eye(60, 1e-3),
+            eye(30, 0.1),
+            1,
+            opts,
+        )
+        .unwrap();
+        let zz = vec![0.2; 30];
+        let n = count(|| {
+            for _ in 0..20 {
+                big.predict(&Chain, &[0.0], 0.02).unwrap();
+                big.update(&Chain, &zz, &[0.0]).unwrap();
+            }
+        });
+        assert_eq!(n, 0, "dynamic n = 60 allocated {n} times");
+    }
     // The counter works: a Vec allocates.
     let n = count(|| {
         let v: Vec<u8> = Vec::with_capacity(16);

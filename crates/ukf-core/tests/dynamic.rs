@@ -1,0 +1,250 @@
+//! The faer-backed dynamic filter against the static one (n = 6, 1e-10) and
+//! against the Kalman filter (n = 50, 1e-8).
+
+mod common;
+
+use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
+use faer::Mat;
+use nalgebra::{DMatrix, DVector, SVector};
+use ukf_core::dynamic::{
+    DynAngles, DynManifold, DynMeasurementModel, DynProcessModel, DynUkf, StaticModel,
+};
+use ukf_core::{CholeskyPolicy, FilterOptions, SigmaFamily, Ukf};
+
+fn to_faer<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Mat<f64> {
+    Mat::from_fn(R, C, |i, j| m[(i, j)])
+}
+
+#[test]
+fn agrees_with_the_static_filter_at_n6() {
+    for family in [
+        SigmaFamily::PAPER,
+        SigmaFamily::Julier { kappa: -1.0 },
+        SigmaFamily::Simplex,
+        SigmaFamily::SphericalCubature,
+    ] {
+        let opts = FilterOptions {
+            family,
+            cholesky: CholeskyPolicy::JITTER,
+            ..FilterOptions::default()
+        };
+        let mut s =
+            Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x0(3.0), p0(), q(), r(), opts)
+                .unwrap();
+        let mut d = DynUkf::new(
+            DynAngles(&[2]),
+            x0(3.0).as_slice(),
+            to_faer(&p0()),
+            to_faer(&q()),
+            to_faer(&r()),
+            2,
+            opts,
+        )
+        .unwrap();
+        let f = StaticModel::<_, 6, 3, 2>(Unicycle);
+        let h = DynPose;
+        let u = SVector::<f64, 2>::new(1.0, 0.8);
+        let mut truth = x0(3.0);
+        for k in 0..60 {
+            truth = ukf_core::ProcessModel::transition(&Unicycle, &truth, &u, 0.02);
+            let z = SVector::<f64, 3>::new(truth[0] + 0.01 * (k as f64).sin(), truth[1], truth[2]);
+            s.predict(&Unicycle, &u, 0.02).unwrap();
+            d.predict(&f, u.as_slice(), 0.02).unwrap();
+            let rs = *s.update(&PoseSensor, &z, &u).unwrap();
+            let (nis_d, ll_d) = {
+                let rd = d.update(&h, z.as_slice(), u.as_slice()).unwrap();
+                (rd.nis, rd.log_likelihood)
+            };
+            for i in 0..6 {
+                assert!(
+                    (s.state()[i] - d.state()[i]).abs() < 1e-10,
+                    "{family:?} step {k} x[{i}]"
+                );
+                for j in 0..6 {
+                    assert!(
+                        (s.covariance()[(i, j)] - d.covariance()[(i, j)]).abs() < 1e-10,
+                        "{family:?} step {k} P[{i},{j}]"
+                    );
+                }
+            }
+            assert!(
+                (rs.nis - nis_d).abs() < 1e-8 * rs.nis.max(1.0),
+                "NIS {} vs {nis_d}",
+                rs.nis
+            );
+            assert!((rs.log_likelihood - ll_d).abs() < 1e-8 * rs.log_likelihood.abs().max(1.0));
+        }
+        // The heading crossed +π (started at 3.0, turning left).
+        assert!(s.state()[2] < 0.0);
+    }
+}
+
+/// The static `PoseSensor` with the dynamic angle-aware hooks.
+struct DynPose;
+impl DynManifold for DynPose {
+    fn residual(&self, a: &[f64], b: &[f64], out: &mut [f64]) {
+        DynAngles(&[2]).residual(a, b, out)
+    }
+    fn mean(&self, p: faer::MatRef<'_, f64>, w: &[f64], n: usize, out: &mut [f64]) {
+        DynAngles(&[2]).mean(p, w, n, out)
+    }
+}
+impl DynMeasurementModel for DynPose {
+    fn measure(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        StaticModel::<_, 6, 3, 2>(PoseSensor).measure(x, u, out)
+    }
+}
+
+/// x' = F x (F = I + small coupling), z = H x (the first n/2 states).
+struct Linear {
+    f: DMatrix<f64>,
+    h: DMatrix<f64>,
+}
+impl DynProcessModel for Linear {
+    fn transition(&self, x: &[f64], _u: &[f64], _dt: f64, out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = (0..x.len()).map(|j| self.f[(i, j)] * x[j]).sum();
+        }
+    }
+}
+impl DynManifold for Linear {}
+impl DynMeasurementModel for Linear {
+    fn measure(&self, x: &[f64], _u: &[f64], out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = (0..x.len()).map(|j| self.h[(i, j)] * x[j]).sum();
+        }
+    }
+}
+
+#[test]
+fn equals_the_kalman_filter_at_n50() {
+    let (n, m) = (50, 25);
+    let f = DMatrix::<f64>::from_fn(n, n, |i, j| {
+        if i == j {
+            1.0
+        } else if j == i + 1 {
+            0.05
+        } else if i == j + 3 {
+            -0.02
+        } else {
+            0.0
+        }
+    });
+    let h = DMatrix::<f64>::from_fn(m, n, |i, j| {
+        if j == 2 * i {
+            1.0
+        } else if j == 2 * i + 1 {
+            0.3
+        } else {
+            0.0
+        }
+    });
+    let q = DMatrix::<f64>::from_fn(n, n, |i, j| {
+        if i == j {
+            1e-3 * (1.0 + (i % 5) as f64)
+        } else if (i as i64 - j as i64).abs() == 1 {
+            2e-4
+        } else {
+            0.0
+        }
+    });
+    let r = DMatrix::<f64>::from_fn(m, m, |i, j| if i == j { 0.05 } else { 0.0 });
+    let p0 = DMatrix::<f64>::identity(n, n);
+    let model = Linear {
+        f: f.clone(),
+        h: h.clone(),
+    };
+    let mf = |a: &DMatrix<f64>| Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)]);
+    let mut d = DynUkf::new(
+        model_space(),
+        &vec![0.0; n],
+        mf(&p0),
+        mf(&q),
+        mf(&r),
+        1,
+        FilterOptions::default(),
+    )
+    .unwrap();
+    let (mut x, mut p) = (DVector::<f64>::zeros(n), p0);
+    for k in 0..100 {
+        let z: Vec<f64> = (0..m)
+            .map(|i| ((k * 7 + i * 3) as f64 * 0.37).sin())
+            .collect();
+        // Kalman filter (Joseph form).
+        let xp = &f * &x;
+        let pp = &f * &p * f.transpose() + &q;
+        let s = &h * &pp * h.transpose() + &r;
+        let kg = &pp * h.transpose() * s.clone().try_inverse().unwrap();
+        let zv = DVector::from_vec(z.clone());
+        x = &xp + &kg * (zv - &h * &xp);
+        let ikh = DMatrix::<f64>::identity(n, n) - &kg * &h;
+        p = &ikh * &pp * ikh.transpose() + &kg * &r * kg.transpose();
+        d.predict(&model, &[0.0], 0.1).unwrap();
+        d.update(&model, &z, &[0.0]).unwrap();
+        for i in 0..n {
+            assert!(
+                (d.state()[i] - x[i]).abs() < 1e-8,
+                "step {k} x[{i}]: {} vs {}",
+                d.state()[i],
+                x[i]
+            );
+            for j in 0..n {
+                assert!(
+                    (d.covariance()[(i, j)] - p[(i, j)]).abs() < 1e-8,
+                    "step {k} P[{i},{j}]"
+                );
+            }
+        }
+    }
+}
+
+fn model_space() -> ukf_core::dynamic::DynEuclidean {
+    ukf_core::dynamic::DynEuclidean
+}
+
+#[test]
+fn bad_input_is_typed_and_atomic() {
+    let c = |v: f64| Mat::<f64>::from_fn(2, 2, |i, j| if i == j { v } else { 0.0 });
+    let lin = Linear {
+        f: DMatrix::identity(2, 2),
+        h: DMatrix::identity(2, 2),
+    };
+    let mut d = DynUkf::new(
+        ukf_core::dynamic::DynEuclidean,
+        &[0.0, 0.0],
+        c(1.0),
+        c(0.01),
+        c(0.1),
+        1,
+        FilterOptions::default(),
+    )
+    .unwrap();
+    d.predict(&lin, &[0.0], 0.1).unwrap();
+    let before = (d.state().to_vec(), d.covariance().to_owned());
+    assert!(matches!(
+        d.update(&lin, &[f64::NAN, 0.0], &[0.0]),
+        Err(ukf_core::UkfError::NonFinite(_))
+    ));
+    assert!(matches!(
+        d.update(&lin, &[0.0], &[0.0]),
+        Err(ukf_core::UkfError::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        d.predict(&lin, &[0.0], -1.0),
+        Err(ukf_core::UkfError::NonPositiveTimeStep { .. })
+    ));
+    assert_eq!(d.state(), before.0.as_slice());
+    assert!(d.covariance() == before.1.as_ref());
+    assert!(
+        DynUkf::new(
+            ukf_core::dynamic::DynEuclidean,
+            &[0.0, 0.0],
+            c(-1.0),
+            c(0.01),
+            c(0.1),
+            1,
+            FilterOptions::default()
+        )
+        .is_err()
+    );
+}
