@@ -48,9 +48,29 @@ pub trait DynManifold {
     fn mean(&self, points: MatRef<'_, f64>, weights: &[f64], count: usize, out: &mut [f64]) {
         out.fill(0.0);
         for (j, w) in weights.iter().enumerate().take(count) {
-            for (i, o) in out.iter_mut().enumerate() {
-                *o += w * points[(i, j)];
+            let col = points.col(j);
+            let col = col.try_as_col_major().map(|c| c.as_slice());
+            match col {
+                Some(c) => {
+                    for (o, p) in out.iter_mut().zip(c) {
+                        *o += w * p;
+                    }
+                }
+                None => {
+                    for (i, o) in out.iter_mut().enumerate() {
+                        *o += w * points[(i, j)];
+                    }
+                }
             }
+        }
+    }
+}
+
+/// `dst[:, j] = w_j · src[:, j]` for the first `count` columns.
+fn scale_columns(dst: &mut Mat<f64>, src: &Mat<f64>, weights: &[f64], count: usize) {
+    for (j, w) in weights.iter().enumerate().take(count) {
+        for (d, s) in dst.col_as_slice_mut(j).iter_mut().zip(src.col_as_slice(j)) {
+            *d = w * s;
         }
     }
 }
@@ -561,39 +581,30 @@ impl<X: DynManifold> DynUkf<X> {
         if !llt_into(tq.as_ref(), &mut w.l, &mut w.buf) {
             return Err(UkfError::NotPositiveDefinite(Quantity::ProcessNoise));
         }
-        // Touch the GEMM paths once with the workspace's largest shapes, so
-        // any lazily created (thread-local) packing buffer of the matmul
-        // kernels is allocated here and not in the first step.
-        faer::linalg::matmul::matmul(
-            w.pm.as_mut(),
+        // Touch the GEMM paths once with the workspace's shapes, so any
+        // lazily created (thread-local) packing buffer of the matmul kernels
+        // is allocated here and not in the first step.
+        lower_product(
+            &mut w.pm,
             Accum::Replace,
             w.devw.as_ref(),
             w.dev.transpose(),
             1.0,
-            Par::Seq,
         );
+        lower_product(
+            &mut w.pyy,
+            Accum::Replace,
+            w.zs.as_ref(),
+            w.dz.transpose(),
+            1.0,
+        );
+        lower_product(&mut w.pm, Accum::Add, w.pxy.as_ref(), w.kt.as_ref(), -1.0);
         faer::linalg::matmul::matmul(
             w.pxy.as_mut(),
             Accum::Replace,
             w.devw.as_ref(),
             w.dz.transpose(),
             1.0,
-            Par::Seq,
-        );
-        faer::linalg::matmul::matmul(
-            w.pyy.as_mut(),
-            Accum::Replace,
-            w.zs.as_ref(),
-            w.dz.transpose(),
-            1.0,
-            Par::Seq,
-        );
-        faer::linalg::matmul::matmul(
-            w.pm.as_mut(),
-            Accum::Add,
-            w.pxy.as_ref(),
-            w.kt.as_ref(),
-            -1.0,
             Par::Seq,
         );
         let mut record = DynStepRecord::new(n, m);
@@ -701,7 +712,7 @@ impl<X: DynManifold> DynUkf<X> {
             });
         }
         finite(u, Quantity::Input)?;
-        let (n, count) = (self.n, self.count);
+        let count = self.count;
         self.w.pm.copy_from(self.p.as_ref());
         let w = &mut self.w;
         let rep = factor(
@@ -725,20 +736,16 @@ impl<X: DynManifold> DynUkf<X> {
         for j in 0..count {
             self.space
                 .residual(w.prop.col_as_slice(j), &w.xm, w.dev.col_as_slice_mut(j));
-            for i in 0..n {
-                w.devw[(i, j)] = self.wc[j] * w.dev[(i, j)];
-            }
         }
+        scale_columns(&mut w.devw, &w.dev, &self.wc, count);
         w.pm.copy_from(self.q.as_ref());
-        faer::linalg::matmul::matmul(
-            w.pm.as_mut(),
+        lower_product(
+            &mut w.pm,
             Accum::Add,
             w.devw.as_ref(),
             w.dev.transpose(),
             1.0,
-            Par::Seq,
         );
-        symmetrize(&mut w.pm);
         finite(&w.xm, Quantity::ProcessModelOutput)?;
         finite_mat(w.pm.as_ref(), Quantity::StateCovariance)?;
         self.x.copy_from_slice(&w.xm);
@@ -766,7 +773,7 @@ impl<X: DynManifold> DynUkf<X> {
         z: &[f64],
         u: &[f64],
     ) -> Result<&DynStepRecord, UkfError> {
-        let (n, m, count) = (self.n, self.m, self.count);
+        let (m, count) = (self.m, self.count);
         if z.len() != m {
             return Err(UkfError::DimensionMismatch {
                 expected: m,
@@ -811,26 +818,18 @@ impl<X: DynManifold> DynUkf<X> {
             h.residual(w.zs.col_as_slice(j), &w.zm, w.dz.col_as_slice_mut(j));
             self.space
                 .residual(w.pts.col_as_slice(j), &self.x, w.dev.col_as_slice_mut(j));
-            for i in 0..n {
-                w.devw[(i, j)] = self.wc[j] * w.dev[(i, j)];
-            }
         }
+        scale_columns(&mut w.devw, &w.dev, &self.wc, count);
         // spread = Σ wc dz dzᵀ (weights folded into `zs`, no longer needed),
         // P_yy = spread + R, P_xy = devw dzᵀ.
-        for j in 0..count {
-            for a in 0..m {
-                w.zs[(a, j)] = self.wc[j] * w.dz[(a, j)];
-            }
-        }
-        faer::linalg::matmul::matmul(
-            w.pyy.as_mut(),
+        scale_columns(&mut w.zs, &w.dz, &self.wc, count);
+        lower_product(
+            &mut w.pyy,
             Accum::Replace,
             w.zs.as_ref(),
             w.dz.transpose(),
             1.0,
-            Par::Seq,
         );
-        symmetrize(&mut w.pyy);
         self.record.measurement_spread.copy_from(w.pyy.as_ref());
         for b in 0..m {
             for a in 0..m {
@@ -864,25 +863,18 @@ impl<X: DynManifold> DynUkf<X> {
         );
         // ν, x⁺ = x ⊕ K ν.
         h.residual(z, &w.zm, &mut w.nu);
-        for i in 0..n {
-            let mut s = 0.0;
-            for a in 0..m {
-                s += w.kt[(a, i)] * w.nu[a];
-            }
-            w.dx[i] = s;
+        for (i, d) in w.dx.iter_mut().enumerate() {
+            *d =
+                w.kt.col_as_slice(i)
+                    .iter()
+                    .zip(&w.nu)
+                    .map(|(k, v)| k * v)
+                    .sum();
         }
         self.space.add(&self.x, &w.dx, &mut w.xp);
         // P⁺ = P⁻ − P_xy Kᵀ.
         w.pm.copy_from(self.p.as_ref());
-        faer::linalg::matmul::matmul(
-            w.pm.as_mut(),
-            Accum::Add,
-            w.pxy.as_ref(),
-            w.kt.as_ref(),
-            -1.0,
-            Par::Seq,
-        );
-        symmetrize(&mut w.pm);
+        lower_product(&mut w.pm, Accum::Add, w.pxy.as_ref(), w.kt.as_ref(), -1.0);
         // NIS via L_y⁻¹ ν.
         for a in 0..m {
             w.rhs[(a, 0)] = w.nu[a];
@@ -923,13 +915,32 @@ impl<X: DynManifold> DynUkf<X> {
     }
 }
 
-fn symmetrize(a: &mut Mat<f64>) {
-    let n = a.nrows();
+/// `dst (+)= alpha · lhs · rhs` for a product known to be symmetric: only
+/// the lower triangle is computed (half the flops of a full GEMM), then
+/// mirrored into the upper one.
+fn lower_product(
+    dst: &mut Mat<f64>,
+    accum: Accum,
+    lhs: MatRef<'_, f64>,
+    rhs: MatRef<'_, f64>,
+    alpha: f64,
+) {
+    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
+    matmul(
+        dst.as_mut(),
+        BlockStructure::TriangularLower,
+        accum,
+        lhs,
+        BlockStructure::Rectangular,
+        rhs,
+        BlockStructure::Rectangular,
+        alpha,
+        Par::Seq,
+    );
+    let n = dst.nrows();
     for j in 0..n {
         for i in 0..j {
-            let s = 0.5 * (a[(i, j)] + a[(j, i)]);
-            a[(i, j)] = s;
-            a[(j, i)] = s;
+            dst[(i, j)] = dst[(j, i)];
         }
     }
 }
