@@ -6,6 +6,7 @@ use std::env;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod bench_plot;
 mod ci;
 mod reproduce;
 
@@ -17,6 +18,8 @@ Tasks:
             the paper's Figs 4-5 and Tables 1-2 into docs/results/
             (--quick: 8 seeds into target/reproduce-quick/;
              --check: fail if the committed tables/README are stale)
+  bench-plot
+            after `cargo bench -p ukf-core --bench scaling`: docs/perf/scaling.{md,svg,png}
   ci        run what .ci/run runs: fmt --check, clippy -D warnings, tests
   help      print this message
 ";
@@ -26,6 +29,7 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         Some("ci") => ci::run(&args[1..]),
         Some("reproduce") => reproduce::run(&args[1..]),
+        Some("bench-plot") => bench_plot::run(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
             print!("{USAGE}");
             Ok(())
