@@ -29,6 +29,9 @@ const BACKENDS: [(&str, &str, RGBColor); 3] = [
     ),
 ];
 
+/// One plotted line: label, colour, `(n, µs)` points.
+type Line = (&'static str, RGBColor, Vec<(f64, f64)>);
+
 /// Median time (ns) of a criterion benchmark, if it was run.
 fn median_ns(root: &Path, backend: &str, n: usize) -> Option<f64> {
     let p = root.join(format!(
@@ -66,7 +69,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         table,
         "| n | m | flops (est.) | static | faer | nalgebra DMatrix | faer GFLOP/s | DMatrix GFLOP/s | DMatrix / faer |\n|---|---|---|---|---|---|---|---|---|"
     );
-    let mut series: Vec<(&str, RGBColor, Vec<(f64, f64)>)> = Vec::new();
+    let mut series: Vec<Line> = Vec::new();
     for (key, label, color) in BACKENDS {
         let pts: Vec<(f64, f64)> = SIZES
             .iter()
@@ -130,7 +133,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
 }
 
 fn draw<DB: DrawingBackend>(
-    series: &[(&str, RGBColor, Vec<(f64, f64)>)],
+    series: &[Line],
     root: DrawingArea<DB, plotters::coord::Shift>,
 ) -> Result<(), String>
 where
