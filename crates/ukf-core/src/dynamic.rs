@@ -646,7 +646,7 @@ impl<X: DynManifold> DynUkf<X> {
     }
 
     fn sigma_points(&mut self) {
-        let (n, count, g) = (self.n, self.count, self.gamma);
+        let (n, g) = (self.n, self.gamma);
         let w = &mut self.w;
         let col = |j: usize, sign: f64, k: usize, w: &mut Work, space: &X| {
             for i in 0..n {
@@ -690,7 +690,6 @@ impl<X: DynManifold> DynUkf<X> {
                 }
             }
         }
-        let _ = count;
     }
 
     /// Prediction (eqs 14–15).
