@@ -645,6 +645,24 @@ impl<X: DynManifold> DynUkf<X> {
         &self.record
     }
 
+    /// Factorise P (under the policy; the filter's P is not changed) and
+    /// draw the sigma points from it.
+    fn draw(&mut self) -> Result<Repair, UkfError> {
+        self.w.pm.copy_from(self.p.as_ref());
+        let w = &mut self.w;
+        let rep = factor(
+            &mut w.pm,
+            &mut w.l,
+            self.options.cholesky,
+            Quantity::StateCovariance,
+            &mut w.eig_a,
+            &mut w.eig_v,
+            &mut w.buf,
+        )?;
+        self.sigma_points();
+        Ok(rep)
+    }
+
     fn sigma_points(&mut self) {
         let (n, g) = (self.n, self.gamma);
         let w = &mut self.w;
@@ -712,18 +730,7 @@ impl<X: DynManifold> DynUkf<X> {
         }
         finite(u, Quantity::Input)?;
         let count = self.count;
-        self.w.pm.copy_from(self.p.as_ref());
-        let w = &mut self.w;
-        let rep = factor(
-            &mut w.pm,
-            &mut w.l,
-            self.options.cholesky,
-            Quantity::StateCovariance,
-            &mut w.eig_a,
-            &mut w.eig_v,
-            &mut w.buf,
-        )?;
-        self.sigma_points();
+        let rep = self.draw()?;
         for j in 0..count {
             let (pts, prop) = (&self.w.pts, &mut self.w.prop);
             f.transition(pts.col_as_slice(j), u, dt, prop.col_as_slice_mut(j));
@@ -793,18 +800,7 @@ impl<X: DynManifold> DynUkf<X> {
             let (prop, pts) = (&self.w.prop, &mut self.w.pts);
             pts.copy_from(prop.as_ref());
         } else {
-            self.w.pm.copy_from(self.p.as_ref());
-            let w = &mut self.w;
-            rep = factor(
-                &mut w.pm,
-                &mut w.l,
-                self.options.cholesky,
-                Quantity::StateCovariance,
-                &mut w.eig_a,
-                &mut w.eig_v,
-                &mut w.buf,
-            )?;
-            self.sigma_points();
+            rep = self.draw()?;
         }
         for j in 0..count {
             let (pts, zs) = (&self.w.pts, &mut self.w.zs);

@@ -1,7 +1,24 @@
 //! Explore readings of the paper's AUKF on a scenario:
 //! `cargo run --release -p wmr-scenario --example variants -- paper-line`.
 
-use wmr_scenario::{FilterKind, Metrics, Scenario, simulate};
+use wmr_scenario::{FilterKind, Metrics, Scenario, ScenarioError, simulate};
+
+/// Mean slip errors, final error and collision of three seeds.
+fn seeds(sc: &Scenario, kind: FilterKind) -> Result<String, ScenarioError> {
+    let mut line = String::new();
+    for seed in 0..3 {
+        let m = Metrics::of(sc, &simulate(sc, kind, seed)?);
+        line += &format!(
+            " [iL {:.4} iR {:.4} d {:.4} fin {:.2} coll {}]",
+            m.i_l.vs_nominal.mean_abs,
+            m.i_r.vs_nominal.mean_abs,
+            m.delta.vs_nominal.mean_abs,
+            m.final_position_error,
+            u8::from(m.collided)
+        );
+    }
+    Ok(line)
+}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let name = std::env::args()
@@ -16,34 +33,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 sc.estimator.adaptive.target = serde_json::from_str(&format!("\"{target}\""))?;
                 sc.estimator.adaptive.q_structure =
                     serde_json::from_str(&format!("\"{q_structure}\""))?;
-                let mut line = format!("{signal:10} {target:4} {q_structure:8}:");
-                for seed in 0..3 {
-                    let m = Metrics::of(&sc, &simulate(&sc, FilterKind::Aukf, seed)?);
-                    line += &format!(
-                        " [iL {:.4} iR {:.4} d {:.4} fin {:.2} coll {}]",
-                        m.i_l.vs_nominal.mean_abs,
-                        m.i_r.vs_nominal.mean_abs,
-                        m.delta.vs_nominal.mean_abs,
-                        m.final_position_error,
-                        m.collided as u8
-                    );
-                }
-                println!("{line}");
+                println!(
+                    "{signal:10} {target:4} {q_structure:8}:{}",
+                    seeds(&sc, FilterKind::Aukf)?
+                );
             }
         }
     }
-    let mut line = "ukf                         :".to_string();
-    for seed in 0..3 {
-        let m = Metrics::of(&base, &simulate(&base, FilterKind::Ukf, seed)?);
-        line += &format!(
-            " [iL {:.4} iR {:.4} d {:.4} fin {:.2} coll {}]",
-            m.i_l.vs_nominal.mean_abs,
-            m.i_r.vs_nominal.mean_abs,
-            m.delta.vs_nominal.mean_abs,
-            m.final_position_error,
-            m.collided as u8
-        );
-    }
-    println!("{line}");
+    println!(
+        "ukf                         :{}",
+        seeds(&base, FilterKind::Ukf)?
+    );
     Ok(())
 }
