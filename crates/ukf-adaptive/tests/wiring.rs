@@ -159,3 +159,20 @@ fn reconvergence_after_a_parameter_jump_against_the_fixed_noise_ukf() {
         "Sage–Husa {t_sh:?} vs fixed {t_fixed}"
     );
 }
+
+#[test]
+fn the_printed_sum_in_eq20_does_not_reconverge() {
+    // C = Σ EᵢEᵢᵀ (no 1/L̄) makes R ≈ 100× too large: the filter all but
+    // ignores the measurements and θ̂ stays near its pre-jump value.
+    let mut sum = CovarianceMatching::<2, 1, 100>::new(100, q0(), r0(), opts())
+        .unwrap()
+        .with_normalisation(ukf_adaptive::Normalisation::Sum);
+    let (est, _) = simulate(Some(&mut sum));
+    let last = *est.last().unwrap();
+    println!(
+        "eq 20 as a sum: θ̂ at the end {last:.3} (true 2.0), re-convergence {:?}",
+        reconvergence(&est)
+    );
+    assert!(reconvergence(&est).is_none());
+    assert!(last < 1.5, "{last}");
+}
