@@ -51,6 +51,10 @@ fn q_converges_or_has_its_documented_bias() {
             let out = run(s.as_mut(), q0, r0, seed, 20_000);
             let err = rel(&out.q, &true_q());
             let ratio = out.q.trace() / true_q().trace();
+            println!(
+                "seed {seed} {:14} Q error {err:.3}, trace ratio {ratio:.3}",
+                s.name()
+            );
             match s.name() {
                 // Q = K C_ε Kᵀ with C_ε ≈ R − H P⁺ Hᵀ < P_yy: too small.
                 "paper-cm" => assert!(

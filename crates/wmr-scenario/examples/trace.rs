@@ -1,5 +1,5 @@
 //! Print a few columns of a run over time:
-//! `cargo run --release -p wmr-scenario --example trace -- paper-line aukf`.
+//! `cargo run --release -p wmr-scenario --example trace -- paper-line aukf [q|r|both]`.
 
 use wmr_scenario::{FilterKind, Scenario, simulate};
 
@@ -8,7 +8,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .nth(1)
         .unwrap_or_else(|| "paper-line".into());
     let kind = FilterKind::parse(&std::env::args().nth(2).unwrap_or_else(|| "aukf".into()))?;
-    let sc = Scenario::load(&name)?;
+    let mut sc = Scenario::load(&name)?;
+    // A third argument overrides what the adaptive schemes adapt
+    // ("both" is the AUKF as printed, see docs/reproduction.md R18).
+    if let Some(t) = std::env::args().nth(3) {
+        sc.estimator.adaptive.target = serde_json::from_str(&format!("\"{t}\""))?;
+    }
     let log = simulate(&sc, kind, 0)?;
     for r in log.rows.iter().step_by(25) {
         println!(
