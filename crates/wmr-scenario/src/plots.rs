@@ -93,7 +93,7 @@ pub mod palette {
     /// A second failing variant.
     pub const FAIL2: RGBColor = RGBColor(148, 103, 189);
     /// Avoidance radius.
-    pub const AVOID: RGBColor = RGBColor(200, 0, 0);
+    pub const AVOID: RGBColor = RGBColor(110, 0, 60);
     /// Detection radius.
     pub const DETECT: RGBColor = RGBColor(230, 160, 0);
 }
