@@ -680,20 +680,11 @@ impl<X: DynManifold> DynUkf<X> {
                 }
             }
             SigmaFamily::Simplex => {
-                let nf = n as f64;
-                let lambda = nf / (nf + 1.0);
                 for c in 0..=n {
                     for i in 0..n {
                         let mut s = 0.0;
                         for d in 1..=n {
-                            let df = d as f64;
-                            let a = 1.0 / crate::math::sqrt(lambda * df * (df + 1.0));
-                            let unit = match c.cmp(&d) {
-                                core::cmp::Ordering::Less => a,
-                                core::cmp::Ordering::Equal => -df * a,
-                                core::cmp::Ordering::Greater => 0.0,
-                            };
-                            s += w.l[(i, d - 1)] * unit;
+                            s += w.l[(i, d - 1)] * crate::sigma::simplex_entry(n, d, c);
                         }
                         w.dx[i] = g * s;
                     }
@@ -940,65 +931,19 @@ fn lower_product(
     }
 }
 
-/// Weights of a family at run-time dimension `n` (the same formulas as
-/// [`SigmaFamily::weights`]).
+/// Weights of a family at run-time dimension `n`
+/// ([`SigmaFamily::fill_weights`], shared with the static filters).
 fn weights(
     family: &SigmaFamily,
     n: usize,
     count: usize,
 ) -> Result<(Vec<f64>, Vec<f64>, f64), UkfError> {
-    // Reuse the static validation on a 1-point capacity by computing λ here.
     if n == 0 {
         return Err(UkfError::InvalidSigmaParameters {
             reason: "state dimension n must be at least 1",
         });
     }
-    let nf = n as f64;
     let (mut wm, mut wc) = (vec![0.0; count], vec![0.0; count]);
-    let gamma;
-    match *family {
-        SigmaFamily::MerweScaled { alpha, beta, kappa } => {
-            if !(alpha.is_finite() && beta.is_finite() && kappa.is_finite() && alpha > 0.0) {
-                return Err(UkfError::InvalidSigmaParameters {
-                    reason: "alpha must be finite and > 0, beta and kappa finite",
-                });
-            }
-            let lambda = alpha * alpha * (nf + kappa) - nf;
-            let c = nf + lambda;
-            if c <= 0.0 {
-                return Err(UkfError::InvalidSigmaParameters {
-                    reason: "n + lambda must be > 0 (increase kappa or alpha)",
-                });
-            }
-            gamma = crate::math::sqrt(c);
-            wm.fill(1.0 / (2.0 * c));
-            wc.fill(1.0 / (2.0 * c));
-            wm[0] = lambda / c;
-            wc[0] = lambda / c + (1.0 - alpha * alpha + beta);
-        }
-        SigmaFamily::Julier { kappa } => {
-            let c = nf + kappa;
-            if !(kappa.is_finite() && c > 0.0) {
-                return Err(UkfError::InvalidSigmaParameters {
-                    reason: "n + kappa must be > 0",
-                });
-            }
-            gamma = crate::math::sqrt(c);
-            wm.fill(1.0 / (2.0 * c));
-            wc.fill(1.0 / (2.0 * c));
-            wm[0] = kappa / c;
-            wc[0] = kappa / c;
-        }
-        SigmaFamily::Simplex => {
-            gamma = crate::math::sqrt(nf);
-            wm.fill(1.0 / (nf + 1.0));
-            wc.fill(1.0 / (nf + 1.0));
-        }
-        SigmaFamily::SphericalCubature => {
-            gamma = crate::math::sqrt(nf);
-            wm.fill(1.0 / (2.0 * nf));
-            wc.fill(1.0 / (2.0 * nf));
-        }
-    }
+    let gamma = family.fill_weights(n, &mut wm, &mut wc)?;
     Ok((wm, wc, gamma))
 }

@@ -179,11 +179,35 @@ impl SigmaFamily {
                 capacity: S,
             });
         }
-        let nf = n as f64;
         let mut mean = SVector::<f64, S>::zeros();
         let mut cov = SVector::<f64, S>::zeros();
-        let gamma;
-        match *self {
+        let gamma = self.fill_weights(
+            n,
+            &mut mean.as_mut_slice()[..count],
+            &mut cov.as_mut_slice()[..count],
+        )?;
+        Ok(SigmaWeights {
+            mean,
+            cov,
+            count,
+            gamma,
+            family: *self,
+            dim: n,
+        })
+    }
+
+    /// Validate the parameters at dimension `n ≥ 1` and write the mean and
+    /// covariance weights into `mean` and `cov` (length
+    /// [`num_points`](Self::num_points)); returns `γ`. Shared by the static
+    /// and the dynamic filters.
+    pub(crate) fn fill_weights(
+        &self,
+        n: usize,
+        mean: &mut [f64],
+        cov: &mut [f64],
+    ) -> Result<f64, UkfError> {
+        let nf = n as f64;
+        let (gamma, w0m, w0c, wi) = match *self {
             SigmaFamily::MerweScaled { alpha, beta, kappa } => {
                 if !(alpha.is_finite() && beta.is_finite() && kappa.is_finite()) {
                     return Err(UkfError::InvalidSigmaParameters {
@@ -202,13 +226,12 @@ impl SigmaFamily {
                         reason: "n + lambda must be > 0 (increase kappa or alpha)",
                     });
                 }
-                gamma = math::sqrt(c);
-                mean[0] = lambda / c;
-                cov[0] = lambda / c + (1.0 - alpha * alpha + beta);
-                for i in 1..count {
-                    mean[i] = 1.0 / (2.0 * c);
-                    cov[i] = mean[i];
-                }
+                (
+                    math::sqrt(c),
+                    lambda / c,
+                    lambda / c + (1.0 - alpha * alpha + beta),
+                    1.0 / (2.0 * c),
+                )
             }
             SigmaFamily::Julier { kappa } => {
                 if !kappa.is_finite() {
@@ -222,37 +245,37 @@ impl SigmaFamily {
                         reason: "n + kappa must be > 0",
                     });
                 }
-                gamma = math::sqrt(c);
-                mean[0] = kappa / c;
-                cov[0] = mean[0];
-                for i in 1..count {
-                    mean[i] = 1.0 / (2.0 * c);
-                    cov[i] = mean[i];
-                }
+                (math::sqrt(c), kappa / c, kappa / c, 1.0 / (2.0 * c))
             }
             SigmaFamily::Simplex => {
-                gamma = math::sqrt(nf);
-                for i in 0..count {
-                    mean[i] = 1.0 / (nf + 1.0);
-                    cov[i] = mean[i];
-                }
+                let w = 1.0 / (nf + 1.0);
+                (math::sqrt(nf), w, w, w)
             }
             SigmaFamily::SphericalCubature => {
-                gamma = math::sqrt(nf);
-                for i in 0..count {
-                    mean[i] = 1.0 / (2.0 * nf);
-                    cov[i] = mean[i];
-                }
+                let w = 1.0 / (2.0 * nf);
+                (math::sqrt(nf), w, w, w)
             }
+        };
+        mean.fill(wi);
+        cov.fill(wi);
+        if let (Some(m0), Some(c0)) = (mean.first_mut(), cov.first_mut()) {
+            *m0 = w0m;
+            *c0 = w0c;
         }
-        Ok(SigmaWeights {
-            mean,
-            cov,
-            count,
-            gamma,
-            family: *self,
-            dim: n,
-        })
+        Ok(gamma)
+    }
+}
+
+/// Entry `(d, c)` (row `d` 1-based, column `c` 0-based) of the unit simplex
+/// matrix `I*` of [`SigmaFamily::Simplex`]: `1/√(λ d(d+1))` for `c < d`,
+/// `−d/√(λ d(d+1))` for `c = d`, 0 after, with `λ = n/(n+1)`.
+pub(crate) fn simplex_entry(n: usize, d: usize, c: usize) -> f64 {
+    let (nf, df) = (n as f64, d as f64);
+    let a = 1.0 / math::sqrt(nf / (nf + 1.0) * df * (df + 1.0));
+    match c.cmp(&d) {
+        core::cmp::Ordering::Less => a,
+        core::cmp::Ordering::Equal => -df * a,
+        core::cmp::Ordering::Greater => 0.0,
     }
 }
 
@@ -300,20 +323,14 @@ impl<const S: usize> SigmaWeights<S> {
                 }
             }
             SigmaFamily::Simplex => {
-                let nf = n as f64;
-                let lambda = nf / (nf + 1.0);
                 for c in 0..=n {
-                    // Column c of sqrt(n) * I*: entry of row d (1-based).
-                    let mut unit = SVector::<f64, D>::zeros();
-                    for d in 1..=n {
-                        let df = d as f64;
-                        let a = 1.0 / math::sqrt(lambda * df * (df + 1.0));
-                        unit[d - 1] = match c.cmp(&d) {
-                            core::cmp::Ordering::Less => a,
-                            core::cmp::Ordering::Equal => -df * a,
-                            core::cmp::Ordering::Greater => 0.0,
-                        };
-                    }
+                    let unit = SVector::<f64, D>::from_fn(|d, _| {
+                        if d < n {
+                            simplex_entry(n, d + 1, c)
+                        } else {
+                            0.0
+                        }
+                    });
                     let dx = sqrt_cov * unit * self.gamma;
                     out.set_column(c, &space.add(x, &dx));
                 }

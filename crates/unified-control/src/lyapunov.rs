@@ -96,39 +96,61 @@ impl ClosedLoop {
         let theta_r = libm::atan2(s_theta * big_e[1], s_theta * big_e[0]);
         let e3 = wrap(pose.theta - theta_r);
         let v = s_v * self.gains.k1 * rho * (libm::cos(e3) + self.est_slip.delta * libm::sin(e3));
-        // ż depends on v only, so θ̇_r (which needs Ė) is known before ω.
         let ti = t_inverse(&self.robot, &self.est_slip, 1e-9)
             .map_err(|_| ControlError::NonFinite("slip estimate at 1"))?;
         let wheels_for = |v: f64, w: f64| WheelSpeeds {
             left: ti[(0, 0)] * v + ti[(0, 1)] * w,
             right: ti[(1, 0)] * v + ti[(1, 1)] * w,
         };
-        // The translational part of the true motion for the commanded v
-        // (ω does not enter ẋ, ẏ when î = i; in general it does, so solve
-        // with the final ω below and iterate once).
-        let mut omega = 0.0;
-        let mut flow = None;
-        for _ in 0..3 {
-            let actual = body_velocity(&self.robot, &self.true_slip, &wheels_for(v, omega));
-            let r = pose_rate(pose, &self.true_slip, &actual);
+        let motion = |omega: f64| {
+            pose_rate(
+                pose,
+                &self.true_slip,
+                &body_velocity(&self.robot, &self.true_slip, &wheels_for(v, omega)),
+            )
+        };
+        let rate_of = |r: &wmr_slip::PoseRate| {
             let edot = [
                 r.x - reference.xdot + hs[0][0] * r.x + hs[0][1] * r.y,
                 r.y - reference.ydot + hs[1][0] * r.x + hs[1][1] * r.y,
             ];
-            let rate = (big_e[0] * edot[1] - big_e[1] * edot[0]) / rho2;
-            omega = -self.gains.k2 * e3 + rate + self.rate_error;
-            let actual = body_velocity(&self.robot, &self.true_slip, &wheels_for(v, omega));
-            let r = pose_rate(pose, &self.true_slip, &actual);
-            flow = Some(Flow {
-                pose_rate: [r.x, r.y, r.theta],
-                command: BodyVelocity { v, omega },
-                big_e,
-                theta_r,
-                theta_r_rate: rate,
-                e: [e1, e2, e3],
-            });
+            (big_e[0] * edot[1] - big_e[1] * edot[0]) / rho2
+        };
+        // ω = −k₂e₃ + θ̇_r + η with θ̇_r from ż(ω): ż depends on ω only when
+        // î ≠ i (the wheel mix), so iterate to the fixed point (one pass
+        // when î = i).
+        let base = -self.gains.k2 * e3 + self.rate_error;
+        let mut r = motion(base);
+        let mut rate = rate_of(&r);
+        let mut omega = base + rate;
+        for _ in 0..50 {
+            r = motion(omega);
+            rate = rate_of(&r);
+            let next = base + rate;
+            let done = (next - omega).abs() <= 1e-14 * (1.0 + next.abs());
+            omega = next;
+            if done {
+                break;
+            }
         }
-        flow.ok_or(ControlError::NonFinite("closed loop"))
+        let flow = Flow {
+            pose_rate: [r.x, r.y, r.theta],
+            command: BodyVelocity { v, omega },
+            big_e,
+            theta_r,
+            theta_r_rate: rate,
+            e: [e1, e2, e3],
+        };
+        if flow
+            .pose_rate
+            .iter()
+            .chain([&omega, &rate])
+            .all(|x| x.is_finite())
+        {
+            Ok(flow)
+        } else {
+            Err(ControlError::NonFinite("closed loop"))
+        }
     }
 
     /// `V̇` by eq 41: `e₁ė₁ + e₂ė₂ + e₃ė₃ + ∂V_ob/∂x ẋ + ∂V_ob/∂y ẏ`.
