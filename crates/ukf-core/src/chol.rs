@@ -425,51 +425,68 @@ pub fn symmetric_eigen<const D: usize>(
     a: &SMatrix<f64, D, D>,
 ) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
     let mut m = *a;
-    let mut v = SMatrix::<f64, D, D>::identity();
-    let scale = m.iter().fold(0.0_f64, |s, x| s + x * x);
+    let mut v = SMatrix::<f64, D, D>::zeros();
+    jacobi_in_place(&mut m, &mut v, D);
+    (m.diagonal(), v)
+}
+
+/// Cyclic Jacobi on any `n × n` matrix storage indexed by `(row, col)`: `m`
+/// (symmetric) becomes diagonal with the eigenvalues, `v` the eigenvectors.
+/// Shared by [`symmetric_eigen`] and the dynamic filter.
+pub(crate) fn jacobi_in_place<M>(m: &mut M, v: &mut M, n: usize)
+where
+    M: core::ops::IndexMut<(usize, usize), Output = f64>,
+{
+    for j in 0..n {
+        for i in 0..n {
+            v[(i, j)] = if i == j { 1.0 } else { 0.0 };
+        }
+    }
+    let mut scale = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            scale += m[(i, j)] * m[(i, j)];
+        }
+    }
     for _sweep in 0..64 {
         let mut off = 0.0;
-        for i in 0..D {
-            for j in (i + 1)..D {
+        for i in 0..n {
+            for j in (i + 1)..n {
                 off += m[(i, j)] * m[(i, j)];
             }
         }
         if off <= 1e-30 * scale || off == 0.0 {
             break;
         }
-        for p in 0..D {
-            for q in (p + 1)..D {
+        for p in 0..n {
+            for q in (p + 1)..n {
                 let apq = m[(p, q)];
                 if apq == 0.0 {
                     continue;
                 }
                 let theta = (m[(q, q)] - m[(p, p)]) / (2.0 * apq);
+                // signum(+0) = 1: θ = 0 gives t = 1 (a 45° rotation).
                 let t = theta.signum() / (theta.abs() + math::sqrt(theta * theta + 1.0));
-                let t = if theta == 0.0 { 1.0 } else { t };
                 let c = 1.0 / math::sqrt(t * t + 1.0);
                 let s = t * c;
-                for k in 0..D {
-                    let mkp = m[(k, p)];
-                    let mkq = m[(k, q)];
+                for k in 0..n {
+                    let (mkp, mkq) = (m[(k, p)], m[(k, q)]);
                     m[(k, p)] = c * mkp - s * mkq;
                     m[(k, q)] = s * mkp + c * mkq;
                 }
-                for k in 0..D {
-                    let mpk = m[(p, k)];
-                    let mqk = m[(q, k)];
+                for k in 0..n {
+                    let (mpk, mqk) = (m[(p, k)], m[(q, k)]);
                     m[(p, k)] = c * mpk - s * mqk;
                     m[(q, k)] = s * mpk + c * mqk;
                 }
-                for k in 0..D {
-                    let vkp = v[(k, p)];
-                    let vkq = v[(k, q)];
+                for k in 0..n {
+                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
                     v[(k, p)] = c * vkp - s * vkq;
                     v[(k, q)] = s * vkp + c * vkq;
                 }
             }
         }
     }
-    (m.diagonal(), v)
 }
 
 /// Check that `a` is finite, symmetric (relative asymmetry ≤ 1e-9) and

@@ -361,58 +361,6 @@ fn llt_into(a: MatRef<'_, f64>, l: &mut Mat<f64>, buf: &mut MemBuffer) -> bool {
     ok && (0..n).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0)
 }
 
-/// Cyclic Jacobi eigen decomposition of a symmetric `a` in place: `a`
-/// becomes diagonal, `v` the eigenvectors.
-fn jacobi(a: &mut Mat<f64>, v: &mut Mat<f64>) {
-    let n = a.nrows();
-    v.fill(0.0);
-    for i in 0..n {
-        v[(i, i)] = 1.0;
-    }
-    let scale: f64 = (0..n)
-        .flat_map(|j| (0..n).map(move |i| (i, j)))
-        .map(|(i, j)| a[(i, j)] * a[(i, j)])
-        .sum();
-    for _ in 0..64 {
-        let mut off = 0.0;
-        for j in 0..n {
-            for i in 0..j {
-                off += a[(i, j)] * a[(i, j)];
-            }
-        }
-        if off <= 1e-30 * scale || off == 0.0 {
-            break;
-        }
-        for p in 0..n {
-            for q in (p + 1)..n {
-                let apq = a[(p, q)];
-                if apq == 0.0 {
-                    continue;
-                }
-                let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * apq);
-                let t = theta.signum() / (theta.abs() + crate::math::sqrt(theta * theta + 1.0));
-                let c = 1.0 / crate::math::sqrt(t * t + 1.0);
-                let s = t * c;
-                for k in 0..n {
-                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
-                    a[(k, p)] = c * akp - s * akq;
-                    a[(k, q)] = s * akp + c * akq;
-                }
-                for k in 0..n {
-                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
-                    a[(p, k)] = c * apk - s * aqk;
-                    a[(q, k)] = s * apk + c * aqk;
-                }
-                for k in 0..n {
-                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
-                    v[(k, p)] = c * vkp - s * vkq;
-                    v[(k, q)] = s * vkp + c * vkq;
-                }
-            }
-        }
-    }
-}
-
 /// Factorise `a` under `policy` into `l` (in the workspace); `a` is replaced
 /// by the repaired matrix when a repair happens.
 fn factor(
@@ -467,7 +415,7 @@ fn factor(
         }
         CholeskyPolicy::NearestSpd { min_ratio } => {
             eig_a.copy_from(a.as_ref());
-            jacobi(eig_a, eig_v);
+            crate::chol::jacobi_in_place(eig_a, eig_v, n);
             let lmax = (0..n)
                 .map(|i| eig_a[(i, i)])
                 .fold(f64::MIN_POSITIVE, f64::max);
@@ -946,4 +894,90 @@ fn weights(
     let (mut wm, mut wc) = (vec![0.0; count], vec![0.0; count]);
     let gamma = family.fill_weights(n, &mut wm, &mut wc)?;
     Ok((wm, wc, gamma))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn indefinite() -> Mat<f64> {
+        // Eigenvalues ≈ 4.56, 1.0, −0.56 (as in `chol::tests`).
+        let v = [[2.0, 1.0, 1.0], [1.0, 2.0, 2.0], [1.0, 2.0, 1.0]];
+        Mat::from_fn(3, 3, |i, j| v[i][j])
+    }
+
+    #[test]
+    fn every_cholesky_policy_on_an_indefinite_matrix() {
+        let req = faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch::<f64>(
+            3,
+            Par::Seq,
+            Default::default(),
+        );
+        let mut buf = MemBuffer::new(req);
+        let (mut l, mut ea, mut ev) = (Mat::zeros(3, 3), Mat::zeros(3, 3), Mat::zeros(3, 3));
+        let mut a = indefinite();
+        let r = factor(
+            &mut a,
+            &mut l,
+            CholeskyPolicy::Fail,
+            Quantity::InnovationCovariance,
+            &mut ea,
+            &mut ev,
+            &mut buf,
+        );
+        assert_eq!(
+            r,
+            Err(UkfError::NotPositiveDefinite(
+                Quantity::InnovationCovariance
+            ))
+        );
+        let mut a = indefinite();
+        let r = factor(
+            &mut a,
+            &mut l,
+            CholeskyPolicy::JITTER,
+            Quantity::InnovationCovariance,
+            &mut ea,
+            &mut ev,
+            &mut buf,
+        )
+        .unwrap();
+        assert!(matches!(r, Repair::Jitter { added } if added > 0.56));
+        let mut a = indefinite();
+        let r = factor(
+            &mut a,
+            &mut l,
+            CholeskyPolicy::NEAREST_SPD,
+            Quantity::InnovationCovariance,
+            &mut ea,
+            &mut ev,
+            &mut buf,
+        )
+        .unwrap();
+        assert_eq!(r, Repair::NearestSpd);
+        // L Lᵀ reproduces the repaired matrix, which is the Higham
+        // projection: at Frobenius distance |λ_min| ≈ 0.56 from the input.
+        let mut llt = Mat::<f64>::zeros(3, 3);
+        faer::linalg::matmul::matmul(
+            llt.as_mut(),
+            Accum::Replace,
+            l.as_ref(),
+            l.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        let (mut d2, mut e2) = (0.0, 0.0);
+        let orig = indefinite();
+        for j in 0..3 {
+            for i in 0..3 {
+                d2 += (llt[(i, j)] - a[(i, j)]).powi(2);
+                e2 += (a[(i, j)] - orig[(i, j)]).powi(2);
+            }
+        }
+        assert!(d2.sqrt() < 1e-9, "{d2}");
+        let lmin = crate::chol::symmetric_eigen(&nalgebra::Matrix3::from_fn(|i, j| orig[(i, j)]))
+            .0
+            .min();
+        assert!((e2.sqrt() + lmin).abs() < 1e-6, "{} vs {lmin}", e2.sqrt());
+    }
 }
