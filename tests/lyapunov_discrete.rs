@@ -46,6 +46,14 @@ fn run(
     (vs, min_h)
 }
 
+/// The printed law at the paper's gains and the repaired default.
+fn laws() -> impl Strategy<Value = ControllerConfig> {
+    prop_oneof![
+        Just(ControllerConfig::paper()),
+        Just(ControllerConfig::default())
+    ]
+}
+
 prop_compose! {
     fn slip()(il in -0.3..0.3f64, ir in -0.3..0.3f64, d in -0.3..0.3f64) -> SlipParams {
         SlipParams { i_l: il, i_r: ir, delta: d }
@@ -60,13 +68,13 @@ proptest! {
     #[test]
     fn v_does_not_increase_inside_detection(
         frac in 0.1..0.9f64, ang in -3.1..3.1f64, th in -3.1..3.1f64,
-        rd in 0.0..8.0f64, rang in -3.1..3.1f64, s in slip(),
+        rd in 0.0..8.0f64, rang in -3.1..3.1f64, s in slip(), cfg in laws(),
     ) {
         let ob = [Obstacle::circle(0.0, 0.0, 2.0, 4.0).unwrap()];
         let d = 2.0 + 2.0 * frac;
         let start = Pose { x: d * ang.cos(), y: d * ang.sin(), theta: th };
-        let reference = Reference { x: rd * rang.cos(), y: rd * rang.sin(), xdot: 0.0, ydot: 0.0 };
-        let (vs, _) = run(start, reference, &ob, s, ControllerConfig::paper(), 50);
+        let reference = Reference { x: rd * rang.cos(), y: rd * rang.sin(), xdot: 0.0, ydot: 0.0, ..Reference::default() };
+        let (vs, _) = run(start, reference, &ob, s, cfg, 50);
         for w in vs.windows(2) {
             prop_assert!(w[1] <= w[0] + 1e-2 * w[0].max(1.0), "V rose from {} to {}", w[0], w[1]);
         }
@@ -78,13 +86,41 @@ proptest! {
     #[test]
     fn never_reaches_the_avoidance_radius(
         dist in 2.01..12.0f64, ang in -3.1..3.1f64, th in -3.1..3.1f64,
-        rd in 0.0..12.0f64, rang in -3.1..3.1f64, s in slip(),
+        rd in 0.0..12.0f64, rang in -3.1..3.1f64, s in slip(), cfg in laws(),
     ) {
         let ob = [Obstacle::circle(0.0, 0.0, 2.0, 4.0).unwrap()];
         let start = Pose { x: dist * ang.cos(), y: dist * ang.sin(), theta: th };
-        let reference = Reference { x: rd * rang.cos(), y: rd * rang.sin(), xdot: 0.0, ydot: 0.0 };
-        let (_, min_h) = run(start, reference, &ob, s, ControllerConfig::paper(), 300);
+        let reference = Reference { x: rd * rang.cos(), y: rd * rang.sin(), xdot: 0.0, ydot: 0.0, ..Reference::default() };
+        let (_, min_h) = run(start, reference, &ob, s, cfg, 300);
         prop_assert!(min_h > 0.0, "reached d − l = {min_h}");
+    }
+
+    /// The default policy keeps the reference moving: with a reference that
+    /// drives straight through the obstacle at up to 2 m/s, the repaired
+    /// default (feed-forward, and v̄ < v_r possible) never reaches d ≤ l.
+    #[test]
+    fn a_moving_reference_through_the_obstacle_never_drags_the_robot_in(
+        dist in 4.5..10.0f64, ang in -3.1..3.1f64, th in -3.1..3.1f64,
+        speed in 0.5..2.0f64, offset in -1.5..1.5f64, s in slip(),
+    ) {
+        let ob = [Obstacle::circle(0.0, 0.0, 2.0, 4.0).unwrap()];
+        let cfg = ControllerConfig::default();
+        let (c, sn) = (ang.cos(), ang.sin());
+        // The reference starts where the robot is and heads past the centre.
+        let (x0, y0) = (dist * c, dist * sn);
+        let (vx, vy) = (-speed * c, -speed * sn);
+        let mut ctl = UnifiedController::new(cfg).unwrap();
+        let mut pose = Pose { x: x0 - offset * sn, y: y0 + offset * c, theta: th };
+        let field = Obstacles(&ob);
+        for k in 0..600 {
+            let t = k as f64 * cfg.ts;
+            let r = Reference { x: x0 + vx * t, y: y0 + vy * t, xdot: vx, ydot: vy, ..Reference::default() };
+            prop_assert!(field.region(pose.x, pose.y) != Region::Avoidance, "collided at step {k}");
+            let out = ctl.step(&pose, &s, &r, &ob).unwrap();
+            let body = body_velocity(&cfg.robot, &s, &out.wheels);
+            pose = Integrator::Euler.step(&pose, &s, &body, cfg.ts).unwrap();
+        }
+        prop_assert!(field.clearance(pose.x, pose.y).unwrap().1 > 0.0);
     }
 }
 
@@ -104,6 +140,7 @@ fn without_the_barrier_a_fast_robot_tunnels_through_l() {
         y: 0.0,
         xdot: 0.0,
         ydot: 0.0,
+        ..Reference::default()
     };
     let mut cfg = ControllerConfig::paper();
     cfg.limits = wmr_slip::WheelLimits {
@@ -151,6 +188,7 @@ fn without_the_lyapunov_guard_v_jumps_when_e_overshoots_zero() {
         y: 0.0,
         xdot: 0.0,
         ydot: 0.0,
+        ..Reference::default()
     };
     let mut cfg = ControllerConfig::paper();
     cfg.lyapunov_guard = false;

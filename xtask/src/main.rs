@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 mod bench_plot;
 mod ci;
+mod controllers;
 mod reproduce;
 
 const USAGE: &str = "\

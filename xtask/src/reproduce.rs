@@ -22,6 +22,7 @@ use wmr_scenario::{
     FilterKind, Metrics, MonteCarlo, RunLog, Scenario, Summary, monte_carlo, simulate,
 };
 
+use crate::controllers;
 use crate::project_root;
 
 /// `(filter, parameter, max, mean)` as printed in the paper.
@@ -326,10 +327,12 @@ fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
     );
     let _ = writeln!(
         s,
-        "The paper says the errors converge to zero; eq 45 only proves a bound, and eq 33 has no feed-forward, so a lag \
-         k₁‖e‖ = v_r (= 2/50 = 0.04 m) remains. Position error ‖(e₁, e₂)‖ at the end of the run and settling times (first \
-         time after which the error stays inside the band whenever the robot is outside the detection region; the 0.5 % band \
-         is 0.5 % of the initial error):\n"
+        "The paper says the errors converge to zero; for its eq 33 eq 45 only proves a bound, because eq 33 has no \
+         feed-forward: a lag k₁‖e‖ = v_r (= 2/50 = 0.04 m) remains (R16; the printed law's rows in the control-quality table \
+         below). The default controller is the repaired law (R23), which feeds the reference velocity forward. Position \
+         error ‖(e₁, e₂)‖ of the true robot at the end of the run and settling times (first time after which the error \
+         stays inside the band whenever the robot is outside the detection region; the 0.5 % band is 0.5 % of the initial \
+         error):\n"
     );
     let _ = writeln!(
         s,
@@ -379,8 +382,9 @@ fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
     }
     let _ = writeln!(
         s,
-        "\n**{}** as a bounded error (within 0.1 m at the end of every UKF and AUKF run); **not** to zero — the 0.5 % band \
-         is not reached because of the lag.\n",
+        "\n**{}** as a bounded error (within 0.1 m at the end of every UKF and AUKF run, mean over the runs); how close to \
+         zero is in the control-quality table (the last-2-s error), and the 0.5 % band is reached late or not at all because \
+         the band (1.4 cm on the line) is of the order of the estimation error.\n",
         if claim2 { "Holds" } else { "Does not hold" }
     );
     // Claim 3: AUKF beats UKF.
@@ -607,6 +611,14 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let rows = rows(study, &r);
         results.push((study, r, rows));
     }
+    let mut control_rows = Vec::new();
+    let mut traces = Vec::new();
+    for study in &STUDIES {
+        let (rows, t) = controllers::compute(study.builtin, seeds)?;
+        control_rows.extend(rows);
+        traces.push((study, t));
+    }
+    let checks = controllers::verdicts(&control_rows);
     let computed = start.elapsed();
     let mut files: Vec<(PathBuf, String)> = Vec::new();
     for (study, _, rows) in &results {
@@ -619,7 +631,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
             table_csv(rows, seeds),
         ));
     }
-    files.push((out.join("README.md"), readme(&results, seeds)));
+    files.push((
+        out.join("README.md"),
+        readme(&results, seeds) + &controllers::markdown(&control_rows, &checks, seeds),
+    ));
+    files.push((out.join("controllers.csv"), controllers::csv(&control_rows)));
     if check {
         let stale: Vec<String> = files
             .iter()
@@ -667,6 +683,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
             )
             .map_err(err)?;
         }
+    }
+    let dir = out.join("controllers");
+    std::fs::create_dir_all(&dir).map_err(err)?;
+    for (study, t) in &traces {
+        controllers::draw(&dir, study.figure, study.fig_dir, t)?;
     }
     println!(
         "wrote {} ({} seeds): simulations {:.1} s, total {:.1} s",

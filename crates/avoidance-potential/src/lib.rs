@@ -191,6 +191,39 @@ impl Obstacle {
         sqrt(self.distance_squared(x, y))
     }
 
+    /// The smallest elliptical distance `d_ro` (eq 22) over the straight
+    /// segment from `(ax, ay)` to `(bx, by)`, in closed form: in the
+    /// coordinates scaled by `α_c`, `β_c`, `d²` is a quadratic along the
+    /// segment, minimised at its clamped vertex. A discrete step can then not
+    /// jump across the avoidance region unseen.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use avoidance_potential::Obstacle;
+    /// let o = Obstacle::circle(0.0, 0.0, 1.0, 2.0)?;
+    /// // Both end points are 3 m away, but the segment passes through the centre.
+    /// assert_eq!(o.segment_distance(-3.0, 0.0, 3.0, 0.0), 0.0);
+    /// assert_eq!(o.segment_distance(-3.0, 2.0, 3.0, 2.0), 2.0);
+    /// # Ok::<(), avoidance_potential::PotentialError>(())
+    /// ```
+    ///
+    /// # References
+    ///
+    /// Eq 22 of Cui et al.
+    pub fn segment_distance(&self, ax: f64, ay: f64, bx: f64, by: f64) -> f64 {
+        let (px, py) = ((ax - self.x) / self.alpha_c, (ay - self.y) / self.beta_c);
+        let (dx, dy) = ((bx - ax) / self.alpha_c, (by - ay) / self.beta_c);
+        let dd = dx * dx + dy * dy;
+        let t = if dd > 0.0 {
+            (-(px * dx + py * dy) / dd).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (qx, qy) = (px + t * dx, py + t * dy);
+        sqrt(qx * qx + qy * qy)
+    }
+
     /// The region of `(x, y)`.
     pub fn region(&self, x: f64, y: f64) -> Region {
         let d2 = self.distance_squared(x, y);

@@ -71,6 +71,24 @@ proptest! {
         prop_assert_eq!(o.value(x, y), 0.0);
         prop_assert_eq!(o.gradient(x, y).unwrap(), [0.0, 0.0]);
     }
+
+    /// The closed-form segment distance is the minimum of `distance` over a
+    /// dense sampling of the segment (an independent computation), and
+    /// never more than either end point's.
+    #[test]
+    fn segment_distance_is_the_sampled_minimum(
+        o in obstacle(), ax in -8.0..8.0f64, ay in -8.0..8.0f64, bx in -8.0..8.0f64, by in -8.0..8.0f64,
+    ) {
+        let closed = o.segment_distance(ax, ay, bx, by);
+        let sampled = (0..=20_000)
+            .map(|k| { let t = k as f64 / 20_000.0; o.distance(ax + t * (bx - ax), ay + t * (by - ay)) })
+            .fold(f64::INFINITY, f64::min);
+        prop_assert!(closed <= sampled + 1e-12, "{closed} > {sampled}");
+        // The sampling is within half a sample spacing of the true minimum.
+        let spacing = (bx - ax).hypot(by - ay) / 20_000.0 / o.alpha_c.min(o.beta_c);
+        prop_assert!(sampled - closed <= spacing + 1e-12, "{closed} vs sampled {sampled}");
+        prop_assert!(closed <= o.distance(ax, ay) + 1e-12 && closed <= o.distance(bx, by) + 1e-12);
+    }
 }
 
 #[test]

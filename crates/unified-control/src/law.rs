@@ -2,10 +2,15 @@
 
 use avoidance_potential::{Obstacle, Obstacles, Region};
 use wmr_slip::{
-    BodyVelocity, Pose, Robot, Saturation, SlipParams, WheelLimits, WheelSpeeds, body_velocity,
-    saturate, t_inverse,
+    BodyVelocity, Integrator, Pose, Robot, Saturation, SlipParams, WheelLimits, WheelSpeeds,
+    body_velocity, pose_rate, saturate, t_inverse,
 };
 
+use crate::equations::{
+    ErrorTerms, eq26_error, eq26_theta_r, eq27_direction_rate, eq28_big_e_rate, eq31_e3,
+    eq33_omega, eq33_v, eq40_lyapunov, kanayama, r23_desired_velocity, r23_desired_velocity_rate,
+    r23_omega, r23_theta_r, r23_v,
+};
 use crate::error::ControlError;
 use crate::wrap;
 
@@ -21,8 +26,72 @@ pub struct Gains {
 }
 
 impl Gains {
-    /// The paper's gains (section 5.1): k₁ = 50, k₂ = 20.
+    /// The paper's gains (section 5.1): k₁ = 50, k₂ = 20. At T_s = 0.02 s,
+    /// `k₁ T_s = 1` is a dead-beat position loop (R23 in
+    /// `docs/reproduction.md`).
     pub const PAPER: Gains = Gains { k1: 50.0, k2: 20.0 };
+    /// The gains of the repaired default law ([`Law::FeedForward`]):
+    /// k₁ = 10 s⁻¹, k₂ = 5 s⁻¹ (R23).
+    pub const REPAIRED: Gains = Gains { k1: 10.0, k2: 5.0 };
+}
+
+impl Default for Gains {
+    /// [`Gains::REPAIRED`].
+    fn default() -> Self {
+        Self::REPAIRED
+    }
+}
+
+/// Gains of the Kanayama et al. (1990) baseline ([`Law::Kanayama`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+pub struct KanayamaGains {
+    /// Along-track gain k_x (1/s).
+    pub kx: f64,
+    /// Cross-track gain k_y (1/m²).
+    pub ky: f64,
+    /// Heading gain k_θ (1/m).
+    pub ktheta: f64,
+}
+
+impl Default for KanayamaGains {
+    /// `k_x = 10`, `k_y = 6.25`, `k_θ = 5`: the along-track gain is the
+    /// repaired law's k₁ = 10, and the linearised cross-track error is
+    /// critically damped (`k_y = k_θ²/4`) with natural frequency
+    /// `v_r √k_y = 5 rad/s` at `v_r = 2 m/s`, the repaired law's k₂ = 5.
+    fn default() -> Self {
+        Self {
+            kx: 10.0,
+            ky: 6.25,
+            ktheta: 5.0,
+        }
+    }
+}
+
+/// Which tracking law the controller runs. All three share the error
+/// `E = e + ∇V_ob` (eq 26), the slip compensation through `T̂⁻¹` (eq 34),
+/// the saturation and the discrete guards.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[non_exhaustive]
+pub enum Law {
+    /// Eq 33 as printed (in the stable [`SignConvention`]):
+    /// `θ_r` from `E`, `v = k₁‖E‖(cos e₃ + δ̂ sin e₃)`, `ω = −k₂e₃ + θ̂̇_r`.
+    /// No feed-forward: a lag `‖e‖ = v_r/k₁` remains (R16).
+    Printed,
+    /// The repaired law (R23): the reference velocity fed forward,
+    /// `w = ż_r − σ(‖E‖) E/‖E‖`, `θ_r = ∠w + atan δ̂`,
+    /// `v = w·d(θ)/‖d‖²`, `ω = θ̂̇_r − k₂e₃ − ‖w‖(E·n) sinc e₃`;
+    /// `V̇ = ∇V_ob·ż_r − σ‖E‖ − k₂e₃² + e₃η`. Default.
+    #[default]
+    FeedForward,
+    /// The Kanayama et al. (1990) tracking law on the virtual reference
+    /// `z_r − ∇V_ob`, with the same slip compensation
+    /// ([`equations::kanayama`](crate::equations::kanayama)): a classical
+    /// baseline.
+    Kanayama,
 }
 
 /// The sign convention that links `θ_r` (eq 26 text / eq 37) and `v`
@@ -65,20 +134,31 @@ impl SignConvention {
 ///
 /// Eq 29 as printed, `Ê = (E(t+T) − E(t))/T`, is a *forward* difference and
 /// needs the future; both variants here are causal backward differences.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 #[non_exhaustive]
 pub enum ThetaRate {
     /// `(θ_r(k) − θ_r(k−1))/T` on the *unwrapped* `θ_r`, so a crossing of
-    /// ±π does not produce a 2π/T spike. Default.
-    #[default]
+    /// ±π does not produce a 2π/T spike (the first reproduction's choice).
     BackwardDifference,
     /// Eq 28 with `Ê = (E(k) − E(k−1))/T`:
-    /// `θ̂̇_r = (E_x Ê_y − Ê_x E_y)/(E_x² + E_y²)`.
+    /// `θ̂̇_r = (E_x Ê_y − Ê_x E_y)/(E_x² + E_y²)` (for the feed-forward
+    /// law, the same with `w` in place of `E`).
     ErrorDifference,
+    /// Eq 27 evaluated with `Ė` from the model (eq 28 with
+    /// `ż = v d(θ)` under the estimated slip, and the potential's Hessian)
+    /// rather than from differences of noisy estimates. Default.
+    Model,
     /// `θ̂̇_r = 0` (no feed-forward).
     Zero,
+}
+
+impl Default for ThetaRate {
+    /// [`ThetaRate::Model`].
+    fn default() -> Self {
+        Self::Model
+    }
 }
 
 /// A discrete-time safety guard against "tunnelling" through the avoidance
@@ -99,12 +179,24 @@ pub struct DiscreteBarrier {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ControllerConfig {
-    /// Gains.
+    /// The tracking law.
+    pub law: Law,
+    /// Gains k₁, k₂ of the printed and the feed-forward law.
     pub gains: Gains,
+    /// The feed-forward law's bound `v̄` on the feedback speed
+    /// (`σ = v̄ tanh(k₁‖E‖/v̄)`, R23); `None`: `σ = k₁‖E‖`.
+    pub feedback_limit: Option<f64>,
+    /// Gains of the Kanayama baseline.
+    pub kanayama: KanayamaGains,
     /// Geometry.
     pub robot: Robot,
     /// Wheel-speed limits `ω_max`.
     pub limits: WheelLimits,
+    /// The motors' acceleration limit (rad/s² per wheel), if the controller
+    /// should respect it: each wheel command then moves by at most
+    /// `a_max T_s` per step, after saturation, and the guards predict with
+    /// the limited command. `None` (default): no limit.
+    pub wheel_accel_limit: Option<f64>,
     /// Saturation policy.
     pub saturation: Saturation,
     /// Sampling period T_s (the paper: 0.02 s).
@@ -127,28 +219,49 @@ pub struct ControllerConfig {
     pub lyapunov_guard: bool,
 }
 
-impl ControllerConfig {
-    /// The paper's controller (k₁ = 50, k₂ = 20, r = 0.125, b = 0.5,
-    /// T_s = 0.02) with this crate's defaults for what the paper leaves open
-    /// (`ω_max = 40 rad/s` per wheel, scale-both saturation, the forward sign
-    /// convention, backward-difference `θ̇_r`, `‖E‖ < 1e-9` singular, slip
-    /// margin 0.05, barrier γ = 0.5, Lyapunov step guard on).
-    pub fn paper() -> Self {
+impl Default for ControllerConfig {
+    /// The repaired controller, the single place of every default:
+    /// [`Law::FeedForward`] with [`Gains::REPAIRED`], feedback bounded by
+    /// `v̄ = 1.5 m/s`, [`ThetaRate::Model`], the paper's geometry (r = 0.125,
+    /// b = 0.5) and T_s = 0.02 s, `ω_max = 40 rad/s` per wheel with
+    /// scale-both saturation, the forward sign convention, `‖·‖ < 1e-9`
+    /// singular, slip margin 0.05, barrier γ = 0.5, Lyapunov step guard on.
+    fn default() -> Self {
         Self {
-            gains: Gains::PAPER,
+            law: Law::FeedForward,
+            gains: Gains::REPAIRED,
+            feedback_limit: Some(1.5),
+            kanayama: KanayamaGains::default(),
             robot: Robot::PAPER,
             limits: WheelLimits {
                 left: 40.0,
                 right: 40.0,
             },
+            wheel_accel_limit: None,
             saturation: Saturation::ScaleBoth,
             ts: 0.02,
             convention: SignConvention::Forward,
-            theta_rate: ThetaRate::BackwardDifference,
+            theta_rate: ThetaRate::Model,
             singular_eps: 1e-9,
             slip_margin: 0.05,
             barrier: Some(DiscreteBarrier { gamma: 0.5 }),
             lyapunov_guard: true,
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The paper's controller as the first reproduction ran it: the printed
+    /// law ([`Law::Printed`], eq 33 in the stable sign convention) with the
+    /// paper's gains (k₁ = 50, k₂ = 20), a backward-difference `θ̇_r`, and
+    /// otherwise the [`Default`] settings (guards on).
+    pub fn paper() -> Self {
+        Self {
+            law: Law::Printed,
+            gains: Gains::PAPER,
+            feedback_limit: None,
+            theta_rate: ThetaRate::BackwardDifference,
+            ..Self::default()
         }
     }
 
@@ -182,6 +295,22 @@ impl ControllerConfig {
         if !(self.slip_margin.is_finite() && self.slip_margin > 0.0 && self.slip_margin < 1.0) {
             return Err(ControlError::InvalidConfig("slip_margin must be in (0, 1)"));
         }
+        if let Some(a) = self.wheel_accel_limit
+            && !pos(a)
+        {
+            return Err(ControlError::InvalidConfig("wheel_accel_limit must be > 0"));
+        }
+        if let Some(v) = self.feedback_limit
+            && !pos(v)
+        {
+            return Err(ControlError::InvalidConfig("feedback_limit must be > 0"));
+        }
+        let k = self.kanayama;
+        if !(pos(k.kx) && pos(k.ky) && pos(k.ktheta)) {
+            return Err(ControlError::InvalidConfig(
+                "kanayama gains kx, ky, ktheta must be > 0",
+            ));
+        }
         if let Some(b) = self.barrier
             && !(b.gamma > 0.0 && b.gamma < 1.0)
         {
@@ -197,6 +326,7 @@ impl ControllerConfig {
 /// (`ẋ_r = ẏ_r = 0` while frozen, Assumption 4).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
 pub struct Reference {
     /// x_r.
     pub x: f64,
@@ -206,6 +336,17 @@ pub struct Reference {
     pub xdot: f64,
     /// ẏ_r.
     pub ydot: f64,
+    /// ẍ_r (the feed-forward law's `θ̇_r` and Kanayama's `ω_r` use it).
+    pub xddot: f64,
+    /// ÿ_r.
+    pub yddot: f64,
+}
+
+impl Reference {
+    /// Whether the reference stands still (`ż_r = 0`, Assumption 4).
+    pub fn is_frozen(&self) -> bool {
+        self.xdot == 0.0 && self.ydot == 0.0
+    }
 }
 
 /// One step of the controller: every intermediate quantity, for logging.
@@ -225,8 +366,10 @@ pub struct ControlOutput {
     pub applied: BodyVelocity,
     /// Wheel speeds after saturation (eq 34).
     pub wheels: WheelSpeeds,
-    /// Whether a wheel was limited.
+    /// Whether a wheel was limited by `ω_max`.
     pub saturated: bool,
+    /// Whether a wheel command was limited by `wheel_accel_limit`.
+    pub rate_limited: bool,
     /// Whether the Remark 7 zero controller was used (`‖E‖` below threshold).
     pub singular: bool,
     /// The factor the discrete barrier applied to `v` (1 when inactive).
@@ -239,7 +382,122 @@ pub struct ControlOutput {
     pub lyapunov: f64,
 }
 
-/// The unified tracking/avoidance controller (eqs 26–34).
+/// What the configured law asks for at one state (shared by the discrete
+/// controller, its guards and the continuous-time [`lyapunov`](crate::lyapunov)
+/// module).
+pub(crate) struct LawPoint {
+    /// The error terms of eq 26.
+    pub terms: ErrorTerms,
+    /// `θ_r`; `None` where the law is singular (Remark 7: `E = 0` for the
+    /// printed law, `w = 0` for the feed-forward law).
+    pub theta_r: Option<f64>,
+    /// The feed-forward law's `w` (zero for the others).
+    pub w: [f64; 2],
+}
+
+impl ControllerConfig {
+    /// Evaluate the law's error terms and `θ_r` at `pose`.
+    pub(crate) fn law_point(
+        &self,
+        pose: &Pose,
+        slip: &SlipParams,
+        reference: &Reference,
+        obstacles: &[Obstacle],
+    ) -> Result<LawPoint, ControlError> {
+        let terms = eq26_error(pose, reference, obstacles)?;
+        let big_e = terms.big_e;
+        let nonsingular = |a: [f64; 2]| libm::hypot(a[0], a[1]) > self.singular_eps;
+        let (theta_r, w) = match self.law {
+            Law::Printed => (
+                nonsingular(big_e).then(|| eq26_theta_r(big_e, self.convention)),
+                [0.0; 2],
+            ),
+            Law::FeedForward => {
+                let w = r23_desired_velocity(reference, big_e, self.gains.k1, self.feedback_limit);
+                (nonsingular(w).then(|| r23_theta_r(w, slip.delta)), w)
+            }
+            Law::Kanayama => (
+                Some(kanayama(&self.kanayama, pose, slip.delta, reference, big_e).0),
+                [0.0; 2],
+            ),
+        };
+        Ok(LawPoint { terms, theta_r, w })
+    }
+
+    /// The law's `v` at a point with heading error `e₃`.
+    pub(crate) fn law_v(
+        &self,
+        pose: &Pose,
+        slip: &SlipParams,
+        reference: &Reference,
+        p: &LawPoint,
+        e3: f64,
+    ) -> f64 {
+        match self.law {
+            Law::Printed if p.theta_r.is_none() => 0.0,
+            Law::Printed => eq33_v(&self.gains, p.terms.big_e, e3, slip.delta, self.convention),
+            Law::FeedForward => r23_v(p.w, pose.theta, slip.delta),
+            Law::Kanayama => kanayama(&self.kanayama, pose, slip.delta, reference, p.terms.big_e).1,
+        }
+    }
+
+    /// The law's `ω` at a point with heading error `e₃` and `θ̂̇_r`.
+    pub(crate) fn law_omega(
+        &self,
+        pose: &Pose,
+        slip: &SlipParams,
+        reference: &Reference,
+        p: &LawPoint,
+        e3: f64,
+        rate: f64,
+    ) -> f64 {
+        match self.law {
+            Law::Printed if p.theta_r.is_none() => 0.0,
+            Law::Printed => eq33_omega(&self.gains, e3, rate),
+            Law::FeedForward if p.theta_r.is_none() => eq33_omega(&self.gains, e3, 0.0),
+            Law::FeedForward => r23_omega(
+                &self.gains,
+                e3,
+                rate,
+                p.w,
+                p.terms.big_e,
+                pose.theta,
+                slip.delta,
+            ),
+            Law::Kanayama => kanayama(&self.kanayama, pose, slip.delta, reference, p.terms.big_e).2,
+        }
+    }
+
+    /// `θ̇_r` by eq 27 given `Ė` (eq 28): exact in continuous time, and the
+    /// [`ThetaRate::Model`] estimate when `Ė` comes from the model's `ż`.
+    pub(crate) fn law_rate(&self, reference: &Reference, p: &LawPoint, edot: [f64; 2]) -> f64 {
+        match self.law {
+            Law::Printed => eq27_direction_rate(p.terms.big_e, edot),
+            Law::FeedForward => {
+                let wdot = r23_desired_velocity_rate(
+                    reference,
+                    p.terms.big_e,
+                    edot,
+                    self.gains.k1,
+                    self.feedback_limit,
+                );
+                eq27_direction_rate(p.w, wdot)
+            }
+            Law::Kanayama => 0.0,
+        }
+    }
+
+    /// The vector whose direction sets `θ_r` (for [`ThetaRate::ErrorDifference`]).
+    fn direction_vector(&self, p: &LawPoint) -> [f64; 2] {
+        match self.law {
+            Law::FeedForward => p.w,
+            _ => p.terms.big_e,
+        }
+    }
+}
+
+/// The unified tracking/avoidance controller (eqs 26–34), running the
+/// configured [`Law`].
 ///
 /// # Example
 ///
@@ -248,18 +506,29 @@ pub struct ControlOutput {
 /// use wmr_slip::{Pose, SlipParams};
 /// let mut c = UnifiedController::new(ControllerConfig::paper())?;
 /// let out = c.step(&Pose { x: -2.0, y: -2.0, theta: core::f64::consts::FRAC_PI_4 }, &SlipParams::NONE,
-///     &Reference { x: 0.0, y: 0.0, xdot: 2f64.sqrt(), ydot: 2f64.sqrt() }, &[])?;
+///     &Reference { x: 0.0, y: 0.0, xdot: 2f64.sqrt(), ydot: 2f64.sqrt(), ..Reference::default() }, &[])?;
 /// // θ_r points from the robot to the reference, so e₃ = 0 and it drives forward.
 /// assert!(out.e[2].abs() < 1e-12 && out.command.v > 0.0);
+/// // The repaired default on the reference asks for exactly the reference's speed.
+/// let mut d = UnifiedController::new(ControllerConfig::default())?;
+/// let out = d.step(&Pose { x: 0.0, y: 0.0, theta: 0.0 }, &SlipParams::NONE,
+///     &Reference { xdot: 2.0, ..Reference::default() }, &[])?;
+/// assert!((out.command.v - 2.0).abs() < 1e-12 && out.command.omega.abs() < 1e-12);
 /// # Ok::<(), unified_control::ControlError>(())
 /// ```
+///
+/// # References
+///
+/// Cui et al., eqs 26–34; `docs/reproduction.md` R12–R16 and R23.
 #[derive(Clone, Debug)]
 pub struct UnifiedController {
     config: ControllerConfig,
     /// Unwrapped θ_r of the previous step.
     prev_theta_r: Option<f64>,
-    /// E of the previous step.
-    prev_e: Option<[f64; 2]>,
+    /// The direction vector (E or w) of the previous step.
+    prev_dir: Option<[f64; 2]>,
+    /// The wheel command of the previous step.
+    prev_wheels: Option<WheelSpeeds>,
 }
 
 impl UnifiedController {
@@ -273,7 +542,8 @@ impl UnifiedController {
         Ok(Self {
             config,
             prev_theta_r: None,
-            prev_e: None,
+            prev_dir: None,
+            prev_wheels: None,
         })
     }
 
@@ -285,7 +555,8 @@ impl UnifiedController {
     /// Forget the θ_r history (e.g. after a reset of the reference).
     pub fn reset(&mut self) {
         self.prev_theta_r = None;
-        self.prev_e = None;
+        self.prev_dir = None;
+        self.prev_wheels = None;
     }
 
     /// One control step from the estimated pose and slip.
@@ -313,6 +584,8 @@ impl UnifiedController {
             reference.y,
             reference.xdot,
             reference.ydot,
+            reference.xddot,
+            reference.yddot,
         ];
         if vals.iter().any(|v| !v.is_finite()) {
             return Err(ControlError::NonFinite("pose, slip or reference"));
@@ -321,48 +594,37 @@ impl UnifiedController {
             o.validate()?;
         }
         let c = &self.config;
-        let field = Obstacles(obstacles);
-        let grad = field.gradient(pose.x, pose.y).map_err(ControlError::from)?;
-        let region = field.region(pose.x, pose.y);
-        let v_ob = field.value(pose.x, pose.y);
-        let e1 = pose.x - reference.x;
-        let e2 = pose.y - reference.y;
-        let big_e = [e1 + grad[0], e2 + grad[1]];
-        let rho = libm::sqrt(big_e[0] * big_e[0] + big_e[1] * big_e[1]);
-        let (s_theta, s_v) = c.convention.signs();
-        let singular = rho <= c.singular_eps;
-        let raw = if singular {
-            self.prev_theta_r.map_or(pose.theta, wrap)
-        } else {
-            libm::atan2(s_theta * big_e[1], s_theta * big_e[0])
-        };
+        let point = c.law_point(pose, slip, reference, obstacles)?;
+        let singular = point.theta_r.is_none();
+        let raw = point
+            .theta_r
+            .unwrap_or_else(|| self.prev_theta_r.map_or(pose.theta, wrap));
         let unwrapped = match self.prev_theta_r {
             Some(p) => p + wrap(raw - p),
             None => raw,
         };
-        let rate = if singular {
+        let theta_r = wrap(unwrapped);
+        let e3 = eq31_e3(pose.theta, theta_r);
+        let mut v = c.law_v(pose, slip, reference, &point, e3);
+        let dir = c.direction_vector(&point);
+        let rate = if singular || c.law == Law::Kanayama {
             0.0
         } else {
-            match (c.theta_rate, self.prev_theta_r, self.prev_e) {
+            match (c.theta_rate, self.prev_theta_r, self.prev_dir) {
                 (ThetaRate::BackwardDifference, Some(p), _) => (unwrapped - p) / c.ts,
-                (ThetaRate::ErrorDifference, _, Some(pe)) => {
-                    let dex = (big_e[0] - pe[0]) / c.ts;
-                    let dey = (big_e[1] - pe[1]) / c.ts;
-                    (big_e[0] * dey - dex * big_e[1]) / (rho * rho)
+                (ThetaRate::ErrorDifference, _, Some(pd)) => {
+                    eq27_direction_rate(dir, [(dir[0] - pd[0]) / c.ts, (dir[1] - pd[1]) / c.ts])
+                }
+                (ThetaRate::Model, _, _) => {
+                    let zdot = pose_rate(pose, slip, &BodyVelocity { v, omega: 0.0 });
+                    let hessian = Obstacles(obstacles).hessian(pose.x, pose.y)?;
+                    let edot = eq28_big_e_rate([zdot.x, zdot.y], reference, &hessian);
+                    c.law_rate(reference, &point, edot)
                 }
                 _ => 0.0,
             }
         };
-        let theta_r = wrap(unwrapped);
-        let e3 = wrap(pose.theta - theta_r);
-        let (mut v, omega) = if singular {
-            (0.0, 0.0)
-        } else {
-            (
-                s_v * c.gains.k1 * rho * (libm::cos(e3) + slip.delta * libm::sin(e3)),
-                -c.gains.k2 * e3 + rate,
-            )
-        };
+        let omega = c.law_omega(pose, slip, reference, &point, e3, rate);
         let command = BodyVelocity { v, omega };
         // Wheel speeds through T̂⁻¹ with î kept away from 1 (Remark 6).
         let guarded = SlipParams {
@@ -372,25 +634,44 @@ impl UnifiedController {
         };
         let ti = t_inverse(&c.robot, &guarded, 0.5 * c.slip_margin)
             .map_err(|_| ControlError::NonFinite("slip estimate"))?;
+        let step_limit = c.wheel_accel_limit.map(|a| a * c.ts);
+        let prev_wheels = self.prev_wheels;
         let realise = |v: f64, w: f64| {
             let raw = WheelSpeeds {
                 left: ti[(0, 0)] * v + ti[(0, 1)] * w,
                 right: ti[(1, 0)] * v + ti[(1, 1)] * w,
             };
-            let (wheels, sat) = saturate(&raw, &c.limits, c.saturation);
-            (wheels, sat, body_velocity(&c.robot, &guarded, &wheels))
+            let (mut wheels, sat) = saturate(&raw, &c.limits, c.saturation);
+            let mut limited = false;
+            if let (Some(d), Some(p)) = (step_limit, prev_wheels) {
+                let clamp = |x: f64, p: f64| (x - p).clamp(-d, d) + p;
+                let l = WheelSpeeds {
+                    left: clamp(wheels.left, p.left),
+                    right: clamp(wheels.right, p.right),
+                };
+                limited = l != wheels;
+                wheels = l;
+            }
+            (
+                wheels,
+                sat,
+                limited,
+                body_velocity(&c.robot, &guarded, &wheels),
+            )
         };
-        let v0 = 0.5 * (e1 * e1 + e2 * e2 + e3 * e3) + v_ob;
-        let frozen = reference.xdot == 0.0 && reference.ydot == 0.0;
+        let v0 = eq40_lyapunov(point.terms.e, e3, point.terms.v_ob);
+        let frozen = reference.is_frozen();
         // Discrete-time guards: the largest v-scale in {1, 1/2, ..., 0} whose
         // (saturated) Euler prediction keeps the clearance (barrier) and, with
         // a frozen reference, does not increase V (Lyapunov step guard).
         let admissible = |scale: f64, w: f64| {
-            let (_, _, body) = realise(v * scale, w);
-            let next = euler(pose, &guarded, &body, c.ts);
+            let (_, _, _, body) = realise(v * scale, w);
+            let Ok(next) = Integrator::Euler.step(pose, &guarded, &body, c.ts) else {
+                return false;
+            };
             let keeps_clearance = |b: DiscreteBarrier| {
                 obstacles.iter().all(|o| {
-                    segment_clearance(o, pose, &next)
+                    o.segment_distance(pose.x, pose.y, next.x, next.y) - o.l
                         >= (1.0 - b.gamma) * (o.distance(pose.x, pose.y) - o.l)
                 })
             };
@@ -398,7 +679,7 @@ impl UnifiedController {
                 return false;
             }
             !(c.lyapunov_guard && frozen) || {
-                let vn = crate::lyapunov::lyapunov(&next, reference, obstacles, c.convention);
+                let vn = crate::lyapunov::lyapunov(&next, slip, reference, obstacles, c);
                 vn <= v0 + 1e-12 * v0.max(1.0)
             }
         };
@@ -418,29 +699,30 @@ impl UnifiedController {
             }
             if barrier_scale == 0.0 && !admissible(0.0, omega) {
                 // Turning alone raised V: drop the θ̂̇_r feed-forward.
-                omega = -c.gains.k2 * e3;
+                omega = eq33_omega(&c.gains, e3, 0.0);
             }
         }
         v *= barrier_scale;
-        let (wheels, saturated, applied) = realise(v, omega);
-        let lyapunov = v0;
+        let (wheels, saturated, rate_limited, applied) = realise(v, omega);
         // Commit history.
         self.prev_theta_r = Some(unwrapped);
-        self.prev_e = Some(big_e);
+        self.prev_dir = Some(dir);
+        self.prev_wheels = Some(wheels);
         Ok(ControlOutput {
-            e: [e1, e2, e3],
-            big_e,
+            e: [point.terms.e[0], point.terms.e[1], e3],
+            big_e: point.terms.big_e,
             theta_r,
             theta_r_rate: rate,
             command,
             applied,
             wheels,
             saturated,
+            rate_limited,
             singular,
             barrier_scale,
-            region,
-            v_ob,
-            lyapunov,
+            region: point.terms.region,
+            v_ob: point.terms.v_ob,
+            lyapunov: v0,
         })
     }
 }
@@ -455,30 +737,4 @@ fn keep_from_one(i: f64, margin: f64) -> f64 {
     } else {
         1.0 + margin
     }
-}
-
-/// One explicit-Euler step of eq 9 (the controller's prediction).
-fn euler(pose: &Pose, slip: &SlipParams, body: &BodyVelocity, ts: f64) -> Pose {
-    let (s, c) = (libm::sin(pose.theta), libm::cos(pose.theta));
-    Pose {
-        x: pose.x + ts * body.v * (c + slip.delta * s),
-        y: pose.y + ts * body.v * (s - slip.delta * c),
-        theta: pose.theta + ts * body.omega,
-    }
-}
-
-/// The smallest clearance `d − l` along the straight segment from `a` to
-/// `b` (closed form: `d²` is quadratic along the segment in the scaled
-/// coordinates), so a step cannot jump across the obstacle unseen.
-fn segment_clearance(o: &Obstacle, a: &Pose, b: &Pose) -> f64 {
-    let (ax, ay) = ((a.x - o.x) / o.alpha_c, (a.y - o.y) / o.beta_c);
-    let (bx, by) = ((b.x - a.x) / o.alpha_c, (b.y - a.y) / o.beta_c);
-    let bb = bx * bx + by * by;
-    let t = if bb > 0.0 {
-        (-(ax * bx + ay * by) / bb).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let (px, py) = (ax + t * bx, ay + t * by);
-    libm::sqrt(px * px + py * py) - o.l
 }

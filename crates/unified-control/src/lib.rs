@@ -7,7 +7,12 @@
 //!   ([`SignConvention`]; the paper's printed signs make `V̇ > 0`);
 //! - a causal `θ̇_r` ([`ThetaRate`]; eq 29 as printed is a forward
 //!   difference), computed on the unwrapped `θ_r`;
-//! - `v`, `ω` (eq 33) and the wheel speeds through the estimated `T̂⁻¹`
+//! - three tracking laws ([`Law`]): the paper's eq 33 as printed, the
+//!   repaired feed-forward law (default; the tracking error converges to
+//!   zero outside the detection region and the commands stay smooth), and
+//!   the Kanayama et al. (1990) baseline, each computed by one function per
+//!   equation in [`equations`];
+//! - `v`, `ω` and the wheel speeds through the estimated `T̂⁻¹`
 //!   (eq 34) with saturation, and the `E = 0` singularity (Remark 7);
 //! - the reference inside the detection region ([`DetectionPolicy`]:
 //!   Assumption 4's freeze, a freeze that resumes, or a reference that keeps
@@ -38,6 +43,7 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+pub mod equations;
 mod error;
 mod law;
 pub mod lyapunov;
@@ -45,8 +51,8 @@ mod reference;
 
 pub use error::ControlError;
 pub use law::{
-    ControlOutput, ControllerConfig, DiscreteBarrier, Gains, Reference, SignConvention, ThetaRate,
-    UnifiedController,
+    ControlOutput, ControllerConfig, DiscreteBarrier, Gains, KanayamaGains, Law, Reference,
+    SignConvention, ThetaRate, UnifiedController,
 };
 pub use reference::{DetectionPolicy, RefSample, ReferenceGovernor, Trajectory, UnicycleReference};
 

@@ -18,6 +18,25 @@ pub struct RefSample {
     pub xdot: f64,
     /// ẏ_r.
     pub ydot: f64,
+    /// ẍ_r.
+    pub xddot: f64,
+    /// ÿ_r.
+    pub yddot: f64,
+}
+
+impl From<RefSample> for Reference {
+    /// The reference the law sees: position, velocity and acceleration of
+    /// the sample (its heading is implied by the velocity).
+    fn from(s: RefSample) -> Self {
+        Reference {
+            x: s.x,
+            y: s.y,
+            xdot: s.xdot,
+            ydot: s.ydot,
+            xddot: s.xddot,
+            yddot: s.yddot,
+        }
+    }
 }
 
 /// A reference trajectory, sampled by time.
@@ -60,6 +79,8 @@ impl Trajectory for UnicycleReference {
     fn sample(&self, t: f64) -> RefSample {
         let th = self.theta0 + self.omega * t;
         let (xdot, ydot) = (self.v * libm::cos(th), self.v * libm::sin(th));
+        // z̈_r = ω_r × ż_r.
+        let (xddot, yddot) = (-self.omega * ydot, self.omega * xdot);
         let (x, y) = if (self.omega * t).abs() < 1e-12 {
             (
                 self.x0 + self.v * t * libm::cos(self.theta0),
@@ -78,6 +99,8 @@ impl Trajectory for UnicycleReference {
             theta: th,
             xdot,
             ydot,
+            xddot,
+            yddot,
         }
     }
 }
@@ -168,15 +191,7 @@ impl<T: Trajectory> ReferenceGovernor<T> {
     /// the obstacles, which [`DetectionPolicy::FreezeBeyond`] looks at).
     pub fn reference(&mut self, t: f64, region: Region, obstacles: &[Obstacle]) -> Reference {
         let inside = region != Region::Outside;
-        let live = |tau: f64, tr: &T| {
-            let s = tr.sample(tau);
-            Reference {
-                x: s.x,
-                y: s.y,
-                xdot: s.xdot,
-                ydot: s.ydot,
-            }
-        };
+        let live = |tau: f64, tr: &T| Reference::from(tr.sample(tau));
         match self.policy {
             DetectionPolicy::Continue => live(t, &self.trajectory),
             DetectionPolicy::FreezeAndJump
@@ -196,6 +211,8 @@ impl<T: Trajectory> ReferenceGovernor<T> {
                             Reference {
                                 xdot: 0.0,
                                 ydot: 0.0,
+                                xddot: 0.0,
+                                yddot: 0.0,
                                 ..r
                             },
                             t,
@@ -241,4 +258,31 @@ fn beyond<T: Trajectory>(tr: &T, tau: f64, obstacles: &[Obstacle]) -> f64 {
         k += BEYOND_STEP;
     }
     tau
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The closed-form velocity and acceleration of the unicycle reference
+    /// match central differences of its position and velocity.
+    #[test]
+    fn velocity_and_acceleration_match_finite_differences() {
+        let c = UnicycleReference {
+            x0: 1.0,
+            y0: -2.0,
+            theta0: 0.3,
+            v: 2.0,
+            omega: 0.2,
+        };
+        let h = 1e-5;
+        for t in [0.0, 1.0, 7.5, 30.0] {
+            let (a, b, m) = (c.sample(t - h), c.sample(t + h), c.sample(t));
+            let fd = |p: f64, q: f64| (q - p) / (2.0 * h);
+            assert!((fd(a.x, b.x) - m.xdot).abs() < 1e-8);
+            assert!((fd(a.y, b.y) - m.ydot).abs() < 1e-8);
+            assert!((fd(a.xdot, b.xdot) - m.xddot).abs() < 1e-8);
+            assert!((fd(a.ydot, b.ydot) - m.yddot).abs() < 1e-8);
+        }
+    }
 }

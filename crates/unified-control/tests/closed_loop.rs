@@ -70,12 +70,13 @@ fn simulate(
                 break;
             }
         };
+        // The error of this step's pose against this step's reference.
+        run.final_error = ((pose.x - r.x).powi(2) + (pose.y - r.y).powi(2)).sqrt();
         let body = body_velocity(&config.robot, &slip, &out.wheels);
         pose = Integrator::Euler.step(&pose, &slip, &body, ts).unwrap();
         run.min_clearance = run
             .min_clearance
             .min(field.clearance(pose.x, pose.y).unwrap().1);
-        run.final_error = ((pose.x - r.x).powi(2) + (pose.y - r.y).powi(2)).sqrt();
         run.progress = (pose.x + pose.y) / 2f64.sqrt();
     }
     run
@@ -178,6 +179,7 @@ fn bad_input_is_a_typed_error() {
         y: 0.0,
         xdot: 0.0,
         ydot: 0.0,
+        ..Reference::default()
     };
     let nan = Pose {
         x: f64::NAN,
@@ -250,6 +252,7 @@ fn remark7_zero_controller_at_e_zero() {
                 y: 2.0,
                 xdot: 0.0,
                 ydot: 0.0,
+                ..Reference::default()
             },
             &[],
         )
@@ -278,6 +281,7 @@ fn theta_r_rate_is_causal_and_unwrapped() {
                 y: 5.0 * a.sin(),
                 xdot: 0.0,
                 ydot: 0.0,
+                ..Reference::default()
             };
             let out = ctl
                 .step(&Pose::default(), &SlipParams::NONE, &r, &[])
@@ -300,4 +304,53 @@ fn theta_r_rate_is_causal_and_unwrapped() {
         }
         assert!(last.unwrap() < 0.0, "θ_r must have wrapped");
     }
+}
+
+#[test]
+fn the_repaired_law_and_kanayama_pass_the_obstacle_and_converge_to_zero() {
+    use unified_control::Law;
+    // Known slip, no sensor noise: the feed-forward law leaves no v_r/k₁ lag.
+    for law in [Law::FeedForward, Law::Kanayama] {
+        let c = ControllerConfig {
+            law,
+            ..ControllerConfig::default()
+        };
+        let r = simulate(DetectionPolicy::Continue, c, SLIP, 20.0);
+        println!("{law:?}: {r:?}");
+        assert!(!r.collided && r.min_clearance > 0.5, "{law:?}: {r:?}");
+        assert!(r.inside > 0.5 && r.progress > 35.0, "{law:?}: {r:?}");
+        assert!(r.final_error < 2e-3, "{law:?} must converge: {r:?}");
+    }
+    // The printed law keeps its lag of v_r/k₁ = 4 cm.
+    let p = simulate(
+        DetectionPolicy::Continue,
+        ControllerConfig::paper(),
+        SLIP,
+        20.0,
+    );
+    assert!(p.final_error > 0.03, "{p:?}");
+}
+
+#[test]
+fn the_default_law_turns_smoothly_on_the_reference() {
+    use unified_control::{Reference, Trajectory};
+    // On a circle of radius 10 m at 2 m/s, starting on it and aligned, the
+    // feed-forward law commands exactly the reference's v_r and ω_r.
+    let circle = UnicycleReference {
+        x0: 10.0,
+        y0: 0.0,
+        theta0: core::f64::consts::FRAC_PI_2,
+        v: 2.0,
+        omega: 0.2,
+    };
+    let r = Reference::from(circle.sample(0.0));
+    let mut ctl = UnifiedController::new(ControllerConfig::default()).unwrap();
+    let pose = Pose {
+        x: 10.0,
+        y: 0.0,
+        theta: core::f64::consts::FRAC_PI_2,
+    };
+    let out = ctl.step(&pose, &SlipParams::NONE, &r, &[]).unwrap();
+    assert!((out.command.v - 2.0).abs() < 1e-12, "{:?}", out.command);
+    assert!((out.command.omega - 0.2).abs() < 1e-12, "{:?}", out.command);
 }

@@ -3,10 +3,12 @@
 use serde::{Deserialize, Serialize};
 use ukf_adaptive::{AdaptTarget, MatchSignal, Normalisation, QStructure};
 use unified_control::{
-    ControllerConfig, DetectionPolicy, DiscreteBarrier, Gains, SignConvention, ThetaRate,
-    UnicycleReference,
+    ControllerConfig, DetectionPolicy, DiscreteBarrier, Gains, KanayamaGains, Law, SignConvention,
+    ThetaRate, UnicycleReference,
 };
-use wmr_slip::{Integrator, Pose, Robot, Saturation, SlipParams, SlipProfile, WheelLimits};
+use wmr_slip::{
+    Actuator, Integrator, Pose, Robot, Saturation, SlipParams, SlipProfile, WheelLimits,
+};
 
 use crate::error::ScenarioError;
 
@@ -59,15 +61,30 @@ pub struct Sensors {
     pub velocity_std: [f64; 3],
 }
 
-/// Controller settings (`unified-control`).
+/// Controller settings (`unified-control`). A field that a scenario file
+/// omits gets the library's default ([`ControllerConfig::default`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
+    /// The tracking law: `"feed_forward"` (the repaired default, R23),
+    /// `"printed"` (eq 33) or `"kanayama"` (the baseline).
+    #[serde(default)]
+    pub law: Law,
     /// k₁.
+    #[serde(default = "default_k1")]
     pub k1: f64,
     /// k₂.
+    #[serde(default = "default_k2")]
     pub k2: f64,
+    /// The feed-forward law's bound on the feedback speed (m/s); `inf`
+    /// for none.
+    #[serde(default = "default_feedback_limit")]
+    pub feedback_limit: f64,
+    /// Gains of the Kanayama baseline.
+    #[serde(default)]
+    pub kanayama: KanayamaGains,
     /// Per-wheel limit ω_max (rad/s).
+    #[serde(default = "default_omega_max")]
     pub omega_max: f64,
     /// Saturation policy.
     #[serde(default)]
@@ -91,6 +108,24 @@ pub struct ControllerSpec {
 
 fn yes() -> bool {
     true
+}
+
+fn default_k1() -> f64 {
+    ControllerConfig::default().gains.k1
+}
+
+fn default_k2() -> f64 {
+    ControllerConfig::default().gains.k2
+}
+
+fn default_feedback_limit() -> f64 {
+    ControllerConfig::default()
+        .feedback_limit
+        .unwrap_or(f64::INFINITY)
+}
+
+fn default_omega_max() -> f64 {
+    ControllerConfig::default().limits.left
 }
 
 /// Settings of the adaptive schemes.
@@ -183,6 +218,10 @@ pub struct Scenario {
     pub integrator: Integrator,
     /// Robot geometry.
     pub robot: Robot,
+    /// Each wheel's actuator (the plant's; the controller does not know
+    /// it). Omitted: ideal.
+    #[serde(default)]
+    pub actuator: Actuator,
     /// True initial pose.
     pub initial: Pose,
     /// Reference robot (eq 25).
@@ -298,20 +337,25 @@ impl Scenario {
     pub fn controller_config(&self) -> ControllerConfig {
         let c = &self.controller;
         ControllerConfig {
+            law: c.law,
             gains: Gains { k1: c.k1, k2: c.k2 },
+            feedback_limit: c.feedback_limit.is_finite().then_some(c.feedback_limit),
+            kanayama: c.kanayama,
             robot: self.robot,
             limits: WheelLimits {
                 left: c.omega_max,
                 right: c.omega_max,
             },
+            // The controller knows its motors' acceleration limit, as it
+            // knows ω_max (the lag it does not model).
+            wheel_accel_limit: self.actuator.accel_limit,
             saturation: c.saturation,
             ts: self.ts,
             convention: c.convention,
             theta_rate: c.theta_rate,
-            singular_eps: 1e-9,
-            slip_margin: 0.05,
             barrier: c.barrier_gamma.map(|gamma| DiscreteBarrier { gamma }),
             lyapunov_guard: c.lyapunov_guard,
+            ..ControllerConfig::default()
         }
     }
 
@@ -340,6 +384,15 @@ impl Scenario {
         self.robot
             .validate()
             .map_err(|e| invalid("robot", e.to_string()))?;
+        self.actuator
+            .validate()
+            .map_err(|e| invalid("actuator", e.to_string()))?;
+        if self.controller.feedback_limit.is_nan() {
+            return Err(invalid(
+                "controller.feedback_limit",
+                "must be > 0 (or inf for none)",
+            ));
+        }
         for (f, v) in [
             ("initial.x", self.initial.x),
             ("initial.y", self.initial.y),

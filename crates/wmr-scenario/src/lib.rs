@@ -46,5 +46,5 @@ pub use config::{
 };
 pub use error::ScenarioError;
 pub use mc::{MetricFn, MonteCarlo, SUMMARISED, monte_carlo};
-pub use metrics::{ErrorStats, Metrics, ParamErrors, Summary};
+pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
 pub use sim::{FilterKind, LogRow, MAX_WINDOW, RunLog, simulate};

@@ -35,8 +35,14 @@ pub const SUMMARISED: &[(&str, MetricFn)] = &[
     ("time_in_detection", |m| m.time_in_detection),
     ("tracking_rmse_outside", |m| m.tracking_rmse_outside),
     ("final_position_error", |m| m.final_position_error),
+    ("tracking_error_last_2s", |m| m.tracking_error_last_2s),
     ("control_effort", |m| m.control_effort),
     ("saturation_fraction", |m| m.saturation_fraction),
+    ("wheel_mean_abs_step", |m| m.control.mean_abs_step),
+    ("wheel_max_abs_step", |m| m.control.max_abs_step),
+    ("wheel_total_variation", |m| {
+        m.control.command_left.total_variation + m.control.command_right.total_variation
+    }),
 ];
 
 /// Run `runs` seeds starting at `first` with `threads` worker threads

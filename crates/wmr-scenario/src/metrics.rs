@@ -48,6 +48,56 @@ pub struct ParamErrors {
     pub vs_truth: ErrorStats,
 }
 
+/// Smoothness of one wheel's command sequence `ω(k)`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct WheelSmoothness {
+    /// `mean_k |ω(k+1) − ω(k)|` (rad/s per step).
+    pub mean_abs_step: f64,
+    /// `max_k |ω(k+1) − ω(k)|` (rad/s per step).
+    pub max_abs_step: f64,
+    /// Total variation `Σ_k |ω(k+1) − ω(k)|` (rad/s).
+    pub total_variation: f64,
+}
+
+impl WheelSmoothness {
+    fn of(w: impl Iterator<Item = f64>) -> Self {
+        let (mut prev, mut sum, mut max, mut n) = (None::<f64>, 0.0f64, 0.0f64, 0usize);
+        for x in w {
+            if let Some(p) = prev {
+                let d = (x - p).abs();
+                sum += d;
+                max = max.max(d);
+                n += 1;
+            }
+            prev = Some(x);
+        }
+        Self {
+            mean_abs_step: sum / n.max(1) as f64,
+            max_abs_step: max,
+            total_variation: sum,
+        }
+    }
+}
+
+/// Control quality of one run: smoothness of the wheel commands (what the
+/// controller asks the motors for) and of the wheels' actual speeds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ControlQuality {
+    /// The left wheel's commands.
+    pub command_left: WheelSmoothness,
+    /// The right wheel's commands.
+    pub command_right: WheelSmoothness,
+    /// The left wheel's actual speed (equal to the command with the ideal
+    /// actuator).
+    pub actual_left: WheelSmoothness,
+    /// The right wheel's actual speed.
+    pub actual_right: WheelSmoothness,
+    /// The larger of the two wheels' mean |Δω| of the commands.
+    pub mean_abs_step: f64,
+    /// The larger of the two wheels' max |Δω| of the commands.
+    pub max_abs_step: f64,
+}
+
 /// Every metric of one run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Metrics {
@@ -77,8 +127,13 @@ pub struct Metrics {
     pub settling_time_fraction: Option<f64>,
     /// The same with the absolute band `settle_abs`.
     pub settling_time_abs: Option<f64>,
-    /// `Σ (ω_L² + ω_R²) T_s` (rad²/s).
+    /// Mean position error ‖(e₁, e₂)‖ over the last 2 s of the run (m), the
+    /// estimation error included (the truth is used).
+    pub tracking_error_last_2s: f64,
+    /// `Σ (ω_L² + ω_R²) T_s` of the wheel commands (rad²/s).
     pub control_effort: f64,
+    /// Smoothness of the wheel commands and speeds.
+    pub control: ControlQuality,
     /// Fraction of steps with a saturated wheel.
     pub saturation_fraction: f64,
     /// Steps at which the estimated pose was inside an avoidance region.
@@ -118,6 +173,20 @@ impl Metrics {
             .collect();
         let e0 = rows.first().map_or(0.0, |r| r.e1.hypot(r.e2));
         let n = rows.len().max(1) as f64;
+        let last = ((2.0 / sc.ts).round() as usize).clamp(1, rows.len().max(1));
+        let tail = &rows[rows.len().saturating_sub(last)..];
+        let smooth = |f: fn(&LogRow) -> f64| WheelSmoothness::of(rows.iter().map(f));
+        let control = {
+            let (cl, cr) = (smooth(|r| r.cmd_omega_l), smooth(|r| r.cmd_omega_r));
+            ControlQuality {
+                command_left: cl,
+                command_right: cr,
+                actual_left: smooth(|r| r.omega_l),
+                actual_right: smooth(|r| r.omega_r),
+                mean_abs_step: cl.mean_abs_step.max(cr.mean_abs_step),
+                max_abs_step: cl.max_abs_step.max(cr.max_abs_step),
+            }
+        };
         Self {
             filter: log.filter.name().to_string(),
             seed: log.seed,
@@ -135,11 +204,14 @@ impl Metrics {
             final_position_error: rows.last().map_or(0.0, |r| r.e1.hypot(r.e2)),
             settling_time_fraction: settling(rows, sc.metrics.settle_fraction * e0),
             settling_time_abs: settling(rows, sc.metrics.settle_abs),
+            tracking_error_last_2s: tail.iter().map(|r| r.e1.hypot(r.e2)).sum::<f64>()
+                / tail.len().max(1) as f64,
             control_effort: rows
                 .iter()
-                .map(|r| r.omega_l * r.omega_l + r.omega_r * r.omega_r)
+                .map(|r| r.cmd_omega_l * r.cmd_omega_l + r.cmd_omega_r * r.cmd_omega_r)
                 .sum::<f64>()
                 * sc.ts,
+            control,
             saturation_fraction: rows.iter().filter(|r| r.saturated).count() as f64 / n,
             estimate_collisions: log.estimate_collisions,
             time_frozen: rows.iter().filter(|r| r.frozen).count() as f64 * sc.ts,

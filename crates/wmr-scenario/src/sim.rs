@@ -155,14 +155,21 @@ pub struct LogRow {
     pub v: f64,
     /// Commanded ω.
     pub omega: f64,
-    /// Applied left wheel speed.
+    /// The left wheel's actual speed over the step (the command through the
+    /// actuator; equal to `cmd_omega_l` with the ideal actuator).
     pub omega_l: f64,
-    /// Applied right wheel speed.
+    /// The right wheel's actual speed over the step.
     pub omega_r: f64,
+    /// The controller's left wheel command (after saturation and guards).
+    pub cmd_omega_l: f64,
+    /// The controller's right wheel command.
+    pub cmd_omega_r: f64,
     /// NIS of the update (0 without a filter).
     pub nis: f64,
-    /// Whether a wheel saturated.
+    /// Whether a wheel command saturated.
     pub saturated: bool,
+    /// The factor the discrete guards applied to `v` (1: inactive).
+    pub guard_scale: f64,
     /// 0 outside, 1 detection, 2 avoidance (true pose).
     pub region: u8,
     /// Whether the reference was frozen.
@@ -457,6 +464,7 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
     let mut rows = Vec::with_capacity(steps);
     let mut truth = sc.initial;
     let mut u_prev = WheelSpeeds::default();
+    let mut actual = WheelSpeeds::default();
     let mut slip_prev = sc.slip.nominal(0.0);
     let mut estimate_collisions = 0;
     let fail = |step: usize, cause: String| ScenarioError::Simulation {
@@ -495,7 +503,7 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             .map_err(|c| fail(k, c))?;
         let region_est = field.region(est.pose.x, est.pose.y);
         let reference = governor.reference(t, region_est, &obstacles);
-        let (wheels, out) = match ctl.step(&est.pose, &est.slip, &reference, &obstacles) {
+        let (command, out) = match ctl.step(&est.pose, &est.slip, &reference, &obstacles) {
             Ok(out) => (out.wheels, Some(out)),
             Err(unified_control::ControlError::Collision { .. }) => {
                 estimate_collisions += 1;
@@ -503,6 +511,13 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             }
             Err(e) => return Err(fail(k, format!("controller: {e}"))),
         };
+        // The wheels follow the command through the actuator; what they do
+        // is what the encoders report to the filter (u_prev).
+        let wheels = sc
+            .actuator
+            .step(&actual, &command, sc.ts)
+            .map_err(|e| fail(k, format!("actuator: {e}")))?;
+        actual = wheels;
         let theta_r = out.map_or(truth.theta, |o| o.theta_r);
         let region = field.region(truth.x, truth.y);
         let d_ro = obstacles
@@ -539,18 +554,18 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             e3: wmr_slip::wrap_angle(truth.theta - theta_r),
             d_ro,
             lyapunov: unified_control::lyapunov::lyapunov(
-                &truth,
-                &reference,
-                &obstacles,
-                cfg.convention,
+                &truth, &est.slip, &reference, &obstacles, &cfg,
             ),
             v_ob: field.value(truth.x, truth.y),
             v: out.map_or(0.0, |o| o.command.v),
             omega: out.map_or(0.0, |o| o.command.omega),
             omega_l: wheels.left,
             omega_r: wheels.right,
+            cmd_omega_l: command.left,
+            cmd_omega_r: command.right,
             nis: est.nis,
             saturated: out.is_some_and(|o| o.saturated),
+            guard_scale: out.map_or(0.0, |o| o.barrier_scale),
             region: match region {
                 Region::Outside => 0,
                 Region::Detection => 1,

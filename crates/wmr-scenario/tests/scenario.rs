@@ -21,10 +21,10 @@ fn bad_files_name_the_field_and_the_problem() {
         .to_string();
     assert!(e.contains("unknown field `wheels`"), "{e}");
     // Wrong type.
-    let e = Scenario::from_toml(&PAPER_LINE.replace("k1 = 50.0", "k1 = \"fast\""))
+    let e = Scenario::from_toml(&PAPER_LINE.replace("omega_max = 40.0", "omega_max = \"fast\""))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("k1") || e.contains("invalid type"), "{e}");
+    assert!(e.contains("omega_max") || e.contains("invalid type"), "{e}");
     // Missing obstacle radius.
     let e = Scenario::from_toml(&PAPER_LINE.replace("l = 2.0\nbig_l = 4.0", "big_l = 4.0"))
         .unwrap_err()
@@ -46,12 +46,19 @@ fn bad_files_name_the_field_and_the_problem() {
     assert_eq!(f, "ts");
     // Gains, limits, windows.
     assert_eq!(
-        field_error(&PAPER_LINE.replace("k2 = 20.0", "k2 = -1.0")).0,
+        field_error(&PAPER_LINE.replace("[controller]\n", "[controller]\nk2 = -1.0\n")).0,
         "controller"
     );
     assert_eq!(
         field_error(&PAPER_LINE.replace("omega_max = 40.0", "omega_max = 0.0")).0,
         "controller"
+    );
+    assert_eq!(
+        field_error(
+            &PAPER_LINE.replace("[robot]\n", "[actuator]\ntime_constant = -0.1\n\n[robot]\n")
+        )
+        .0,
+        "actuator"
     );
     assert_eq!(
         field_error(&PAPER_LINE.replace("window = 100", "window = 0")).0,
@@ -192,4 +199,127 @@ fn a_failing_run_reports_step_and_time() {
             other.map(|l| l.rows.len())
         ),
     }
+}
+
+/// The default controller's wheel commands on the paper's straight line
+/// (seed 0, AUKF) move by at most 1 rad/s per 20 ms step on average; the
+/// printed law at the paper's gains moves by more than 10 (R23).
+#[test]
+fn the_default_law_does_not_chatter_on_paper_line() {
+    let sc = Scenario::builtin("paper-line").unwrap();
+    assert_eq!(sc.controller.law, unified_control::Law::FeedForward);
+    let m = Metrics::of(&sc, &simulate(&sc, FilterKind::Aukf, 0).unwrap());
+    assert!(
+        m.control.mean_abs_step <= 1.0,
+        "mean |Δω| = {} rad/s per step",
+        m.control.mean_abs_step
+    );
+    assert!(m.saturation_fraction <= 0.02 && !m.collided);
+    assert!(
+        m.tracking_error_last_2s < 0.01,
+        "{}",
+        m.tracking_error_last_2s
+    );
+    let mut printed = sc.clone();
+    printed.controller.law = unified_control::Law::Printed;
+    (printed.controller.k1, printed.controller.k2) = (50.0, 20.0);
+    printed.controller.theta_rate = unified_control::ThetaRate::BackwardDifference;
+    let p = Metrics::of(&printed, &simulate(&printed, FilterKind::Aukf, 0).unwrap());
+    assert!(
+        p.control.mean_abs_step > 10.0,
+        "{}",
+        p.control.mean_abs_step
+    );
+    assert!(p.tracking_error_last_2s > 0.03, "the 4 cm lag of R16");
+}
+
+/// The columns users read stay in `log.csv`.
+#[test]
+fn log_keeps_its_columns() {
+    let sc = Scenario::builtin("paper-line").unwrap();
+    let csv = log_csv(&simulate(&sc, FilterKind::Ukf, 0).unwrap().rows).unwrap();
+    let header = String::from_utf8(csv).unwrap();
+    let header: Vec<&str> = header.lines().next().unwrap().split(',').collect();
+    for col in [
+        "omega_l",
+        "omega_r",
+        "saturated",
+        "e1",
+        "e2",
+        "d_ro",
+        "cmd_omega_l",
+        "cmd_omega_r",
+    ] {
+        assert!(header.contains(&col), "missing column {col}");
+    }
+}
+
+/// A controller section that names nothing gets the library's defaults.
+#[test]
+fn omitted_controller_fields_get_the_library_defaults() {
+    let start = PAPER_LINE.find("[controller]").unwrap();
+    let end = PAPER_LINE.find("[estimator]").unwrap();
+    let minimal = format!(
+        "{}[controller]\n\n{}",
+        &PAPER_LINE[..start],
+        &PAPER_LINE[end..]
+    );
+    let sc = Scenario::from_toml(&minimal).unwrap();
+    let got = sc.controller_config();
+    let want = unified_control::ControllerConfig::default();
+    assert_eq!(
+        (
+            got.law,
+            got.gains,
+            got.feedback_limit,
+            got.kanayama,
+            got.limits,
+            got.theta_rate
+        ),
+        (
+            want.law,
+            want.gains,
+            want.feedback_limit,
+            want.kanayama,
+            want.limits,
+            want.theta_rate
+        )
+    );
+    assert_eq!(sc.actuator, wmr_slip::Actuator::IDEAL);
+}
+
+/// With an actuator, each logged wheel speed is the previous one moved
+/// towards the logged command exactly as `Actuator::step` says, and the
+/// controller keeps its commands within the acceleration limit.
+#[test]
+fn the_plant_follows_the_command_through_the_actuator() {
+    let mut sc = Scenario::builtin("paper-line").unwrap();
+    sc.actuator = wmr_slip::Actuator {
+        time_constant: 0.05,
+        accel_limit: Some(100.0),
+    };
+    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let mut prev = wmr_slip::WheelSpeeds::default();
+    let mut prev_cmd: Option<(f64, f64)> = None;
+    for r in &log.rows {
+        let cmd = wmr_slip::WheelSpeeds {
+            left: r.cmd_omega_l,
+            right: r.cmd_omega_r,
+        };
+        let want = sc.actuator.step(&prev, &cmd, sc.ts).unwrap();
+        assert_eq!(
+            (r.omega_l, r.omega_r),
+            (want.left, want.right),
+            "t = {}",
+            r.t
+        );
+        if let Some((l, rr)) = prev_cmd {
+            assert!((r.cmd_omega_l - l).abs() <= 100.0 * sc.ts + 1e-9);
+            assert!((r.cmd_omega_r - rr).abs() <= 100.0 * sc.ts + 1e-9);
+        }
+        prev = want;
+        prev_cmd = Some((r.cmd_omega_l, r.cmd_omega_r));
+    }
+    // The lag is visible: the wheel lags its first command.
+    assert!(log.rows[0].omega_l.abs() < log.rows[0].cmd_omega_l.abs());
 }

@@ -57,6 +57,8 @@ pub enum SlipError {
     /// A slip-profile parameter that is invalid (e.g. a negative noise
     /// standard deviation, unsorted piecewise breakpoints).
     InvalidProfile(&'static str),
+    /// An actuator parameter out of range (named).
+    InvalidActuator(&'static str),
 }
 
 impl fmt::Display for SlipError {
@@ -81,6 +83,7 @@ impl fmt::Display for SlipError {
                 write!(f, "wheel-speed limit {w} must be finite and > 0")
             }
             SlipError::InvalidProfile(w) => write!(f, "invalid slip profile: {w}"),
+            SlipError::InvalidActuator(w) => write!(f, "invalid actuator: {w}"),
         }
     }
 }

@@ -12,6 +12,8 @@
 //! - Wheel-speed saturation with a per-wheel `ω_max` ([`WheelLimits`]) and a
 //!   policy ([`Saturation`]): clip each wheel, or scale both to keep the
 //!   curvature (Remark 6, generalised).
+//! - [`Actuator`]: each wheel's drive as a first-order lag with an
+//!   acceleration limit (ideal by default), for the plant.
 //! - [`Integrator`]: explicit Euler (the paper), RK4, and the exact arc for
 //!   held inputs.
 //! - [`SlipProfile`]: the true slip over time from composable, serde-able
@@ -41,6 +43,7 @@
 
 extern crate alloc;
 
+mod actuator;
 mod error;
 pub mod filter;
 mod integrate;
@@ -48,6 +51,7 @@ mod kinematics;
 mod params;
 mod profile;
 
+pub use actuator::Actuator;
 pub use error::{SlipError, SlipField};
 pub use integrate::Integrator;
 pub use kinematics::{

@@ -1,8 +1,8 @@
 //! `wmr`: run the closed-loop scenarios of Cui et al. from the command line.
 //!
 //! ```text
-//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--no-plots]
-//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE]
+//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--no-plots] [--law L]
+//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE] [--law L]
 //! wmr scenarios
 //! ```
 
@@ -44,6 +44,9 @@ enum Command {
         /// Skip the SVG/PNG plots.
         #[arg(long)]
         no_plots: bool,
+        /// Override the scenario's tracking law: printed, feed_forward or kanayama.
+        #[arg(long)]
+        law: Option<String>,
     },
     /// Monte Carlo over seeds: prints a summary table.
     Mc {
@@ -64,6 +67,9 @@ enum Command {
         /// Also write every run's metrics as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Override the scenario's tracking law: printed, feed_forward or kanayama.
+        #[arg(long)]
+        law: Option<String>,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -76,14 +82,36 @@ fn io_err(path: &std::path::Path, e: impl std::fmt::Display) -> ScenarioError {
     }
 }
 
+/// Load a scenario and apply a `--law` override.
+fn load(scenario: &str, law: Option<&str>) -> Result<Scenario, ScenarioError> {
+    let mut sc = Scenario::load(scenario)?;
+    if let Some(name) = law {
+        sc.controller.law = match name {
+            "printed" => unified_control::Law::Printed,
+            "feed_forward" | "feed-forward" => unified_control::Law::FeedForward,
+            "kanayama" => unified_control::Law::Kanayama,
+            other => {
+                return Err(ScenarioError::Invalid {
+                    field: "--law".into(),
+                    problem: format!(
+                        "unknown law `{other}` (expected printed, feed_forward or kanayama)"
+                    ),
+                });
+            }
+        };
+    }
+    Ok(sc)
+}
+
 fn run(
     scenario: &str,
     filter: &str,
     seed: u64,
     out: Option<PathBuf>,
     no_plots: bool,
+    law: Option<&str>,
 ) -> Result<(), ScenarioError> {
-    let sc = Scenario::load(scenario)?;
+    let sc = load(scenario, law)?;
     let kind = FilterKind::parse(filter)?;
     let out =
         out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-{seed}", sc.name, kind.name())));
@@ -109,11 +137,14 @@ fn run(
         Ok(())
     })?;
     println!(
-        "{} with {} (seed {seed}): min d_ro {:.3} m, collided {}, i_L/i_R/δ mean |err| {:.4}/{:.4}/{:.4}; wrote {}",
+        "{} with {} (seed {seed}): min d_ro {:.3} m, collided {}, last-2-s error {:.4} m, mean |Δω| {:.3} rad/s per step, saturated {:.1} %, i_L/i_R/δ mean |err| {:.4}/{:.4}/{:.4}; wrote {}",
         sc.name,
         kind.name(),
         metrics.min_distance,
         metrics.collided,
+        metrics.tracking_error_last_2s,
+        metrics.control.mean_abs_step,
+        100.0 * metrics.saturation_fraction,
         metrics.i_l.vs_nominal.mean_abs,
         metrics.i_r.vs_nominal.mean_abs,
         metrics.delta.vs_nominal.mean_abs,
@@ -129,6 +160,7 @@ fn mc(
     first: u64,
     threads: usize,
     json: Option<PathBuf>,
+    law: Option<&str>,
 ) -> Result<(), ScenarioError> {
     if runs == 0 {
         return Err(ScenarioError::Invalid {
@@ -136,7 +168,7 @@ fn mc(
             problem: "must be at least 1".into(),
         });
     }
-    let sc = Scenario::load(scenario)?;
+    let sc = load(scenario, law)?;
     let kind = FilterKind::parse(filter)?;
     let bar = ProgressBar::new(runs as u64);
     bar.set_style(
@@ -183,7 +215,8 @@ fn main() -> ExitCode {
             seed,
             out,
             no_plots,
-        } => run(&scenario, &filter, seed, out, no_plots),
+            law,
+        } => run(&scenario, &filter, seed, out, no_plots, law.as_deref()),
         Command::Mc {
             scenario,
             runs,
@@ -191,7 +224,16 @@ fn main() -> ExitCode {
             first_seed,
             threads,
             json,
-        } => mc(&scenario, runs, &filter, first_seed, threads, json),
+            law,
+        } => mc(
+            &scenario,
+            runs,
+            &filter,
+            first_seed,
+            threads,
+            json,
+            law.as_deref(),
+        ),
         Command::Scenarios => {
             for (name, text) in BUILTINS {
                 match Scenario::from_toml(text) {
