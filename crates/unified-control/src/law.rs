@@ -393,6 +393,9 @@ pub(crate) struct LawPoint {
     pub theta_r: Option<f64>,
     /// The feed-forward law's `w` (zero for the others).
     pub w: [f64; 2],
+    /// The Kanayama law's `(v, ω)`, computed with its `θ_r` (zero for the
+    /// others).
+    pub kanayama_vw: (f64, f64),
 }
 
 impl ControllerConfig {
@@ -407,37 +410,41 @@ impl ControllerConfig {
         let terms = eq26_error(pose, reference, obstacles)?;
         let big_e = terms.big_e;
         let nonsingular = |a: [f64; 2]| libm::hypot(a[0], a[1]) > self.singular_eps;
-        let (theta_r, w) = match self.law {
+        let (theta_r, w, kanayama_vw) = match self.law {
             Law::Printed => (
                 nonsingular(big_e).then(|| eq26_theta_r(big_e, self.convention)),
                 [0.0; 2],
+                (0.0, 0.0),
             ),
             Law::FeedForward => {
                 let w = r23_desired_velocity(reference, big_e, self.gains.k1, self.feedback_limit);
-                (nonsingular(w).then(|| r23_theta_r(w, slip.delta)), w)
+                (
+                    nonsingular(w).then(|| r23_theta_r(w, slip.delta)),
+                    w,
+                    (0.0, 0.0),
+                )
             }
-            Law::Kanayama => (
-                Some(kanayama(&self.kanayama, pose, slip.delta, reference, big_e).0),
-                [0.0; 2],
-            ),
+            Law::Kanayama => {
+                let (theta_r, v, omega) =
+                    kanayama(&self.kanayama, pose, slip.delta, reference, big_e);
+                (Some(theta_r), [0.0; 2], (v, omega))
+            }
         };
-        Ok(LawPoint { terms, theta_r, w })
+        Ok(LawPoint {
+            terms,
+            theta_r,
+            w,
+            kanayama_vw,
+        })
     }
 
     /// The law's `v` at a point with heading error `e₃`.
-    pub(crate) fn law_v(
-        &self,
-        pose: &Pose,
-        slip: &SlipParams,
-        reference: &Reference,
-        p: &LawPoint,
-        e3: f64,
-    ) -> f64 {
+    pub(crate) fn law_v(&self, pose: &Pose, slip: &SlipParams, p: &LawPoint, e3: f64) -> f64 {
         match self.law {
             Law::Printed if p.theta_r.is_none() => 0.0,
             Law::Printed => eq33_v(&self.gains, p.terms.big_e, e3, slip.delta, self.convention),
             Law::FeedForward => r23_v(p.w, pose.theta, slip.delta),
-            Law::Kanayama => kanayama(&self.kanayama, pose, slip.delta, reference, p.terms.big_e).1,
+            Law::Kanayama => p.kanayama_vw.0,
         }
     }
 
@@ -446,7 +453,6 @@ impl ControllerConfig {
         &self,
         pose: &Pose,
         slip: &SlipParams,
-        reference: &Reference,
         p: &LawPoint,
         e3: f64,
         rate: f64,
@@ -464,7 +470,7 @@ impl ControllerConfig {
                 pose.theta,
                 slip.delta,
             ),
-            Law::Kanayama => kanayama(&self.kanayama, pose, slip.delta, reference, p.terms.big_e).2,
+            Law::Kanayama => p.kanayama_vw.1,
         }
     }
 
@@ -605,7 +611,7 @@ impl UnifiedController {
         };
         let theta_r = wrap(unwrapped);
         let e3 = eq31_e3(pose.theta, theta_r);
-        let mut v = c.law_v(pose, slip, reference, &point, e3);
+        let mut v = c.law_v(pose, slip, &point, e3);
         let dir = c.direction_vector(&point);
         let rate = if singular || c.law == Law::Kanayama {
             0.0
@@ -624,7 +630,7 @@ impl UnifiedController {
                 _ => 0.0,
             }
         };
-        let omega = c.law_omega(pose, slip, reference, &point, e3, rate);
+        let omega = c.law_omega(pose, slip, &point, e3, rate);
         let command = BodyVelocity { v, omega };
         // Wheel speeds through T̂⁻¹ with î kept away from 1 (Remark 6).
         let guarded = SlipParams {
@@ -699,7 +705,7 @@ impl UnifiedController {
             }
             if barrier_scale == 0.0 && !admissible(0.0, omega) {
                 // Turning alone raised V: drop the θ̂̇_r feed-forward.
-                omega = eq33_omega(&c.gains, e3, 0.0);
+                omega = c.law_omega(pose, slip, &point, e3, 0.0);
             }
         }
         v *= barrier_scale;

@@ -148,7 +148,7 @@ impl ClosedLoop {
             "the law is singular here (Remark 7)",
         ))?;
         let e3 = eq31_e3(pose.theta, theta_r);
-        let v = c.law_v(pose, &self.est_slip, seen, &point, e3);
+        let v = c.law_v(pose, &self.est_slip, &point, e3);
         let ti = t_inverse(&c.robot, &self.est_slip, 1e-9)
             .map_err(|_| ControlError::NonFinite("slip estimate at 1"))?;
         let wheels_for = |v: f64, w: f64| WheelSpeeds {
@@ -165,16 +165,8 @@ impl ClosedLoop {
         let exact_rate = |r: &wmr_slip::PoseRate| {
             c.law_rate(seen, &point, eq28_big_e_rate([r.x, r.y], reference, &hs))
         };
-        let omega_for = |rate: f64| {
-            c.law_omega(
-                pose,
-                &self.est_slip,
-                seen,
-                &point,
-                e3,
-                rate + self.rate_error,
-            )
-        };
+        let omega_for =
+            |rate: f64| c.law_omega(pose, &self.est_slip, &point, e3, rate + self.rate_error);
         // ω depends on θ̇_r, and θ̇_r on ż(ω) when î ≠ i (the wheel mix):
         // iterate to the fixed point (one pass when î = i).
         let mut r = motion(omega_for(0.0));

@@ -146,11 +146,13 @@ proptest! {
     }
 
     /// V̇ a second way: a central difference of V along the closed-loop
-    /// vector field (robot and moving reference) equals eq 41.
+    /// vector field (robot and moving reference) equals eq 41, for the
+    /// printed law (either stable convention) and for R23 (`ff` = its
+    /// feedback bound).
     #[test]
     fn vdot_matches_a_finite_difference_along_the_flow(
         p in pose(), rx in -10.0..10.0f64, ry in -10.0..10.0f64, vx in -3.0..3.0f64, vy in -3.0..3.0f64,
-        g in gains(), s in slip(), conv in stable(), eta in -1.0..1.0f64,
+        g in gains(), s in slip(), conv in stable(), ff in proptest::option::of(limit()), eta in -1.0..1.0f64,
         dist in 0.6..3.0f64, ang in -3.1..3.1f64,
     ) {
         let ob = [obstacle_at(&p, dist, ang, 1.0, 2.0)];
@@ -159,12 +161,20 @@ proptest! {
         let d = ob[0].distance(p.x, p.y);
         prop_assume!((d - 2.0).abs() > 0.05);
         let r = Reference { x: rx, y: ry, xdot: vx, ydot: vy, ..Reference::default() };
-        let cl = closed_loop(g, s, conv, eta);
+        let cl = match ff {
+            None => closed_loop(g, s, conv, eta),
+            Some(lim) => feed_forward(g, s, lim, eta),
+        };
         let f = cl.flow(&p, &r, &ob);
         prop_assume!(f.is_ok());
         let f = f.unwrap();
-        let rho = f.big_e[0].hypot(f.big_e[1]);
-        prop_assume!(rho > 0.05 && f.e[2].abs() < 3.0); // away from E = 0 and the ±π wrap
+        // The vector θ_r is the direction of: E (printed) or w (R23).
+        let dir = match ff {
+            None => f.big_e,
+            Some(lim) => unified_control::equations::r23_desired_velocity(&r, f.big_e, g.k1, lim),
+        };
+        // Away from the singularity and the ±π wrap.
+        prop_assume!(dir[0].hypot(dir[1]) > 0.05 && f.e[2].abs() < 3.0);
         let (fd, analytic) = fd_and_analytic(&cl, &p, &s, &r, &ob, &f);
         prop_assert!((fd - analytic).abs() <= 1e-4 * scale(&[fd, analytic]), "finite difference {fd} vs eq 41 {analytic}");
     }
@@ -215,30 +225,6 @@ proptest! {
         let vdot = cl.vdot(&p, &r, &ob).unwrap();
         let bound = cl.vdot_bound(&p, &r, &ob, eps).unwrap();
         prop_assert!(vdot <= bound + 1e-9 * scale(&[vdot, bound]), "V̇ {vdot} > bound {bound}");
-    }
-
-    /// V̇ of R23 a second way: a central difference of V along the
-    /// closed-loop vector field equals eq 41.
-    #[test]
-    fn feed_forward_vdot_matches_a_finite_difference_along_the_flow(
-        p in pose(), rx in -10.0..10.0f64, ry in -10.0..10.0f64, vx in -3.0..3.0f64, vy in -3.0..3.0f64,
-        g in gains(), s in slip(), lim in limit(), eta in -1.0..1.0f64,
-        dist in 0.6..3.0f64, ang in -3.1..3.1f64,
-    ) {
-        let ob = [obstacle_at(&p, dist, ang, 1.0, 2.0)];
-        prop_assume!(ob[0].region(p.x, p.y) != Region::Avoidance);
-        let d = ob[0].distance(p.x, p.y);
-        prop_assume!((d - 2.0).abs() > 0.05);
-        // A straight reference (ż_r held), so that V's reference moves exactly.
-        let r = Reference { x: rx, y: ry, xdot: vx, ydot: vy, ..Reference::default() };
-        let cl = feed_forward(g, s, lim, eta);
-        let f = cl.flow(&p, &r, &ob);
-        prop_assume!(f.is_ok());
-        let f = f.unwrap();
-        let w = unified_control::equations::r23_desired_velocity(&r, f.big_e, g.k1, lim);
-        prop_assume!(w[0].hypot(w[1]) > 0.05 && f.e[2].abs() < 3.0);
-        let (fd, analytic) = fd_and_analytic(&cl, &p, &s, &r, &ob, &f);
-        prop_assert!((fd - analytic).abs() <= 1e-4 * scale(&[fd, analytic]), "finite difference {fd} vs eq 41 {analytic}");
     }
 }
 

@@ -339,7 +339,9 @@ impl Scenario {
         ControllerConfig {
             law: c.law,
             gains: Gains { k1: c.k1, k2: c.k2 },
-            feedback_limit: c.feedback_limit.is_finite().then_some(c.feedback_limit),
+            // +inf is "no bound"; anything else (−inf, ≤ 0) is left for the
+            // controller's validation to reject.
+            feedback_limit: (c.feedback_limit != f64::INFINITY).then_some(c.feedback_limit),
             kanayama: c.kanayama,
             robot: self.robot,
             limits: WheelLimits {

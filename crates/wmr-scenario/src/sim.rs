@@ -463,8 +463,9 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
     let steps = sc.steps();
     let mut rows = Vec::with_capacity(steps);
     let mut truth = sc.initial;
+    // The wheels' actual speed over the last step: what the encoders report
+    // to the filter, and where the actuator starts from.
     let mut u_prev = WheelSpeeds::default();
-    let mut actual = WheelSpeeds::default();
     let mut slip_prev = sc.slip.nominal(0.0);
     let mut estimate_collisions = 0;
     let fail = |step: usize, cause: String| ScenarioError::Simulation {
@@ -515,9 +516,8 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
         // is what the encoders report to the filter (u_prev).
         let wheels = sc
             .actuator
-            .step(&actual, &command, sc.ts)
+            .step(&u_prev, &command, sc.ts)
             .map_err(|e| fail(k, format!("actuator: {e}")))?;
-        actual = wheels;
         let theta_r = out.map_or(truth.theta, |o| o.theta_r);
         let region = field.region(truth.x, truth.y);
         let d_ro = obstacles

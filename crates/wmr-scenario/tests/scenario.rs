@@ -53,6 +53,23 @@ fn bad_files_name_the_field_and_the_problem() {
         field_error(&PAPER_LINE.replace("omega_max = 40.0", "omega_max = 0.0")).0,
         "controller"
     );
+    // feedback_limit: +inf is "no bound"; −inf and 0 are errors.
+    for bad in ["-inf", "0.0"] {
+        assert_eq!(
+            field_error(&PAPER_LINE.replace(
+                "[controller]\n",
+                &format!("[controller]\nfeedback_limit = {bad}\n")
+            ))
+            .0,
+            "controller",
+            "{bad}"
+        );
+    }
+    let unbounded = Scenario::from_toml(
+        &PAPER_LINE.replace("[controller]\n", "[controller]\nfeedback_limit = inf\n"),
+    )
+    .unwrap();
+    assert_eq!(unbounded.controller_config().feedback_limit, None);
     assert_eq!(
         field_error(
             &PAPER_LINE.replace("[robot]\n", "[actuator]\ntime_constant = -0.1\n\n[robot]\n")
