@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod bench_plot;
+mod callgrind;
 mod ci;
 mod controllers;
 mod reproduce;
@@ -21,6 +22,7 @@ Tasks:
              --check: fail if the committed tables/README are stale)
   bench-plot
             after `cargo bench -p ukf-core --bench scaling`: docs/perf/scaling.{md,svg,png}
+  callgrind instructions per ukf-core predict+update (valgrind), per filter form
   ci        run what .ci/run runs: fmt --check, clippy -D warnings, tests
   help      print this message
 ";
@@ -31,6 +33,7 @@ fn main() -> ExitCode {
         Some("ci") => ci::run(&args[1..]),
         Some("reproduce") => reproduce::run(&args[1..]),
         Some("bench-plot") => bench_plot::run(&args[1..]),
+        Some("callgrind") => callgrind::run(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
             print!("{USAGE}");
             Ok(())

@@ -14,6 +14,7 @@ use ukf_adaptive::{
     AdaptOptions, CovarianceMatching, ForgettingFactor, InnovationMatching, NoiseAdapter,
     ResidualMatching, SageHusa, adapt_step,
 };
+use ukf_core::SigmaFilter;
 use ukf_core::{FilterOptions, Ukf};
 
 type Filter = Ukf<6, 3, 2, 13, PoseSpace>;
@@ -41,7 +42,11 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    let o = AdaptOptions::default();
+    // The paper's scheme adapts both Q and R.
+    let o = AdaptOptions {
+        target: ukf_adaptive::AdaptTarget::Both,
+        ..AdaptOptions::default()
+    };
     let schemes: Vec<Box<dyn NoiseAdapter<6, 3>>> = vec![
         Box::new(CovarianceMatching::<6, 3, 100>::new(100, q(), r(), o).unwrap()),
         Box::new(InnovationMatching::<6, 3, 100>::new(100, q(), r(), o).unwrap()),

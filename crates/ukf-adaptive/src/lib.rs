@@ -48,7 +48,7 @@
 //! ```
 //! use nalgebra::{SMatrix, SVector};
 //! use ukf_adaptive::{adapt_filter, AdaptOptions, InnovationMatching, Observation};
-//! use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, Ukf};
+//! use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, SigmaFilter, Ukf};
 //!
 //! struct Walk;
 //! impl Manifold<1> for Walk {}
@@ -98,7 +98,7 @@ pub use options::{AdaptOptions, AdaptTarget, MatchSignal, Normalisation, QStruct
 pub use schemes::{
     CovarianceMatching, ForgettingFactor, InnovationMatching, ResidualMatching, SageHusa,
 };
-pub use sink::{NoiseSink, adapt_filter, adapt_step};
+pub use sink::{adapt_filter, adapt_step};
 pub use window::Window;
 
 use nalgebra::SMatrix;
@@ -119,7 +119,7 @@ pub struct Observation<'a, const N: usize, const M: usize> {
     /// The filter's step record.
     pub record: &'a StepRecord<N, M>,
     /// `H P⁺ Hᵀ` by sigma points (from
-    /// [`Ukf::measurement_spread`](ukf_core::Ukf::measurement_spread) after
+    /// [`SigmaFilter::measurement_spread`](ukf_core::SigmaFilter::measurement_spread) after
     /// the update); needed by [`ResidualMatching`] and [`ForgettingFactor`].
     pub posterior_spread: Option<&'a SMatrix<f64, M, M>>,
 }

@@ -13,10 +13,13 @@ use crate::guard::{Bounds, PsdGuard, guard_psd};
 pub enum AdaptTarget {
     /// Only `Q`; `R` stays nominal.
     Q,
-    /// Only `R`; `Q` stays nominal.
-    R,
-    /// Both (the paper's AUKF).
+    /// Only `R`; `Q` stays nominal. The default: adapting both from lag-0
+    /// statistics drifts (`tests/convergence.rs`), and the paper's AUKF with
+    /// both diverges on the paper's own scenarios (R18 in
+    /// `docs/reproduction.md`).
     #[default]
+    R,
+    /// Both (the paper's AUKF as printed).
     Both,
 }
 
@@ -85,7 +88,7 @@ pub enum Normalisation {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct AdaptOptions {
-    /// Which covariances to adapt (default both).
+    /// Which covariances to adapt (default [`AdaptTarget::R`]).
     pub target: AdaptTarget,
     /// Which part of `Q` to adapt (default all of it).
     pub q_structure: QStructure,
@@ -106,8 +109,8 @@ pub struct AdaptOptions {
 impl Default for AdaptOptions {
     fn default() -> Self {
         Self {
-            target: AdaptTarget::Both,
-            q_structure: QStructure::Full,
+            target: AdaptTarget::default(),
+            q_structure: QStructure::default(),
             warmup: None,
             q_bounds: Bounds {
                 floor: 1e-9,

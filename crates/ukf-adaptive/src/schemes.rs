@@ -318,6 +318,9 @@ pub struct ForgettingFactor<const N: usize, const M: usize> {
 }
 
 impl<const N: usize, const M: usize> ForgettingFactor<N, M> {
+    /// The forgetting factor α scenario runners use when none is given.
+    pub const DEFAULT_FACTOR: f64 = 0.99;
+
     /// Forgetting factor `alpha` (e.g. 0.99).
     ///
     /// # Errors
@@ -389,6 +392,9 @@ pub struct SageHusa<const N: usize, const M: usize> {
 }
 
 impl<const N: usize, const M: usize> SageHusa<N, M> {
+    /// The fading factor b scenario runners use when none is given.
+    pub const DEFAULT_FACTOR: f64 = 0.99;
+
     /// Fading factor `b` (e.g. 0.98).
     ///
     /// # Errors

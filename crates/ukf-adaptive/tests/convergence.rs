@@ -77,7 +77,10 @@ fn joint_adaptation_from_a_far_start_drifts() {
     // Q × 10 and R / 4 at the start, both adapted: the lag-0 statistics do
     // not separate Q from R well enough and every scheme ends with Q far too
     // large after 5000 steps. Recorded, not hidden.
-    let o = AdaptOptions::default();
+    let o = AdaptOptions {
+        target: AdaptTarget::Both,
+        ..AdaptOptions::default()
+    };
     let (q0, r0) = (true_q() * 10.0, true_r() / 4.0);
     for mut s in schemes(q0, r0, o) {
         let out = run(s.as_mut(), q0, r0, 1, 5000);

@@ -6,9 +6,10 @@
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
 use ukf_adaptive::{
-    AdaptError, AdaptOptions, Bounds, CovarianceMatching, ForgettingFactor, InnovationMatching,
-    NoiseAdapter, Observation, ResidualMatching, SageHusa,
+    AdaptError, AdaptOptions, AdaptTarget, Bounds, CovarianceMatching, ForgettingFactor,
+    InnovationMatching, NoiseAdapter, Observation, ResidualMatching, SageHusa,
 };
+use ukf_core::SigmaFilter;
 use ukf_core::StepRecord;
 
 const N: usize = 3;
@@ -33,6 +34,7 @@ fn schemes() -> Vec<Box<dyn NoiseAdapter<N, M>>> {
         q_bounds: qb,
         r_bounds: rb,
         warmup: Some(0),
+        target: AdaptTarget::Both,
         ..AdaptOptions::default()
     };
     let q = SMatrix::<f64, N, N>::identity() * 1e-3;

@@ -10,6 +10,7 @@ use rand_distr::{Distribution, StandardNormal};
 use ukf_adaptive::{
     AdaptOptions, AdaptTarget, Bounds, CovarianceMatching, NoiseAdapter, Observation, adapt_filter,
 };
+use ukf_core::SigmaFilter;
 use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, Ukf};
 
 /// x' = x + dt θ, θ' = θ (random walk); z = x.

@@ -10,9 +10,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use ukf_adaptive::{
-    AdaptOptions, Bounds, CovarianceMatching, ForgettingFactor, InnovationMatching, NoiseAdapter,
-    Observation, QStructure, ResidualMatching, SageHusa, adapt_filter,
+    AdaptOptions, AdaptTarget, Bounds, CovarianceMatching, ForgettingFactor, InnovationMatching,
+    NoiseAdapter, Observation, QStructure, ResidualMatching, SageHusa, adapt_filter,
 };
+use ukf_core::SigmaFilter;
 use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, Ukf};
 
 const DT: f64 = 0.02;
@@ -60,6 +61,7 @@ fn r0() -> SMatrix<f64, 1, 1> {
 
 fn opts() -> AdaptOptions {
     AdaptOptions {
+        target: AdaptTarget::Both,
         q_structure: QStructure::Diagonal,
         q_bounds: Bounds {
             floor: 1e-7,

@@ -10,6 +10,7 @@ use criterion::{BenchmarkId, Criterion};
 use faer::Mat;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use std::hint::black_box;
+use ukf_core::SigmaFilter;
 use ukf_core::dynamic::{DynEuclidean, DynManifold, DynMeasurementModel, DynProcessModel, DynUkf};
 use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, Ukf};
 

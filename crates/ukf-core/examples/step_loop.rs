@@ -1,53 +1,77 @@
-//! Runs many predict+update steps of the n = 6, m = 3 unicycle filter; for
-//! profiling: `cargo run --release -p ukf-core --example step_loop -- 1000000 [sr]`.
+//! Many predict+update steps of the n = 6, m = 3 filter on the paper's slip
+//! model, for profiling and instruction counts:
+//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented]`
+//! (`cargo xtask callgrind` runs it under valgrind).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
+use common::{PaperSlip, PoseSensor, PoseSpace, p0, paper_x0, q, r};
 use nalgebra::SVector;
-use ukf_core::{FilterOptions, SquareRootUkf, Ukf};
+use ukf_core::{AugmentedUkf, FilterOptions, SigmaFilter, SigmaRedraw, SquareRootUkf, Ukf};
+
+fn run<F: SigmaFilter<6, 3, 2>>(mut f: F, steps: usize) -> f64 {
+    let u = SVector::<f64, 2>::new(16.0, 17.0);
+    let z = SVector::<f64, 3>::new(0.02, 0.01, 0.8);
+    let mut acc = 0.0;
+    for _ in 0..steps {
+        f.predict(&PaperSlip::PAPER, &u, 0.02).expect("predict");
+        acc += f.update(&PoseSensor, &z, &u).expect("update").nis;
+    }
+    acc
+}
 
 fn main() {
-    let steps: usize = std::env::args()
-        .nth(1)
+    let mut args = std::env::args().skip(1);
+    let steps: usize = args
+        .next()
         .and_then(|s| s.parse().ok())
         .unwrap_or(1_000_000);
-    let u = SVector::<f64, 2>::new(1.0, 0.3);
-    let z = SVector::<f64, 3>::new(0.02, 0.01, 0.3);
-    let square_root = std::env::args().nth(2).is_some_and(|s| s == "sr");
-    let mut f = Ukf::<6, 3, 2, 13, PoseSpace>::with_space(
-        PoseSpace,
-        x0(0.3),
-        p0(),
-        q(),
-        r(),
-        FilterOptions::default(),
-    )
-    .expect("valid filter");
-    let mut g = SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
-        PoseSpace,
-        x0(0.3),
-        p0(),
-        q(),
-        r(),
-        FilterOptions::default(),
-    )
-    .expect("valid filter");
-    let mut acc = 0.0;
+    let form = args.next().unwrap_or_else(|| "additive".into());
+    let (x, opts) = (paper_x0(), FilterOptions::default());
     let t = std::time::Instant::now();
-    for _ in 0..steps {
-        if square_root {
-            g.predict(&Unicycle, &u, 0.02).expect("predict");
-            acc += g.update(&PoseSensor, &z, &u).expect("update").nis;
-        } else {
-            f.predict(&Unicycle, &u, 0.02).expect("predict");
-            acc += f.update(&PoseSensor, &z, &u).expect("update").nis;
+    let acc = match form.as_str() {
+        "additive" => run(
+            Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x, p0(), q(), r(), opts)
+                .expect("filter"),
+            steps,
+        ),
+        "reuse" => {
+            let o = FilterOptions {
+                redraw: SigmaRedraw::Reuse,
+                ..opts
+            };
+            run(
+                Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x, p0(), q(), r(), o)
+                    .expect("filter"),
+                steps,
+            )
         }
-    }
+        "square_root" => run(
+            SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x, p0(), q(), r(), opts)
+                .expect("filter"),
+            steps,
+        ),
+        "augmented" => run(
+            AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
+                PoseSpace,
+                x,
+                p0(),
+                q(),
+                r(),
+                opts,
+            )
+            .expect("filter"),
+            steps,
+        ),
+        other => {
+            eprintln!("unknown form `{other}` (additive, reuse, square_root, augmented)");
+            std::process::exit(2);
+        }
+    };
     let el = t.elapsed();
     println!(
-        "{steps} steps, {:.3} µs/step (checksum {acc:.6})",
-        el.as_secs_f64() * 1e6 / steps as f64
+        "{form}: {steps} steps, {:.3} µs/step (checksum {acc:.6})",
+        el.as_secs_f64() * 1e6 / steps.max(1) as f64
     );
 }

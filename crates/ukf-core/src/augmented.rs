@@ -4,24 +4,22 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{Repair, check_psd, check_spd, lower_factor, psd_sqrt, symmetrize};
 use crate::error::{Quantity, UkfError};
-use crate::model::{Manifold, NoisyMeasurementModel, NoisyProcessModel};
-use crate::record::{
-    FilterOptions, Records, SigmaRedraw, StepRecord, check_dt, check_finite, check_finite_mat,
-    correct, nees,
+use crate::filter::{
+    Base, Prior, Update, additive_update, check_predict, check_update, commit_prior,
+    impl_sigma_filter, pick_noise,
 };
-use crate::sigma::SigmaWeights;
+use crate::model::{
+    AdditiveNoise, Manifold, MeasurementModel, NoisyMeasurementModel, NoisyProcessModel,
+    ProcessModel,
+};
+use crate::record::{FilterOptions, Records, StepRecord, check_finite, check_finite_mat, correct};
 use crate::transform::{Euclidean, map_points, moments};
 
-/// Copy the overlapping top-left block of a square matrix into another size
-/// (used where the noise and the state/measurement dimensions coincide).
+/// `m` as a `B × B` matrix where the sizes coincide (noise and state, or
+/// noise and measurement, of the same dimension), zeros otherwise: what the
+/// step record can report of `Q` and `R`.
 fn embed<const A: usize, const B: usize>(m: &SMatrix<f64, A, A>) -> SMatrix<f64, B, B> {
-    let mut out = SMatrix::<f64, B, B>::zeros();
-    for i in 0..A.min(B) {
-        for j in 0..A.min(B) {
-            out[(i, j)] = m[(i, j)];
-        }
-    }
-    out
+    SMatrix::<f64, B, B>::from_fn(|i, j| if A == B { m[(i, j)] } else { 0.0 })
 }
 
 /// The augmented state space: `X`'s hooks on the first `N` components, linear
@@ -51,7 +49,12 @@ impl<X: Manifold<N>, const N: usize, const NA: usize> Manifold<NA> for Augmented
 /// `V` measurement noise, `NA = N + W + V`, and the sigma capacity `S`
 /// (at least `2 NA + 1` for the scaled families). `X` gives the state hooks.
 ///
-/// With [`SigmaRedraw::Reuse`] the update uses the propagated points and the
+/// Through [`SigmaFilter`](crate::SigmaFilter) (available when `W = N` and
+/// `V = M`) the models are additive and are wrapped in [`AdditiveNoise`];
+/// other sensors ([`update_sensor`](crate::SigmaFilter::update_sensor)) add
+/// their `R` to `P_yy`, using the state block of the augmented points.
+///
+/// With [`SigmaRedraw::Reuse`](crate::SigmaRedraw::Reuse) the update uses the propagated points and the
 /// measurement-noise block drawn at prediction; with [`SigmaRedraw::Redraw`]
 /// (default) it redraws from `diag(P⁻, Q, R)`. Both equal the Kalman filter
 /// on linear models.
@@ -60,7 +63,7 @@ impl<X: Manifold<N>, const N: usize, const NA: usize> Manifold<NA> for Augmented
 ///
 /// ```
 /// use nalgebra::{SMatrix, SVector};
-/// use ukf_core::{AdditiveNoise, AugmentedUkf, FilterOptions, Manifold, MeasurementModel, ProcessModel};
+/// use ukf_core::{AugmentedUkf, FilterOptions, Manifold, MeasurementModel, ProcessModel, SigmaFilter};
 /// struct Walk;
 /// impl Manifold<1> for Walk {}
 /// impl ProcessModel<1, 1> for Walk {
@@ -75,9 +78,10 @@ impl<X: Manifold<N>, const N: usize, const NA: usize> Manifold<NA> for Augmented
 ///     SMatrix::identity() * 0.1, FilterOptions::default(),
 /// ).unwrap();
 /// let u = SVector::<f64, 1>::zeros();
-/// let m = AdditiveNoise(Walk);
-/// f.predict(&m, &u, 0.1).unwrap();
-/// let rec = f.update(&m, &SVector::<f64, 1>::new(1.0), &u).unwrap();
+/// // Through `SigmaFilter` the models are additive; `predict_noisy` and
+/// // `update_noisy` take models that see the noise samples.
+/// f.predict(&Walk, &u, 0.1).unwrap();
+/// let rec = f.update(&Walk, &SVector::<f64, 1>::new(1.0), &u).unwrap();
 /// assert!((rec.posterior_mean[0] - 1.01 / 1.11).abs() < 1e-12);
 /// ```
 #[derive(Clone, Debug)]
@@ -91,19 +95,29 @@ pub struct AugmentedUkf<
     const S: usize,
     X = Euclidean,
 > {
-    space: X,
-    x: SVector<f64, N>,
-    p: SMatrix<f64, N, N>,
-    q: SMatrix<f64, W, W>,
-    r: SMatrix<f64, V, V>,
-    q_sqrt: SMatrix<f64, W, W>,
-    r_sqrt: SMatrix<f64, V, V>,
-    options: FilterOptions,
-    weights: SigmaWeights<S>,
-    propagated: SMatrix<f64, N, S>,
-    noise_v: SMatrix<f64, V, S>,
-    fresh: bool,
+    k: Augment<N, W, V, NA, S, X>,
     records: Records<N, M>,
+    _input: core::marker::PhantomData<fn(&SVector<f64, U>)>,
+}
+
+/// Everything of the augmented filter but its records.
+#[derive(Clone, Debug)]
+pub(crate) struct Augment<
+    const N: usize,
+    const W: usize,
+    const V: usize,
+    const NA: usize,
+    const S: usize,
+    X,
+> {
+    pub(crate) base: Base<N, S, X>,
+    p: SMatrix<f64, N, N>,
+    pub(crate) q: SMatrix<f64, W, W>,
+    q_sqrt: SMatrix<f64, W, W>,
+    pub(crate) r: SMatrix<f64, V, V>,
+    pub(crate) r_sqrt: SMatrix<f64, V, V>,
+    /// The measurement-noise rows of the last prediction's points.
+    noise_v: SMatrix<f64, V, S>,
 }
 
 impl<
@@ -165,75 +179,143 @@ impl<
                 found: NA,
             });
         }
-        check_finite(&x0, Quantity::State)?;
         check_spd(&p0, Quantity::StateCovariance)?;
         check_psd(&q, Quantity::ProcessNoise)?;
         let r_sqrt = check_spd(&r, Quantity::MeasurementNoise)?;
         let q_sqrt = psd_sqrt(&q, Quantity::ProcessNoise)?;
-        options.cholesky.validate()?;
-        let weights = options.family.weights::<S>(NA)?;
         Ok(Self {
-            space,
-            x: x0,
-            p: p0,
-            q,
-            r,
-            q_sqrt,
-            r_sqrt,
-            options,
-            weights,
-            propagated: SMatrix::zeros(),
-            noise_v: SMatrix::zeros(),
-            fresh: false,
+            k: Augment {
+                base: Base::new(space, x0, options, NA)?,
+                p: symmetrize(&p0),
+                q,
+                q_sqrt,
+                r,
+                r_sqrt,
+                noise_v: SMatrix::zeros(),
+            },
             records: Records::new(x0, p0),
+            _input: core::marker::PhantomData,
         })
     }
 
-    /// Current state mean.
-    pub fn state(&self) -> &SVector<f64, N> {
-        &self.x
+    /// Current state mean (also [`SigmaFilter::state`](crate::SigmaFilter::state)).
+    pub fn state(&self) -> SVector<f64, N> {
+        self.k.base.x
     }
     /// Current state covariance.
-    pub fn covariance(&self) -> &SMatrix<f64, N, N> {
-        &self.p
+    pub fn covariance(&self) -> SMatrix<f64, N, N> {
+        self.k.p
     }
-    /// Process noise covariance `Q`.
-    pub fn process_noise(&self) -> &SMatrix<f64, W, W> {
-        &self.q
+    /// Process noise covariance `Q` (`W × W`).
+    pub fn process_noise(&self) -> SMatrix<f64, W, W> {
+        self.k.q
     }
-    /// Measurement noise covariance `R`.
-    pub fn measurement_noise(&self) -> &SMatrix<f64, V, V> {
-        &self.r
+    /// Measurement noise covariance `R` (`V × V`).
+    pub fn measurement_noise(&self) -> SMatrix<f64, V, V> {
+        self.k.r
     }
     /// The record of the most recent predict/update.
     pub fn last_step(&self) -> &StepRecord<N, M> {
         self.records.current()
     }
 
-    /// Replace `Q`.
+    /// Replace `Q` and `R` of any noise dimensions; with
+    /// [`SigmaRedraw::Reuse`](crate::SigmaRedraw::Reuse) a new `R` takes
+    /// effect from the next prediction.
     ///
     /// # Errors
     ///
-    /// Unless `q` is finite, symmetric and PSD.
-    pub fn set_process_noise(&mut self, q: SMatrix<f64, W, W>) -> Result<(), UkfError> {
-        check_psd(&q, Quantity::ProcessNoise)?;
-        let s = psd_sqrt(&q, Quantity::ProcessNoise)?;
-        self.q = q;
-        self.q_sqrt = s;
+    /// Unless `q` is finite, symmetric and PSD and `r` symmetric positive
+    /// definite; nothing changes then.
+    pub fn set_noise_covariances(
+        &mut self,
+        q: SMatrix<f64, W, W>,
+        r: SMatrix<f64, V, V>,
+    ) -> Result<(), UkfError> {
+        let r_sqrt = check_spd(&r, Quantity::MeasurementNoise)?;
+        self.k.set_q(q)?;
+        self.k.r = r;
+        self.k.r_sqrt = r_sqrt;
         Ok(())
     }
 
-    /// Replace `R`. With [`SigmaRedraw::Reuse`] the new `R` takes effect from
-    /// the next prediction (the noise points of the current one are kept).
+    /// Prediction (eqs 13–15 with the augmented state): propagate
+    /// `𝒳ˣᵢ' = f(𝒳ˣᵢ, u, 𝒳ʷᵢ, dt)`; `P⁻ = Σ Wᶜ (𝒳ˣᵢ' ⊖ x⁻)(…)ᵀ` (no `+ Q`:
+    /// the noise is inside the points).
     ///
     /// # Errors
     ///
-    /// Unless `r` is finite, symmetric and positive definite.
-    pub fn set_measurement_noise(&mut self, r: SMatrix<f64, V, V>) -> Result<(), UkfError> {
-        let s = check_spd(&r, Quantity::MeasurementNoise)?;
-        self.r = r;
-        self.r_sqrt = s;
+    /// As [`SigmaFilter::predict`](crate::SigmaFilter::predict).
+    pub fn predict_noisy<F: NoisyProcessModel<N, U, W> + ?Sized>(
+        &mut self,
+        f: &F,
+        u: &SVector<f64, U>,
+        dt: f64,
+    ) -> Result<&StepRecord<N, M>, UkfError> {
+        check_predict(u, dt)?;
+        let (xm, pm, q, repair) = self.k.predict_noisy(f, u, dt)?;
+        Ok(commit_prior(&mut self.records, xm, pm, q, repair))
+    }
+
+    /// Measurement update `𝒴ᵢ = h(𝒳ˣᵢ, u, 𝒳ᵛᵢ)`, `P_yy = Σ Wᶜ dz dzᵀ` (no
+    /// `+ R`). `z = None` skips the update (missing measurement). A per-call
+    /// `r` redraws the measurement-noise block of the points from it.
+    ///
+    /// # Errors
+    ///
+    /// As [`SigmaFilter::update_with`](crate::SigmaFilter::update_with).
+    pub fn update_noisy_with<H: NoisyMeasurementModel<N, M, U, V> + ?Sized>(
+        &mut self,
+        h: &H,
+        z: Option<&SVector<f64, M>>,
+        u: &SVector<f64, U>,
+        r: Option<&SMatrix<f64, V, V>>,
+    ) -> Result<&StepRecord<N, M>, UkfError> {
+        let Some(z) = check_update(u, z)? else {
+            let (x, p) = self.k.skip();
+            return Ok(self.records.skip(x, p));
+        };
+        let (prior, rec) = self.records.split();
+        self.k.correct_noisy(h, z, u, r, prior, rec)?;
+        Ok(self.records.commit())
+    }
+
+    /// [`update_noisy_with`](Self::update_noisy_with) with a measurement and
+    /// the filter's own `R`.
+    ///
+    /// # Errors
+    ///
+    /// As [`update_noisy_with`](Self::update_noisy_with).
+    pub fn update_noisy<H: NoisyMeasurementModel<N, M, U, V> + ?Sized>(
+        &mut self,
+        h: &H,
+        z: &SVector<f64, M>,
+        u: &SVector<f64, U>,
+    ) -> Result<&StepRecord<N, M>, UkfError> {
+        self.update_noisy_with(h, Some(z), u, None)
+    }
+}
+
+impl<const N: usize, const W: usize, const V: usize, const NA: usize, const S: usize, X>
+    Augment<N, W, V, NA, S, X>
+where
+    X: Manifold<N>,
+{
+    pub(crate) fn cov(&self) -> SMatrix<f64, N, N> {
+        self.p
+    }
+    pub(crate) fn set_cov(&mut self, p: SMatrix<f64, N, N>, _l: SMatrix<f64, N, N>) {
+        self.p = symmetrize(&p);
+    }
+    pub(crate) fn set_q(&mut self, q: SMatrix<f64, W, W>) -> Result<(), UkfError> {
+        check_psd(&q, Quantity::ProcessNoise)?;
+        self.q_sqrt = psd_sqrt(&q, Quantity::ProcessNoise)?;
+        self.q = q;
         Ok(())
+    }
+    pub(crate) fn skip(&mut self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        self.base.fresh = false;
+        (self.base.x, self.p)
     }
 
     /// Augmented sigma points of `N(x^a = [x, 0, 0], diag(L Lᵀ, Q, R))`.
@@ -250,33 +332,46 @@ impl<
         la.fixed_view_mut::<W, W>(N, N).copy_from(&self.q_sqrt);
         la.fixed_view_mut::<V, V>(N + W, N + W).copy_from(r_sqrt);
         let mut pts = SMatrix::<f64, NA, S>::zeros();
-        self.weights
-            .points(&xa, &la, &Augmented::<X, N> { x: &self.space }, &mut pts);
+        self.base.weights.points(
+            &xa,
+            &la,
+            &Augmented::<X, N> {
+                x: &self.base.space,
+            },
+            &mut pts,
+        );
         pts
     }
 
-    /// Prediction (eqs 13–15 with the augmented state): propagate
-    /// `𝒳ˣᵢ' = f(𝒳ˣᵢ, u, 𝒳ʷᵢ, dt)`; `P⁻ = Σ Wᶜ (𝒳ˣᵢ' ⊖ x⁻)(…)ᵀ` (no `+ Q`:
-    /// the noise is inside the points).
-    ///
-    /// # Errors
-    ///
-    /// As [`Ukf::predict`](crate::Ukf::predict).
-    pub fn predict<F: NoisyProcessModel<N, U, W> + ?Sized>(
+    /// Augmented points drawn from `(x, P)` under the Cholesky policy.
+    fn draw(&self, r_sqrt: &SMatrix<f64, V, V>) -> Result<(SMatrix<f64, NA, S>, Repair), UkfError> {
+        let b = &self.base;
+        let (l, repair) = lower_factor(&self.p, b.options.cholesky, Quantity::StateCovariance)?;
+        Ok((self.augmented_points(&b.x, &l, r_sqrt), repair))
+    }
+
+    /// The state rows the update maps through `h` and their repair.
+    fn state_points(&self) -> Result<(SMatrix<f64, N, S>, Repair), UkfError> {
+        if self.base.reuse() {
+            return Ok((self.base.propagated, Repair::None));
+        }
+        let (a, repair) = self.draw(&self.r_sqrt)?;
+        Ok((a.fixed_rows::<N>(0).into_owned(), repair))
+    }
+
+    /// Prediction with the noise inside the points; installed on success.
+    pub(crate) fn predict_noisy<const U: usize, F: NoisyProcessModel<N, U, W> + ?Sized>(
         &mut self,
         f: &F,
         u: &SVector<f64, U>,
         dt: f64,
-    ) -> Result<&StepRecord<N, M>, UkfError> {
-        check_dt(dt)?;
-        check_finite(u, Quantity::Input)?;
-        let (chol_p, repair_p) =
-            lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
-        let pts = self.augmented_points(&self.x, &chol_p, &self.r_sqrt);
+    ) -> Result<Prior<N>, UkfError> {
+        let (pts, repair) = self.draw(&self.r_sqrt)?;
+        let w = &self.base.weights;
         let mut prop = SMatrix::<f64, N, S>::zeros();
         map_points(
             &pts,
-            self.weights.count,
+            w.count,
             |xa| {
                 f.transition_with_noise(
                     &xa.fixed_rows::<N>(0).into_owned(),
@@ -289,95 +384,49 @@ impl<
             &mut prop,
         )?;
         let mut dev = SMatrix::<f64, N, S>::zeros();
-        let (xm, spread) = moments(&prop, &self.weights, &self.space, &mut dev);
-        let pm = symmetrize(&spread);
+        let (xm, spread) = moments(&prop, w, &self.base.space, &mut dev);
+        let pm = spread;
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         check_finite_mat(&pm, Quantity::StateCovariance)?;
-        let rec = self.records.pending();
-        rec.prior_mean = xm;
-        rec.prior_cov = pm;
-        rec.posterior_mean = xm;
-        rec.posterior_cov = pm;
-        rec.process_noise = if W == N {
-            embed(&self.q)
-        } else {
-            SMatrix::zeros()
-        };
-        rec.predict_repair = repair_p;
-        rec.update_repair = Repair::None;
-        rec.measured = false;
-        self.x = xm;
+        self.base.install_prior(xm, &prop);
         self.p = pm;
         self.noise_v = pts.fixed_rows::<V>(N + W).into_owned();
-        if self.options.redraw == SigmaRedraw::Reuse {
-            self.propagated = prop;
-        }
-        self.fresh = true;
-        Ok(self.records.commit())
+        Ok((xm, pm, embed(&self.q), repair))
     }
 
-    /// Measurement update with the filter's `R`.
-    ///
-    /// # Errors
-    ///
-    /// As [`update_with`](Self::update_with).
-    pub fn update<H: NoisyMeasurementModel<N, M, U, V> + ?Sized>(
+    /// The own sensor's update with the noise inside the points.
+    pub(crate) fn correct_noisy<const U: usize, const M: usize, H>(
         &mut self,
         h: &H,
         z: &SVector<f64, M>,
         u: &SVector<f64, U>,
-    ) -> Result<&StepRecord<N, M>, UkfError> {
-        self.update_with(h, Some(z), u, None)
-    }
-
-    /// Measurement update `𝒴ᵢ = h(𝒳ˣᵢ, u, 𝒳ᵛᵢ)`, `P_yy = Σ Wᶜ dz dzᵀ` (no
-    /// `+ R`). `z = None` skips the update (missing measurement). A per-call
-    /// `r` redraws the measurement-noise block of the points from it.
-    ///
-    /// # Errors
-    ///
-    /// NaN/∞ in `z`, `u` or `r`, non-SPD `r`, a Cholesky failure under
-    /// [`CholeskyPolicy::Fail`](crate::CholeskyPolicy::Fail), or a
-    /// non-finite `h`. The filter is unchanged on error.
-    pub fn update_with<H: NoisyMeasurementModel<N, M, U, V> + ?Sized>(
-        &mut self,
-        h: &H,
-        z: Option<&SVector<f64, M>>,
-        u: &SVector<f64, U>,
         r: Option<&SMatrix<f64, V, V>>,
-    ) -> Result<&StepRecord<N, M>, UkfError> {
-        check_finite(u, Quantity::Input)?;
-        let Some(z) = z else {
-            self.fresh = false;
-            return Ok(self.records.skip(self.x, self.p));
-        };
-        check_finite(z, Quantity::Measurement)?;
-        let (r, r_sqrt) = match r {
-            Some(r) => (*r, check_spd(r, Quantity::MeasurementNoise)?),
-            None => (self.r, self.r_sqrt),
-        };
-        let mut repair = Repair::None;
-        let (pts, vpts) = if self.fresh && self.options.redraw == SigmaRedraw::Reuse {
+        prior: &StepRecord<N, M>,
+        rec: &mut StepRecord<N, M>,
+    ) -> Result<(), UkfError>
+    where
+        H: NoisyMeasurementModel<N, M, U, V> + ?Sized,
+    {
+        let (r, r_sqrt) = pick_noise(r, (&self.r, &self.r_sqrt))?;
+        let b = &self.base;
+        let (pts, vpts, repair) = if b.reuse() {
             let v = if r == self.r {
                 self.noise_v
             } else {
                 // Same sigma pattern, new R block (blocks are independent).
-                let zero = SMatrix::<f64, N, N>::zeros();
-                let a = self.augmented_points(&SVector::zeros(), &zero, &r_sqrt);
+                let a = self.augmented_points(&SVector::zeros(), &SMatrix::zeros(), &r_sqrt);
                 a.fixed_rows::<V>(N + W).into_owned()
             };
-            (self.propagated, v)
+            (b.propagated, v, Repair::None)
         } else {
-            let (chol_p, repair_p) =
-                lower_factor(&self.p, self.options.cholesky, Quantity::StateCovariance)?;
-            repair = repair_p;
-            let a = self.augmented_points(&self.x, &chol_p, &r_sqrt);
+            let (a, repair) = self.draw(&r_sqrt)?;
             (
                 a.fixed_rows::<N>(0).into_owned(),
                 a.fixed_rows::<V>(N + W).into_owned(),
+                repair,
             )
         };
-        let w = &self.weights;
+        let w = &b.weights;
         let mut i = 0usize;
         let mut ys = SMatrix::<f64, M, S>::zeros();
         map_points(
@@ -391,44 +440,91 @@ impl<
             Quantity::MeasurementModelOutput,
             &mut ys,
         )?;
-        let process_noise = self.records.current().process_noise;
-        let predict_repair = self.records.current().predict_repair;
-        let rec = self.records.pending();
         correct(
-            &self.space,
+            &b.space,
             h,
-            &self.x,
+            &b.x,
             &self.p,
             &pts,
             &ys,
             w,
             z,
             &SMatrix::zeros(),
-            self.options.cholesky,
+            b.options.cholesky,
             |x| h.measure_with_noise(x, u, &SVector::zeros()),
             rec,
         )?;
-        // The points carry the noise, so `P_yy` includes it; report the spread
-        // without it (and R itself) where noise and measurement share a size.
-        let r_rec = if V == M { embed(&r) } else { SMatrix::zeros() };
+        // The points carry the noise, so `P_yy` includes it; report the
+        // spread without it (and R itself) where noise and measurement share
+        // a size.
+        let r_rec = embed(&r);
         rec.measurement_spread = rec.innovation_cov - r_rec;
         rec.measurement_noise = r_rec;
-        rec.process_noise = process_noise;
-        rec.predict_repair = predict_repair;
+        rec.process_noise = prior.process_noise;
+        rec.predict_repair = prior.predict_repair;
         rec.update_repair = repair.or(rec.update_repair);
-        self.x = rec.posterior_mean;
-        self.p = rec.posterior_cov;
-        self.fresh = false;
-        Ok(self.records.commit())
+        self.install_posterior(rec);
+        Ok(())
     }
 
-    /// NEES of the current estimate against `truth` (state residual hook).
-    ///
-    /// # Errors
-    ///
-    /// NaN/∞ in `truth`, or a non-PD `P`.
-    pub fn nees(&self, truth: &SVector<f64, N>) -> Result<f64, UkfError> {
-        check_finite(truth, Quantity::State)?;
-        nees(&self.space.residual(&self.x, truth), &self.p)
+    fn install_posterior<const K: usize>(&mut self, rec: &StepRecord<N, K>) {
+        self.base.x = rec.posterior_mean;
+        self.base.fresh = false;
+        self.p = rec.posterior_cov;
+    }
+
+    /// Any other sensor: additive `r` on the state block of the points.
+    pub(crate) fn correct<const U: usize, const K: usize, const M2: usize, H>(
+        &mut self,
+        mut up: Update<'_, N, K, U, M2, H>,
+    ) -> Result<(), UkfError>
+    where
+        H: MeasurementModel<N, K, U> + ?Sized,
+    {
+        let (pts, repair) = self.state_points()?;
+        additive_update(&self.base, &self.p, &pts, repair, &mut up)?;
+        self.install_posterior(up.rec);
+        Ok(())
+    }
+
+    /// The state block of augmented points drawn from the current `(x, P)`
+    /// (a valid sigma set of the state marginal).
+    pub(crate) fn current_points(&self) -> Result<SMatrix<f64, N, S>, UkfError> {
+        let (a, _) = self.draw(&self.r_sqrt)?;
+        Ok(a.fixed_rows::<N>(0).into_owned())
     }
 }
+
+/// The additive-model entry points, where the noise has the state's and the
+/// measurement's sizes.
+impl<const N: usize, const M: usize, const NA: usize, const S: usize, X> Augment<N, N, M, NA, S, X>
+where
+    X: Manifold<N>,
+{
+    pub(crate) fn predict<const U: usize, F: ProcessModel<N, U> + ?Sized>(
+        &mut self,
+        f: &F,
+        u: &SVector<f64, U>,
+        dt: f64,
+    ) -> Result<Prior<N>, UkfError> {
+        self.predict_noisy(&AdditiveNoise(f), u, dt)
+    }
+
+    pub(crate) fn correct_own<const U: usize, H: MeasurementModel<N, M, U> + ?Sized>(
+        &mut self,
+        h: &H,
+        z: &SVector<f64, M>,
+        u: &SVector<f64, U>,
+        r: Option<&SMatrix<f64, M, M>>,
+        prior: &StepRecord<N, M>,
+        rec: &mut StepRecord<N, M>,
+    ) -> Result<(), UkfError> {
+        self.correct_noisy(&AdditiveNoise(h), z, u, r, prior, rec)
+    }
+}
+
+impl_sigma_filter!(
+    AugmentedUkf<N, M, U, N, M, NA, S, X>,
+    kernel,
+    [const N: usize, const M: usize, const U: usize, const NA: usize, const S: usize, X: Manifold<N>]
+);

@@ -252,6 +252,118 @@ pub(crate) fn lower_factor<const D: usize>(
     factor_repairing(&mut m, policy, what)
 }
 
+/// A square matrix the Cholesky policy can factorise and repair in place:
+/// the static filters' nalgebra matrices and the dynamic filter's faer
+/// workspace. [`apply_policy`] is the one implementation of every
+/// [`CholeskyPolicy`] over it.
+pub(crate) trait PolicyMatrix {
+    /// The dimension.
+    fn dim(&self) -> usize;
+    /// Entry `(i, j)`.
+    fn at(&self, i: usize, j: usize) -> f64;
+    /// Set entry `(i, j)`.
+    fn set(&mut self, i: usize, j: usize, v: f64);
+    /// Factorise the current matrix; `true` if every pivot was positive.
+    fn try_factor(&mut self) -> bool;
+    /// Replace the (symmetric) matrix by `V max(Λ, min_ratio · λ_max) Vᵀ`.
+    fn project_spd(&mut self, min_ratio: f64);
+}
+
+/// Factorise `a` under `policy`; when a repair is applied, `a` holds the
+/// repaired matrix (the one the factor belongs to).
+pub(crate) fn apply_policy<A: PolicyMatrix>(
+    a: &mut A,
+    policy: CholeskyPolicy,
+    what: Quantity,
+) -> Result<Repair, UkfError> {
+    if a.try_factor() {
+        return Ok(Repair::None);
+    }
+    let n = a.dim();
+    for j in 0..n {
+        for i in 0..n {
+            if !a.at(i, j).is_finite() {
+                return Err(UkfError::NonFinite(what));
+            }
+        }
+    }
+    for j in 0..n {
+        for i in 0..j {
+            let s = 0.5 * (a.at(i, j) + a.at(j, i));
+            a.set(i, j, s);
+            a.set(j, i, s);
+        }
+    }
+    match policy {
+        CholeskyPolicy::Fail => Err(UkfError::NotPositiveDefinite(what)),
+        CholeskyPolicy::Jitter {
+            initial,
+            growth,
+            max_tries,
+        } => {
+            let mut scale = 0.0;
+            for i in 0..n {
+                scale += a.at(i, i).abs();
+            }
+            scale /= n.max(1) as f64;
+            if scale <= f64::MIN_POSITIVE {
+                scale = f64::MIN_POSITIVE;
+            }
+            let mut eps = initial * scale;
+            let mut added = 0.0;
+            for _ in 0..max_tries {
+                for i in 0..n {
+                    a.set(i, i, a.at(i, i) - added + eps);
+                }
+                added = eps;
+                if a.try_factor() {
+                    return Ok(Repair::Jitter { added: eps });
+                }
+                eps *= growth;
+            }
+            Err(UkfError::NotPositiveDefinite(what))
+        }
+        CholeskyPolicy::NearestSpd { min_ratio } => {
+            a.project_spd(min_ratio);
+            if a.try_factor() {
+                Ok(Repair::NearestSpd)
+            } else {
+                Err(UkfError::NotPositiveDefinite(what))
+            }
+        }
+    }
+}
+
+/// A static matrix and its factor.
+struct StaticPolicy<'a, const D: usize> {
+    a: &'a mut SMatrix<f64, D, D>,
+    l: SMatrix<f64, D, D>,
+}
+
+impl<const D: usize> PolicyMatrix for StaticPolicy<'_, D> {
+    fn dim(&self) -> usize {
+        D
+    }
+    fn at(&self, i: usize, j: usize) -> f64 {
+        self.a[(i, j)]
+    }
+    fn set(&mut self, i: usize, j: usize, v: f64) {
+        self.a[(i, j)] = v;
+    }
+    fn try_factor(&mut self) -> bool {
+        match plain_cholesky(self.a) {
+            Some(l) => {
+                self.l = l;
+                true
+            }
+            None => false,
+        }
+    }
+    fn project_spd(&mut self, min_ratio: f64) {
+        *self.a = nearest_spd(self.a, min_ratio);
+    }
+}
+
 /// Factorise `a` under `policy`; when a repair is applied, `a` is replaced
 /// by the repaired matrix (the one `L Lᵀ` equals).
 pub(crate) fn factor_repairing<const D: usize>(
@@ -262,48 +374,16 @@ pub(crate) fn factor_repairing<const D: usize>(
     if let Some(l) = plain_cholesky(a) {
         return Ok((l, Repair::None));
     }
-    if a.iter().any(|v| !v.is_finite()) {
-        return Err(UkfError::NonFinite(what));
-    }
-    match policy {
-        CholeskyPolicy::Fail => Err(UkfError::NotPositiveDefinite(what)),
-        CholeskyPolicy::Jitter {
-            initial,
-            growth,
-            max_tries,
-        } => {
-            let sym = symmetrize(a);
-            let mut scale = 0.0;
-            for i in 0..D {
-                scale += sym[(i, i)].abs();
-            }
-            scale /= D.max(1) as f64;
-            if scale <= f64::MIN_POSITIVE {
-                scale = f64::MIN_POSITIVE;
-            }
-            let mut eps = initial * scale;
-            for _ in 0..max_tries {
-                let mut m = sym;
-                for i in 0..D {
-                    m[(i, i)] += eps;
-                }
-                if let Some(l) = plain_cholesky(&m) {
-                    *a = m;
-                    return Ok((l, Repair::Jitter { added: eps }));
-                }
-                eps *= growth;
-            }
-            Err(UkfError::NotPositiveDefinite(what))
-        }
-        CholeskyPolicy::NearestSpd { min_ratio } => {
-            let m = nearest_spd(a, min_ratio);
-            match plain_cholesky(&m) {
-                Some(l) => {
-                    *a = m;
-                    Ok((l, Repair::NearestSpd))
-                }
-                None => Err(UkfError::NotPositiveDefinite(what)),
-            }
+    let original = *a;
+    let mut work = StaticPolicy {
+        a,
+        l: SMatrix::zeros(),
+    };
+    match apply_policy(&mut work, policy, what) {
+        Ok(repair) => Ok((work.l, repair)),
+        Err(e) => {
+            *work.a = original;
+            Err(e)
         }
     }
 }
@@ -320,6 +400,15 @@ pub(crate) fn llt_solve<const D: usize, const C: usize>(
 /// `ln det(L Lᵀ) = 2 Σ ln Lᵢᵢ`.
 #[inline]
 pub(crate) fn llt_ln_det<const D: usize>(l: &SMatrix<f64, D, D>) -> f64 {
+    // One logarithm of the product when it is a normal number; the sum of
+    // logarithms only when the product under- or overflows.
+    let mut prod = 1.0;
+    for i in 0..D {
+        prod *= l[(i, i)];
+    }
+    if prod.is_normal() {
+        return 2.0 * math::ln(prod);
+    }
     let mut s = 0.0;
     for i in 0..D {
         s += math::ln(l[(i, i)]);

@@ -16,8 +16,14 @@
 //!   simplex (`n + 1` points) and spherical cubature.
 //! - The [`unscented_transform`] is a free function.
 //! - Filters: additive-noise [`Ukf`] (eq 15), augmented-noise
-//!   [`AugmentedUkf`] (eq 13, `P^a = diag(P, Q, R)`) and square-root
-//!   [`SquareRootUkf`] (van der Merwe & Wan 2001), over the same traits.
+//!   [`AugmentedUkf`] (eq 13, `P^a = diag(P, Q, R)`), square-root
+//!   [`SquareRootUkf`] (van der Merwe & Wan 2001) and, with the `dynamic`
+//!   feature, the run-time-sized `dynamic::DynUkf` (through
+//!   `dynamic::Fixed`). All implement one trait, [`SigmaFilter`]: predict,
+//!   update, the noise setters, the record, NEES.
+//! - One filter fuses several sensors, each with its own dimension, `R` and
+//!   rate: the filter's own sensor, plus any number of [`Sensor`]s applied
+//!   with [`SigmaFilter::update_sensor`]; a missing measurement is a no-op.
 //! - Every step fills a plain [`StepRecord`] (innovation, residual, `P_yy`,
 //!   `P_xy`, gain, prior, posterior, NIS, log-likelihood) for adaptive
 //!   schemes, without allocating.
@@ -36,7 +42,7 @@
 //! use nalgebra::{SMatrix, SVector};
 //! use ukf_core::{
 //!     mean_with_angles, residual_with_angles, sigma_count, FilterOptions, Manifold,
-//!     MeasurementModel, ProcessModel, Ukf,
+//!     MeasurementModel, ProcessModel, SigmaFilter, Ukf,
 //! };
 //!
 //! /// State [x, y, θ]; input [v, ω].
@@ -92,6 +98,7 @@ mod chol;
 #[cfg(feature = "dynamic")]
 pub mod dynamic;
 mod error;
+mod filter;
 mod math;
 mod model;
 mod record;
@@ -106,6 +113,7 @@ pub use chol::{
     psd_sqrt, symmetric_eigen, symmetrize,
 };
 pub use error::{Quantity, UkfError};
+pub use filter::{Sensor, SigmaFilter};
 pub use model::{
     AdditiveNoise, Manifold, MeasurementModel, NoisyMeasurementModel, NoisyProcessModel,
     ProcessModel, linear_mean, mean_with_angles, residual_with_angles, wrap_angle,

@@ -220,6 +220,39 @@ impl<const N: usize, const M: usize, const U: usize, T: MeasurementModel<N, M, U
     }
 }
 
+// A reference to a model is the model, so wrappers such as
+// `AdditiveNoise(&f)` work for unsized models too.
+impl<const D: usize, T: Manifold<D> + ?Sized> Manifold<D> for &T {
+    fn residual(&self, a: &SVector<f64, D>, b: &SVector<f64, D>) -> SVector<f64, D> {
+        (**self).residual(a, b)
+    }
+    fn add(&self, x: &SVector<f64, D>, dx: &SVector<f64, D>) -> SVector<f64, D> {
+        (**self).add(x, dx)
+    }
+    fn mean<const S: usize>(
+        &self,
+        points: &SMatrix<f64, D, S>,
+        weights: &SVector<f64, S>,
+        count: usize,
+    ) -> SVector<f64, D> {
+        (**self).mean(points, weights, count)
+    }
+}
+
+impl<const N: usize, const U: usize, T: ProcessModel<N, U> + ?Sized> ProcessModel<N, U> for &T {
+    fn transition(&self, x: &SVector<f64, N>, u: &SVector<f64, U>, dt: f64) -> SVector<f64, N> {
+        (**self).transition(x, u, dt)
+    }
+}
+
+impl<const N: usize, const M: usize, const U: usize, T: MeasurementModel<N, M, U> + ?Sized>
+    MeasurementModel<N, M, U> for &T
+{
+    fn measure(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, M> {
+        (**self).measure(x, u)
+    }
+}
+
 /// The linear weighted mean `Σ_{i<count} wᵢ pᵢ`.
 ///
 /// # Example

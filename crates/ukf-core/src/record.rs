@@ -2,9 +2,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{
-    CholeskyPolicy, Repair, cholesky, factor_repairing, llt_ln_det, llt_solve, symmetrize,
-};
+use crate::chol::{CholeskyPolicy, Repair, cholesky, factor_repairing, llt_ln_det, llt_solve};
 use crate::error::{Quantity, UkfError};
 use crate::model::Manifold;
 use crate::sigma::SigmaWeights;
@@ -143,8 +141,13 @@ pub(crate) fn nis_and_loglik<const M: usize>(
 ) -> (f64, f64) {
     let y = crate::chol::forward_substitute(l, nu);
     let nis = y.norm_squared();
-    let ll = -0.5 * (nis + (M as f64) * LN_2PI + llt_ln_det(l));
-    (nis, ll)
+    (nis, log_likelihood(nis, M, llt_ln_det(l)))
+}
+
+/// The Gaussian log-likelihood `−½(NIS + m ln 2π + ln det P_yy)` of an
+/// `m`-dimensional innovation: the one formula every filter reports.
+pub(crate) fn log_likelihood(nis: f64, m: usize, ln_det: f64) -> f64 {
+    -0.5 * (nis + (m as f64) * LN_2PI + ln_det)
 }
 
 /// Normalised estimation error squared `(x ⊖ truth)ᵀ P⁻¹ (x ⊖ truth)` given
@@ -179,11 +182,30 @@ pub(crate) fn check_finite<const D: usize>(
     v: &SVector<f64, D>,
     what: Quantity,
 ) -> Result<(), UkfError> {
-    if v.iter().all(|x| x.is_finite()) {
+    if all_finite(v.as_slice()) {
         Ok(())
     } else {
         Err(UkfError::NonFinite(what))
     }
+}
+
+/// Whether every value is finite: `Σ 0·xᵢ` is 0 unless some `xᵢ` is NaN or
+/// ±∞ (`0·∞` is NaN, and NaN propagates), one multiply-add per value on a
+/// contiguous slice, with no early exit to defeat vectorisation.
+#[inline]
+pub(crate) fn all_finite(v: &[f64]) -> bool {
+    // Four independent sums so the loop vectorises.
+    let mut acc = [0.0_f64; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for (a, x) in acc.iter_mut().zip(c) {
+            *a += x * 0.0;
+        }
+    }
+    for (a, x) in acc.iter_mut().zip(chunks.remainder()) {
+        *a += x * 0.0;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
 }
 
 /// Reject NaN/∞ and non-positive `dt`.
@@ -202,7 +224,7 @@ pub(crate) fn check_finite_mat<const R: usize, const C: usize>(
     m: &SMatrix<f64, R, C>,
     what: Quantity,
 ) -> Result<(), UkfError> {
-    if m.iter().all(|x| x.is_finite()) {
+    if all_finite(m.as_slice()) {
         Ok(())
     } else {
         Err(UkfError::NonFinite(what))
@@ -231,6 +253,12 @@ impl<const N: usize, const M: usize> Records<N, M> {
     }
     pub(crate) fn pending(&mut self) -> &mut StepRecord<N, M> {
         &mut self.slots[1 - self.cur]
+    }
+    /// The current record and the pending one, for an update that reads the
+    /// prediction's record while writing the next.
+    pub(crate) fn split(&mut self) -> (&StepRecord<N, M>, &mut StepRecord<N, M>) {
+        let [a, b] = &mut self.slots;
+        if self.cur == 0 { (a, b) } else { (b, a) }
     }
     /// Make the pending record current.
     pub(crate) fn commit(&mut self) -> &StepRecord<N, M> {
@@ -277,12 +305,13 @@ where
     let mut dx = SMatrix::<f64, N, S>::zeros();
     deviations(pts, x, w.count, space, &mut dx);
     let pxy = cross_covariance(&dx, &dy, w);
-    let mut pyy = symmetrize(&(spread + add_noise));
+    let mut pyy = spread + add_noise;
     let (ly, repair) = factor_repairing(&mut pyy, policy, Quantity::InnovationCovariance)?;
     let gain = llt_solve(&ly, &pxy.transpose()).transpose();
     let nu = zspace.residual(z, &ym);
     let xp = space.add(x, &(gain * nu));
-    let pp = symmetrize(&(p - gain * pyy * gain.transpose()));
+    // P⁺ = P⁻ − K P_yy Kᵀ = P⁻ − P_xy Kᵀ, symmetric by construction.
+    let pp = crate::transform::sym_update(p, &pxy, &gain);
     check_finite(&xp, Quantity::State)?;
     check_finite_mat(&pp, Quantity::StateCovariance)?;
     let zp = h_at(&xp);

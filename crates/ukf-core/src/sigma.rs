@@ -306,24 +306,19 @@ impl<const S: usize> SigmaWeights<S> {
         out: &mut SMatrix<f64, D, S>,
     ) {
         let n = self.dim.min(D);
-        match self.family {
-            SigmaFamily::MerweScaled { .. } | SigmaFamily::Julier { .. } => {
-                out.set_column(0, x);
-                for j in 0..n {
-                    let d = sqrt_cov.column(j) * self.gamma;
-                    out.set_column(1 + j, &space.add(x, &d));
-                    out.set_column(1 + n + j, &space.add(x, &(-d)));
+        // γ L once; `−(γ Lₖ)` is exactly `Lₖ · (−γ)`.
+        let scaled = sqrt_cov * self.gamma;
+        for i in 0..self.count.min(S) {
+            let dx = match self.family.offset(n, i) {
+                Offset::Centre => {
+                    out.set_column(i, x);
+                    continue;
                 }
-            }
-            SigmaFamily::SphericalCubature => {
-                for j in 0..n {
-                    let d = sqrt_cov.column(j) * self.gamma;
-                    out.set_column(j, &space.add(x, &d));
-                    out.set_column(n + j, &space.add(x, &(-d)));
+                Offset::Column { k, sign } => {
+                    let c = scaled.column(k);
+                    if sign > 0.0 { c.into_owned() } else { -c }
                 }
-            }
-            SigmaFamily::Simplex => {
-                for c in 0..=n {
+                Offset::Simplex { c } => {
                     let unit = SVector::<f64, D>::from_fn(|d, _| {
                         if d < n {
                             simplex_entry(n, d + 1, c)
@@ -331,10 +326,61 @@ impl<const S: usize> SigmaWeights<S> {
                             0.0
                         }
                     });
-                    let dx = sqrt_cov * unit * self.gamma;
-                    out.set_column(c, &space.add(x, &dx));
+                    sqrt_cov * unit * self.gamma
+                }
+            };
+            out.set_column(i, &space.add(x, &dx));
+        }
+    }
+}
+
+/// Where sigma point `i` sits relative to the mean, in units of `γ` and the
+/// columns of `√P`: the one placement rule the static and the dynamic filters
+/// share.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Offset {
+    /// The mean itself.
+    Centre,
+    /// `± γ Lₖ` (`sign` is ±1).
+    Column {
+        /// Column of the square root.
+        k: usize,
+        /// +1 or −1.
+        sign: f64,
+    },
+    /// `γ L I*_c`, column `c` of the unit simplex ([`simplex_entry`]).
+    Simplex {
+        /// Simplex column.
+        c: usize,
+    },
+}
+
+impl SigmaFamily {
+    /// The placement of point `i` (`< num_points(n)`) at dimension `n`.
+    pub(crate) fn offset(&self, n: usize, i: usize) -> Offset {
+        match self {
+            SigmaFamily::MerweScaled { .. } | SigmaFamily::Julier { .. } => match i {
+                0 => Offset::Centre,
+                i if i <= n => Offset::Column {
+                    k: i - 1,
+                    sign: 1.0,
+                },
+                i => Offset::Column {
+                    k: i - 1 - n,
+                    sign: -1.0,
+                },
+            },
+            SigmaFamily::SphericalCubature => {
+                if i < n {
+                    Offset::Column { k: i, sign: 1.0 }
+                } else {
+                    Offset::Column {
+                        k: i - n,
+                        sign: -1.0,
+                    }
                 }
             }
+            SigmaFamily::Simplex => Offset::Simplex { c: i },
         }
     }
 }

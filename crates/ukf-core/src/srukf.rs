@@ -3,17 +3,18 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{
-    Repair, back_substitute_transposed, check_psd, check_spd, chol_downdate, cholesky,
-    forward_substitute, psd_sqrt,
+    CholeskyPolicy, Repair, back_substitute_transposed, check_psd, check_spd, chol_downdate,
+    cholesky, forward_substitute, psd_sqrt, symmetrize,
 };
 use crate::error::{Quantity, UkfError};
+use crate::filter::{Base, Prior, Update, impl_sigma_filter};
 use crate::math;
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
-use crate::record::{
-    FilterOptions, Records, SigmaRedraw, StepRecord, check_dt, check_finite, nees,
-};
+use crate::record::{FilterOptions, Records, check_finite, check_finite_mat, nis_and_loglik};
 use crate::sigma::SigmaWeights;
-use crate::transform::{Euclidean, cross_covariance, deviations, map_points};
+use crate::transform::{
+    Euclidean, cross_covariance, deviations, map_points, measure_points, moments,
+};
 
 /// The square-root UKF: it propagates a lower-triangular `S` with
 /// `P = S Sᵀ` instead of `P`, so `P` stays symmetric positive semi-definite
@@ -36,7 +37,7 @@ use crate::transform::{Euclidean, cross_covariance, deviations, map_points};
 ///
 /// ```
 /// use nalgebra::{SMatrix, SVector};
-/// use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, SquareRootUkf};
+/// use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, SigmaFilter, SquareRootUkf};
 /// struct Walk;
 /// impl Manifold<1> for Walk {}
 /// impl ProcessModel<1, 1> for Walk {
@@ -67,18 +68,19 @@ pub struct SquareRootUkf<
     const S: usize,
     X = Euclidean,
 > {
-    space: X,
-    x: SVector<f64, N>,
-    s: SMatrix<f64, N, N>,
-    q: SMatrix<f64, N, N>,
-    q_sqrt: SMatrix<f64, N, N>,
-    r: SMatrix<f64, M, M>,
-    r_sqrt: SMatrix<f64, M, M>,
-    options: FilterOptions,
-    weights: SigmaWeights<S>,
-    propagated: SMatrix<f64, N, S>,
-    fresh: bool,
+    k: SquareRoot<N, M, S, X>,
     records: Records<N, M>,
+}
+
+/// Everything of the square-root filter but its records.
+#[derive(Clone, Debug)]
+pub(crate) struct SquareRoot<const N: usize, const M: usize, const S: usize, X> {
+    pub(crate) base: Base<N, S, X>,
+    s: SMatrix<f64, N, N>,
+    pub(crate) q: SMatrix<f64, N, N>,
+    q_sqrt: SMatrix<f64, N, N>,
+    pub(crate) r: SMatrix<f64, M, M>,
+    pub(crate) r_sqrt: SMatrix<f64, M, M>,
 }
 
 impl<const N: usize, const M: usize, const U: usize, const S: usize>
@@ -222,104 +224,84 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         r: SMatrix<f64, M, M>,
         options: FilterOptions,
     ) -> Result<Self, UkfError> {
-        check_finite(&x0, Quantity::State)?;
         let s = check_spd(&p0, Quantity::StateCovariance)?;
         check_psd(&q, Quantity::ProcessNoise)?;
         let q_sqrt = psd_sqrt(&q, Quantity::ProcessNoise)?;
         let r_sqrt = check_spd(&r, Quantity::MeasurementNoise)?;
-        options.cholesky.validate()?;
-        let weights = options.family.weights::<S>(N)?;
         Ok(Self {
-            space,
-            x: x0,
-            s,
-            q,
-            q_sqrt,
-            r,
-            r_sqrt,
-            options,
-            weights,
-            propagated: SMatrix::zeros(),
-            fresh: false,
+            k: SquareRoot {
+                base: Base::new(space, x0, options, N)?,
+                s,
+                q,
+                q_sqrt,
+                r,
+                r_sqrt,
+            },
             records: Records::new(x0, p0),
         })
     }
 
-    /// Current state mean.
-    pub fn state(&self) -> &SVector<f64, N> {
-        &self.x
-    }
     /// Lower-triangular square root `S` of the covariance.
     pub fn sqrt_covariance(&self) -> &SMatrix<f64, N, N> {
-        &self.s
+        &self.k.s
     }
-    /// The covariance `P = S Sᵀ`.
-    pub fn covariance(&self) -> SMatrix<f64, N, N> {
+}
+
+impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<N, M, S, X> {
+    pub(crate) fn cov(&self) -> SMatrix<f64, N, N> {
         self.s * self.s.transpose()
     }
-    /// Process noise `Q`.
-    pub fn process_noise(&self) -> &SMatrix<f64, N, N> {
-        &self.q
+    pub(crate) fn set_cov(&mut self, _p: SMatrix<f64, N, N>, l: SMatrix<f64, N, N>) {
+        self.s = l;
     }
-    /// Measurement noise `R`.
-    pub fn measurement_noise(&self) -> &SMatrix<f64, M, M> {
-        &self.r
-    }
-    /// The record of the most recent predict/update.
-    pub fn last_step(&self) -> &StepRecord<N, M> {
-        self.records.current()
-    }
-
-    /// Replace `Q`.
-    ///
-    /// # Errors
-    ///
-    /// Unless `q` is finite, symmetric and PSD.
-    pub fn set_process_noise(&mut self, q: SMatrix<f64, N, N>) -> Result<(), UkfError> {
+    pub(crate) fn set_q(&mut self, q: SMatrix<f64, N, N>) -> Result<(), UkfError> {
         check_psd(&q, Quantity::ProcessNoise)?;
-        let s = psd_sqrt(&q, Quantity::ProcessNoise)?;
+        self.q_sqrt = psd_sqrt(&q, Quantity::ProcessNoise)?;
         self.q = q;
-        self.q_sqrt = s;
         Ok(())
     }
-
-    /// Replace `R`.
-    ///
-    /// # Errors
-    ///
-    /// Unless `r` is finite, symmetric and positive definite.
-    pub fn set_measurement_noise(&mut self, r: SMatrix<f64, M, M>) -> Result<(), UkfError> {
-        let s = check_spd(&r, Quantity::MeasurementNoise)?;
-        self.r = r;
-        self.r_sqrt = s;
-        Ok(())
+    pub(crate) fn skip(&mut self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        self.base.fresh = false;
+        (self.base.x, self.cov())
     }
 
-    /// Rebuild a lower factor from a full covariance under the filter's
-    /// policy (used only when a downdate loses definiteness).
-    fn refactor(&self, p: &SMatrix<f64, N, N>) -> Result<(SMatrix<f64, N, N>, Repair), UkfError> {
-        let f = cholesky(p, self.options.cholesky, Quantity::SqrtCovariance)?;
-        Ok((f.l, f.repair))
+    /// A lower factor of `base + Σ Wᶜ d dᵀ` by QR and downdates, or, when a
+    /// downdate loses definiteness, the Cholesky of the full matrix under the
+    /// filter's policy (the policy `Fail` returns the error).
+    fn sqrt_or_repair<const D: usize>(
+        &self,
+        base: &SMatrix<f64, D, D>,
+        base_full: &SMatrix<f64, D, D>,
+        dev: &SMatrix<f64, D, S>,
+        what: Quantity,
+    ) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
+        let w = &self.base.weights;
+        match triangular_sqrt(base, dev, w, what) {
+            Ok(t) => Ok((t, Repair::None)),
+            Err(e) if self.base.options.cholesky == CholeskyPolicy::Fail => Err(e),
+            Err(_) => {
+                let f = cholesky(
+                    &(cross_covariance(dev, dev, w) + base_full),
+                    self.base.options.cholesky,
+                    what,
+                )?;
+                Ok((f.l, f.repair))
+            }
+        }
     }
 
     /// Prediction: sigma points straight from `S` (no Cholesky), propagated
-    /// through `f`, `S⁻` by QR + rank-1 update.
-    ///
-    /// # Errors
-    ///
-    /// NaN/∞ in `u`/`dt`, `dt ≤ 0`, non-finite `f`, or a failed downdate
-    /// (negative `W₀ᶜ`) that the policy does not repair.
-    pub fn predict<F: ProcessModel<N, U> + ?Sized>(
+    /// through `f`, `S⁻` by QR + rank-1 update; installed on success.
+    pub(crate) fn predict<const U: usize, F: ProcessModel<N, U> + ?Sized>(
         &mut self,
         f: &F,
         u: &SVector<f64, U>,
         dt: f64,
-    ) -> Result<&StepRecord<N, M>, UkfError> {
-        check_dt(dt)?;
-        check_finite(u, Quantity::Input)?;
-        let w = &self.weights;
+    ) -> Result<Prior<N>, UkfError> {
+        let b = &self.base;
+        let w = &b.weights;
         let mut pts = SMatrix::<f64, N, S>::zeros();
-        w.points(&self.x, &self.s, &self.space, &mut pts);
+        w.points(&b.x, &self.s, &b.space, &mut pts);
         let mut prop = SMatrix::<f64, N, S>::zeros();
         map_points(
             &pts,
@@ -328,220 +310,104 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
             Quantity::ProcessModelOutput,
             &mut prop,
         )?;
-        let xm = self.space.mean(&prop, &w.mean, w.count);
+        let xm = b.space.mean(&prop, &w.mean, w.count);
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         let mut dev = SMatrix::<f64, N, S>::zeros();
-        deviations(&prop, &xm, w.count, &self.space, &mut dev);
-        let (sm, repair) = match triangular_sqrt(&self.q_sqrt, &dev, w, Quantity::SqrtCovariance) {
-            Ok(t) => (t, Repair::None),
-            Err(e) => {
-                if self.options.cholesky == crate::CholeskyPolicy::Fail {
-                    return Err(e);
-                }
-                self.refactor(&(cross_covariance(&dev, &dev, w) + self.q))?
-            }
-        };
-        if sm.iter().any(|v| !v.is_finite()) {
-            return Err(UkfError::NonFinite(Quantity::SqrtCovariance));
-        }
-        let pm = sm * sm.transpose();
-        let rec = self.records.pending();
-        rec.prior_mean = xm;
-        rec.prior_cov = pm;
-        rec.posterior_mean = xm;
-        rec.posterior_cov = pm;
-        rec.process_noise = self.q;
-        rec.predict_repair = repair;
-        rec.update_repair = Repair::None;
-        rec.measured = false;
-        self.x = xm;
+        deviations(&prop, &xm, w.count, &b.space, &mut dev);
+        let (sm, repair) =
+            self.sqrt_or_repair(&self.q_sqrt, &self.q, &dev, Quantity::SqrtCovariance)?;
+        check_finite_mat(&sm, Quantity::SqrtCovariance)?;
+        self.base.install_prior(xm, &prop);
         self.s = sm;
-        if self.options.redraw == SigmaRedraw::Reuse {
-            self.propagated = prop;
-        }
-        self.fresh = true;
-        Ok(self.records.commit())
+        Ok((xm, self.cov(), self.q, repair))
     }
 
-    /// Measurement update with the filter's `R`.
-    ///
-    /// # Errors
-    ///
-    /// See [`update_with`](Self::update_with).
-    pub fn update<H: MeasurementModel<N, M, U> + ?Sized>(
+    /// Measurement update in square-root form for any sensor: `S_y` by QR
+    /// from `√R`, `K = (P_xy / S_yᵀ) / S_y`, `S⁺ = cholupdate(S⁻, K S_y, −1)`;
+    /// the record goes into `rec`, the posterior is installed on success.
+    pub(crate) fn correct<const U: usize, const K: usize, const M2: usize, H>(
         &mut self,
-        h: &H,
-        z: &SVector<f64, M>,
-        u: &SVector<f64, U>,
-    ) -> Result<&StepRecord<N, M>, UkfError> {
-        self.update_with(h, Some(z), u, None)
-    }
-
-    /// Measurement update in square-root form; `z = None` skips it, `r`
-    /// overrides `R` for this call.
-    ///
-    /// # Errors
-    ///
-    /// NaN/∞ in `z`, `u`, `r`; non-SPD `r`; non-finite `h`; a failed
-    /// downdate the policy does not repair. The filter is unchanged on error.
-    pub fn update_with<H: MeasurementModel<N, M, U> + ?Sized>(
-        &mut self,
-        h: &H,
-        z: Option<&SVector<f64, M>>,
-        u: &SVector<f64, U>,
-        r: Option<&SMatrix<f64, M, M>>,
-    ) -> Result<&StepRecord<N, M>, UkfError> {
-        check_finite(u, Quantity::Input)?;
-        let Some(z) = z else {
-            let p = self.covariance();
-            self.fresh = false;
-            return Ok(self.records.skip(self.x, p));
-        };
-        check_finite(z, Quantity::Measurement)?;
-        let (r, r_sqrt) = match r {
-            Some(r) => (*r, check_spd(r, Quantity::MeasurementNoise)?),
-            None => (self.r, self.r_sqrt),
-        };
-        let w = &self.weights;
+        mut up: Update<'_, N, K, U, M2, H>,
+    ) -> Result<(), UkfError>
+    where
+        H: MeasurementModel<N, K, U> + ?Sized,
+    {
+        let Update {
+            h, z, u, r, r_sqrt, ..
+        } = up;
+        let b = &self.base;
+        let w = &b.weights;
         let mut drawn = SMatrix::<f64, N, S>::zeros();
-        let pts = if self.fresh && self.options.redraw == SigmaRedraw::Reuse {
-            &self.propagated
+        let pts = if b.reuse() {
+            &b.propagated
         } else {
-            w.points(&self.x, &self.s, &self.space, &mut drawn);
+            w.points(&b.x, &self.s, &b.space, &mut drawn);
             &drawn
         };
-        let mut ys = SMatrix::<f64, M, S>::zeros();
-        map_points(
-            pts,
-            w.count,
-            |x| h.measure(x, u),
-            Quantity::MeasurementModelOutput,
-            &mut ys,
-        )?;
-        let ym = h.mean(&ys, &w.mean, w.count);
-        let mut dy = SMatrix::<f64, M, S>::zeros();
-        deviations(&ys, &ym, w.count, h, &mut dy);
+        let ys = measure_points(pts, w, h, u)?;
+        let mut dy = SMatrix::<f64, K, S>::zeros();
+        let (ym, spread) = moments(&ys, w, h, &mut dy);
         let mut dx = SMatrix::<f64, N, S>::zeros();
-        deviations(pts, &self.x, w.count, &self.space, &mut dx);
+        deviations(pts, &b.x, w.count, &b.space, &mut dx);
         let pxy = cross_covariance(&dx, &dy, w);
-        let mut repair = Repair::None;
-        let sy = match triangular_sqrt(&r_sqrt, &dy, w, Quantity::InnovationCovariance) {
-            Ok(t) => t,
-            Err(e) => {
-                if self.options.cholesky == crate::CholeskyPolicy::Fail {
-                    return Err(e);
-                }
-                let f = cholesky(
-                    &(cross_covariance(&dy, &dy, w) + r),
-                    self.options.cholesky,
-                    Quantity::InnovationCovariance,
-                )?;
-                repair = f.repair;
-                f.l
-            }
-        };
+        let (sy, mut repair) =
+            self.sqrt_or_repair(r_sqrt, r, &dy, Quantity::InnovationCovariance)?;
         // K = (P_xy / S_yᵀ) / S_y  <=>  S_y S_yᵀ Kᵀ = P_xyᵀ.
-        let kt = back_substitute_transposed(&sy, &forward_substitute(&sy, &pxy.transpose()));
-        let gain = kt.transpose();
+        let gain =
+            back_substitute_transposed(&sy, &forward_substitute(&sy, &pxy.transpose())).transpose();
         let nu = h.residual(z, &ym);
-        let xp = self.space.add(&self.x, &(gain * nu));
+        let xp = b.space.add(&b.x, &(gain * nu));
         check_finite(&xp, Quantity::State)?;
         let uk = gain * sy;
         let mut sp = self.s;
-        let mut ok = true;
-        for j in 0..M {
-            if !chol_downdate(&mut sp, &uk.column(j).into_owned()) {
-                ok = false;
-                break;
-            }
-        }
-        if !ok {
-            if self.options.cholesky == crate::CholeskyPolicy::Fail {
+        let downdated = (0..K).all(|j| chol_downdate(&mut sp, &uk.column(j).into_owned()));
+        if !downdated {
+            if b.options.cholesky == CholeskyPolicy::Fail {
                 return Err(UkfError::NotPositiveDefinite(Quantity::SqrtCovariance));
             }
-            let p = self.s * self.s.transpose() - uk * uk.transpose();
-            let (l, rep) = self.refactor(&crate::chol::symmetrize(&p))?;
-            sp = l;
-            repair = repair.or(rep);
+            let p = symmetrize(&(self.s * self.s.transpose() - uk * uk.transpose()));
+            let f = cholesky(&p, b.options.cholesky, Quantity::SqrtCovariance)?;
+            sp = f.l;
+            repair = repair.or(f.repair);
         }
-        if sp.iter().any(|v| !v.is_finite()) {
-            return Err(UkfError::NonFinite(Quantity::SqrtCovariance));
-        }
+        check_finite_mat(&sp, Quantity::SqrtCovariance)?;
         let zp = h.measure(&xp, u);
         check_finite(&zp, Quantity::MeasurementModelOutput)?;
-        let ny = forward_substitute(&sy, &nu);
-        let nis = ny.norm_squared();
-        let mut ln_det = 0.0;
-        for i in 0..M {
-            ln_det += 2.0 * math::ln(sy[(i, i)].abs());
-        }
-        let ll = -0.5 * (nis + (M as f64) * crate::record::LN_2PI + ln_det);
+        let (nis, ll) = nis_and_loglik(&nu, &sy);
         let pyy = sy * sy.transpose();
-        let prior_cov = self.s * self.s.transpose();
-        let process_noise = self.records.current().process_noise;
-        let predict_repair = self.records.current().predict_repair;
-        let rec = self.records.pending();
-        rec.process_noise = process_noise;
-        rec.predict_repair = predict_repair;
-        rec.prior_mean = self.x;
-        rec.prior_cov = prior_cov;
-        rec.posterior_mean = xp;
-        rec.posterior_cov = sp * sp.transpose();
-        rec.predicted_measurement = ym;
-        rec.innovation = nu;
-        rec.residual = h.residual(z, &zp);
-        rec.measurement_spread = pyy - r;
-        rec.innovation_cov = pyy;
-        rec.cross_cov = pxy;
-        rec.gain = gain;
-        rec.measurement_noise = r;
-        rec.nis = nis;
-        rec.log_likelihood = ll;
-        rec.measured = true;
-        rec.update_repair = repair;
-        self.x = xp;
+        let prior_cov = self.cov();
+        up.rec.prior_mean = b.x;
+        up.rec.prior_cov = prior_cov;
+        up.rec.posterior_mean = xp;
+        up.rec.posterior_cov = sp * sp.transpose();
+        up.rec.predicted_measurement = ym;
+        up.rec.innovation = nu;
+        up.rec.residual = h.residual(z, &zp);
+        up.rec.measurement_spread = spread;
+        up.rec.innovation_cov = pyy;
+        up.rec.cross_cov = pxy;
+        up.rec.gain = gain;
+        up.rec.nis = nis;
+        up.rec.log_likelihood = ll;
+        up.rec.measured = true;
+        up.rec.update_repair = Repair::None;
+        up.finish(*r, repair);
+        self.base.x = xp;
+        self.base.fresh = false;
         self.s = sp;
-        self.fresh = false;
-        Ok(self.records.commit())
+        Ok(())
     }
 
-    /// The sigma-point spread of `h` at the current estimate (`H P⁺ Hᵀ`
-    /// after an update); see [`Ukf::measurement_spread`](crate::Ukf::measurement_spread).
-    ///
-    /// # Errors
-    ///
-    /// NaN/∞ in `u`, a non-finite `h`.
-    pub fn measurement_spread<H: MeasurementModel<N, M, U> + ?Sized>(
-        &self,
-        h: &H,
-        u: &SVector<f64, U>,
-    ) -> Result<SMatrix<f64, M, M>, UkfError> {
-        check_finite(u, Quantity::Input)?;
-        let w = &self.weights;
+    /// Sigma points of the current `(x, S Sᵀ)`.
+    pub(crate) fn current_points(&self) -> Result<SMatrix<f64, N, S>, UkfError> {
+        let b = &self.base;
         let mut pts = SMatrix::<f64, N, S>::zeros();
-        w.points(&self.x, &self.s, &self.space, &mut pts);
-        let mut ys = SMatrix::<f64, M, S>::zeros();
-        map_points(
-            &pts,
-            w.count,
-            |x| h.measure(x, u),
-            Quantity::MeasurementModelOutput,
-            &mut ys,
-        )?;
-        let mut dy = SMatrix::<f64, M, S>::zeros();
-        Ok(crate::transform::moments(&ys, w, h, &mut dy).1)
-    }
-
-    /// NEES of the current estimate against `truth`.
-    ///
-    /// # Errors
-    ///
-    /// NaN/∞ in `truth`, or a singular `S`.
-    pub fn nees(&self, truth: &SVector<f64, N>) -> Result<f64, UkfError> {
-        check_finite(truth, Quantity::State)?;
-        nees(&self.space.residual(&self.x, truth), &self.covariance())
+        b.weights.points(&b.x, &self.s, &b.space, &mut pts);
+        Ok(pts)
     }
 }
+
+impl_sigma_filter!(SquareRootUkf<N, M, U, S, X>, additive, [const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold<N>]);
 
 #[cfg(test)]
 mod tests {

@@ -145,14 +145,51 @@ pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
     what: Quantity,
     out: &mut SMatrix<f64, E, S>,
 ) -> Result<(), UkfError> {
+    let count = count.min(S);
     for i in 0..count {
-        let y = g(&pts.column(i).into_owned());
-        if y.iter().any(|v| !v.is_finite()) {
-            return Err(UkfError::NonFinite(what));
-        }
-        out.set_column(i, &y);
+        out.set_column(i, &g(&pts.column(i).into_owned()));
     }
-    Ok(())
+    if crate::record::all_finite(&out.as_slice()[..E * count]) {
+        Ok(())
+    } else {
+        Err(UkfError::NonFinite(what))
+    }
+}
+
+/// `h(𝒳ᵢ, u)` of the first `w.count` points (checked finite).
+pub(crate) fn measure_points<const N: usize, const K: usize, const U: usize, const S: usize, H>(
+    pts: &SMatrix<f64, N, S>,
+    w: &SigmaWeights<S>,
+    h: &H,
+    u: &SVector<f64, U>,
+) -> Result<SMatrix<f64, K, S>, UkfError>
+where
+    H: crate::MeasurementModel<N, K, U> + ?Sized,
+{
+    let mut ys = SMatrix::<f64, K, S>::zeros();
+    map_points(
+        pts,
+        w.count,
+        |x| h.measure(x, u),
+        Quantity::MeasurementModelOutput,
+        &mut ys,
+    )?;
+    Ok(ys)
+}
+
+/// The sigma-point spread `Σ Wᶜ (h(𝒳ᵢ) ⊖ ȳ)(…)ᵀ` of `h` over `pts`.
+pub(crate) fn spread_of<const N: usize, const K: usize, const U: usize, const S: usize, H>(
+    pts: &SMatrix<f64, N, S>,
+    w: &SigmaWeights<S>,
+    h: &H,
+    u: &SVector<f64, U>,
+) -> Result<SMatrix<f64, K, K>, UkfError>
+where
+    H: crate::MeasurementModel<N, K, U> + ?Sized,
+{
+    let ys = measure_points(pts, w, h, u)?;
+    let mut dy = SMatrix::<f64, K, S>::zeros();
+    Ok(moments(&ys, w, h, &mut dy).1)
 }
 
 /// Deviations `𝒳ᵢ ⊖ x̄` of the first `count` columns, into `out`.
@@ -180,11 +217,12 @@ pub(crate) fn moments<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
 ) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
     let mean = space.mean(pts, &w.mean, w.count);
     deviations(pts, &mean, w.count, space, dev);
-    let cov = cross_covariance(dev, dev, w);
+    let cov = sym_covariance(dev, w);
     (mean, cov)
 }
 
-/// `Σ Wᵢᶜ aᵢ bᵢᵀ` over the first `count` columns.
+/// `Σ Wᵢᶜ aᵢ bᵢᵀ` over the first `count` columns: for every point, an
+/// axpy of `a`'s contiguous column into each column of the result.
 #[inline]
 pub(crate) fn cross_covariance<const D: usize, const E: usize, const S: usize>(
     a: &SMatrix<f64, D, S>,
@@ -192,10 +230,76 @@ pub(crate) fn cross_covariance<const D: usize, const E: usize, const S: usize>(
     w: &SigmaWeights<S>,
 ) -> SMatrix<f64, D, E> {
     let mut c = SMatrix::<f64, D, E>::zeros();
-    for i in 0..w.count {
-        c.ger(w.cov[i], &a.column(i), &b.column(i), 1.0);
+    let (av, bv, cv) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
+    for k in 0..w.count.min(S) {
+        let ak = &av[k * D..(k + 1) * D];
+        let bk = &bv[k * E..(k + 1) * E];
+        let wk = w.cov[k];
+        for (j, bj) in bk.iter().enumerate() {
+            let f = wk * bj;
+            for (ci, ai) in cv[j * D..(j + 1) * D].iter_mut().zip(ak) {
+                *ci += f * ai;
+            }
+        }
     }
     c
+}
+
+/// `Σ Wᵢᶜ dᵢ dᵢᵀ`: the lower triangle accumulated, the upper mirrored, so
+/// the result is exactly symmetric at half the work.
+#[inline]
+pub(crate) fn sym_covariance<const D: usize, const S: usize>(
+    d: &SMatrix<f64, D, S>,
+    w: &SigmaWeights<S>,
+) -> SMatrix<f64, D, D> {
+    let mut c = SMatrix::<f64, D, D>::zeros();
+    let (dv, cv) = (d.as_slice(), c.as_mut_slice());
+    for k in 0..w.count.min(S) {
+        let dk = &dv[k * D..(k + 1) * D];
+        let wk = w.cov[k];
+        for j in 0..D {
+            let f = wk * dk[j];
+            for (ci, di) in cv[j * D + j..(j + 1) * D].iter_mut().zip(&dk[j..]) {
+                *ci += f * di;
+            }
+        }
+    }
+    mirror_lower(&mut c);
+    c
+}
+
+/// `P − A Bᵀ` for a product known to be symmetric (`P_xy Kᵀ`): lower
+/// triangle computed, upper mirrored.
+#[inline]
+pub(crate) fn sym_update<const D: usize, const E: usize>(
+    p: &SMatrix<f64, D, D>,
+    a: &SMatrix<f64, D, E>,
+    b: &SMatrix<f64, D, E>,
+) -> SMatrix<f64, D, D> {
+    let mut c = *p;
+    let (av, bv, cv) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
+    for l in 0..E {
+        let al = &av[l * D..(l + 1) * D];
+        let bl = &bv[l * D..(l + 1) * D];
+        for j in 0..D {
+            let f = bl[j];
+            for (ci, ai) in cv[j * D + j..(j + 1) * D].iter_mut().zip(&al[j..]) {
+                *ci -= f * ai;
+            }
+        }
+    }
+    mirror_lower(&mut c);
+    c
+}
+
+/// Copy the strict lower triangle onto the upper.
+#[inline]
+fn mirror_lower<const D: usize>(c: &mut SMatrix<f64, D, D>) {
+    for j in 0..D {
+        for i in (j + 1)..D {
+            c[(j, i)] = c[(i, j)];
+        }
+    }
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@ mod common;
 use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
 use faer::Mat;
 use nalgebra::{DMatrix, DVector, SVector};
+use ukf_core::SigmaFilter;
 use ukf_core::dynamic::{
     DynAngles, DynManifold, DynMeasurementModel, DynProcessModel, DynUkf, StaticModel,
 };
@@ -247,4 +248,65 @@ fn bad_input_is_typed_and_atomic() {
         )
         .is_err()
     );
+}
+
+/// A pose sensor that fails (NaN) on its `fail_at`-th evaluation: after the
+/// sigma points, at the posterior mean, i.e. past the factorisation of P_yy.
+struct FailsLate {
+    calls: std::cell::Cell<usize>,
+    fail_at: usize,
+}
+impl DynManifold for FailsLate {}
+impl DynMeasurementModel for FailsLate {
+    fn measure(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        self.calls.set(self.calls.get() + 1);
+        DynPose.measure(x, u, out);
+        if self.calls.get() == self.fail_at {
+            out[0] = f64::NAN;
+        }
+    }
+}
+
+#[test]
+fn a_late_failure_leaves_filter_and_record_unchanged() {
+    let mut d = DynUkf::new(
+        DynAngles(&[2]),
+        x0(0.3).as_slice(),
+        to_faer(&p0()),
+        to_faer(&q()),
+        to_faer(&r()),
+        2,
+        FilterOptions::default(),
+    )
+    .unwrap();
+    let f = StaticModel::<_, 6, 3, 2>(Unicycle);
+    let u = [1.0, 0.3];
+    let z = [0.02, 0.01, 0.3];
+    d.predict(&f, &u, 0.02).unwrap();
+    d.update(&DynPose, &z, &u).unwrap();
+    d.predict(&f, &u, 0.02).unwrap();
+    let (x, p, rec) = (
+        d.state().to_vec(),
+        d.covariance().to_owned(),
+        d.last_step().clone(),
+    );
+    let h = FailsLate {
+        calls: std::cell::Cell::new(0),
+        fail_at: 14, // 13 sigma points, then the posterior mean
+    };
+    assert_eq!(
+        d.update(&h, &z, &u).unwrap_err(),
+        ukf_core::UkfError::NonFinite(ukf_core::Quantity::MeasurementModelOutput)
+    );
+    assert_eq!(
+        h.calls.get(),
+        14,
+        "the failure came after the factorisation"
+    );
+    assert_eq!(d.state(), &x[..]);
+    assert_eq!(d.covariance(), p.as_ref());
+    let after = d.last_step();
+    assert_eq!(after.measurement_spread, rec.measurement_spread);
+    assert_eq!(after.innovation, rec.innovation);
+    assert_eq!(after.measured, rec.measured);
 }

@@ -6,6 +6,7 @@ use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use ukf_core::SigmaFilter;
 use ukf_core::{
     AdditiveNoise, AugmentedUkf, FilterOptions, Manifold, MeasurementModel, ProcessModel,
     SigmaFamily, SigmaRedraw, SquareRootUkf, Ukf,
@@ -136,8 +137,8 @@ fn additive_ukf_equals_kalman_filter() {
             ukf.predict(&m, &u, 0.1).unwrap();
             ukf.update(&m, &z, &u).unwrap();
             kf.step(&m, &q, &r, &u, &z);
-            assert_relative_eq!(*ukf.state(), kf.x, epsilon = 1e-9);
-            assert_relative_eq!(*ukf.covariance(), kf.p, epsilon = 1e-9);
+            assert_relative_eq!(ukf.state(), kf.x, epsilon = 1e-9);
+            assert_relative_eq!(ukf.covariance(), kf.p, epsilon = 1e-9);
         }
     }
 }
@@ -162,11 +163,11 @@ fn augmented_ukf_equals_kalman_filter_with_and_without_redraw() {
                 p: p0,
             };
             for (u, z) in data(11) {
-                ukf.predict(&m, &u, 0.1).unwrap();
-                ukf.update(&m, &z, &u).unwrap();
+                ukf.predict_noisy(&m, &u, 0.1).unwrap();
+                ukf.update_noisy(&m, &z, &u).unwrap();
                 kf.step(&m.0, &q, &r, &u, &z);
-                assert_relative_eq!(*ukf.state(), kf.x, epsilon = 1e-9);
-                assert_relative_eq!(*ukf.covariance(), kf.p, epsilon = 1e-9);
+                assert_relative_eq!(ukf.state(), kf.x, epsilon = 1e-9);
+                assert_relative_eq!(ukf.covariance(), kf.p, epsilon = 1e-9);
             }
         }
     }
@@ -190,7 +191,7 @@ fn square_root_ukf_equals_kalman_filter() {
             ukf.predict(&m, &u, 0.1).unwrap();
             let rec = *ukf.update(&m, &z, &u).unwrap();
             kf.step(&m, &q, &r, &u, &z);
-            assert_relative_eq!(*ukf.state(), kf.x, epsilon = 1e-9);
+            assert_relative_eq!(ukf.state(), kf.x, epsilon = 1e-9);
             assert_relative_eq!(ukf.covariance(), kf.p, epsilon = 1e-9);
             assert_relative_eq!(rec.posterior_cov, kf.p, epsilon = 1e-9);
             // S stays lower triangular.
@@ -230,7 +231,7 @@ fn negative_centre_weight_square_root_still_matches() {
         ukf.update(&m, &z, &u).unwrap();
         kf.step(&m, &q, &r, &u, &z);
     }
-    assert_relative_eq!(*ukf.state(), kf.x, epsilon = 1e-9);
+    assert_relative_eq!(ukf.state(), kf.x, epsilon = 1e-9);
     assert_relative_eq!(ukf.covariance(), kf.p, epsilon = 1e-9);
 }
 
@@ -283,8 +284,108 @@ fn consistency_measures_match_closed_form() {
         epsilon = 1e-10
     );
     // NEES against a truth one standard deviation away along x0 is 1/P00.
-    let mut truth = *ukf.state();
+    let mut truth = ukf.state();
     truth[0] += 1.0;
     let pinv = ukf.covariance().try_inverse().unwrap();
     assert_relative_eq!(ukf.nees(&truth).unwrap(), pinv[(0, 0)], epsilon = 1e-10);
+}
+
+/// A second sensor: one scalar, `z_b = c x + v`, `v ~ N(0, 0.05)`.
+const K: usize = 1;
+#[derive(Clone, Copy)]
+struct Scalar {
+    c: SMatrix<f64, K, N>,
+}
+impl Manifold<K> for Scalar {}
+impl MeasurementModel<N, K, U> for Scalar {
+    fn measure(&self, x: &SVector<f64, N>, _u: &SVector<f64, U>) -> SVector<f64, K> {
+        self.c * x
+    }
+}
+
+/// The Kalman update of any linear sensor (Joseph form).
+fn kf_update<const D: usize>(
+    kf: &mut Kf,
+    h: &SMatrix<f64, D, N>,
+    offset: &SVector<f64, D>,
+    r: &SMatrix<f64, D, D>,
+    z: &SVector<f64, D>,
+) {
+    let s = h * kf.p * h.transpose() + r;
+    let k = kf.p * h.transpose() * s.try_inverse().unwrap();
+    kf.x += k * (z - h * kf.x - offset);
+    let i_kh = SMatrix::<f64, N, N>::identity() - k * h;
+    kf.p = i_kh * kf.p * i_kh.transpose() + k * r * k.transpose();
+}
+
+/// Odometry-like sensor A every step, sensor B every fifth step (and a
+/// missing A every seventh), through `SigmaFilter` only; the Kalman filter
+/// runs the same schedule.
+fn two_rates<F: SigmaFilter<N, M, U>>(mut f: F, what: &str) {
+    let m = model();
+    let (q, r, p0) = noises();
+    let b = Scalar {
+        c: SMatrix::<f64, K, N>::new(0.0, 1.0, 0.0, 0.5),
+    };
+    let rb = SMatrix::<f64, K, K>::new(0.05);
+    let mut sensor = ukf_core::Sensor::<N, K>::new(rb).unwrap();
+    let mut kf = Kf {
+        x: SVector::zeros(),
+        p: p0,
+    };
+    let mut fused = 0;
+    for (k, (u, z)) in data(23).into_iter().enumerate() {
+        f.predict(&m, &u, 0.1).unwrap();
+        kf.x = m.f * kf.x + m.b * u;
+        kf.p = m.f * kf.p * m.f.transpose() + q;
+        let za = (k % 7 != 3).then_some(z);
+        f.update_with(&m, za.as_ref(), &u, None).unwrap();
+        if let Some(za) = za {
+            kf_update(&mut kf, &m.h, &(m.d * u), &r, &za);
+        }
+        let zb = (k % 5 == 0).then(|| SVector::<f64, K>::new(z[0] - z[1]));
+        let rec = f.update_sensor(&mut sensor, &b, zb.as_ref(), &u).unwrap();
+        assert_eq!(rec.measured, zb.is_some());
+        if let Some(zb) = zb {
+            kf_update(&mut kf, &b.c, &SVector::zeros(), &rb, &zb);
+            fused += 1;
+        }
+        assert_relative_eq!(f.state(), kf.x, epsilon = 1e-9);
+        assert_relative_eq!(f.covariance(), kf.p, epsilon = 1e-9);
+    }
+    assert_eq!(fused, 40, "{what}");
+}
+
+#[test]
+fn two_sensors_at_different_rates_equal_the_kalman_filter_for_every_filter() {
+    let (q, r, p0) = noises();
+    let opts = FilterOptions::default();
+    two_rates(
+        Ukf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, opts).unwrap(),
+        "additive",
+    );
+    two_rates(
+        SquareRootUkf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, opts).unwrap(),
+        "square root",
+    );
+    two_rates(
+        AugmentedUkf::<N, M, U, N, M, 10, 21>::new(SVector::zeros(), p0, q, r, opts).unwrap(),
+        "augmented",
+    );
+    let faer = |m: &[f64], d: usize| faer::Mat::<f64>::from_fn(d, d, |i, j| m[i + d * j]);
+    let mut d = ukf_core::dynamic::DynUkf::new(
+        ukf_core::dynamic::DynEuclidean,
+        &[0.0; N],
+        faer(p0.as_slice(), N),
+        faer(q.as_slice(), N),
+        faer(r.as_slice(), M),
+        U,
+        opts,
+    )
+    .unwrap();
+    d.reserve_sensor(K);
+    two_rates(
+        ukf_core::dynamic::Fixed::<N, M, U, _>::new(d).unwrap(),
+        "dynamic",
+    );
 }

@@ -7,7 +7,17 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
 use nalgebra::SVector;
+use ukf_core::SigmaFilter;
 use ukf_core::{AdditiveNoise, AugmentedUkf, CholeskyPolicy, FilterOptions, SquareRootUkf, Ukf};
+
+/// The heading rate sensor of the multi-rate steps: `θ` itself.
+struct Heading;
+impl ukf_core::Manifold<1> for Heading {}
+impl ukf_core::MeasurementModel<6, 1, 2> for Heading {
+    fn measure(&self, x: &SVector<f64, 6>, _u: &SVector<f64, 2>) -> SVector<f64, 1> {
+        SVector::<f64, 1>::new(x[2])
+    }
+}
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
@@ -67,11 +77,36 @@ fn filter_steps_do_not_allocate() {
             add.update(&PoseSensor, &z, &u).unwrap();
             sr.predict(&Unicycle, &u, 0.02).unwrap();
             sr.update(&PoseSensor, &z, &u).unwrap();
-            aug.predict(&AdditiveNoise(Unicycle), &u, 0.02).unwrap();
-            aug.update(&AdditiveNoise(PoseSensor), &z, &u).unwrap();
+            aug.predict_noisy(&AdditiveNoise(Unicycle), &u, 0.02)
+                .unwrap();
+            aug.update_noisy(&AdditiveNoise(PoseSensor), &z, &u)
+                .unwrap();
         }
     });
     assert_eq!(n, 0, "filter steps allocated {n} times");
+    // Every filter through the trait, with a second sensor at its own rate
+    // and the posterior spread the residual-based schemes ask for.
+    let mut gyro = ukf_core::Sensor::<6, 1>::new(nalgebra::SMatrix::identity() * 1e-3).unwrap();
+    fn steps<F: SigmaFilter<6, 3, 2>>(
+        f: &mut F,
+        gyro: &mut ukf_core::Sensor<6, 1>,
+        u: &SVector<f64, 2>,
+        z: &SVector<f64, 3>,
+    ) {
+        for k in 0..50 {
+            f.predict(&Unicycle, u, 0.02).unwrap();
+            f.update(&PoseSensor, z, u).unwrap();
+            let w = (k % 3 == 0).then(|| SVector::<f64, 1>::new(0.3));
+            f.update_sensor(gyro, &Heading, w.as_ref(), u).unwrap();
+            f.measurement_spread(&PoseSensor, u).unwrap();
+        }
+    }
+    let n = count(|| {
+        steps(&mut add, &mut gyro, &u, &z);
+        steps(&mut sr, &mut gyro, &u, &z);
+        steps(&mut aug, &mut gyro, &u, &z);
+    });
+    assert_eq!(n, 0, "trait steps allocated {n} times");
     // The dynamic filter: everything is allocated in `new`; at n = 6 and
     // n = 60 the steps allocate nothing.
     {
@@ -110,6 +145,21 @@ fn filter_steps_do_not_allocate() {
             }
         });
         assert_eq!(n, 0, "dynamic n = 6 allocated {n} times");
+        // Through `Fixed` with the extra sensor reserved up front.
+        let mut d = DynUkf::new(
+            DynAngles(&[2]),
+            x0(0.3).as_slice(),
+            fm(&p0()),
+            fm(&q()),
+            faer::Mat::from_fn(3, 3, |i, j| r()[(i, j)]),
+            2,
+            opts,
+        )
+        .unwrap();
+        d.reserve_sensor(1);
+        let mut fixed = ukf_core::dynamic::Fixed::<6, 3, 2, _>::new(d).unwrap();
+        let n = count(|| steps(&mut fixed, &mut gyro, &u, &z));
+        assert_eq!(n, 0, "dynamic through Fixed allocated {n} times");
         // n = 60: a chain of integrators, the first 30 measured.
         struct Chain;
         impl DynProcessModel for Chain {

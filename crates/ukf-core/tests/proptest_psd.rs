@@ -3,6 +3,7 @@
 
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
+use ukf_core::SigmaFilter;
 use ukf_core::{
     AdditiveNoise, AugmentedUkf, FilterOptions, Manifold, MeasurementModel, ProcessModel,
     SigmaFamily, SquareRootUkf, Ukf,
@@ -99,13 +100,13 @@ proptest! {
             let z = SVector::<f64, M>::new(a, b);
             // Each step either succeeds with a PSD posterior or fails cleanly.
             if add.predict(&m, &u, 0.1).is_ok() && add.update(&m, &z, &u).is_ok() {
-                check_psd(add.covariance())?;
+                check_psd(&add.covariance())?;
             }
             if sr.predict(&m, &u, 0.1).is_ok() && sr.update(&m, &z, &u).is_ok() {
                 check_psd(&sr.covariance())?;
             }
-            if aug.predict(&AdditiveNoise(m), &u, 0.1).is_ok() && aug.update(&AdditiveNoise(m), &z, &u).is_ok() {
-                check_psd(aug.covariance())?;
+            if aug.predict_noisy(&AdditiveNoise(m), &u, 0.1).is_ok() && aug.update_noisy(&AdditiveNoise(m), &z, &u).is_ok() {
+                check_psd(&aug.covariance())?;
             }
             prop_assert!(add.state().iter().all(|v| v.is_finite()));
             prop_assert!(sr.state().iter().all(|v| v.is_finite()));

@@ -7,6 +7,7 @@ use approx::assert_relative_eq;
 use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
 use core::f64::consts::PI;
 use nalgebra::{SMatrix, SVector};
+use ukf_core::SigmaFilter;
 use ukf_core::{
     AdditiveNoise, AugmentedUkf, CholeskyPolicy, FilterOptions, Manifold, MeasurementModel,
     ProcessModel, Quantity, Repair, SigmaFamily, SquareRootUkf, Ukf, UkfError,
@@ -29,7 +30,7 @@ fn snapshot(
     SMatrix<f64, 6, 6>,
     ukf_core::StepRecord<6, 3>,
 ) {
-    (*f.state(), *f.covariance(), *f.last_step())
+    (f.state(), f.covariance(), *f.last_step())
 }
 
 #[test]
@@ -283,7 +284,7 @@ fn missing_measurement_keeps_the_prior() {
     let rec = *f.update_with(&PoseSensor, None, &u(), None).unwrap();
     assert!(!rec.measured);
     assert_eq!(rec.posterior_mean, prior.prior_mean);
-    assert_eq!(*f.covariance(), prior.prior_cov);
+    assert_eq!(f.covariance(), prior.prior_cov);
 }
 
 #[test]
@@ -300,7 +301,7 @@ fn per_call_r_is_used_once() {
         .unwrap();
     let rb = *b.update(&PoseSensor, &z, &u()).unwrap();
     assert_relative_eq!(ra.posterior_mean, rb.posterior_mean, epsilon = 1e-15);
-    assert_eq!(*a.measurement_noise(), r(), "per-call R must not persist");
+    assert_eq!(a.measurement_noise(), r(), "per-call R must not persist");
 }
 
 #[test]
@@ -339,8 +340,10 @@ fn heading_across_the_wrap_does_not_jump() {
         add.update(&PoseSensor, &z, &uu).unwrap();
         sr.predict(&Unicycle, &uu, dt).unwrap();
         sr.update(&PoseSensor, &z, &uu).unwrap();
-        aug.predict(&AdditiveNoise(Unicycle), &uu, dt).unwrap();
-        aug.update(&AdditiveNoise(PoseSensor), &z, &uu).unwrap();
+        aug.predict_noisy(&AdditiveNoise(Unicycle), &uu, dt)
+            .unwrap();
+        aug.update_noisy(&AdditiveNoise(PoseSensor), &z, &uu)
+            .unwrap();
         for (k, th) in [add.state()[2], sr.state()[2], aug.state()[2]]
             .into_iter()
             .enumerate()

@@ -1,4 +1,5 @@
-//! One closed-loop step and whole paper scenarios, without plotting.
+//! One closed-loop step and whole paper scenarios, without plotting; the
+//! paper's sensors (pose and velocity, m = 6) and a pose-only variant (m = 3).
 //!
 //! `cargo bench -p wmr-scenario --bench scenario`
 
@@ -16,6 +17,19 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(simulate(&line, kind, 0).unwrap().rows.len()))
         });
     }
+    // The same line with a pose-only sensor (m = 3 instead of 6).
+    let mut pose_only = line.clone();
+    pose_only.sensors.kind = wmr_scenario::SensorKind::Pose;
+    g.bench_function("paper_line_20s_aukf_m3", |b| {
+        b.iter(|| {
+            black_box(
+                simulate(&pose_only, FilterKind::Aukf, 0)
+                    .unwrap()
+                    .rows
+                    .len(),
+            )
+        })
+    });
     g.bench_function("paper_circle_40s_aukf", |b| {
         b.iter(|| black_box(simulate(&circle, FilterKind::Aukf, 0).unwrap().rows.len()))
     });

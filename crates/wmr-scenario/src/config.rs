@@ -1,7 +1,10 @@
 //! Scenario files (TOML) and their validation.
 
 use serde::{Deserialize, Serialize};
-use ukf_adaptive::{AdaptTarget, MatchSignal, Normalisation, QStructure};
+use ukf_adaptive::{
+    AdaptOptions, AdaptTarget, ForgettingFactor, MatchSignal, Normalisation, QStructure, SageHusa,
+};
+use ukf_core::{CholeskyPolicy, FilterOptions, SigmaFamily, SigmaRedraw};
 use unified_control::{
     ControllerConfig, DetectionPolicy, DiscreteBarrier, Gains, KanayamaGains, Law, SignConvention,
     ThetaRate, UnicycleReference,
@@ -49,9 +52,10 @@ pub enum SensorKind {
     PoseVelocity,
 }
 
-/// Sensor model: Gaussian noise with these standard deviations.
+/// Sensor model: Gaussian noise with these standard deviations. Omitted
+/// fields get [`Sensors::default`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Sensors {
     /// What is measured.
     pub kind: SensorKind,
@@ -61,123 +65,258 @@ pub struct Sensors {
     pub velocity_std: [f64; 3],
 }
 
-/// Controller settings (`unified-control`). A field that a scenario file
-/// omits gets the library's default ([`ControllerConfig::default`]).
+impl Default for Sensors {
+    /// Pose and velocity, std `[0.02 m, 0.02 m, 0.01 rad]` and
+    /// `[0.05 m/s, 0.05 m/s, 0.02 rad/s]` (ours: the paper gives none).
+    fn default() -> Self {
+        Self {
+            kind: SensorKind::PoseVelocity,
+            pose_std: [0.02, 0.02, 0.01],
+            velocity_std: [0.05, 0.05, 0.02],
+        }
+    }
+}
+
+/// The discrete barrier of a scenario: its γ, or `"none"`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(untagged)]
+pub enum BarrierSpec {
+    /// `barrier_gamma = 0.5`.
+    Gamma(f64),
+    /// `barrier_gamma = "none"`: no barrier.
+    Off(NoBarrier),
+}
+
+/// The word `"none"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoBarrier {
+    /// No barrier.
+    None,
+}
+
+impl BarrierSpec {
+    fn to_config(self) -> Option<DiscreteBarrier> {
+        match self {
+            BarrierSpec::Gamma(gamma) => Some(DiscreteBarrier { gamma }),
+            BarrierSpec::Off(NoBarrier::None) => None,
+        }
+    }
+    fn from_config(b: Option<DiscreteBarrier>) -> Self {
+        b.map_or(BarrierSpec::Off(NoBarrier::None), |b| {
+            BarrierSpec::Gamma(b.gamma)
+        })
+    }
+}
+
+/// Controller settings (`unified-control`). A field that a scenario file
+/// omits gets the library's default ([`ControllerConfig::default`], and
+/// [`DetectionPolicy::default`] for the reference governor).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ControllerSpec {
     /// The tracking law: `"feed_forward"` (the repaired default, R23),
     /// `"printed"` (eq 33) or `"kanayama"` (the baseline).
-    #[serde(default)]
     pub law: Law,
     /// k₁.
-    #[serde(default = "default_k1")]
     pub k1: f64,
     /// k₂.
-    #[serde(default = "default_k2")]
     pub k2: f64,
     /// The feed-forward law's bound on the feedback speed (m/s); `inf`
     /// for none.
-    #[serde(default = "default_feedback_limit")]
     pub feedback_limit: f64,
     /// Gains of the Kanayama baseline.
-    #[serde(default)]
     pub kanayama: KanayamaGains,
     /// Per-wheel limit ω_max (rad/s).
-    #[serde(default = "default_omega_max")]
     pub omega_max: f64,
     /// Saturation policy.
-    #[serde(default)]
     pub saturation: Saturation,
     /// Sign convention.
-    #[serde(default)]
     pub convention: SignConvention,
     /// θ̇_r estimator.
-    #[serde(default)]
     pub theta_rate: ThetaRate,
     /// Reference policy inside the detection region.
-    #[serde(default)]
     pub detection_policy: DetectionPolicy,
-    /// Discrete barrier γ; omit for none.
-    #[serde(default)]
-    pub barrier_gamma: Option<f64>,
+    /// Discrete barrier γ, or `"none"`.
+    pub barrier_gamma: BarrierSpec,
     /// Lyapunov step guard with a frozen reference.
-    #[serde(default = "yes")]
     pub lyapunov_guard: bool,
 }
 
-fn yes() -> bool {
-    true
+impl Default for ControllerSpec {
+    fn default() -> Self {
+        let c = ControllerConfig::default();
+        Self {
+            law: c.law,
+            k1: c.gains.k1,
+            k2: c.gains.k2,
+            feedback_limit: c.feedback_limit.unwrap_or(f64::INFINITY),
+            kanayama: c.kanayama,
+            omega_max: c.limits.left,
+            saturation: c.saturation,
+            convention: c.convention,
+            theta_rate: c.theta_rate,
+            detection_policy: DetectionPolicy::default(),
+            barrier_gamma: BarrierSpec::from_config(c.barrier),
+            lyapunov_guard: c.lyapunov_guard,
+        }
+    }
 }
 
-fn default_k1() -> f64 {
-    ControllerConfig::default().gains.k1
-}
-
-fn default_k2() -> f64 {
-    ControllerConfig::default().gains.k2
-}
-
-fn default_feedback_limit() -> f64 {
-    ControllerConfig::default()
-        .feedback_limit
-        .unwrap_or(f64::INFINITY)
-}
-
-fn default_omega_max() -> f64 {
-    ControllerConfig::default().limits.left
-}
-
-/// Settings of the adaptive schemes.
+/// Settings of the adaptive schemes. Omitted fields get the library's
+/// defaults ([`AdaptOptions::default`], the schemes' constants) and the
+/// paper's window L̄ = 100.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct AdaptiveSpec {
     /// Window L̄ of the matching schemes (the paper: 100).
     pub window: usize,
     /// Signal E of eq 20.
-    #[serde(default)]
     pub signal: MatchSignal,
     /// Sum or mean in eq 20.
-    #[serde(default)]
     pub normalisation: Normalisation,
     /// Adapt Q, R or both.
-    #[serde(default)]
     pub target: AdaptTarget,
     /// Part of Q that is adapted.
-    #[serde(default)]
     pub q_structure: QStructure,
     /// Eigenvalue floor of Q.
     pub q_floor: f64,
+    /// Eigenvalue ceiling of Q.
+    pub q_ceiling: f64,
     /// Eigenvalue floor of R.
     pub r_floor: f64,
+    /// Eigenvalue ceiling of R.
+    pub r_ceiling: f64,
     /// Forgetting factor α of the forgetting-factor scheme.
-    #[serde(default = "default_alpha")]
     pub forgetting: f64,
     /// Fading factor b of Sage–Husa.
-    #[serde(default = "default_alpha")]
     pub fading: f64,
 }
 
-fn default_alpha() -> f64 {
-    0.99
+impl Default for AdaptiveSpec {
+    fn default() -> Self {
+        let o = AdaptOptions::default();
+        Self {
+            window: 100,
+            signal: MatchSignal::default(),
+            normalisation: Normalisation::default(),
+            target: o.target,
+            q_structure: o.q_structure,
+            q_floor: o.q_bounds.floor,
+            q_ceiling: o.q_bounds.ceiling,
+            r_floor: o.r_bounds.floor,
+            r_ceiling: o.r_bounds.ceiling,
+            forgetting: ForgettingFactor::<1, 1>::DEFAULT_FACTOR,
+            fading: SageHusa::<1, 1>::DEFAULT_FACTOR,
+        }
+    }
 }
 
-/// Estimator settings (`ukf-core`, `ukf-adaptive`).
+/// Which `ukf-core` filter estimates the joint pose/slip state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FilterForm {
+    /// [`ukf_core::Ukf`], additive noise (eq 15). The default.
+    #[default]
+    Additive,
+    /// [`ukf_core::SquareRootUkf`].
+    SquareRoot,
+    /// [`ukf_core::AugmentedUkf`], noise in the sigma points (eq 13).
+    Augmented,
+    /// `ukf_core::dynamic::DynUkf` (faer, run-time sizes) through
+    /// `dynamic::Fixed`.
+    Dynamic,
+}
+
+impl FilterForm {
+    /// Every form.
+    pub const ALL: [FilterForm; 4] = [
+        FilterForm::Additive,
+        FilterForm::SquareRoot,
+        FilterForm::Augmented,
+        FilterForm::Dynamic,
+    ];
+    /// The name used in scenario files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            FilterForm::Additive => "additive",
+            FilterForm::SquareRoot => "square_root",
+            FilterForm::Augmented => "augmented",
+            FilterForm::Dynamic => "dynamic",
+        }
+    }
+    /// Parse a name.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Invalid`] naming `estimator.filter`.
+    pub fn parse(s: &str) -> Result<Self, ScenarioError> {
+        Self::ALL.into_iter().find(|f| f.name() == s).ok_or_else(|| {
+            invalid(
+                "estimator.filter",
+                format!("unknown filter form `{s}`; one of: additive, square_root, augmented, dynamic"),
+            )
+        })
+    }
+}
+
+/// Estimator settings (`ukf-core`, `ukf-adaptive`). Omitted fields get
+/// [`EstimatorSpec::default`] (the filter options from
+/// [`FilterOptions::default`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct EstimatorSpec {
+    /// Which filter.
+    pub filter: FilterForm,
+    /// Sigma-point family (the paper: α = 1, β = 2, κ = 0).
+    pub sigma: SigmaFamily,
+    /// Whether the update redraws its sigma points.
+    pub redraw: SigmaRedraw,
+    /// What a failed Cholesky does.
+    pub cholesky: CholeskyPolicy,
     /// Diagonal of P₀ on `[x, y, θ, i_R, i_L, δ]`.
     pub p0: [f64; 6],
     /// Diagonal of Q on `[x, y, θ, i_R, i_L, δ]` (the UKF's fixed Q and the
     /// adaptive schemes' nominal one).
     pub q: [f64; 6],
     /// The filter's R is `r_scale² ×` the true sensor covariance.
-    #[serde(default = "one")]
     pub r_scale: f64,
     /// Initial slip estimate (the paper: zero).
     pub initial_slip: SlipParams,
     /// Adaptive-scheme settings.
     pub adaptive: AdaptiveSpec,
+}
+
+impl Default for EstimatorSpec {
+    /// The additive UKF with [`FilterOptions::default`] (the paper's sigma
+    /// points), P₀ = diag(1e-4 × 3, 1e-2 × 3), Q = diag(2e-6 × 3, 1e-4 × 3)
+    /// (ours: the paper gives neither), R equal to the sensors' covariance,
+    /// zero initial slip.
+    fn default() -> Self {
+        let o = FilterOptions::default();
+        Self {
+            filter: FilterForm::default(),
+            sigma: o.family,
+            redraw: o.redraw,
+            cholesky: o.cholesky,
+            p0: [1e-4, 1e-4, 1e-4, 1e-2, 1e-2, 1e-2],
+            q: [2e-6, 2e-6, 2e-6, 1e-4, 1e-4, 1e-4],
+            r_scale: 1.0,
+            initial_slip: SlipParams::NONE,
+            adaptive: AdaptiveSpec::default(),
+        }
+    }
+}
+
+impl EstimatorSpec {
+    /// The `ukf-core` options these settings name.
+    pub fn filter_options(&self) -> FilterOptions {
+        FilterOptions {
+            family: self.sigma,
+            redraw: self.redraw,
+            cholesky: self.cholesky,
+        }
+    }
 }
 
 /// Settings of the metrics.
@@ -211,12 +350,14 @@ pub struct Scenario {
     pub description: String,
     /// Simulated time (s).
     pub duration: f64,
-    /// Sampling period T_s (s).
+    /// Sampling period T_s (s); omitted: the controller library's.
+    #[serde(default = "default_ts")]
     pub ts: f64,
     /// Plant integrator (the paper: Euler).
     #[serde(default)]
     pub integrator: Integrator,
-    /// Robot geometry.
+    /// Robot geometry; omitted: the paper's ([`Robot::PAPER`]).
+    #[serde(default = "paper_robot")]
     pub robot: Robot,
     /// Each wheel's actuator (the plant's; the controller does not know
     /// it). Omitted: ideal.
@@ -232,14 +373,25 @@ pub struct Scenario {
     /// True slip over time.
     pub slip: SlipProfile,
     /// Sensors.
+    #[serde(default)]
     pub sensors: Sensors,
     /// Controller.
+    #[serde(default)]
     pub controller: ControllerSpec,
     /// Estimator.
+    #[serde(default)]
     pub estimator: EstimatorSpec,
     /// Metrics.
     #[serde(default)]
     pub metrics: MetricsSpec,
+}
+
+fn default_ts() -> f64 {
+    ControllerConfig::default().ts
+}
+
+fn paper_robot() -> Robot {
+    Robot::PAPER
 }
 
 /// The paper's straight-line study (section 5.1 (1)), as shipped in
@@ -355,7 +507,7 @@ impl Scenario {
             ts: self.ts,
             convention: c.convention,
             theta_rate: c.theta_rate,
-            barrier: c.barrier_gamma.map(|gamma| DiscreteBarrier { gamma }),
+            barrier: c.barrier_gamma.to_config(),
             lyapunov_guard: c.lyapunov_guard,
             ..ControllerConfig::default()
         }
@@ -493,6 +645,21 @@ impl Scenario {
         if !pos(a.r_floor) {
             return Err(invalid("estimator.adaptive.r_floor", "must be > 0"));
         }
+        for (f, floor, ceiling) in [
+            ("estimator.adaptive.q_ceiling", a.q_floor, a.q_ceiling),
+            ("estimator.adaptive.r_ceiling", a.r_floor, a.r_ceiling),
+        ] {
+            if !(ceiling.is_finite() && ceiling > floor) {
+                return Err(invalid(f, "must be finite and above the floor"));
+            }
+        }
+        e.filter_options()
+            .cholesky
+            .validate()
+            .map_err(|err| invalid("estimator.cholesky", err.to_string()))?;
+        e.sigma
+            .weights::<13>(6)
+            .map_err(|err| invalid("estimator.sigma", err.to_string()))?;
         if !(self.metrics.settle_fraction > 0.0 && self.metrics.settle_abs > 0.0) {
             return Err(invalid("metrics", "settling bands must be > 0"));
         }

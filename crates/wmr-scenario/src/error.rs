@@ -35,7 +35,7 @@ pub enum ScenarioError {
         /// Simulated time (s).
         time: f64,
         /// What failed.
-        cause: String,
+        cause: StepFailure,
     },
     /// A figure could not be drawn.
     Plot(String),
@@ -73,4 +73,47 @@ impl fmt::Display for ScenarioError {
     }
 }
 
-impl std::error::Error for ScenarioError {}
+impl std::error::Error for ScenarioError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ScenarioError::Simulation { cause, .. } => Some(cause),
+            _ => None,
+        }
+    }
+}
+
+/// What failed in one closed-loop step, with the library's own error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum StepFailure {
+    /// The filter's prediction.
+    Predict(ukf_core::UkfError),
+    /// The filter's measurement update.
+    Update(ukf_core::UkfError),
+    /// The posterior spread an adaptive scheme needs.
+    PosteriorSpread(ukf_core::UkfError),
+    /// The noise adaptation.
+    Adaptation(ukf_adaptive::AdaptError),
+    /// The controller (other than a predicted collision, which is counted).
+    Controller(unified_control::ControlError),
+    /// The wheel actuator.
+    Actuator(wmr_slip::SlipError),
+    /// The plant's integration.
+    Plant(wmr_slip::SlipError),
+}
+
+impl fmt::Display for StepFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StepFailure::Predict(e) => write!(f, "UKF predict: {e}"),
+            StepFailure::Update(e) => write!(f, "UKF update: {e}"),
+            StepFailure::PosteriorSpread(e) => write!(f, "posterior spread: {e}"),
+            StepFailure::Adaptation(e) => write!(f, "adaptation: {e}"),
+            StepFailure::Controller(e) => write!(f, "controller: {e}"),
+            StepFailure::Actuator(e) => write!(f, "actuator: {e}"),
+            StepFailure::Plant(e) => write!(f, "plant: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for StepFailure {}

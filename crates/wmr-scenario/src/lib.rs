@@ -41,10 +41,10 @@ pub mod plots;
 mod sim;
 
 pub use config::{
-    AdaptiveSpec, BUILTINS, ControllerSpec, EstimatorSpec, MetricsSpec, ObstacleSpec, PAPER_CIRCLE,
-    PAPER_LINE, Scenario, SensorKind, Sensors,
+    AdaptiveSpec, BUILTINS, BarrierSpec, ControllerSpec, EstimatorSpec, FilterForm, MetricsSpec,
+    NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE, Scenario, SensorKind, Sensors,
 };
-pub use error::ScenarioError;
+pub use error::{ScenarioError, StepFailure};
 pub use mc::{MetricFn, MonteCarlo, SUMMARISED, monte_carlo};
 pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
 pub use sim::{FilterKind, LogRow, MAX_WINDOW, RunLog, simulate};

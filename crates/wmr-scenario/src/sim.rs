@@ -11,7 +11,8 @@ use ukf_adaptive::{
     AdaptOptions, Bounds, CovarianceMatching, ForgettingFactor, InnovationMatching, NoiseAdapter,
     ResidualMatching, SageHusa,
 };
-use ukf_core::{FilterOptions, MeasurementModel, Ukf};
+use ukf_core::dynamic::{Fixed, StaticModel};
+use ukf_core::{AugmentedUkf, MeasurementModel, SigmaFilter, SquareRootUkf, Ukf, UkfError};
 use unified_control::{ReferenceGovernor, UnifiedController};
 use wmr_slip::filter::{
     PoseSensor, PoseVelocitySensor, SlipProcess, SlipStateSpace, VelocitySensor, idx, join_state,
@@ -19,8 +20,8 @@ use wmr_slip::filter::{
 };
 use wmr_slip::{Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate};
 
-use crate::config::{Scenario, SensorKind};
-use crate::error::ScenarioError;
+use crate::config::{FilterForm, Scenario, SensorKind};
+use crate::error::{ScenarioError, StepFailure};
 
 /// The largest adaptive window the runner supports (the window's const
 /// capacity).
@@ -212,12 +213,13 @@ trait Estimator: Send {
         m: &Measurement,
         u_prev: &SVector<f64, 2>,
         truth: (&Pose, &SlipParams),
-    ) -> Result<Estimate, String>;
+    ) -> Result<Estimate, StepFailure>;
 }
 
-/// A UKF (optionally adaptive) on the joint state with measurement size M.
-struct FilterEstimator<const M: usize, H> {
-    ukf: Ukf<6, M, 2, 13, SlipStateSpace>,
+/// Any `ukf-core` filter (optionally adaptive) on the joint state with
+/// measurement size M.
+struct FilterEstimator<F, const M: usize, H> {
+    filter: F,
     process: SlipProcess,
     h: H,
     pick: fn(&Measurement) -> SVector<f64, M>,
@@ -226,48 +228,45 @@ struct FilterEstimator<const M: usize, H> {
     blind: bool,
 }
 
-impl<const M: usize, H: MeasurementModel<6, M, 2> + Send> Estimator for FilterEstimator<M, H> {
+impl<F, const M: usize, H> Estimator for FilterEstimator<F, M, H>
+where
+    F: SigmaFilter<6, M, 2> + Send,
+    H: MeasurementModel<6, M, 2> + Send,
+{
     fn step(
         &mut self,
         k: usize,
         m: &Measurement,
         u_prev: &SVector<f64, 2>,
         _truth: (&Pose, &SlipParams),
-    ) -> Result<Estimate, String> {
+    ) -> Result<Estimate, StepFailure> {
         if k > 0 {
-            self.ukf
+            self.filter
                 .predict(&self.process, u_prev, self.ts)
-                .map_err(|e| format!("UKF predict: {e}"))?;
+                .map_err(StepFailure::Predict)?;
         }
         let z = (self.pick)(m);
         let nis = self
-            .ukf
+            .filter
             .update(&self.h, &z, u_prev)
-            .map_err(|e| format!("UKF update: {e}"))?
+            .map_err(StepFailure::Update)?
             .nis;
         if let Some(a) = self.adapter.as_mut() {
             let spread = if a.needs_posterior_spread() {
                 Some(
-                    self.ukf
+                    self.filter
                         .measurement_spread(&self.h, u_prev)
-                        .map_err(|e| format!("posterior spread: {e}"))?,
+                        .map_err(StepFailure::PosteriorSpread)?,
                 )
             } else {
                 None
             };
-            ukf_adaptive::adapt_step(&mut self.ukf, a.as_mut(), spread.as_ref())
-                .map_err(|e| format!("adaptation: {e}"))?;
+            ukf_adaptive::adapt_step(&mut self.filter, a.as_mut(), spread.as_ref())
+                .map_err(StepFailure::Adaptation)?;
         }
-        let (pose, slip) = split_state(self.ukf.state());
-        let p = self.ukf.covariance();
-        let var = [
-            p[(0, 0)],
-            p[(1, 1)],
-            p[(2, 2)],
-            p[(3, 3)],
-            p[(4, 4)],
-            p[(5, 5)],
-        ];
+        let (pose, slip) = split_state(&self.filter.state());
+        let p = self.filter.covariance();
+        let var = core::array::from_fn(|i| p[(i, i)]);
         Ok(Estimate {
             pose,
             slip: if self.blind { SlipParams::NONE } else { slip },
@@ -287,7 +286,7 @@ impl Estimator for OracleEstimator {
         _m: &Measurement,
         _u: &SVector<f64, 2>,
         truth: (&Pose, &SlipParams),
-    ) -> Result<Estimate, String> {
+    ) -> Result<Estimate, StepFailure> {
         Ok(Estimate {
             pose: *truth.0,
             slip: *truth.1,
@@ -311,14 +310,13 @@ fn adapter<const M: usize>(
     let opts = AdaptOptions {
         target: a.target,
         q_structure: a.q_structure,
-        warmup: None,
         q_bounds: Bounds {
             floor: a.q_floor,
-            ceiling: 1e3,
+            ceiling: a.q_ceiling,
         },
         r_bounds: Bounds {
             floor: a.r_floor,
-            ceiling: 1e3,
+            ceiling: a.r_ceiling,
         },
         ..AdaptOptions::default()
     };
@@ -349,43 +347,138 @@ fn adapter<const M: usize>(
     })
 }
 
-fn filter_estimator<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static>(
+/// The initial state and the noise of a scenario's filter with sensor
+/// standard deviations `r_std`.
+struct Init<const M: usize> {
+    x0: SVector<f64, 6>,
+    p0: SMatrix<f64, 6, 6>,
+    q: SMatrix<f64, 6, 6>,
+    r: SMatrix<f64, M, M>,
+}
+
+fn init<const M: usize>(sc: &Scenario, r_std: &[f64]) -> Init<M> {
+    let e = &sc.estimator;
+    let rv: Vec<f64> = r_std.iter().map(|s| (s * e.r_scale).powi(2)).collect();
+    Init {
+        x0: join_state(&sc.initial, &e.initial_slip),
+        p0: diag::<6>(&e.p0),
+        q: diag::<6>(&e.q),
+        r: diag::<M>(&rv),
+    }
+}
+
+fn bad_estimator(err: UkfError) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: "estimator".into(),
+        problem: err.to_string(),
+    }
+}
+
+/// The augmented filter of measurement size `M` (`NA = 12 + M` augmented
+/// dimensions, `S = 2 NA + 1` points).
+fn augmented<const M: usize, const NA: usize, const S: usize>(
+    i: &Init<M>,
+    sc: &Scenario,
+) -> Result<AugmentedUkf<6, M, 2, 6, M, NA, S, SlipStateSpace>, ScenarioError> {
+    AugmentedUkf::with_space(
+        SlipStateSpace,
+        i.x0,
+        i.p0,
+        i.q,
+        i.r,
+        sc.estimator.filter_options(),
+    )
+    .map_err(bad_estimator)
+}
+
+/// The dynamic filter through `Fixed`, with the slip state's hooks.
+type DynSlip<const M: usize> = Fixed<6, M, 2, StaticModel<SlipStateSpace, 6, 6, 2>>;
+
+fn dynamic<const M: usize>(i: &Init<M>, sc: &Scenario) -> Result<DynSlip<M>, ScenarioError> {
+    Fixed::from_static(
+        StaticModel(SlipStateSpace),
+        i.x0,
+        i.p0,
+        i.q,
+        i.r,
+        sc.estimator.filter_options(),
+    )
+    .map_err(bad_estimator)
+}
+
+/// The scenario's filter form for measurement size `M` (the augmented form
+/// has `NA = 12 + M` dimensions and `S = 2 NA + 1` points), boxed with its
+/// adapter.
+fn filter_estimator<const M: usize, const NA: usize, const S: usize, H>(
     kind: FilterKind,
     sc: &Scenario,
     h: H,
     r_std: &[f64],
     pick: fn(&Measurement) -> SVector<f64, M>,
-) -> Result<Box<dyn Estimator>, ScenarioError> {
-    let e = &sc.estimator;
-    let x0 = join_state(&sc.initial, &e.initial_slip);
-    let p0 = diag::<6>(&e.p0);
-    let q = diag::<6>(&e.q);
-    let rv: Vec<f64> = r_std.iter().map(|s| (s * e.r_scale).powi(2)).collect();
-    let r = diag::<M>(&rv);
-    let ukf = Ukf::<6, M, 2, 13, SlipStateSpace>::with_space(
-        SlipStateSpace,
-        x0,
-        p0,
-        q,
-        r,
-        FilterOptions::default(),
-    )
-    .map_err(|err| ScenarioError::Invalid {
-        field: "estimator".into(),
-        problem: err.to_string(),
-    })?;
+) -> Result<Box<dyn Estimator>, ScenarioError>
+where
+    H: MeasurementModel<6, M, 2> + Send + 'static,
+{
+    let i = init::<M>(sc, r_std);
+    let opts = sc.estimator.filter_options();
+    let (x, p, q, r, sp) = (i.x0, i.p0, i.q, i.r, SlipStateSpace);
+    match sc.estimator.filter {
+        FilterForm::Additive => {
+            let f = Ukf::<6, M, 2, 13, _>::with_space(sp, x, p, q, r, opts);
+            boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
+        }
+        FilterForm::SquareRoot => {
+            let f = SquareRootUkf::<6, M, 2, 13, _>::with_space(sp, x, p, q, r, opts);
+            boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
+        }
+        FilterForm::Augmented => boxed(kind, sc, &i, h, pick, augmented::<M, NA, S>(&i, sc)?),
+        FilterForm::Dynamic => boxed(kind, sc, &i, h, pick, dynamic::<M>(&i, sc)?),
+    }
+}
+
+fn boxed<F, const M: usize, H>(
+    kind: FilterKind,
+    sc: &Scenario,
+    i: &Init<M>,
+    h: H,
+    pick: fn(&Measurement) -> SVector<f64, M>,
+    filter: F,
+) -> Result<Box<dyn Estimator>, ScenarioError>
+where
+    F: SigmaFilter<6, M, 2> + Send + 'static,
+    H: MeasurementModel<6, M, 2> + Send + 'static,
+{
     Ok(Box::new(FilterEstimator {
-        ukf,
+        filter,
         process: SlipProcess {
             robot: sc.robot,
             integrator: sc.integrator,
         },
         h,
         pick,
-        adapter: adapter::<M>(kind, sc, q, r)?,
+        adapter: adapter::<M>(kind, sc, i.q, i.r)?,
         ts: sc.ts,
         blind: kind == FilterKind::SlipBlind,
     }))
+}
+
+fn pose_of(m: &Measurement) -> SVector<f64, 3> {
+    SVector::<f64, 3>::from(m.pose)
+}
+
+fn velocity_of(m: &Measurement) -> SVector<f64, 3> {
+    SVector::<f64, 3>::from(m.velocity)
+}
+
+fn both_of(m: &Measurement) -> SVector<f64, 6> {
+    SVector::<f64, 6>::from([
+        m.pose[0],
+        m.pose[1],
+        m.pose[2],
+        m.velocity[0],
+        m.velocity[1],
+        m.velocity[2],
+    ])
 }
 
 fn make_estimator(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn Estimator>, ScenarioError> {
@@ -393,35 +486,18 @@ fn make_estimator(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn Estimator>,
         return Ok(Box::new(OracleEstimator));
     }
     let s = &sc.sensors;
+    let velocity = VelocitySensor { robot: sc.robot };
+    let both = PoseVelocitySensor { robot: sc.robot };
     match s.kind {
-        SensorKind::Pose => filter_estimator::<3, _>(kind, sc, PoseSensor, &s.pose_std, |m| {
-            SVector::<f64, 3>::from(m.pose)
-        }),
-        SensorKind::Velocity => filter_estimator::<3, _>(
-            kind,
-            sc,
-            VelocitySensor { robot: sc.robot },
-            &s.velocity_std,
-            |m| SVector::<f64, 3>::from(m.velocity),
-        ),
+        SensorKind::Pose => {
+            filter_estimator::<3, 15, 31, _>(kind, sc, PoseSensor, &s.pose_std, pose_of)
+        }
+        SensorKind::Velocity => {
+            filter_estimator::<3, 15, 31, _>(kind, sc, velocity, &s.velocity_std, velocity_of)
+        }
         SensorKind::PoseVelocity => {
             let std: Vec<f64> = s.pose_std.iter().chain(&s.velocity_std).copied().collect();
-            filter_estimator::<6, _>(
-                kind,
-                sc,
-                PoseVelocitySensor { robot: sc.robot },
-                &std,
-                |m| {
-                    SVector::<f64, 6>::from([
-                        m.pose[0],
-                        m.pose[1],
-                        m.pose[2],
-                        m.velocity[0],
-                        m.velocity[1],
-                        m.velocity[2],
-                    ])
-                },
-            )
+            filter_estimator::<6, 18, 37, _>(kind, sc, both, &std, both_of)
         }
     }
 }
@@ -468,7 +544,7 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
     let mut u_prev = WheelSpeeds::default();
     let mut slip_prev = sc.slip.nominal(0.0);
     let mut estimate_collisions = 0;
-    let fail = |step: usize, cause: String| ScenarioError::Simulation {
+    let fail = |step: usize, cause: StepFailure| ScenarioError::Simulation {
         step,
         time: step as f64 * sc.ts,
         cause,
@@ -510,14 +586,14 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
                 estimate_collisions += 1;
                 (WheelSpeeds::default(), None)
             }
-            Err(e) => return Err(fail(k, format!("controller: {e}"))),
+            Err(e) => return Err(fail(k, StepFailure::Controller(e))),
         };
         // The wheels follow the command through the actuator; what they do
         // is what the encoders report to the filter (u_prev).
         let wheels = sc
             .actuator
             .step(&u_prev, &command, sc.ts)
-            .map_err(|e| fail(k, format!("actuator: {e}")))?;
+            .map_err(|e| fail(k, StepFailure::Actuator(e)))?;
         let theta_r = out.map_or(truth.theta, |o| o.theta_r);
         let region = field.region(truth.x, truth.y);
         let d_ro = obstacles
@@ -577,7 +653,7 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
         truth = sc
             .integrator
             .step(&truth, &slip, &body, sc.ts)
-            .map_err(|e| fail(k, format!("plant: {e}")))?;
+            .map_err(|e| fail(k, StepFailure::Plant(e)))?;
         truth.theta = wmr_slip::wrap_angle(truth.theta);
         u_prev = wheels;
         slip_prev = slip;

@@ -170,7 +170,7 @@ fn failed_output_leaves_nothing_behind() {
         Err(ScenarioError::Simulation {
             step: 3,
             time: 0.06,
-            cause: "boom".into(),
+            cause: wmr_scenario::StepFailure::Plant(wmr_slip::SlipError::NonFinite("pose")),
         })
     });
     assert!(r.is_err());
@@ -209,7 +209,16 @@ fn a_failing_run_reports_step_and_time() {
         Err(ScenarioError::Simulation { step, time, cause }) => {
             assert!(step < sc.steps());
             assert_relative_eq!(time, step as f64 * sc.ts);
-            assert!(!cause.is_empty());
+            assert!(
+                matches!(
+                    cause,
+                    wmr_scenario::StepFailure::Predict(ukf_core::UkfError::NotPositiveDefinite(_))
+                        | wmr_scenario::StepFailure::Update(
+                            ukf_core::UkfError::NotPositiveDefinite(_)
+                        )
+                ),
+                "{cause}"
+            );
         }
         other => panic!(
             "expected a simulation error, got {:?}",
@@ -339,4 +348,77 @@ fn the_plant_follows_the_command_through_the_actuator() {
     }
     // The lag is visible: the wheel lags its first command.
     assert!(log.rows[0].omega_l.abs() < log.rows[0].cmd_omega_l.abs());
+}
+
+/// Every default lives in the libraries: a scenario file that leaves out
+/// every defaulted field parses to the built-in scenario that spells them
+/// out, and the pieces agree with the libraries' own defaults.
+#[test]
+fn a_minimal_scenario_file_parses_to_the_builtin() {
+    let minimal = Scenario::from_toml(include_str!("minimal-paper-line.toml")).unwrap();
+    assert_eq!(minimal, Scenario::builtin("paper-line").unwrap());
+    // The defaults come from the libraries, not from copies.
+    let c = unified_control::ControllerConfig::default();
+    let d = wmr_scenario::ControllerSpec::default();
+    assert_eq!(d.barrier_gamma, wmr_scenario::BarrierSpec::Gamma(0.5));
+    assert_eq!(
+        (d.k1, d.k2, d.omega_max, d.law),
+        (c.gains.k1, c.gains.k2, c.limits.left, c.law)
+    );
+    let o = ukf_adaptive::AdaptOptions::default();
+    let a = wmr_scenario::AdaptiveSpec::default();
+    assert_eq!(a.target, ukf_adaptive::AdaptTarget::R);
+    assert_eq!(
+        (a.target, a.r_ceiling, a.q_ceiling),
+        (o.target, o.r_bounds.ceiling, o.q_bounds.ceiling)
+    );
+    let e = wmr_scenario::EstimatorSpec::default();
+    assert_eq!(e.filter_options(), ukf_core::FilterOptions::default());
+    assert_eq!(e.filter, wmr_scenario::FilterForm::Additive);
+    // An explicit "none" turns the barrier off.
+    let off = wmr_scenario::PAPER_LINE.replace("barrier_gamma = 0.5", "barrier_gamma = \"none\"");
+    let s = Scenario::from_toml(&off).unwrap();
+    assert_eq!(s.controller_config().barrier, None);
+}
+
+/// Every filter form runs the paper's line from a scenario file, and on
+/// this well-conditioned problem they agree with the additive UKF.
+#[test]
+fn every_filter_form_runs_from_the_scenario_file() {
+    let base = Metrics::of(
+        &Scenario::builtin("paper-line").unwrap(),
+        &simulate(
+            &Scenario::builtin("paper-line").unwrap(),
+            FilterKind::Aukf,
+            3,
+        )
+        .unwrap(),
+    );
+    for form in ["square_root", "augmented", "dynamic"] {
+        let text = wmr_scenario::PAPER_LINE.replace(
+            "[estimator]",
+            &format!("[estimator]\nfilter = \"{form}\"\nsigma = {{ merwe_scaled = {{ alpha = 1.0, beta = 2.0, kappa = 0.0 }} }}\ncholesky = \"fail\""),
+        );
+        let sc = Scenario::from_toml(&text).unwrap();
+        assert_eq!(sc.estimator.filter.name(), form);
+        let m = Metrics::of(&sc, &simulate(&sc, FilterKind::Aukf, 3).unwrap());
+        assert!(!m.collided, "{form}");
+        let (a, b) = (m.tracking_rmse_outside, base.tracking_rmse_outside);
+        assert!(
+            (a - b).abs() < 0.05 * b,
+            "{form}: tracking RMSE {a} vs additive {b}"
+        );
+        let (a, b) = (m.i_l.vs_nominal.rmse, base.i_l.vs_nominal.rmse);
+        assert!(
+            (a - b).abs() < 0.1 * b,
+            "{form}: i_L RMSE {a} vs additive {b}"
+        );
+    }
+    // A bad sigma family names the field.
+    let bad = wmr_scenario::PAPER_LINE.replace(
+        "[estimator]",
+        "[estimator]\nsigma = { merwe_scaled = { alpha = -1.0, beta = 2.0, kappa = 0.0 } }",
+    );
+    let e = Scenario::from_toml(&bad).unwrap_err().to_string();
+    assert!(e.contains("estimator.sigma"), "{e}");
 }

@@ -1,18 +1,22 @@
 //! `wmr`: run the closed-loop scenarios of Cui et al. from the command line.
 //!
 //! ```text
-//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--no-plots] [--law L]
-//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE] [--law L]
+//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--no-plots] [OVERRIDES]
+//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE] [OVERRIDES]
+//!   OVERRIDES: [--law L] [--form additive|square_root|augmented|dynamic]
+//!              [--sigma paper|julier|simplex|cubature] [--cholesky fail|jitter|nearest_spd]
 //! wmr scenarios
 //! ```
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use wmr_scenario::output::{build_dir_atomically, log_csv, write_atomic};
-use wmr_scenario::{BUILTINS, FilterKind, Metrics, Scenario, ScenarioError, monte_carlo, simulate};
+use wmr_scenario::{
+    BUILTINS, FilterForm, FilterKind, Metrics, Scenario, ScenarioError, monte_carlo, simulate,
+};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -44,9 +48,8 @@ enum Command {
         /// Skip the SVG/PNG plots.
         #[arg(long)]
         no_plots: bool,
-        /// Override the scenario's tracking law: printed, feed_forward or kanayama.
-        #[arg(long)]
-        law: Option<String>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Monte Carlo over seeds: prints a summary table.
     Mc {
@@ -67,9 +70,8 @@ enum Command {
         /// Also write every run's metrics as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// Override the scenario's tracking law: printed, feed_forward or kanayama.
-        #[arg(long)]
-        law: Option<String>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -82,24 +84,69 @@ fn io_err(path: &std::path::Path, e: impl std::fmt::Display) -> ScenarioError {
     }
 }
 
-/// Load a scenario and apply a `--law` override.
-fn load(scenario: &str, law: Option<&str>) -> Result<Scenario, ScenarioError> {
+/// Settings that override the scenario file's.
+#[derive(Args, Debug, Default)]
+struct Overrides {
+    /// Tracking law: printed, feed_forward or kanayama.
+    #[arg(long)]
+    law: Option<String>,
+    /// Filter form: additive, square_root, augmented or dynamic.
+    #[arg(long)]
+    form: Option<String>,
+    /// Sigma points: paper (α = 1, β = 2, κ = 0), julier (n + κ = 3),
+    /// simplex or cubature.
+    #[arg(long)]
+    sigma: Option<String>,
+    /// Cholesky failure policy: fail, jitter or nearest_spd.
+    #[arg(long)]
+    cholesky: Option<String>,
+}
+
+fn unknown(flag: &str, value: &str, expected: &str) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: flag.into(),
+        problem: format!("unknown value `{value}` (expected {expected})"),
+    }
+}
+
+/// Load a scenario, apply the overrides and validate the result.
+fn load(scenario: &str, o: &Overrides) -> Result<Scenario, ScenarioError> {
     let mut sc = Scenario::load(scenario)?;
-    if let Some(name) = law {
+    if let Some(name) = &o.form {
+        sc.estimator.filter = FilterForm::parse(name)?;
+    }
+    if let Some(name) = &o.sigma {
+        sc.estimator.sigma = match name.as_str() {
+            "paper" => ukf_core::SigmaFamily::PAPER,
+            "julier" => ukf_core::SigmaFamily::Julier { kappa: -3.0 },
+            "simplex" => ukf_core::SigmaFamily::Simplex,
+            "cubature" => ukf_core::SigmaFamily::SphericalCubature,
+            other => {
+                return Err(unknown(
+                    "--sigma",
+                    other,
+                    "paper, julier, simplex or cubature",
+                ));
+            }
+        };
+    }
+    if let Some(name) = &o.cholesky {
+        sc.estimator.cholesky = match name.as_str() {
+            "fail" => ukf_core::CholeskyPolicy::Fail,
+            "jitter" => ukf_core::CholeskyPolicy::JITTER,
+            "nearest_spd" => ukf_core::CholeskyPolicy::NEAREST_SPD,
+            other => return Err(unknown("--cholesky", other, "fail, jitter or nearest_spd")),
+        };
+    }
+    if let Some(name) = o.law.as_deref() {
         sc.controller.law = match name {
             "printed" => unified_control::Law::Printed,
             "feed_forward" | "feed-forward" => unified_control::Law::FeedForward,
             "kanayama" => unified_control::Law::Kanayama,
-            other => {
-                return Err(ScenarioError::Invalid {
-                    field: "--law".into(),
-                    problem: format!(
-                        "unknown law `{other}` (expected printed, feed_forward or kanayama)"
-                    ),
-                });
-            }
+            other => return Err(unknown("--law", other, "printed, feed_forward or kanayama")),
         };
     }
+    sc.validate()?;
     Ok(sc)
 }
 
@@ -109,9 +156,9 @@ fn run(
     seed: u64,
     out: Option<PathBuf>,
     no_plots: bool,
-    law: Option<&str>,
+    overrides: &Overrides,
 ) -> Result<(), ScenarioError> {
-    let sc = load(scenario, law)?;
+    let sc = load(scenario, overrides)?;
     let kind = FilterKind::parse(filter)?;
     let out =
         out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-{seed}", sc.name, kind.name())));
@@ -137,9 +184,10 @@ fn run(
         Ok(())
     })?;
     println!(
-        "{} with {} (seed {seed}): min d_ro {:.3} m, collided {}, last-2-s error {:.4} m, mean |Δω| {:.3} rad/s per step, saturated {:.1} %, i_L/i_R/δ mean |err| {:.4}/{:.4}/{:.4}; wrote {}",
+        "{} with {} ({} filter, seed {seed}): min d_ro {:.3} m, collided {}, last-2-s error {:.4} m, mean |Δω| {:.3} rad/s per step, saturated {:.1} %, i_L/i_R/δ mean |err| {:.4}/{:.4}/{:.4}; wrote {}",
         sc.name,
         kind.name(),
+        sc.estimator.filter.name(),
         metrics.min_distance,
         metrics.collided,
         metrics.tracking_error_last_2s,
@@ -160,7 +208,7 @@ fn mc(
     first: u64,
     threads: usize,
     json: Option<PathBuf>,
-    law: Option<&str>,
+    overrides: &Overrides,
 ) -> Result<(), ScenarioError> {
     if runs == 0 {
         return Err(ScenarioError::Invalid {
@@ -168,7 +216,7 @@ fn mc(
             problem: "must be at least 1".into(),
         });
     }
-    let sc = load(scenario, law)?;
+    let sc = load(scenario, overrides)?;
     let kind = FilterKind::parse(filter)?;
     let bar = ProgressBar::new(runs as u64);
     bar.set_style(
@@ -215,8 +263,8 @@ fn main() -> ExitCode {
             seed,
             out,
             no_plots,
-            law,
-        } => run(&scenario, &filter, seed, out, no_plots, law.as_deref()),
+            overrides,
+        } => run(&scenario, &filter, seed, out, no_plots, &overrides),
         Command::Mc {
             scenario,
             runs,
@@ -224,15 +272,9 @@ fn main() -> ExitCode {
             first_seed,
             threads,
             json,
-            law,
+            overrides,
         } => mc(
-            &scenario,
-            runs,
-            &filter,
-            first_seed,
-            threads,
-            json,
-            law.as_deref(),
+            &scenario, runs, &filter, first_seed, threads, json, &overrides,
         ),
         Command::Scenarios => {
             for (name, text) in BUILTINS {

@@ -10,6 +10,7 @@ use ukf_adaptive::{
     AdaptOptions, CovarianceMatching, ForgettingFactor, InnovationMatching, NoiseAdapter,
     Observation, ResidualMatching, SageHusa, adapt_filter,
 };
+use ukf_core::SigmaFilter;
 use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, Ukf};
 
 pub const N: usize = 2;

@@ -81,3 +81,42 @@ pub fn r() -> SMatrix<f64, 3, 3> {
 pub fn x0(theta: f64) -> SVector<f64, 6> {
     SVector::<f64, 6>::new(0.0, 0.0, theta, 1.0, 1.0, 0.0)
 }
+
+/// The paper's slip kinematics (eqs 5 and 9, explicit Euler) on the joint
+/// state `[x, y, θ, i_R, i_L, δ]` with wheel speeds `[ω_L, ω_R]` as input,
+/// written out here because `wmr-slip` depends on this crate; the workspace
+/// test `tests/paper_model.rs` checks it against `wmr_slip::filter::SlipProcess`.
+#[derive(Clone, Copy, Debug)]
+pub struct PaperSlip {
+    /// Wheel radius (m).
+    pub r: f64,
+    /// Wheel base (m).
+    pub b: f64,
+}
+
+impl PaperSlip {
+    /// The paper's robot: r = 0.125 m, b = 0.5 m.
+    pub const PAPER: PaperSlip = PaperSlip { r: 0.125, b: 0.5 };
+}
+
+impl ProcessModel<6, 2> for PaperSlip {
+    fn transition(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>, dt: f64) -> SVector<f64, 6> {
+        let (i_r, i_l, delta) = (x[3], x[4], x[5]);
+        let vl = self.r * (1.0 - i_l) * u[0];
+        let vr = self.r * (1.0 - i_r) * u[1];
+        let v = 0.5 * (vl + vr);
+        let omega = (vr - vl) / self.b;
+        let (s, c) = (libm::sin(x[2]), libm::cos(x[2]));
+        let mut y = *x;
+        y[0] = x[0] + dt * (v * (c + delta * s));
+        y[1] = x[1] + dt * (v * (s - delta * c));
+        y[2] = ukf_core::wrap_angle(x[2] + dt * omega);
+        y
+    }
+}
+
+/// The paper-model filter's initial state: at the origin heading π/4, no
+/// slip estimate.
+pub fn paper_x0() -> SVector<f64, 6> {
+    SVector::<f64, 6>::new(0.0, 0.0, core::f64::consts::FRAC_PI_4, 0.0, 0.0, 0.0)
+}
