@@ -2,7 +2,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{CholeskyPolicy, Repair, cholesky, factor_repairing, llt_ln_det, llt_solve};
+use crate::chol::{
+    CholeskyPolicy, Repair, cholesky, factor_repairing, llt_ln_det, llt_solve, symmetrize,
+};
 use crate::error::{Quantity, UkfError};
 use crate::model::Manifold;
 use crate::sigma::SigmaWeights;
@@ -58,7 +60,8 @@ pub struct StepRecord<const N: usize, const M: usize> {
     pub prior_cov: SMatrix<f64, N, N>,
     /// Posterior mean `x⁺` (eq 18).
     pub posterior_mean: SVector<f64, N>,
-    /// Posterior covariance `P⁺ = P⁻ − K P_yy Kᵀ` (eq 18), symmetrized.
+    /// Posterior covariance `P⁺ = P⁻ − K P_yy Kᵀ` (eq 18), computed as
+    /// `P⁻ − P_xy Kᵀ` on the lower triangle and mirrored: exactly symmetric.
     pub posterior_cov: SMatrix<f64, N, N>,
     /// Predicted measurement `ŷ⁻ = Σ Wᵐ 𝒴ᵢ`.
     pub predicted_measurement: SVector<f64, M>,
@@ -305,7 +308,8 @@ where
     let mut dx = SMatrix::<f64, N, S>::zeros();
     deviations(pts, x, w.count, space, &mut dx);
     let pxy = cross_covariance(&dx, &dy, w);
-    let mut pyy = spread + add_noise;
+    // The spread is exactly symmetric; R is symmetric to 1e-9 (validated).
+    let mut pyy = symmetrize(&(spread + add_noise));
     let (ly, repair) = factor_repairing(&mut pyy, policy, Quantity::InnovationCovariance)?;
     let gain = llt_solve(&ly, &pxy.transpose()).transpose();
     let nu = zspace.residual(z, &ym);
