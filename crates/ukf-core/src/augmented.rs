@@ -2,7 +2,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{Repair, check_psd, check_spd, lower_factor, psd_sqrt, symmetrize};
+use crate::chol::{Repair, check_spd, lower_factor, psd_with_sqrt, symmetrize};
 use crate::error::{Quantity, UkfError};
 use crate::filter::{
     Base, Prior, Update, additive_update, check_predict, check_update, commit_prior,
@@ -180,9 +180,8 @@ impl<
             });
         }
         check_spd(&p0, Quantity::StateCovariance)?;
-        check_psd(&q, Quantity::ProcessNoise)?;
+        let (q, q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
         let r_sqrt = check_spd(&r, Quantity::MeasurementNoise)?;
-        let q_sqrt = psd_sqrt(&q, Quantity::ProcessNoise)?;
         Ok(Self {
             k: Augment {
                 base: Base::new(space, x0, options, NA)?,
@@ -308,9 +307,7 @@ where
         self.p = symmetrize(&p);
     }
     pub(crate) fn set_q(&mut self, q: SMatrix<f64, W, W>) -> Result<(), UkfError> {
-        check_psd(&q, Quantity::ProcessNoise)?;
-        self.q_sqrt = psd_sqrt(&q, Quantity::ProcessNoise)?;
-        self.q = q;
+        (self.q, self.q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
         Ok(())
     }
     pub(crate) fn skip(&mut self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {

@@ -400,20 +400,7 @@ pub(crate) fn llt_solve<const D: usize, const C: usize>(
 /// `ln det(L Lᵀ) = 2 Σ ln Lᵢᵢ`.
 #[inline]
 pub(crate) fn llt_ln_det<const D: usize>(l: &SMatrix<f64, D, D>) -> f64 {
-    // One logarithm of the product when it is a normal number; the sum of
-    // logarithms only when the product under- or overflows.
-    let mut prod = 1.0;
-    for i in 0..D {
-        prod *= l[(i, i)];
-    }
-    if prod.is_normal() {
-        return 2.0 * math::ln(prod);
-    }
-    let mut s = 0.0;
-    for i in 0..D {
-        s += math::ln(l[(i, i)]);
-    }
-    2.0 * s
+    crate::record::ln_det_of(l, D)
 }
 
 /// `(A + Aᵀ) / 2`.
@@ -597,6 +584,16 @@ pub(crate) fn check_psd<const D: usize>(
     plain_cholesky(&m)
         .map(|_| ())
         .ok_or(UkfError::NotPositiveDefinite(what))
+}
+
+/// A validated PSD noise covariance and its square root (for the filters
+/// that draw noise points or propagate factors).
+pub(crate) fn psd_with_sqrt<const D: usize>(
+    q: SMatrix<f64, D, D>,
+    what: Quantity,
+) -> Result<(SMatrix<f64, D, D>, SMatrix<f64, D, D>), UkfError> {
+    check_psd(&q, what)?;
+    Ok((q, psd_sqrt(&q, what)?))
 }
 
 /// Check that `a` is finite, symmetric and positive definite.

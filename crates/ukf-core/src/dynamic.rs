@@ -18,7 +18,7 @@ use crate::chol::{CholeskyPolicy, PolicyMatrix, Repair, apply_policy};
 use crate::error::{Quantity, UkfError};
 use crate::filter::{Sensor, SigmaFilter};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
-use crate::record::{FilterOptions, Records, SigmaRedraw, StepRecord, log_likelihood};
+use crate::record::{FilterOptions, Records, SigmaRedraw, StepRecord};
 use crate::sigma::{Offset, SigmaFamily};
 
 /// A process model on slices: write `f(x, u, dt)` into `out`.
@@ -333,7 +333,6 @@ struct Channel {
     zp: Vec<f64>,
     xp: Vec<f64>,
     dx: Vec<f64>,
-    rhs: Mat<f64>,
     eig: Eigen,
     record: DynStepRecord,
 }
@@ -355,7 +354,6 @@ impl Channel {
             zp: vec![0.0; m],
             xp: vec![0.0; n],
             dx: vec![0.0; n],
-            rhs: Mat::zeros(m, 1),
             eig: Eigen::new(m),
             record: DynStepRecord::new(n, m),
         };
@@ -733,17 +731,7 @@ impl<X: DynManifold> DynState<X> {
         // P⁺ = P⁻ − P_xy Kᵀ.
         c.pp.copy_from(self.p.as_ref());
         lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.kt.as_ref(), -1.0);
-        // NIS via L_y⁻¹ ν.
-        for a in 0..m {
-            c.rhs[(a, 0)] = c.nu[a];
-        }
-        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-            c.ly.as_ref(),
-            c.rhs.as_mut(),
-            Par::Seq,
-        );
-        let nis: f64 = (0..m).map(|a| c.rhs[(a, 0)] * c.rhs[(a, 0)]).sum();
-        let ln_det: f64 = (0..m).map(|a| 2.0 * crate::math::ln(c.ly[(a, a)])).sum();
+        let (nis, ll) = crate::record::nis_and_loglik_of(&c.ly, &c.nu, &mut c.zp);
         h.measure(&c.xp, u, &mut c.zp);
         finite(&c.xp, Quantity::State)?;
         finite_mat(c.pp.as_ref(), Quantity::StateCovariance)?;
@@ -762,7 +750,7 @@ impl<X: DynManifold> DynState<X> {
         rec.process_noise.copy_from(self.q.as_ref());
         rec.measurement_noise.copy_from(c.r.as_ref());
         rec.nis = nis;
-        rec.log_likelihood = log_likelihood(nis, m, ln_det);
+        rec.log_likelihood = ll;
         rec.measured = true;
         rec.predict_repair = predict_repair;
         rec.update_repair = rep.or(rep_y);

@@ -456,6 +456,79 @@ impl<const N: usize, const K: usize, const U: usize, const M: usize, H: ?Sized>
     }
 }
 
+/// The constructors and option accessors of a static additive-noise filter
+/// `$ty { k: $kern, records }`, whose kernel has
+/// `build(space, x0, p0, q, r, options)`.
+macro_rules! impl_constructors {
+    ($ty:ident, $kern:ident) => {
+        impl<const N: usize, const M: usize, const U: usize, const S: usize>
+            $ty<N, M, U, S, $crate::Euclidean>
+        {
+            /// Create a filter on a Euclidean state at `x0 ~ N(x0, p0)` with
+            /// noise covariances `q`, `r` (eq 12).
+            ///
+            /// # Errors
+            ///
+            /// As [`with_space`](Self::with_space).
+            pub fn new(
+                x0: nalgebra::SVector<f64, N>,
+                p0: nalgebra::SMatrix<f64, N, N>,
+                q: nalgebra::SMatrix<f64, N, N>,
+                r: nalgebra::SMatrix<f64, M, M>,
+                options: $crate::FilterOptions,
+            ) -> Result<Self, $crate::UkfError> {
+                Self::with_space($crate::Euclidean, x0, p0, q, r, options)
+            }
+        }
+
+        impl<const N: usize, const M: usize, const U: usize, const S: usize, X: $crate::Manifold<N>>
+            $ty<N, M, U, S, X>
+        {
+            /// Create a filter whose state hooks are `space` (e.g. one that
+            /// wraps a heading), at `x0 ~ N(x0, p0)` with noise covariances
+            /// `q`, `r`.
+            ///
+            /// # Errors
+            ///
+            /// - [`UkfError::NonFinite`](crate::UkfError::NonFinite) for NaN/∞ anywhere;
+            /// - [`UkfError::NotSymmetric`](crate::UkfError::NotSymmetric) /
+            ///   [`UkfError::NotPositiveDefinite`](crate::UkfError::NotPositiveDefinite)
+            ///   unless `p0` and `r` are symmetric positive definite and `q`
+            ///   symmetric PSD;
+            /// - sigma-family and policy errors from
+            ///   [`SigmaFamily::weights`](crate::SigmaFamily::weights) and
+            ///   [`CholeskyPolicy::validate`](crate::CholeskyPolicy::validate).
+            pub fn with_space(
+                space: X,
+                x0: nalgebra::SVector<f64, N>,
+                p0: nalgebra::SMatrix<f64, N, N>,
+                q: nalgebra::SMatrix<f64, N, N>,
+                r: nalgebra::SMatrix<f64, M, M>,
+                options: $crate::FilterOptions,
+            ) -> Result<Self, $crate::UkfError> {
+                Ok(Self {
+                    k: $kern::build(space, x0, p0, q, r, options)?,
+                    records: $crate::record::Records::new(x0, p0),
+                })
+            }
+
+            /// Options in force.
+            pub fn options(&self) -> &$crate::FilterOptions {
+                &self.k.base.options
+            }
+            /// Sigma-point weights in use.
+            pub fn weights(&self) -> &$crate::SigmaWeights<S> {
+                &self.k.base.weights
+            }
+            /// The state space (hooks) of this filter.
+            pub fn space(&self) -> &X {
+                &self.k.base.space
+            }
+        }
+    };
+}
+pub(crate) use impl_constructors;
+
 /// The [`SigmaFilter`] implementation of a static filter whose fields are a
 /// kernel `k` (state, covariance, noise) and the records `records`. The
 /// kernel supplies `predict`, `correct` (and, for `kernel` own updates,

@@ -270,8 +270,11 @@ pub fn linear_mean<const D: usize, const S: usize>(
     count: usize,
 ) -> SVector<f64, D> {
     let mut m = SVector::<f64, D>::zeros();
-    for i in 0..count.min(S) {
-        m.axpy(weights[i], &points.column(i), 1.0);
+    let (p, out) = (points.as_slice(), m.as_mut_slice());
+    for (i, w) in weights.iter().enumerate().take(count.min(S)) {
+        for (o, x) in out.iter_mut().zip(&p[i * D..(i + 1) * D]) {
+            *o += w * x;
+        }
     }
     m
 }

@@ -2,9 +2,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{
-    CholeskyPolicy, Repair, cholesky, factor_repairing, llt_ln_det, llt_solve, symmetrize,
-};
+use crate::chol::{CholeskyPolicy, Repair, cholesky, factor_repairing, llt_solve, symmetrize};
 use crate::error::{Quantity, UkfError};
 use crate::model::Manifold;
 use crate::sigma::SigmaWeights;
@@ -142,9 +140,50 @@ pub(crate) fn nis_and_loglik<const M: usize>(
     nu: &SVector<f64, M>,
     l: &SMatrix<f64, M, M>,
 ) -> (f64, f64) {
-    let y = crate::chol::forward_substitute(l, nu);
-    let nis = y.norm_squared();
-    (nis, log_likelihood(nis, M, llt_ln_det(l)))
+    let mut y = SVector::<f64, M>::zeros();
+    nis_and_loglik_of(l, nu.as_slice(), y.as_mut_slice())
+}
+
+/// NIS `νᵀ (L Lᵀ)⁻¹ ν = ‖L⁻¹ ν‖²` (forward substitution into `y`) and the
+/// log-likelihood, for a lower factor `L` in any `(row, col)`-indexed
+/// storage: the one implementation the static filters (nalgebra) and the
+/// dynamic filter (faer) share.
+pub(crate) fn nis_and_loglik_of<L>(l: &L, nu: &[f64], y: &mut [f64]) -> (f64, f64)
+where
+    L: core::ops::Index<(usize, usize), Output = f64> + ?Sized,
+{
+    let m = nu.len().min(y.len());
+    let mut nis = 0.0;
+    for i in 0..m {
+        let mut s = nu[i];
+        for (j, yj) in y[..i].iter().enumerate() {
+            s -= l[(i, j)] * yj;
+        }
+        y[i] = s / l[(i, i)];
+        nis += y[i] * y[i];
+    }
+    (nis, log_likelihood(nis, m, ln_det_of(l, m)))
+}
+
+/// `ln det(L Lᵀ) = 2 ln Π Lᵢᵢ` for a lower factor with a positive diagonal:
+/// one logarithm of the product when it is a normal number, the sum of
+/// logarithms only when the product under- or overflows.
+pub(crate) fn ln_det_of<L>(l: &L, m: usize) -> f64
+where
+    L: core::ops::Index<(usize, usize), Output = f64> + ?Sized,
+{
+    let mut prod = 1.0;
+    for i in 0..m {
+        prod *= l[(i, i)];
+    }
+    if prod.is_normal() {
+        return 2.0 * crate::math::ln(prod);
+    }
+    let mut s = 0.0;
+    for i in 0..m {
+        s += crate::math::ln(l[(i, i)]);
+    }
+    2.0 * s
 }
 
 /// The Gaussian log-likelihood `−½(NIS + m ln 2π + ln det P_yy)` of an
@@ -197,18 +236,17 @@ pub(crate) fn check_finite<const D: usize>(
 /// contiguous slice, with no early exit to defeat vectorisation.
 #[inline]
 pub(crate) fn all_finite(v: &[f64]) -> bool {
-    // Four independent sums so the loop vectorises.
-    let mut acc = [0.0_f64; 4];
-    let mut chunks = v.chunks_exact(4);
-    for c in &mut chunks {
-        for (a, x) in acc.iter_mut().zip(c) {
-            *a += x * 0.0;
-        }
+    // Two independent sums, so pairs go through one packed multiply-add.
+    let (mut a, mut b) = (0.0_f64, 0.0_f64);
+    let mut pairs = v.chunks_exact(2);
+    for p in &mut pairs {
+        a += p[0] * 0.0;
+        b += p[1] * 0.0;
     }
-    for (a, x) in acc.iter_mut().zip(chunks.remainder()) {
-        *a += x * 0.0;
+    for x in pairs.remainder() {
+        a += x * 0.0;
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
+    a + b == 0.0
 }
 
 /// Reject NaN/∞ and non-positive `dt`.

@@ -3,11 +3,11 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{
-    CholeskyPolicy, Repair, back_substitute_transposed, check_psd, check_spd, chol_downdate,
-    cholesky, forward_substitute, psd_sqrt, symmetrize,
+    CholeskyPolicy, Repair, back_substitute_transposed, check_spd, chol_downdate, cholesky,
+    forward_substitute, psd_with_sqrt, symmetrize,
 };
 use crate::error::{Quantity, UkfError};
-use crate::filter::{Base, Prior, Update, impl_sigma_filter};
+use crate::filter::{Base, Prior, Update, impl_constructors, impl_sigma_filter};
 use crate::math;
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
 use crate::record::{FilterOptions, Records, check_finite, check_finite_mat, nis_and_loglik};
@@ -83,24 +83,7 @@ pub(crate) struct SquareRoot<const N: usize, const M: usize, const S: usize, X> 
     pub(crate) r_sqrt: SMatrix<f64, M, M>,
 }
 
-impl<const N: usize, const M: usize, const U: usize, const S: usize>
-    SquareRootUkf<N, M, U, S, Euclidean>
-{
-    /// Create a filter on a Euclidean state.
-    ///
-    /// # Errors
-    ///
-    /// As [`with_space`](Self::with_space).
-    pub fn new(
-        x0: SVector<f64, N>,
-        p0: SMatrix<f64, N, N>,
-        q: SMatrix<f64, N, N>,
-        r: SMatrix<f64, M, M>,
-        options: FilterOptions,
-    ) -> Result<Self, UkfError> {
-        Self::with_space(Euclidean, x0, p0, q, r, options)
-    }
-}
+impl_constructors!(SquareRootUkf, SquareRoot);
 
 /// Lower-triangular `T` with `T Tᵀ = Aᵀᵀ Aᵀ + B Bᵀ`, i.e. `T = Rᵀ` where
 /// `R` is the triangular factor of `qr([Bᵀ; Aᵀ])` (van der Merwe & Wan's
@@ -210,13 +193,14 @@ fn triangular_sqrt<const D: usize, const S: usize>(
 impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold<N>>
     SquareRootUkf<N, M, U, S, X>
 {
-    /// Create a filter with state hooks `space` at `x0 ~ N(x0, p0)`.
-    ///
-    /// # Errors
-    ///
-    /// Non-finite, non-symmetric or non-PD `p0`/`r`, non-PSD `q`, invalid
-    /// sigma parameters, capacity or Cholesky policy.
-    pub fn with_space(
+    /// Lower-triangular square root `S` of the covariance.
+    pub fn sqrt_covariance(&self) -> &SMatrix<f64, N, N> {
+        &self.k.s
+    }
+}
+
+impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<N, M, S, X> {
+    pub(crate) fn build(
         space: X,
         x0: SVector<f64, N>,
         p0: SMatrix<f64, N, N>,
@@ -225,29 +209,17 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         options: FilterOptions,
     ) -> Result<Self, UkfError> {
         let s = check_spd(&p0, Quantity::StateCovariance)?;
-        check_psd(&q, Quantity::ProcessNoise)?;
-        let q_sqrt = psd_sqrt(&q, Quantity::ProcessNoise)?;
+        let (q, q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
         let r_sqrt = check_spd(&r, Quantity::MeasurementNoise)?;
         Ok(Self {
-            k: SquareRoot {
-                base: Base::new(space, x0, options, N)?,
-                s,
-                q,
-                q_sqrt,
-                r,
-                r_sqrt,
-            },
-            records: Records::new(x0, p0),
+            base: Base::new(space, x0, options, N)?,
+            s,
+            q,
+            q_sqrt,
+            r,
+            r_sqrt,
         })
     }
-
-    /// Lower-triangular square root `S` of the covariance.
-    pub fn sqrt_covariance(&self) -> &SMatrix<f64, N, N> {
-        &self.k.s
-    }
-}
-
-impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<N, M, S, X> {
     pub(crate) fn cov(&self) -> SMatrix<f64, N, N> {
         self.s * self.s.transpose()
     }
@@ -255,9 +227,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         self.s = l;
     }
     pub(crate) fn set_q(&mut self, q: SMatrix<f64, N, N>) -> Result<(), UkfError> {
-        check_psd(&q, Quantity::ProcessNoise)?;
-        self.q_sqrt = psd_sqrt(&q, Quantity::ProcessNoise)?;
-        self.q = q;
+        (self.q, self.q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
         Ok(())
     }
     pub(crate) fn skip(&mut self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {

@@ -245,25 +245,14 @@ pub(crate) fn cross_covariance<const D: usize, const E: usize, const S: usize>(
     c
 }
 
-/// `Σ Wᵢᶜ dᵢ dᵢᵀ`: the lower triangle accumulated, the upper mirrored, so
-/// the result is exactly symmetric at half the work.
+/// `Σ Wᵢᶜ dᵢ dᵢᵀ`, made exactly symmetric by mirroring the lower triangle
+/// (full-width columns vectorise better than the triangle alone).
 #[inline]
 pub(crate) fn sym_covariance<const D: usize, const S: usize>(
     d: &SMatrix<f64, D, S>,
     w: &SigmaWeights<S>,
 ) -> SMatrix<f64, D, D> {
-    let mut c = SMatrix::<f64, D, D>::zeros();
-    let (dv, cv) = (d.as_slice(), c.as_mut_slice());
-    for k in 0..w.count.min(S) {
-        let dk = &dv[k * D..(k + 1) * D];
-        let wk = w.cov[k];
-        for j in 0..D {
-            let f = wk * dk[j];
-            for (ci, di) in cv[j * D + j..(j + 1) * D].iter_mut().zip(&dk[j..]) {
-                *ci += f * di;
-            }
-        }
-    }
+    let mut c = cross_covariance(d, d, w);
     mirror_lower(&mut c);
     c
 }

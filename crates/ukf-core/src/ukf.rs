@@ -4,10 +4,9 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{Repair, check_psd, check_spd, lower_factor, symmetrize};
 use crate::error::{Quantity, UkfError};
-use crate::filter::{Base, Prior, Update, additive_update, impl_sigma_filter};
+use crate::filter::{Base, Prior, Update, additive_update, impl_constructors, impl_sigma_filter};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
 use crate::record::{FilterOptions, Records, check_finite, check_finite_mat};
-use crate::sigma::SigmaWeights;
 use crate::transform::{Euclidean, map_points, moments};
 
 /// The additive-noise Unscented Kalman Filter of eqs 12–18:
@@ -65,38 +64,10 @@ pub(crate) struct Additive<const N: usize, const M: usize, const S: usize, X> {
     pub(crate) r_sqrt: SMatrix<f64, M, M>,
 }
 
-impl<const N: usize, const M: usize, const U: usize, const S: usize> Ukf<N, M, U, S, Euclidean> {
-    /// Create a filter on a Euclidean state at `x0 ~ N(x0, p0)` with noise
-    /// covariances `q`, `r` (eq 12).
-    ///
-    /// # Errors
-    ///
-    /// As [`with_space`](Self::with_space).
-    pub fn new(
-        x0: SVector<f64, N>,
-        p0: SMatrix<f64, N, N>,
-        q: SMatrix<f64, N, N>,
-        r: SMatrix<f64, M, M>,
-        options: FilterOptions,
-    ) -> Result<Self, UkfError> {
-        Self::with_space(Euclidean, x0, p0, q, r, options)
-    }
-}
+impl_constructors!(Ukf, Additive);
 
-impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold<N>>
-    Ukf<N, M, U, S, X>
-{
-    /// Create a filter whose state hooks are `space` (e.g. one that wraps a
-    /// heading), at `x0 ~ N(x0, p0)` with noise covariances `q`, `r`.
-    ///
-    /// # Errors
-    ///
-    /// - [`UkfError::NonFinite`] for NaN/∞ anywhere;
-    /// - [`UkfError::NotSymmetric`] / [`UkfError::NotPositiveDefinite`] unless
-    ///   `p0` and `r` are symmetric positive definite and `q` symmetric PSD;
-    /// - sigma-family and policy errors from [`SigmaFamily::weights`](crate::SigmaFamily::weights)
-    ///   and [`CholeskyPolicy::validate`](crate::CholeskyPolicy::validate).
-    pub fn with_space(
+impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N, M, S, X> {
+    pub(crate) fn build(
         space: X,
         x0: SVector<f64, N>,
         p0: SMatrix<f64, N, N>,
@@ -108,32 +79,13 @@ impl<const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold
         check_psd(&q, Quantity::ProcessNoise)?;
         let r_sqrt = check_spd(&r, Quantity::MeasurementNoise)?;
         Ok(Self {
-            k: Additive {
-                base: Base::new(space, x0, options, N)?,
-                p: symmetrize(&p0),
-                q: symmetrize(&q),
-                r,
-                r_sqrt,
-            },
-            records: Records::new(x0, p0),
+            base: Base::new(space, x0, options, N)?,
+            p: symmetrize(&p0),
+            q: symmetrize(&q),
+            r,
+            r_sqrt,
         })
     }
-
-    /// Options in force.
-    pub fn options(&self) -> &FilterOptions {
-        &self.k.base.options
-    }
-    /// Sigma-point weights in use.
-    pub fn weights(&self) -> &SigmaWeights<S> {
-        &self.k.base.weights
-    }
-    /// The state space (hooks) of this filter.
-    pub fn space(&self) -> &X {
-        &self.k.base.space
-    }
-}
-
-impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N, M, S, X> {
     pub(crate) fn cov(&self) -> SMatrix<f64, N, N> {
         self.p
     }

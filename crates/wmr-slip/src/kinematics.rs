@@ -155,7 +155,8 @@ pub fn wheel_speeds(
 /// assert_eq!((r.x, r.y, r.theta), (2.0, -0.2, 0.5));
 /// ```
 pub fn pose_rate(pose: &Pose, slip: &SlipParams, body: &BodyVelocity) -> PoseRate {
-    let (s, c) = (libm::sin(pose.theta), libm::cos(pose.theta));
+    // One argument reduction for both (the same kernels as `sin` and `cos`).
+    let (s, c) = libm::sincos(pose.theta);
     PoseRate {
         x: body.v * (c + slip.delta * s),
         y: body.v * (s - slip.delta * c),

@@ -106,7 +106,7 @@ impl ProcessModel<6, 2> for PaperSlip {
         let vr = self.r * (1.0 - i_r) * u[1];
         let v = 0.5 * (vl + vr);
         let omega = (vr - vl) / self.b;
-        let (s, c) = (libm::sin(x[2]), libm::cos(x[2]));
+        let (s, c) = libm::sincos(x[2]);
         let mut y = *x;
         y[0] = x[0] + dt * (v * (c + delta * s));
         y[1] = x[1] + dt * (v * (s - delta * c));
