@@ -1,8 +1,10 @@
 //! `cargo xtask callgrind`: instructions per predict+update, counted by
 //! valgrind's callgrind on `crates/ukf-core/examples/step_loop.rs` (the
-//! paper's slip model, n = 6, m = 3). Two runs of different lengths per
-//! filter form; the difference divided by the extra steps removes the
-//! start-up cost, so the figure is the steady-state count of one step.
+//! paper's slip model, n = 6, m = 3), and the adaptation overhead in
+//! instructions on `crates/ukf-adaptive/examples/adapt_loop.rs`. Two runs of
+//! different lengths per case; the difference divided by the extra steps
+//! removes the start-up cost, so the figure is the steady-state count of one
+//! step.
 
 use std::process::Command;
 
@@ -11,14 +13,24 @@ use crate::project_root;
 /// The filter forms the example runs.
 const FORMS: [&str; 4] = ["additive", "reuse", "square_root", "augmented"];
 
+/// The adaptation schemes of `adapt_loop` (`none` first: the baseline).
+const SCHEMES: [&str; 6] = [
+    "none",
+    "paper",
+    "innovation",
+    "residual",
+    "forgetting",
+    "sage-husa",
+];
+
 /// Step counts of the short and the long run.
 const SHORT: u64 = 2_000;
 const LONG: u64 = 12_000;
 
-/// One form's count.
+/// One case's count.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Count {
-    /// The form.
+    /// The filter form or adaptation scheme.
     pub form: &'static str,
     /// Instructions per predict+update.
     pub per_step: f64,
@@ -59,7 +71,7 @@ fn count(exe: &std::path::Path, form: &str, steps: u64) -> Result<u64, String> {
     parse_total(&String::from_utf8_lossy(&out.stderr))
 }
 
-/// The markdown table.
+/// The markdown table of the filter forms.
 pub fn markdown(counts: &[Count]) -> String {
     let mut s = String::from("| filter form | instructions per predict+update |\n|---|---|\n");
     for c in counts {
@@ -68,33 +80,61 @@ pub fn markdown(counts: &[Count]) -> String {
     s
 }
 
-pub fn run(_args: &[String]) -> Result<(), String> {
+/// The overhead of each scheme over the first count (`none`), in percent.
+pub fn overheads(counts: &[Count]) -> Vec<(&'static str, f64, f64)> {
+    let Some(base) = counts.first().map(|c| c.per_step) else {
+        return Vec::new();
+    };
+    counts
+        .iter()
+        .map(|c| (c.form, c.per_step, 100.0 * (c.per_step - base) / base))
+        .collect()
+}
+
+/// The markdown table of the adaptation overheads.
+pub fn markdown_overheads(counts: &[Count]) -> String {
+    let mut s =
+        String::from("| scheme | instructions per step | overhead vs. none |\n|---|---|---|\n");
+    for (name, per, pct) in overheads(counts) {
+        s += &format!("| {name} | {per:.0} | {pct:+.1} % |\n");
+    }
+    s
+}
+
+/// Build an example of a package in release; its path.
+fn build(package: &str, example: &str) -> Result<std::path::PathBuf, String> {
     let root = project_root();
     let status = Command::new(env!("CARGO"))
         .current_dir(&root)
-        .args([
-            "build",
-            "--release",
-            "-p",
-            "ukf-core",
-            "--example",
-            "step_loop",
-        ])
+        .args(["build", "--release", "-p", package, "--example", example])
         .status()
         .map_err(|e| format!("cargo build: {e}"))?;
     if !status.success() {
-        return Err("cargo build of the step_loop example failed".into());
+        return Err(format!("cargo build of the {example} example failed"));
     }
-    let exe = root.join("target/release/examples/step_loop");
-    let mut counts = Vec::new();
-    for form in FORMS {
-        let (a, b) = (count(&exe, form, SHORT)?, count(&exe, form, LONG)?);
-        counts.push(Count {
-            form,
-            per_step: per_step(a, b)?,
-        });
-    }
-    print!("{}", markdown(&counts));
+    Ok(root.join("target/release/examples").join(example))
+}
+
+/// Count every case of an example.
+fn counts(exe: &std::path::Path, cases: &[&'static str]) -> Result<Vec<Count>, String> {
+    cases
+        .iter()
+        .map(|&form| {
+            let (a, b) = (count(exe, form, SHORT)?, count(exe, form, LONG)?);
+            Ok(Count {
+                form,
+                per_step: per_step(a, b)?,
+            })
+        })
+        .collect()
+}
+
+pub fn run(_args: &[String]) -> Result<(), String> {
+    let steps = build("ukf-core", "step_loop")?;
+    print!("{}", markdown(&counts(&steps, &FORMS)?));
+    println!();
+    let adapt = build("ukf-adaptive", "adapt_loop")?;
+    print!("{}", markdown_overheads(&counts(&adapt, &SCHEMES)?));
     Ok(())
 }
 
@@ -109,5 +149,9 @@ mod tests {
         assert!(parse_total("nothing").is_err());
         assert_eq!(per_step(1_000, 1_000 + 10 * 5_000).unwrap(), 5.0);
         assert!(per_step(5, 5).is_err());
+        let c = |form, per_step| Count { form, per_step };
+        let o = overheads(&[c("none", 1000.0), c("paper", 1250.0)]);
+        assert_eq!(o[1], ("paper", 1250.0, 25.0));
+        assert!(markdown_overheads(&[c("none", 1000.0), c("paper", 1250.0)]).contains("+25.0 %"));
     }
 }

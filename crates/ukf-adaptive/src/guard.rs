@@ -105,7 +105,7 @@ pub fn guard_psd<const D: usize>(
     bounds: Bounds,
     guard: PsdGuard,
 ) -> SMatrix<f64, D, D> {
-    if guard == PsdGuard::Lift && a.iter().all(|v| v.is_finite()) {
+    if guard == PsdGuard::Lift && ukf_core::all_finite(a.as_slice()) {
         let sym = ukf_core::symmetrize(a);
         let mut upper = f64::NEG_INFINITY;
         let mut tr = 0.0;
@@ -160,7 +160,7 @@ pub fn clip_eigenvalues<const D: usize>(
     a: &SMatrix<f64, D, D>,
     bounds: Bounds,
 ) -> SMatrix<f64, D, D> {
-    if a.iter().any(|v| !v.is_finite()) {
+    if !ukf_core::all_finite(a.as_slice()) {
         let v = if bounds.ceiling.is_finite() {
             bounds.ceiling
         } else {

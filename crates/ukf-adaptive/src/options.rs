@@ -270,7 +270,7 @@ fn check_cov<const D: usize>(
     what: &'static str,
     definite: bool,
 ) -> Result<(), AdaptError> {
-    if a.iter().any(|v| !v.is_finite()) {
+    if !ukf_core::all_finite(a.as_slice()) {
         return Err(AdaptError::NonFinite(what));
     }
     if ukf_core::asymmetry(a) > 1e-9 {

@@ -15,7 +15,7 @@ fn finite<const R: usize, const C: usize>(
     m: &SMatrix<f64, R, C>,
     what: &'static str,
 ) -> Result<(), AdaptError> {
-    if m.iter().all(|v| v.is_finite()) {
+    if ukf_core::all_finite(m.as_slice()) {
         Ok(())
     } else {
         Err(AdaptError::NonFinite(what))

@@ -462,7 +462,7 @@ pub fn psd_sqrt<const D: usize>(
     a: &SMatrix<f64, D, D>,
     what: Quantity,
 ) -> Result<SMatrix<f64, D, D>, UkfError> {
-    if a.iter().any(|v| !v.is_finite()) {
+    if !crate::all_finite(a.as_slice()) {
         return Err(UkfError::NonFinite(what));
     }
     if let Some(l) = plain_cholesky(a) {
@@ -606,7 +606,7 @@ pub(crate) fn check_spd<const D: usize>(
 }
 
 fn check_symmetric<const D: usize>(a: &SMatrix<f64, D, D>, what: Quantity) -> Result<(), UkfError> {
-    if a.iter().any(|v| !v.is_finite()) {
+    if !crate::all_finite(a.as_slice()) {
         return Err(UkfError::NonFinite(what));
     }
     let asym = asymmetry(a);

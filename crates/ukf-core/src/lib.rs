@@ -118,7 +118,7 @@ pub use model::{
     AdditiveNoise, Manifold, MeasurementModel, NoisyMeasurementModel, NoisyProcessModel,
     ProcessModel, linear_mean, mean_with_angles, residual_with_angles, wrap_angle,
 };
-pub use record::{FilterOptions, SigmaRedraw, StepRecord, nees};
+pub use record::{FilterOptions, SigmaRedraw, StepRecord, all_finite, nees};
 pub use sigma::{SigmaFamily, SigmaWeights, sigma_count};
 pub use srukf::SquareRootUkf;
 pub use transform::{Euclidean, Transformed, unscented_transform, unscented_transform_on};

@@ -212,7 +212,7 @@ pub fn nees<const N: usize>(
     error: &SVector<f64, N>,
     p: &SMatrix<f64, N, N>,
 ) -> Result<f64, UkfError> {
-    if error.iter().any(|v| !v.is_finite()) {
+    if !all_finite(error.as_slice()) {
         return Err(UkfError::NonFinite(Quantity::State));
     }
     let f = cholesky(p, CholeskyPolicy::Fail, Quantity::StateCovariance)?;
@@ -233,9 +233,18 @@ pub(crate) fn check_finite<const D: usize>(
 
 /// Whether every value is finite: `Σ 0·xᵢ` is 0 unless some `xᵢ` is NaN or
 /// ±∞ (`0·∞` is NaN, and NaN propagates), one multiply-add per value on a
-/// contiguous slice, with no early exit to defeat vectorisation.
+/// contiguous slice, with no early exit to defeat vectorisation. Pass a
+/// matrix as `m.as_slice()`.
+///
+/// # Example
+///
+/// ```
+/// assert!(ukf_core::all_finite(&[1.0, -2.0, 1e300, 0.0]));
+/// assert!(!ukf_core::all_finite(&[1.0, f64::NAN]));
+/// assert!(!ukf_core::all_finite(&[f64::NEG_INFINITY, 1.0, 2.0]));
+/// ```
 #[inline]
-pub(crate) fn all_finite(v: &[f64]) -> bool {
+pub fn all_finite(v: &[f64]) -> bool {
     // Two independent sums, so pairs go through one packed multiply-add.
     let (mut a, mut b) = (0.0_f64, 0.0_f64);
     let mut pairs = v.chunks_exact(2);

@@ -109,7 +109,7 @@ pub fn unscented_transform_on<
             found: weights.dim,
         });
     }
-    if mean.iter().any(|v| !v.is_finite()) {
+    if !crate::all_finite(mean.as_slice()) {
         return Err(UkfError::NonFinite(Quantity::State));
     }
     let f = cholesky(cov, policy, Quantity::StateCovariance)?;
