@@ -8,7 +8,7 @@
 //!
 //! | scheme | equations | reference |
 //! |---|---|---|
-//! | [`CovarianceMatching`] | paper eqs 19–20: `Q = K C Kᵀ`, `R = C + Σ Wᶜ(𝒴 − ŷ)(𝒴 − ŷ)ᵀ` | Cui et al.; their [29] |
+//! | [`CovarianceMatching`] | paper eqs 19–20: `Q = K C Kᵀ`, `R = C + Σ Wᶜ(𝒴 − ŷ)(𝒴 − ŷ)ᵀ` | Cui et al.; their \[29\] |
 //! | [`InnovationMatching`] | `R = C_ν − (P_yy − R)`, `Q = K C_ν Kᵀ` | Mohamed & Schwarz 1999 |
 //! | [`ResidualMatching`] | `R = C_ε + H P⁺ Hᵀ`, `Q = K C_ν Kᵀ` | Mohamed & Schwarz 1999 |
 //! | [`ForgettingFactor`] | `R = αR + (1−α)(εεᵀ + H P⁺ Hᵀ)`, `Q = αQ + (1−α) K d dᵀ Kᵀ` | Akhlaghi, Zhou & Huang 2017 |

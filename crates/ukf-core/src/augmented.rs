@@ -55,7 +55,7 @@ impl<X: Manifold<N>, const N: usize, const NA: usize> Manifold<NA> for Augmented
 /// their `R` to `P_yy`, using the state block of the augmented points.
 ///
 /// With [`SigmaRedraw::Reuse`](crate::SigmaRedraw::Reuse) the update uses the propagated points and the
-/// measurement-noise block drawn at prediction; with [`SigmaRedraw::Redraw`]
+/// measurement-noise block drawn at prediction; with [`SigmaRedraw::Redraw`](crate::SigmaRedraw::Redraw)
 /// (default) it redraws from `diag(P⁻, Q, R)`. Both equal the Kalman filter
 /// on linear models.
 ///

@@ -765,6 +765,8 @@ impl<X: DynManifold> DynState<X> {
     /// A missing measurement: the record says so, the estimate stays.
     fn skip(&mut self, rec: &mut DynStepRecord) {
         self.fresh = false;
+        rec.prior_mean.copy_from_slice(&self.x);
+        rec.prior_cov.copy_from(self.p.as_ref());
         rec.posterior_mean.copy_from_slice(&self.x);
         rec.posterior_cov.copy_from(self.p.as_ref());
         rec.innovation.fill(0.0);
@@ -1109,6 +1111,8 @@ impl<X: DynManifold> DynUkf<X> {
         let c = &mut self.others[i];
         let Some(z) = z else {
             self.st.skip(&mut c.record);
+            c.record.process_noise.copy_from(self.st.q.as_ref());
+            c.record.predict_repair = self.own.record.predict_repair;
             return Ok(&self.others[i].record);
         };
         let what = Quantity::MeasurementNoise;

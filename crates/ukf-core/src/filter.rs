@@ -584,7 +584,7 @@ macro_rules! impl_sigma_filter {
             ) -> Result<&'s $crate::StepRecord<N, K>, $crate::UkfError> {
                 let Some(z) = $crate::filter::check_update(u, z)? else {
                     let (x, p) = self.k.skip();
-                    sensor.record.set_skipped(x, p);
+                    sensor.record.set_skipped_after(x, p, self.records.current());
                     return Ok(&sensor.record);
                 };
                 let $crate::Sensor { r, r_sqrt, record } = sensor;

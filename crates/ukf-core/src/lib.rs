@@ -123,3 +123,8 @@ pub use sigma::{SigmaFamily, SigmaWeights, sigma_count};
 pub use srukf::SquareRootUkf;
 pub use transform::{Euclidean, Transformed, unscented_transform, unscented_transform_on};
 pub use ukf::Ukf;
+
+/// The README's example, compiled and run as a doctest so it cannot go stale.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -122,6 +122,21 @@ impl<const N: usize, const M: usize> StepRecord<N, M> {
         self.gain * self.innovation
     }
 
+    /// A skipped update of another sensor: prior and posterior are the
+    /// current estimate, the prediction's `Q` and repair come from `prior`.
+    pub(crate) fn set_skipped_after<const M2: usize>(
+        &mut self,
+        x: SVector<f64, N>,
+        p: SMatrix<f64, N, N>,
+        prior: &StepRecord<N, M2>,
+    ) {
+        self.prior_mean = x;
+        self.prior_cov = p;
+        self.process_noise = prior.process_noise;
+        self.predict_repair = prior.predict_repair;
+        self.set_skipped(x, p);
+    }
+
     pub(crate) fn set_skipped(&mut self, x: SVector<f64, N>, p: SMatrix<f64, N, N>) {
         self.posterior_mean = x;
         self.posterior_cov = p;

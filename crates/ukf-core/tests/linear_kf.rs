@@ -344,8 +344,14 @@ fn two_rates<F: SigmaFilter<N, M, U>>(mut f: F, what: &str) {
             kf_update(&mut kf, &m.h, &(m.d * u), &r, &za);
         }
         let zb = (k % 5 == 0).then(|| SVector::<f64, K>::new(z[0] - z[1]));
-        let rec = f.update_sensor(&mut sensor, &b, zb.as_ref(), &u).unwrap();
+        let rec = *f.update_sensor(&mut sensor, &b, zb.as_ref(), &u).unwrap();
         assert_eq!(rec.measured, zb.is_some());
+        // Prior, posterior and the prediction's Q are this step's either way.
+        assert_eq!(rec.posterior_mean, f.state(), "{what}");
+        assert_relative_eq!(rec.process_noise, q, epsilon = 1e-15);
+        if zb.is_none() {
+            assert_eq!((rec.prior_mean, rec.nis), (f.state(), 0.0), "{what}");
+        }
         if let Some(zb) = zb {
             kf_update(&mut kf, &b.c, &SVector::zeros(), &rb, &zb);
             fused += 1;
