@@ -374,37 +374,8 @@ fn bad_estimator(err: UkfError) -> ScenarioError {
     }
 }
 
-/// The augmented filter of measurement size `M` (`NA = 12 + M` augmented
-/// dimensions, `S = 2 NA + 1` points).
-fn augmented<const M: usize, const NA: usize, const S: usize>(
-    i: &Init<M>,
-    sc: &Scenario,
-) -> Result<AugmentedUkf<6, M, 2, 6, M, NA, S, SlipStateSpace>, ScenarioError> {
-    AugmentedUkf::with_space(
-        SlipStateSpace,
-        i.x0,
-        i.p0,
-        i.q,
-        i.r,
-        sc.estimator.filter_options(),
-    )
-    .map_err(bad_estimator)
-}
-
 /// The dynamic filter through `Fixed`, with the slip state's hooks.
 type DynSlip<const M: usize> = Fixed<6, M, 2, StaticModel<SlipStateSpace, 6, 6, 2>>;
-
-fn dynamic<const M: usize>(i: &Init<M>, sc: &Scenario) -> Result<DynSlip<M>, ScenarioError> {
-    Fixed::from_static(
-        StaticModel(SlipStateSpace),
-        i.x0,
-        i.p0,
-        i.q,
-        i.r,
-        sc.estimator.filter_options(),
-    )
-    .map_err(bad_estimator)
-}
 
 /// The scenario's filter form for measurement size `M` (the augmented form
 /// has `NA = 12 + M` dimensions and `S = 2 NA + 1` points), boxed with its
@@ -431,8 +402,14 @@ where
             let f = SquareRootUkf::<6, M, 2, 13, _>::with_space(sp, x, p, q, r, opts);
             boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
         }
-        FilterForm::Augmented => boxed(kind, sc, &i, h, pick, augmented::<M, NA, S>(&i, sc)?),
-        FilterForm::Dynamic => boxed(kind, sc, &i, h, pick, dynamic::<M>(&i, sc)?),
+        FilterForm::Augmented => {
+            let f = AugmentedUkf::<6, M, 2, 6, M, NA, S, _>::with_space(sp, x, p, q, r, opts);
+            boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
+        }
+        FilterForm::Dynamic => {
+            let f = DynSlip::<M>::from_static(StaticModel(sp), x, p, q, r, opts);
+            boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
+        }
     }
 }
 
