@@ -249,7 +249,7 @@ pub(crate) fn lower_factor<const D: usize>(
         return Ok((l, Repair::None));
     }
     let mut m = *a;
-    factor_repairing(&mut m, policy, what)
+    repair_static(&mut m, policy, what)
 }
 
 /// A square matrix the Cholesky policy can factorise and repair in place:
@@ -279,6 +279,15 @@ pub(crate) fn apply_policy<A: PolicyMatrix>(
     if a.try_factor() {
         return Ok(Repair::None);
     }
+    repair(a, policy, what)
+}
+
+/// The policy's repair of a matrix whose plain factorisation just failed.
+fn repair<A: PolicyMatrix>(
+    a: &mut A,
+    policy: CholeskyPolicy,
+    what: Quantity,
+) -> Result<Repair, UkfError> {
     let n = a.dim();
     for j in 0..n {
         for i in 0..n {
@@ -374,12 +383,22 @@ pub(crate) fn factor_repairing<const D: usize>(
     if let Some(l) = plain_cholesky(a) {
         return Ok((l, Repair::None));
     }
+    repair_static(a, policy, what)
+}
+
+/// [`repair`] of a static matrix whose plain factorisation failed; `a` is
+/// left as it was on error.
+fn repair_static<const D: usize>(
+    a: &mut SMatrix<f64, D, D>,
+    policy: CholeskyPolicy,
+    what: Quantity,
+) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
     let original = *a;
     let mut work = StaticPolicy {
         a,
         l: SMatrix::zeros(),
     };
-    match apply_policy(&mut work, policy, what) {
+    match repair(&mut work, policy, what) {
         Ok(repair) => Ok((work.l, repair)),
         Err(e) => {
             *work.a = original;
