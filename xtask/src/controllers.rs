@@ -327,9 +327,6 @@ pub fn verdicts(rows: &[Row]) -> Vec<Check> {
         .collect()
 }
 
-/// The paper's settling claims of section 5.2 (s), for comparison only.
-const PAPER_SETTLING: [(&str, f64); 2] = [("paper-line", 3.5), ("paper-circle", 4.2)];
-
 fn settling_text(r: &Row) -> String {
     match &r.settling {
         Some(s) => format!("{:.2} ({} of {})", s.mean, r.settled, r.runs),
@@ -366,10 +363,8 @@ pub fn markdown(rows: &[Row], checks: &[Check], seeds: usize) -> String {
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in rows {
-        let paper = PAPER_SETTLING
-            .iter()
-            .find(|(n, _)| *n == r.study)
-            .map_or("—".to_string(), |(_, t)| format!("{t}"));
+        let paper = crate::experiments::paper_settling(r.study)
+            .map_or("—".to_string(), |t| format!("{t}"));
         let _ = writeln!(
             s,
             "| {} | {} | {} | {:.3} | {:.2} | {:.0} | {:.1} % | {:.0} | {:.4} | {:.4} | {:.4} | {} | {paper} | {} of {} | {:.3} | {:.4} / {:.4} / {:.4} |",

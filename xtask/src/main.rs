@@ -10,6 +10,7 @@ mod bench_plot;
 mod callgrind;
 mod ci;
 mod controllers;
+mod experiments;
 mod reproduce;
 
 const USAGE: &str = "\
@@ -17,7 +18,8 @@ cargo xtask <task>
 
 Tasks:
   reproduce [--quick] [--check] [--runs N]
-            the paper's Figs 4-5 and Tables 1-2 into docs/results/
+            the paper's Figs 4-5 and Tables 1-2, the experiments' Figs 8-9
+            and their settling table into docs/results/
             (--quick: 8 seeds into target/reproduce-quick/;
              --check: fail if the committed tables/README are stale)
   bench-plot

@@ -10,7 +10,8 @@ use unified_control::{
     ThetaRate, UnicycleReference,
 };
 use wmr_slip::{
-    Actuator, Integrator, Pose, Robot, Saturation, SlipParams, SlipProfile, WheelLimits,
+    Actuator, Gearmotor, Integrator, Patch, Pose, Robot, Saturation, SlipParams, SlipProfile,
+    Terrain, WheelLimits,
 };
 
 use crate::error::ScenarioError;
@@ -50,11 +51,66 @@ pub enum SensorKind {
     Velocity,
     /// Both (default for the paper studies; see `docs/reproduction.md`).
     PoseVelocity,
+    /// Several sensors, each at its own rate: the `[[sensors.stream]]`
+    /// list (section 5.2's encoders and camera).
+    MultiRate,
 }
+
+/// What one sensor stream measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StreamKind {
+    /// Wheel-encoder odometry: the pose dead-reckoned from the wheels'
+    /// actual speeds with the no-slip kinematics, from the true initial
+    /// pose, so it drifts under slip; `std` is white noise on each reading
+    /// `[x, y, θ]`.
+    Odometry,
+    /// A camera's pose `[x, y, θ]` of the true robot.
+    CameraPose,
+    /// A camera's heading `[θ]` only.
+    CameraHeading,
+    /// Velocities `[ẋ, ẏ, θ̇]` over the last step (the paper's observed
+    /// output).
+    Velocity,
+}
+
+impl StreamKind {
+    /// How many quantities a reading has.
+    pub fn dim(self) -> usize {
+        match self {
+            StreamKind::CameraHeading => 1,
+            StreamKind::Odometry | StreamKind::CameraPose | StreamKind::Velocity => 3,
+        }
+    }
+}
+
+/// One sensor of a multi-rate scenario (`[[sensors.stream]]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorStream {
+    /// What it measures.
+    pub kind: StreamKind,
+    /// Standard deviation of each quantity of a reading (3 values; 1 for
+    /// `camera_heading`). The filter's R is `(r_scale · std)²`.
+    pub std: Vec<f64>,
+    /// Readings per second (Hz); omitted: one per control step. At most
+    /// `1 / ts`. A reading is taken at the first step at or after each
+    /// multiple of `1 / rate`.
+    #[serde(default)]
+    pub rate: Option<f64>,
+    /// Time from taking a reading to its arrival at the filter (s), rounded
+    /// to whole steps; the filter fuses it at the time it was taken and
+    /// re-runs the steps since. Omitted: 0.
+    #[serde(default)]
+    pub latency: f64,
+}
+
+/// The most steps a reading may be late (the filter's replay buffer).
+pub const MAX_LATENCY_STEPS: usize = 100;
 
 /// Sensor model: Gaussian noise with these standard deviations. Omitted
 /// fields get [`Sensors::default`].
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sensors {
     /// What is measured.
@@ -63,6 +119,33 @@ pub struct Sensors {
     pub pose_std: [f64; 3],
     /// Std of the velocity measurement `[ẋ (m/s), ẏ (m/s), θ̇ (rad/s)]`.
     pub velocity_std: [f64; 3],
+    /// The sensors of `kind = "multi_rate"`, fused by one filter, each at
+    /// its own rate (ignored otherwise, and then must be empty).
+    pub stream: Vec<SensorStream>,
+}
+
+/// Obstacle sensing by ultrasonic range finders (section 5.2): the
+/// controller knows an obstacle only once it is within `range`, located at
+/// the measured range along the true bearing from the *estimated* pose, and
+/// averaged over the readings so far.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UltrasonicSpec {
+    /// Sensing range (m) to an obstacle's centre; omitted: each obstacle's
+    /// detection radius L.
+    pub range: Option<f64>,
+    /// Standard deviation of each range reading (m).
+    pub range_std: f64,
+}
+
+impl Default for UltrasonicSpec {
+    /// Range L, range noise 2 cm (ours: the paper gives none).
+    fn default() -> Self {
+        Self {
+            range: None,
+            range_std: 0.02,
+        }
+    }
 }
 
 impl Default for Sensors {
@@ -73,6 +156,7 @@ impl Default for Sensors {
             kind: SensorKind::PoseVelocity,
             pose_std: [0.02, 0.02, 0.01],
             velocity_std: [0.05, 0.05, 0.02],
+            stream: Vec::new(),
         }
     }
 }
@@ -319,13 +403,30 @@ impl EstimatorSpec {
     }
 }
 
+/// What the relative settling band is a fraction of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SettleReference {
+    /// The position error at t = 0 (the default).
+    #[default]
+    InitialError,
+    /// The largest position error before the robot first enters a
+    /// detection region, with settling measured over that part of the run
+    /// only: the settling from the start and the slip, apart from the
+    /// obstacle (for runs that start on the reference, as the paper's
+    /// Fig. 8; R25).
+    BeforeObstacle,
+}
+
 /// Settings of the metrics.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct MetricsSpec {
-    /// Settling band as a fraction of the initial position error (the
-    /// paper's experiments quote 0.5 %).
+    /// Settling band as a fraction of the initial (or peak) position error
+    /// (the paper's experiments quote 0.5 %).
     pub settle_fraction: f64,
+    /// What `settle_fraction` is a fraction of.
+    pub settle_reference: SettleReference,
     /// A second, absolute settling band (m).
     pub settle_abs: f64,
 }
@@ -334,6 +435,7 @@ impl Default for MetricsSpec {
     fn default() -> Self {
         Self {
             settle_fraction: 0.005,
+            settle_reference: SettleReference::default(),
             settle_abs: 0.1,
         }
     }
@@ -367,11 +469,23 @@ pub struct Scenario {
     pub initial: Pose,
     /// Reference robot (eq 25).
     pub reference: UnicycleReference,
+    /// The drive motors and their gear (the plant clamps the wheels to its
+    /// limit; `controller.omega_max` may not exceed it). Omitted: none.
+    #[serde(default)]
+    pub drive: Option<Gearmotor>,
     /// Obstacles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
-    /// True slip over time.
+    /// Obstacle sensing; omitted: the controller knows every obstacle from
+    /// the start (section 5.1).
+    #[serde(default)]
+    pub ultrasonic: Option<UltrasonicSpec>,
+    /// True slip over time, outside every terrain patch.
     pub slip: SlipProfile,
+    /// Terrain patches with their own slip (`[[terrain]]`); the first
+    /// containing the robot wins.
+    #[serde(default)]
+    pub terrain: Vec<Patch>,
     /// Sensors.
     #[serde(default)]
     pub sensors: Sensors,
@@ -400,8 +514,19 @@ pub const PAPER_LINE: &str = include_str!("../scenarios/paper-line.toml");
 /// The paper's circle study (section 5.1 (2)), `scenarios/paper-circle.toml`.
 pub const PAPER_CIRCLE: &str = include_str!("../scenarios/paper-circle.toml");
 
+/// The experiment on a straight line (section 5.2, Fig. 8) as a simulated
+/// testbed, `scenarios/exp-line.toml`.
+pub const EXP_LINE: &str = include_str!("../scenarios/exp-line.toml");
+/// The experiment on a circle (section 5.2, Fig. 9), `scenarios/exp-circle.toml`.
+pub const EXP_CIRCLE: &str = include_str!("../scenarios/exp-circle.toml");
+
 /// The built-in scenarios: `(name, TOML)`.
-pub const BUILTINS: &[(&str, &str)] = &[("paper-line", PAPER_LINE), ("paper-circle", PAPER_CIRCLE)];
+pub const BUILTINS: &[(&str, &str)] = &[
+    ("paper-line", PAPER_LINE),
+    ("paper-circle", PAPER_CIRCLE),
+    ("exp-line", EXP_LINE),
+    ("exp-circle", EXP_CIRCLE),
+];
 
 fn invalid(field: &str, problem: impl Into<String>) -> ScenarioError {
     ScenarioError::Invalid {
@@ -485,6 +610,14 @@ impl Scenario {
             .collect()
     }
 
+    /// The slip everywhere: the base profile and the terrain patches.
+    pub fn ground(&self) -> Terrain<'_> {
+        Terrain {
+            base: &self.slip,
+            patches: &self.terrain,
+        }
+    }
+
     /// The controller configuration.
     pub fn controller_config(&self) -> ControllerConfig {
         let c = &self.controller;
@@ -511,6 +644,88 @@ impl Scenario {
             lyapunov_guard: c.lyapunov_guard,
             ..ControllerConfig::default()
         }
+    }
+
+    /// The sensor streams' checks (part of [`validate`](Self::validate)).
+    fn validate_sensors(&self) -> Result<(), ScenarioError> {
+        let s = &self.sensors;
+        if s.kind != SensorKind::MultiRate {
+            if !s.stream.is_empty() {
+                return Err(invalid(
+                    "sensors.stream",
+                    "streams need sensors.kind = \"multi_rate\"",
+                ));
+            }
+            return Ok(());
+        }
+        if s.stream.is_empty() {
+            return Err(invalid(
+                "sensors.stream",
+                "kind = \"multi_rate\" needs at least one [[sensors.stream]]",
+            ));
+        }
+        if !s.stream.iter().any(|st| st.kind.dim() == 3) {
+            return Err(invalid(
+                "sensors.stream",
+                "at least one stream must measure three quantities (odometry, camera_pose or \
+                 velocity); the first such stream is the filter's own sensor, whose R the \
+                 adaptive schemes adapt",
+            ));
+        }
+        let max_rate = 1.0 / self.ts;
+        for (i, st) in s.stream.iter().enumerate() {
+            let f = |name: &str| format!("sensors.stream[{i}].{name}");
+            if st.std.len() != st.kind.dim() {
+                return Err(invalid(
+                    &f("std"),
+                    format!(
+                        "a {:?} reading has {} quantities, got {} standard deviations",
+                        st.kind,
+                        st.kind.dim(),
+                        st.std.len()
+                    ),
+                ));
+            }
+            if let Some(v) = st.std.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+                return Err(invalid(
+                    &f("std"),
+                    format!("standard deviations must be > 0, got {v}"),
+                ));
+            }
+            if let Some(rate) = st.rate {
+                if !(rate.is_finite() && rate > 0.0) {
+                    return Err(invalid(
+                        &f("rate"),
+                        format!("must be finite and > 0 (Hz), got {rate}"),
+                    ));
+                }
+                if rate > max_rate * (1.0 + 1e-9) {
+                    return Err(invalid(
+                        &f("rate"),
+                        format!(
+                            "{rate} Hz is above one reading per control step (1 / ts = {max_rate} Hz)"
+                        ),
+                    ));
+                }
+            }
+            if !(st.latency.is_finite() && st.latency >= 0.0) {
+                return Err(invalid(
+                    &f("latency"),
+                    format!("must be finite and >= 0 (s), got {}", st.latency),
+                ));
+            }
+            if (st.latency / self.ts).round() as usize > MAX_LATENCY_STEPS {
+                return Err(invalid(
+                    &f("latency"),
+                    format!(
+                        "at most {MAX_LATENCY_STEPS} control steps ({} s), got {} s",
+                        MAX_LATENCY_STEPS as f64 * self.ts,
+                        st.latency
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Check every field; errors name the field.
@@ -572,12 +787,62 @@ impl Scenario {
         self.slip
             .validate()
             .map_err(|e| invalid("slip", e.to_string()))?;
-        // Assumptions 1–2 on the nominal slip along the whole run.
-        for k in 0..=self.steps() {
-            let t = k as f64 * self.ts;
-            let s = self.slip.nominal(t);
-            s.validate(0.05, 0.05)
-                .map_err(|e| invalid("slip", format!("at t = {t:.2} s: {e}")))?;
+        for (i, p) in self.terrain.iter().enumerate() {
+            p.shape
+                .validate()
+                .map_err(|e| invalid(&format!("terrain[{i}].shape"), e.to_string()))?;
+            p.slip
+                .validate()
+                .map_err(|e| invalid(&format!("terrain[{i}].slip"), e.to_string()))?;
+        }
+        // Assumptions 1–2 on the nominal slip along the whole run, outside
+        // and inside every patch.
+        let profiles = core::iter::once(("slip".to_string(), &self.slip)).chain(
+            self.terrain
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (format!("terrain[{i}].slip"), &p.slip)),
+        );
+        for (field, profile) in profiles {
+            for k in 0..=self.steps() {
+                let t = k as f64 * self.ts;
+                profile
+                    .nominal(t)
+                    .validate(0.05, 0.05)
+                    .map_err(|e| invalid(&field, format!("at t = {t:.2} s: {e}")))?;
+            }
+        }
+        self.validate_sensors()?;
+        if let Some(u) = &self.ultrasonic {
+            if let Some(range) = u.range
+                && !pos(range)
+            {
+                return Err(invalid(
+                    "ultrasonic.range",
+                    format!("must be finite and > 0, got {range}"),
+                ));
+            }
+            if !(u.range_std.is_finite() && u.range_std >= 0.0) {
+                return Err(invalid(
+                    "ultrasonic.range_std",
+                    format!("must be finite and >= 0, got {}", u.range_std),
+                ));
+            }
+        }
+        if let Some(d) = &self.drive {
+            let limit = d
+                .wheel_speed_limit()
+                .map_err(|e| invalid("drive", e.to_string()))?;
+            if self.controller.omega_max > limit {
+                return Err(invalid(
+                    "controller.omega_max",
+                    format!(
+                        "{} rad/s exceeds the drive's wheel-speed limit {limit:.4} rad/s \
+                         ({} rpm through {}:1)",
+                        self.controller.omega_max, d.max_motor_rpm, d.gear_ratio
+                    ),
+                ));
+            }
         }
         for (i, v) in self
             .sensors

@@ -100,6 +100,8 @@ pub enum StepFailure {
     Actuator(wmr_slip::SlipError),
     /// The plant's integration.
     Plant(wmr_slip::SlipError),
+    /// An obstacle located by the ultrasonic sensors.
+    Obstacle(avoidance_potential::PotentialError),
 }
 
 impl fmt::Display for StepFailure {
@@ -112,6 +114,7 @@ impl fmt::Display for StepFailure {
             StepFailure::Controller(e) => write!(f, "controller: {e}"),
             StepFailure::Actuator(e) => write!(f, "actuator: {e}"),
             StepFailure::Plant(e) => write!(f, "plant: {e}"),
+            StepFailure::Obstacle(e) => write!(f, "located obstacle: {e}"),
         }
     }
 }

@@ -1,14 +1,18 @@
 //! # wmr-scenario
 //!
 //! The closed loop of Cui et al.'s Fig. 3 as a reusable runner: the true
-//! plant (slip kinematics with a slip profile and noise), sensors (pose
-//! and/or velocity with noise), an estimator (the UKF, every `ukf-adaptive`
-//! scheme, an oracle, a slip-blind controller) and the unified controller,
-//! at a fixed sampling period.
+//! plant (slip kinematics with a slip profile and noise, terrain patches
+//! with their own slip, an actuator and a gear-motor limit), sensors (pose
+//! and/or velocity every step, or several streams at their own rates and
+//! latencies: odometry, camera pose or heading, velocity), ultrasonic
+//! obstacle sensing, an estimator (the UKF, every `ukf-adaptive` scheme, an
+//! oracle, a slip-blind controller) and the unified controller, at a fixed
+//! sampling period.
 //!
 //! - [`Scenario`]: a TOML file (`deny_unknown_fields`; errors name the field
 //!   and the problem), with the paper's two studies built in
-//!   ([`BUILTINS`]) and shipped under `scenarios/`.
+//!   ([`BUILTINS`]) and shipped under `scenarios/`, and the experiments of
+//!   section 5.2 as simulated testbeds (`exp-line`, `exp-circle`).
 //! - [`simulate`]: one run, a [`LogRow`] per step.
 //! - [`Metrics`]: slip-estimation errors against the nominal and the noisy
 //!   truth, obstacle clearance, tracking, settling, effort, saturation.
@@ -41,8 +45,9 @@ pub mod plots;
 mod sim;
 
 pub use config::{
-    AdaptiveSpec, BUILTINS, BarrierSpec, ControllerSpec, EstimatorSpec, FilterForm, MetricsSpec,
-    NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE, Scenario, SensorKind, Sensors,
+    AdaptiveSpec, BUILTINS, BarrierSpec, ControllerSpec, EXP_CIRCLE, EXP_LINE, EstimatorSpec,
+    FilterForm, MAX_LATENCY_STEPS, MetricsSpec, NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE,
+    Scenario, SensorKind, SensorStream, Sensors, SettleReference, StreamKind, UltrasonicSpec,
 };
 pub use error::{ScenarioError, StepFailure};
 pub use mc::{MetricFn, MonteCarlo, SUMMARISED, monte_carlo};

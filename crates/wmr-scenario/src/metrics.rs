@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use crate::config::Scenario;
+use crate::config::{Scenario, SettleReference};
 use crate::sim::{LogRow, RunLog};
 
 /// Error statistics of one estimated slip parameter against one truth.
@@ -123,10 +123,15 @@ pub struct Metrics {
     /// Position error at the last step (m).
     pub final_position_error: f64,
     /// First time after which ‖e‖ stays within `settle_fraction · ‖e(0)‖`
-    /// whenever the robot is outside the detection regions; `None`: never.
+    /// whenever the robot is outside the detection regions (or within the
+    /// part of the run before the first detection, of its peak ‖e‖:
+    /// `metrics.settle_reference`); `None`: never.
     pub settling_time_fraction: Option<f64>,
     /// The same with the absolute band `settle_abs`.
     pub settling_time_abs: Option<f64>,
+    /// The relative band itself (m): `settle_fraction` times the initial
+    /// (or peak) error.
+    pub settle_band: f64,
     /// Mean position error ‖(e₁, e₂)‖ over the last 2 s of the run (m), the
     /// estimation error included (the truth is used).
     pub tracking_error_last_2s: f64,
@@ -172,6 +177,17 @@ impl Metrics {
             .map(|r| r.e1 * r.e1 + r.e2 * r.e2)
             .collect();
         let e0 = rows.first().map_or(0.0, |r| r.e1.hypot(r.e2));
+        let (window, band_of) = match sc.metrics.settle_reference {
+            SettleReference::InitialError => (&rows[..], e0),
+            SettleReference::BeforeObstacle => {
+                let end = rows
+                    .iter()
+                    .position(|r| r.region != 0)
+                    .unwrap_or(rows.len());
+                let w = &rows[..end];
+                (w, w.iter().map(|r| r.e1.hypot(r.e2)).fold(0.0, f64::max))
+            }
+        };
         let n = rows.len().max(1) as f64;
         let last = ((2.0 / sc.ts).round() as usize).clamp(1, rows.len().max(1));
         let tail = &rows[rows.len().saturating_sub(last)..];
@@ -202,8 +218,9 @@ impl Metrics {
                 (outside.iter().sum::<f64>() / outside.len() as f64).sqrt()
             },
             final_position_error: rows.last().map_or(0.0, |r| r.e1.hypot(r.e2)),
-            settling_time_fraction: settling(rows, sc.metrics.settle_fraction * e0),
-            settling_time_abs: settling(rows, sc.metrics.settle_abs),
+            settling_time_fraction: settling(window, sc.metrics.settle_fraction * band_of),
+            settling_time_abs: settling(window, sc.metrics.settle_abs),
+            settle_band: sc.metrics.settle_fraction * band_of,
             tracking_error_last_2s: tail.iter().map(|r| r.e1.hypot(r.e2)).sum::<f64>()
                 / tail.len().max(1) as f64,
             control_effort: rows

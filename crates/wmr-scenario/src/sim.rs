@@ -12,15 +12,17 @@ use ukf_adaptive::{
     ResidualMatching, SageHusa,
 };
 use ukf_core::dynamic::{Fixed, StaticModel};
-use ukf_core::{AugmentedUkf, MeasurementModel, SigmaFilter, SquareRootUkf, Ukf, UkfError};
+use ukf_core::{
+    AugmentedUkf, Manifold, MeasurementModel, Sensor, SigmaFilter, SquareRootUkf, Ukf, UkfError,
+};
 use unified_control::{ReferenceGovernor, UnifiedController};
 use wmr_slip::filter::{
-    PoseSensor, PoseVelocitySensor, SlipProcess, SlipStateSpace, VelocitySensor, idx, join_state,
-    split_state,
+    HeadingSensor, PoseSensor, PoseVelocitySensor, SlipProcess, SlipStateSpace, VelocitySensor,
+    idx, join_state, split_state,
 };
 use wmr_slip::{Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate};
 
-use crate::config::{FilterForm, Scenario, SensorKind};
+use crate::config::{FilterForm, Scenario, SensorKind, StreamKind, UltrasonicSpec};
 use crate::error::{ScenarioError, StepFailure};
 
 /// The largest adaptive window the runner supports (the window's const
@@ -175,6 +177,14 @@ pub struct LogRow {
     pub region: u8,
     /// Whether the reference was frozen.
     pub frozen: bool,
+    /// Whether the true robot was on a terrain patch.
+    pub on_patch: bool,
+    /// Obstacles the controller knew of (all of them without ultrasonic
+    /// sensing).
+    pub known_obstacles: usize,
+    /// Readings fused at this step (1 per step for the single-sensor
+    /// kinds).
+    pub fused: usize,
 }
 
 /// A complete run.
@@ -197,6 +207,8 @@ struct Estimate {
     slip: SlipParams,
     var: [f64; 6],
     nis: f64,
+    /// Readings fused at this step.
+    fused: usize,
 }
 
 /// The measurement available at one step (both kinds are always drawn, so
@@ -206,11 +218,30 @@ struct Measurement {
     velocity: [f64; 3],
 }
 
+/// A reading of a multi-rate stream that reaches the filter at this step.
+#[derive(Clone, Copy, Debug)]
+struct Arrival {
+    /// Index of the stream in `sensors.stream`.
+    stream: usize,
+    /// The step at which the reading was taken.
+    taken: usize,
+    /// The reading (the first `dim` entries).
+    z: [f64; 3],
+}
+
+/// What the sensors give the estimator at one step.
+struct Readings<'a> {
+    /// The single-sensor kinds' measurement.
+    single: &'a Measurement,
+    /// The multi-rate readings arriving now.
+    arrivals: &'a [Arrival],
+}
+
 trait Estimator: Send {
     fn step(
         &mut self,
         k: usize,
-        m: &Measurement,
+        m: &Readings<'_>,
         u_prev: &SVector<f64, 2>,
         truth: (&Pose, &SlipParams),
     ) -> Result<Estimate, StepFailure>;
@@ -236,43 +267,251 @@ where
     fn step(
         &mut self,
         k: usize,
-        m: &Measurement,
+        m: &Readings<'_>,
         u_prev: &SVector<f64, 2>,
         _truth: (&Pose, &SlipParams),
     ) -> Result<Estimate, StepFailure> {
-        if k > 0 {
-            self.filter
-                .predict(&self.process, u_prev, self.ts)
-                .map_err(StepFailure::Predict)?;
-        }
-        let z = (self.pick)(m);
+        predict_into(&mut self.filter, &self.process, u_prev, self.ts, k)?;
+        let z = (self.pick)(m.single);
         let nis = self
             .filter
             .update(&self.h, &z, u_prev)
             .map_err(StepFailure::Update)?
             .nis;
-        if let Some(a) = self.adapter.as_mut() {
-            let spread = if a.needs_posterior_spread() {
-                Some(
-                    self.filter
-                        .measurement_spread(&self.h, u_prev)
-                        .map_err(StepFailure::PosteriorSpread)?,
-                )
-            } else {
-                None
-            };
-            ukf_adaptive::adapt_step(&mut self.filter, a.as_mut(), spread.as_ref())
-                .map_err(StepFailure::Adaptation)?;
+        adapt(&mut self.filter, self.adapter.as_mut(), &self.h, u_prev)?;
+        Ok(estimate_of(&self.filter, self.blind, nis, 1))
+    }
+}
+
+/// The prediction into step `k` (none into the first step).
+fn predict_into<F: SigmaFilter<6, M, 2>, const M: usize>(
+    filter: &mut F,
+    process: &SlipProcess,
+    u: &SVector<f64, 2>,
+    ts: f64,
+    k: usize,
+) -> Result<(), StepFailure> {
+    if k > 0 {
+        filter
+            .predict(process, u, ts)
+            .map_err(StepFailure::Predict)?;
+    }
+    Ok(())
+}
+
+type Adapter<const M: usize> = Box<dyn NoiseAdapter<6, M> + Send>;
+
+/// One adaptation step after an update of the filter's own sensor `h`.
+fn adapt<F, const M: usize, H>(
+    filter: &mut F,
+    adapter: Option<&mut Adapter<M>>,
+    h: &H,
+    u: &SVector<f64, 2>,
+) -> Result<(), StepFailure>
+where
+    F: SigmaFilter<6, M, 2>,
+    H: MeasurementModel<6, M, 2>,
+{
+    let Some(a) = adapter else {
+        return Ok(());
+    };
+    let spread = if a.needs_posterior_spread() {
+        Some(
+            filter
+                .measurement_spread(h, u)
+                .map_err(StepFailure::PosteriorSpread)?,
+        )
+    } else {
+        None
+    };
+    ukf_adaptive::adapt_step(filter, a.as_mut(), spread.as_ref()).map_err(StepFailure::Adaptation)
+}
+
+fn estimate_of<F: SigmaFilter<6, M, 2>, const M: usize>(
+    filter: &F,
+    blind: bool,
+    nis: f64,
+    fused: usize,
+) -> Estimate {
+    let (pose, slip) = split_state(&filter.state());
+    let p = filter.covariance();
+    Estimate {
+        pose,
+        slip: if blind { SlipParams::NONE } else { slip },
+        var: core::array::from_fn(|i| p[(i, i)]),
+        nis,
+        fused,
+    }
+}
+
+/// The three-quantity models a multi-rate filter's own sensor can be.
+#[derive(Clone, Copy, Debug)]
+enum Three {
+    Pose(PoseSensor),
+    Velocity(VelocitySensor),
+}
+
+impl Manifold<3> for Three {
+    fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
+        match self {
+            Three::Pose(h) => h.residual(a, b),
+            Three::Velocity(h) => h.residual(a, b),
         }
-        let (pose, slip) = split_state(&self.filter.state());
-        let p = self.filter.covariance();
-        let var = core::array::from_fn(|i| p[(i, i)]);
-        Ok(Estimate {
-            pose,
-            slip: if self.blind { SlipParams::NONE } else { slip },
-            var,
-            nis,
-        })
+    }
+    fn mean<const S: usize>(
+        &self,
+        p: &SMatrix<f64, 3, S>,
+        w: &SVector<f64, S>,
+        n: usize,
+    ) -> SVector<f64, 3> {
+        match self {
+            Three::Pose(h) => h.mean(p, w, n),
+            Three::Velocity(h) => h.mean(p, w, n),
+        }
+    }
+}
+
+impl MeasurementModel<6, 3, 2> for Three {
+    fn measure(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        match self {
+            Three::Pose(h) => h.measure(x, u),
+            Three::Velocity(h) => h.measure(x, u),
+        }
+    }
+}
+
+/// How one stream is fused.
+enum Fuse {
+    /// The filter's own sensor (R in the filter, adapted).
+    Own,
+    /// Another three-quantity sensor.
+    Three(Three, Box<Sensor<6, 3>>),
+    /// A heading.
+    Heading(Box<Sensor<6, 1>>),
+}
+
+/// One step of the replay buffer: the prior at step `k` (before its
+/// updates), the input that predicted into it, and the readings taken at
+/// `k` (fused at `k`).
+struct Slot {
+    k: usize,
+    x: SVector<f64, 6>,
+    p: SMatrix<f64, 6, 6>,
+    u_in: SVector<f64, 2>,
+    fused: Vec<Arrival>,
+}
+
+/// One filter fusing every stream of a multi-rate scenario, each reading
+/// at the step it was taken: a late reading rewinds the filter to that
+/// step and re-runs the steps since (as robot_localization does with its
+/// history).
+struct MultiRateEstimator<F> {
+    filter: F,
+    process: SlipProcess,
+    own: Three,
+    own_stream: usize,
+    fuse: Vec<Fuse>,
+    adapter: Option<Adapter<3>>,
+    ts: f64,
+    blind: bool,
+    /// The most steps any stream is late (0: no replay).
+    keep: usize,
+    history: std::collections::VecDeque<Slot>,
+}
+
+impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
+    /// Fuse one reading; its NIS.
+    fn fuse(&mut self, a: &Arrival, u: &SVector<f64, 2>) -> Result<f64, StepFailure> {
+        let three = SVector::<f64, 3>::from(a.z);
+        let rec = match &mut self.fuse[a.stream] {
+            Fuse::Own => self.filter.update(&self.own, &three, u).map(|r| r.nis),
+            Fuse::Three(h, sensor) => self
+                .filter
+                .update_sensor(sensor.as_mut(), &*h, Some(&three), u)
+                .map(|r| r.nis),
+            Fuse::Heading(sensor) => self
+                .filter
+                .update_sensor(
+                    sensor.as_mut(),
+                    &HeadingSensor,
+                    Some(&SVector::<f64, 1>::new(a.z[0])),
+                    u,
+                )
+                .map(|r| r.nis),
+        };
+        rec.map_err(StepFailure::Update)
+    }
+}
+
+impl<F: SigmaFilter<6, 3, 2> + Send> Estimator for MultiRateEstimator<F> {
+    fn step(
+        &mut self,
+        k: usize,
+        m: &Readings<'_>,
+        u_prev: &SVector<f64, 2>,
+        _truth: (&Pose, &SlipParams),
+    ) -> Result<Estimate, StepFailure> {
+        predict_into(&mut self.filter, &self.process, u_prev, self.ts, k)?;
+        let mut nis = 0.0;
+        let mut fused = 0;
+        let own_now = m.arrivals.iter().any(|a| a.stream == self.own_stream);
+        if self.keep == 0 {
+            for a in m.arrivals {
+                nis = self.fuse(a, u_prev)?;
+                fused += 1;
+            }
+        } else {
+            self.history.push_back(Slot {
+                k,
+                x: self.filter.state(),
+                p: self.filter.covariance(),
+                u_in: *u_prev,
+                fused: Vec::new(),
+            });
+            while self.history.len() > self.keep + 1 {
+                self.history.pop_front();
+            }
+            // File every reading under the step it was taken at (a reading
+            // older than the buffer cannot occur: latency ≤ keep steps).
+            let mut oldest = k;
+            for a in m.arrivals {
+                if let Some(slot) = self.history.iter_mut().find(|s| s.k == a.taken) {
+                    slot.fused.push(*a);
+                    oldest = oldest.min(a.taken);
+                    fused += 1;
+                }
+            }
+            if oldest == k {
+                // Nothing late: fuse this step's readings in place.
+                for a in m.arrivals {
+                    nis = self.fuse(a, u_prev)?;
+                }
+            } else {
+                // Rewind to the oldest reading's step and re-run from there.
+                let start = self.history.iter().position(|s| s.k == oldest).unwrap_or(0);
+                let (x, p) = (self.history[start].x, self.history[start].p);
+                self.filter.set_state(x, p).map_err(StepFailure::Update)?;
+                for i in start..self.history.len() {
+                    if i > start {
+                        let u_in = self.history[i].u_in;
+                        self.filter
+                            .predict(&self.process, &u_in, self.ts)
+                            .map_err(StepFailure::Predict)?;
+                        self.history[i].x = self.filter.state();
+                        self.history[i].p = self.filter.covariance();
+                    }
+                    let u_in = self.history[i].u_in;
+                    for j in 0..self.history[i].fused.len() {
+                        let a = self.history[i].fused[j];
+                        nis = self.fuse(&a, &u_in)?;
+                    }
+                }
+            }
+        }
+        if own_now {
+            adapt(&mut self.filter, self.adapter.as_mut(), &self.own, u_prev)?;
+        }
+        Ok(estimate_of(&self.filter, self.blind, nis, fused))
     }
 }
 
@@ -283,7 +522,7 @@ impl Estimator for OracleEstimator {
     fn step(
         &mut self,
         _k: usize,
-        _m: &Measurement,
+        _m: &Readings<'_>,
         _u: &SVector<f64, 2>,
         truth: (&Pose, &SlipParams),
     ) -> Result<Estimate, StepFailure> {
@@ -292,6 +531,7 @@ impl Estimator for OracleEstimator {
             slip: *truth.1,
             var: [0.0; 6],
             nis: 0.0,
+            fused: 0,
         })
     }
 }
@@ -377,66 +617,178 @@ fn bad_estimator(err: UkfError) -> ScenarioError {
 /// The dynamic filter through `Fixed`, with the slip state's hooks.
 type DynSlip<const M: usize> = Fixed<6, M, 2, StaticModel<SlipStateSpace, 6, 6, 2>>;
 
+/// Turns a built filter into the run's estimator (the legacy single
+/// sensor, or the multi-rate streams).
+trait Wrap<const M: usize> {
+    fn wrap<F: SigmaFilter<6, M, 2> + Send + 'static>(
+        self,
+        filter: F,
+        adapter: Option<Adapter<M>>,
+    ) -> Box<dyn Estimator>;
+}
+
 /// The scenario's filter form for measurement size `M` (the augmented form
-/// has `NA = 12 + M` dimensions and `S = 2 NA + 1` points), boxed with its
-/// adapter.
-fn filter_estimator<const M: usize, const NA: usize, const S: usize, H>(
+/// has `NA = 12 + M` dimensions and `S = 2 NA + 1` points), with its
+/// adapter, wrapped by `w`.
+fn filter_estimator<const M: usize, const NA: usize, const S: usize, W: Wrap<M>>(
     kind: FilterKind,
     sc: &Scenario,
-    h: H,
     r_std: &[f64],
-    pick: fn(&Measurement) -> SVector<f64, M>,
-) -> Result<Box<dyn Estimator>, ScenarioError>
-where
-    H: MeasurementModel<6, M, 2> + Send + 'static,
-{
+    w: W,
+) -> Result<Box<dyn Estimator>, ScenarioError> {
     let i = init::<M>(sc, r_std);
     let opts = sc.estimator.filter_options();
     let (x, p, q, r, sp) = (i.x0, i.p0, i.q, i.r, SlipStateSpace);
-    match sc.estimator.filter {
+    let a = adapter::<M>(kind, sc, i.q, i.r)?;
+    Ok(match sc.estimator.filter {
         FilterForm::Additive => {
             let f = Ukf::<6, M, 2, 13, _>::with_space(sp, x, p, q, r, opts);
-            boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
+            w.wrap(f.map_err(bad_estimator)?, a)
         }
         FilterForm::SquareRoot => {
             let f = SquareRootUkf::<6, M, 2, 13, _>::with_space(sp, x, p, q, r, opts);
-            boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
+            w.wrap(f.map_err(bad_estimator)?, a)
         }
         FilterForm::Augmented => {
             let f = AugmentedUkf::<6, M, 2, 6, M, NA, S, _>::with_space(sp, x, p, q, r, opts);
-            boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
+            w.wrap(f.map_err(bad_estimator)?, a)
         }
         FilterForm::Dynamic => {
             let f = DynSlip::<M>::from_static(StaticModel(sp), x, p, q, r, opts);
-            boxed(kind, sc, &i, h, pick, f.map_err(bad_estimator)?)
+            w.wrap(f.map_err(bad_estimator)?, a)
+        }
+    })
+}
+
+fn process_of(sc: &Scenario) -> SlipProcess {
+    SlipProcess {
+        robot: sc.robot,
+        integrator: sc.integrator,
+    }
+}
+
+/// The single-sensor kinds: one measurement model `h` fused every step.
+struct Single<'a, const M: usize, H> {
+    sc: &'a Scenario,
+    kind: FilterKind,
+    h: H,
+    pick: fn(&Measurement) -> SVector<f64, M>,
+}
+
+impl<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static> Wrap<M> for Single<'_, M, H> {
+    fn wrap<F: SigmaFilter<6, M, 2> + Send + 'static>(
+        self,
+        filter: F,
+        adapter: Option<Adapter<M>>,
+    ) -> Box<dyn Estimator> {
+        Box::new(FilterEstimator {
+            filter,
+            process: process_of(self.sc),
+            h: self.h,
+            pick: self.pick,
+            adapter,
+            ts: self.sc.ts,
+            blind: self.kind == FilterKind::SlipBlind,
+        })
+    }
+}
+
+/// The multi-rate streams: the first three-quantity stream is the filter's
+/// own sensor; the others are [`Sensor`]s.
+struct Multi<'a> {
+    sc: &'a Scenario,
+    kind: FilterKind,
+    own_stream: usize,
+    fuse: Vec<Fuse>,
+}
+
+impl Wrap<3> for Multi<'_> {
+    fn wrap<F: SigmaFilter<6, 3, 2> + Send + 'static>(
+        self,
+        filter: F,
+        adapter: Option<Adapter<3>>,
+    ) -> Box<dyn Estimator> {
+        let sc = self.sc;
+        let keep = sc
+            .sensors
+            .stream
+            .iter()
+            .map(|s| latency_steps(s.latency, sc.ts))
+            .max()
+            .unwrap_or(0);
+        Box::new(MultiRateEstimator {
+            filter,
+            process: process_of(sc),
+            own: three_model(sc, sc.sensors.stream[self.own_stream].kind),
+            own_stream: self.own_stream,
+            fuse: self.fuse,
+            adapter,
+            ts: sc.ts,
+            blind: self.kind == FilterKind::SlipBlind,
+            keep,
+            history: std::collections::VecDeque::with_capacity(keep + 1),
+        })
+    }
+}
+
+/// A latency in whole control steps.
+fn latency_steps(latency: f64, ts: f64) -> usize {
+    (latency / ts).round() as usize
+}
+
+fn three_model(sc: &Scenario, kind: StreamKind) -> Three {
+    match kind {
+        StreamKind::Velocity => Three::Velocity(VelocitySensor { robot: sc.robot }),
+        StreamKind::Odometry | StreamKind::CameraPose | StreamKind::CameraHeading => {
+            Three::Pose(PoseSensor)
         }
     }
 }
 
-fn boxed<F, const M: usize, H>(
-    kind: FilterKind,
-    sc: &Scenario,
-    i: &Init<M>,
-    h: H,
-    pick: fn(&Measurement) -> SVector<f64, M>,
-    filter: F,
-) -> Result<Box<dyn Estimator>, ScenarioError>
-where
-    F: SigmaFilter<6, M, 2> + Send + 'static,
-    H: MeasurementModel<6, M, 2> + Send + 'static,
-{
-    Ok(Box::new(FilterEstimator {
-        filter,
-        process: SlipProcess {
-            robot: sc.robot,
-            integrator: sc.integrator,
-        },
-        h,
-        pick,
-        adapter: adapter::<M>(kind, sc, i.q, i.r)?,
-        ts: sc.ts,
-        blind: kind == FilterKind::SlipBlind,
-    }))
+/// The sensor noise covariance `(r_scale · std)²` of a stream.
+fn stream_r<const K: usize>(sc: &Scenario, std: &[f64]) -> SMatrix<f64, K, K> {
+    let v: Vec<f64> = std
+        .iter()
+        .map(|s| (s * sc.estimator.r_scale).powi(2))
+        .collect();
+    diag::<K>(&v)
+}
+
+fn multi_estimator(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn Estimator>, ScenarioError> {
+    let streams = &sc.sensors.stream;
+    let own_stream = streams
+        .iter()
+        .position(|s| s.kind.dim() == 3)
+        .ok_or_else(|| ScenarioError::Invalid {
+            field: "sensors.stream".into(),
+            problem: "no stream measures three quantities".into(),
+        })?;
+    let bad = |i: usize, e: UkfError| ScenarioError::Invalid {
+        field: format!("sensors.stream[{i}].std"),
+        problem: e.to_string(),
+    };
+    let mut fuse = Vec::with_capacity(streams.len());
+    for (i, st) in streams.iter().enumerate() {
+        fuse.push(if i == own_stream {
+            Fuse::Own
+        } else if st.kind.dim() == 3 {
+            Fuse::Three(
+                three_model(sc, st.kind),
+                Box::new(Sensor::new(stream_r::<3>(sc, &st.std)).map_err(|e| bad(i, e))?),
+            )
+        } else {
+            Fuse::Heading(Box::new(
+                Sensor::new(stream_r::<1>(sc, &st.std)).map_err(|e| bad(i, e))?,
+            ))
+        });
+    }
+    let w = Multi {
+        sc,
+        kind,
+        own_stream,
+        fuse,
+    };
+    filter_estimator::<3, 15, 31, _>(kind, sc, &streams[own_stream].std, w)
 }
 
 fn pose_of(m: &Measurement) -> SVector<f64, 3> {
@@ -463,19 +815,34 @@ fn make_estimator(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn Estimator>,
         return Ok(Box::new(OracleEstimator));
     }
     let s = &sc.sensors;
-    let velocity = VelocitySensor { robot: sc.robot };
-    let both = PoseVelocitySensor { robot: sc.robot };
+    let single = |h, pick| Single { sc, kind, h, pick };
     match s.kind {
-        SensorKind::Pose => {
-            filter_estimator::<3, 15, 31, _>(kind, sc, PoseSensor, &s.pose_std, pose_of)
-        }
-        SensorKind::Velocity => {
-            filter_estimator::<3, 15, 31, _>(kind, sc, velocity, &s.velocity_std, velocity_of)
-        }
+        SensorKind::Pose => filter_estimator::<3, 15, 31, _>(
+            kind,
+            sc,
+            &s.pose_std,
+            single(Three::Pose(PoseSensor), pose_of),
+        ),
+        SensorKind::Velocity => filter_estimator::<3, 15, 31, _>(
+            kind,
+            sc,
+            &s.velocity_std,
+            single(
+                Three::Velocity(VelocitySensor { robot: sc.robot }),
+                velocity_of,
+            ),
+        ),
         SensorKind::PoseVelocity => {
             let std: Vec<f64> = s.pose_std.iter().chain(&s.velocity_std).copied().collect();
-            filter_estimator::<6, 18, 37, _>(kind, sc, both, &std, both_of)
+            let both = Single {
+                sc,
+                kind,
+                h: PoseVelocitySensor { robot: sc.robot },
+                pick: both_of,
+            };
+            filter_estimator::<6, 18, 37, _>(kind, sc, &std, both)
         }
+        SensorKind::MultiRate => multi_estimator(kind, sc),
     }
 }
 
@@ -512,14 +879,29 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
     let mut governor = ReferenceGovernor::new(sc.reference, sc.controller.detection_policy);
     let mut sensor_rng = ChaCha8Rng::seed_from_u64(seed);
     let mut slip_rng = ChaCha8Rng::seed_from_u64(slip_seed(seed));
-    let field = Obstacles(&obstacles);
+    let multi = sc.sensors.kind == SensorKind::MultiRate;
+    let mut streams: Vec<StreamState> = if multi {
+        sc.sensors
+            .stream
+            .iter()
+            .enumerate()
+            .map(|(i, st)| StreamState::new(i, st, sc.ts, seed))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut arrivals: Vec<Arrival> = Vec::with_capacity(streams.len());
+    let mut sonar = sc.ultrasonic.map(|u| Sonar::new(u, seed, obstacles.len()));
+    let ground = sc.ground();
     let steps = sc.steps();
     let mut rows = Vec::with_capacity(steps);
     let mut truth = sc.initial;
+    // The wheel-encoder odometry: the pose dead-reckoned without slip.
+    let mut odometry = sc.initial;
     // The wheels' actual speed over the last step: what the encoders report
     // to the filter, and where the actuator starts from.
     let mut u_prev = WheelSpeeds::default();
-    let mut slip_prev = sc.slip.nominal(0.0);
+    let mut slip_prev = ground.nominal(0.0, truth.x, truth.y);
     let mut estimate_collisions = 0;
     let fail = |step: usize, cause: StepFailure| ScenarioError::Simulation {
         step,
@@ -528,36 +910,62 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
     };
     for k in 0..steps {
         let t = k as f64 * sc.ts;
-        let slip = sc.slip.sample(t, &mut slip_rng);
-        let nominal = sc.slip.nominal(t);
+        let slip = ground.sample(t, truth.x, truth.y, &mut slip_rng);
+        let nominal = ground.nominal(t, truth.x, truth.y);
         // Sensors: pose now, velocity over the last step.
         let rate = pose_rate(
             &truth,
             &slip_prev,
             &body_velocity(&sc.robot, &slip_prev, &u_prev),
         );
-        let mut g = || -> f64 { StandardNormal.sample(&mut sensor_rng) };
-        let ps = sc.sensors.pose_std;
-        let vs = sc.sensors.velocity_std;
-        let m = Measurement {
-            pose: [
-                truth.x + ps[0] * g(),
-                truth.y + ps[1] * g(),
-                wmr_slip::wrap_angle(truth.theta + ps[2] * g()),
-            ],
-            velocity: [
-                rate.x + vs[0] * g(),
-                rate.y + vs[1] * g(),
-                rate.theta + vs[2] * g(),
-            ],
+        let m = if multi {
+            Measurement {
+                pose: [0.0; 3],
+                velocity: [0.0; 3],
+            }
+        } else {
+            let mut g = || -> f64 { StandardNormal.sample(&mut sensor_rng) };
+            let ps = sc.sensors.pose_std;
+            let vs = sc.sensors.velocity_std;
+            Measurement {
+                pose: [
+                    truth.x + ps[0] * g(),
+                    truth.y + ps[1] * g(),
+                    wmr_slip::wrap_angle(truth.theta + ps[2] * g()),
+                ],
+                velocity: [
+                    rate.x + vs[0] * g(),
+                    rate.y + vs[1] * g(),
+                    rate.theta + vs[2] * g(),
+                ],
+            }
         };
+        arrivals.clear();
+        let now = Exact {
+            pose: truth,
+            odometry,
+            rate: [rate.x, rate.y, rate.theta],
+        };
+        for st in &mut streams {
+            st.tick(k, t, &now, &mut arrivals);
+        }
         let u_vec = SVector::<f64, 2>::new(u_prev.left, u_prev.right);
+        let readings = Readings {
+            single: &m,
+            arrivals: &arrivals,
+        };
         let est = estimator
-            .step(k, &m, &u_vec, (&truth, &slip))
+            .step(k, &readings, &u_vec, (&truth, &slip))
             .map_err(|c| fail(k, c))?;
-        let region_est = field.region(est.pose.x, est.pose.y);
-        let reference = governor.reference(t, region_est, &obstacles);
-        let (command, out) = match ctl.step(&est.pose, &est.slip, &reference, &obstacles) {
+        let known: &[Obstacle] = match sonar.as_mut() {
+            Some(s) => s
+                .observe(&truth, &est.pose, &sc.obstacles, &obstacles)
+                .map_err(|c| fail(k, c))?,
+            None => &obstacles,
+        };
+        let region_est = Obstacles(known).region(est.pose.x, est.pose.y);
+        let reference = governor.reference(t, region_est, known);
+        let (command, out) = match ctl.step(&est.pose, &est.slip, &reference, known) {
             Ok(out) => (out.wheels, Some(out)),
             Err(unified_control::ControlError::Collision { .. }) => {
                 estimate_collisions += 1;
@@ -565,13 +973,20 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             }
             Err(e) => return Err(fail(k, StepFailure::Controller(e))),
         };
-        // The wheels follow the command through the actuator; what they do
-        // is what the encoders report to the filter (u_prev).
-        let wheels = sc
+        // The wheels follow the command through the actuator (and within
+        // the drive's limit); what they do is what the encoders report to
+        // the filter (u_prev).
+        let mut wheels = sc
             .actuator
             .step(&u_prev, &command, sc.ts)
             .map_err(|e| fail(k, StepFailure::Actuator(e)))?;
+        if let Some(d) = &sc.drive {
+            wheels = d
+                .clamp(&wheels)
+                .map_err(|e| fail(k, StepFailure::Actuator(e)))?;
+        }
         let theta_r = out.map_or(truth.theta, |o| o.theta_r);
+        let field = Obstacles(&obstacles);
         let region = field.region(truth.x, truth.y);
         let d_ro = obstacles
             .iter()
@@ -607,7 +1022,7 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             e3: wmr_slip::wrap_angle(truth.theta - theta_r),
             d_ro,
             lyapunov: unified_control::lyapunov::lyapunov(
-                &truth, &est.slip, &reference, &obstacles, &cfg,
+                &truth, &est.slip, &reference, known, &cfg,
             ),
             v_ob: field.value(truth.x, truth.y),
             v: out.map_or(0.0, |o| o.command.v),
@@ -625,6 +1040,9 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
                 Region::Avoidance => 2,
             },
             frozen: governor.is_frozen(),
+            on_patch: ground.patch_at(truth.x, truth.y).is_some(),
+            known_obstacles: known.len(),
+            fused: if multi { est.fused } else { 1 },
         });
         let body = body_velocity(&sc.robot, &slip, &wheels);
         truth = sc
@@ -632,6 +1050,17 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             .step(&truth, &slip, &body, sc.ts)
             .map_err(|e| fail(k, StepFailure::Plant(e)))?;
         truth.theta = wmr_slip::wrap_angle(truth.theta);
+        let none = SlipParams::NONE;
+        odometry = sc
+            .integrator
+            .step(
+                &odometry,
+                &none,
+                &body_velocity(&sc.robot, &none, &wheels),
+                sc.ts,
+            )
+            .map_err(|e| fail(k, StepFailure::Plant(e)))?;
+        odometry.theta = wmr_slip::wrap_angle(odometry.theta);
         u_prev = wheels;
         slip_prev = slip;
     }
@@ -641,4 +1070,276 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
         rows,
         estimate_collisions,
     })
+}
+
+/// The exact quantities the streams read at one step.
+struct Exact {
+    pose: Pose,
+    odometry: Pose,
+    rate: [f64; 3],
+}
+
+/// One multi-rate stream at run time: its schedule, its noise, its own
+/// random stream and its readings in flight.
+struct StreamState {
+    index: usize,
+    kind: StreamKind,
+    std: [f64; 3],
+    /// Seconds between readings; `None`: every step.
+    period: Option<f64>,
+    next: f64,
+    delay: usize,
+    rng: ChaCha8Rng,
+    in_flight: std::collections::VecDeque<(usize, Arrival)>,
+}
+
+impl StreamState {
+    fn new(index: usize, st: &crate::config::SensorStream, ts: f64, seed: u64) -> Self {
+        let mut std = [0.0; 3];
+        for (d, s) in std.iter_mut().zip(&st.std) {
+            *d = *s;
+        }
+        let delay = latency_steps(st.latency, ts);
+        let per_step = st.rate.map_or(1.0, |r| r * ts).min(1.0);
+        Self {
+            index,
+            kind: st.kind,
+            std,
+            period: st.rate.map(|r| 1.0 / r),
+            next: 0.0,
+            delay,
+            rng: ChaCha8Rng::seed_from_u64(stream_seed(seed, index)),
+            in_flight: std::collections::VecDeque::with_capacity(
+                (delay as f64 * per_step).ceil() as usize + 1,
+            ),
+        }
+    }
+
+    /// Take a reading if one is due at step `k` (time `t`), and move every
+    /// reading that arrives now into `out`.
+    fn tick(&mut self, k: usize, t: f64, now: &Exact, out: &mut Vec<Arrival>) {
+        let due = match self.period {
+            None => true,
+            Some(period) => {
+                // Half a microsecond of slack against rounding in k · ts.
+                let due = t + 5e-7 >= self.next;
+                if due {
+                    while self.next <= t + 5e-7 {
+                        self.next += period;
+                    }
+                }
+                due
+            }
+        };
+        if due {
+            let mut g = || -> f64 { StandardNormal.sample(&mut self.rng) };
+            let s = self.std;
+            let pose = |p: &Pose, g: &mut dyn FnMut() -> f64| {
+                [
+                    p.x + s[0] * g(),
+                    p.y + s[1] * g(),
+                    wmr_slip::wrap_angle(p.theta + s[2] * g()),
+                ]
+            };
+            let z = match self.kind {
+                StreamKind::Odometry => pose(&now.odometry, &mut g),
+                StreamKind::CameraPose => pose(&now.pose, &mut g),
+                StreamKind::CameraHeading => {
+                    [wmr_slip::wrap_angle(now.pose.theta + s[0] * g()), 0.0, 0.0]
+                }
+                StreamKind::Velocity => [
+                    now.rate[0] + s[0] * g(),
+                    now.rate[1] + s[1] * g(),
+                    now.rate[2] + s[2] * g(),
+                ],
+            };
+            self.in_flight.push_back((
+                k + self.delay,
+                Arrival {
+                    stream: self.index,
+                    taken: k,
+                    z,
+                },
+            ));
+        }
+        while let Some((arrive, a)) = self.in_flight.front() {
+            if *arrive > k {
+                break;
+            }
+            out.push(*a);
+            self.in_flight.pop_front();
+        }
+    }
+}
+
+/// Seed of stream `i`'s noise (independent of the other streams, of the
+/// single-sensor stream and of the slip noise).
+fn stream_seed(seed: u64, i: usize) -> u64 {
+    seed ^ 0x57AE_A115_u64.wrapping_mul(i as u64 + 1).rotate_left(29)
+}
+
+/// Obstacle sensing (`[ultrasonic]`): which obstacles the controller knows,
+/// where it believes they are.
+struct Sonar {
+    spec: UltrasonicSpec,
+    rng: ChaCha8Rng,
+    /// Per true obstacle: the sum of the located positions and their
+    /// count, and its index in `known` once found.
+    seen: Vec<([f64; 2], usize, Option<usize>)>,
+    known: Vec<Obstacle>,
+}
+
+impl Sonar {
+    fn new(spec: UltrasonicSpec, seed: u64, n: usize) -> Self {
+        Self {
+            spec,
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x0B57_AC1E_u64.rotate_left(41)),
+            seen: vec![([0.0; 2], 0, None); n],
+            known: Vec::with_capacity(n),
+        }
+    }
+
+    /// One scan: every obstacle within range of the true robot gives a
+    /// noisy range along its true bearing, located from the estimated pose
+    /// and averaged with the earlier readings.
+    fn observe(
+        &mut self,
+        truth: &Pose,
+        est: &Pose,
+        specs: &[crate::config::ObstacleSpec],
+        obstacles: &[Obstacle],
+    ) -> Result<&[Obstacle], StepFailure> {
+        for (i, (o, spec)) in obstacles.iter().zip(specs).enumerate() {
+            let (dx, dy) = (spec.x - truth.x, spec.y - truth.y);
+            let rho = dx.hypot(dy);
+            if rho > self.spec.range.unwrap_or(spec.big_l) {
+                continue;
+            }
+            let g: f64 = StandardNormal.sample(&mut self.rng);
+            let measured = (rho + self.spec.range_std * g).max(0.0);
+            let bearing = dy.atan2(dx) - truth.theta + est.theta;
+            let (sin, cos) = bearing.sin_cos();
+            let seen = &mut self.seen[i];
+            seen.0[0] += est.x + measured * cos;
+            seen.0[1] += est.y + measured * sin;
+            seen.1 += 1;
+            let n = seen.1 as f64;
+            let located = Obstacle::new(
+                seen.0[0] / n,
+                seen.0[1] / n,
+                o.l,
+                o.big_l,
+                spec.alpha_c,
+                spec.beta_c,
+            )
+            .map_err(StepFailure::Obstacle)?;
+            match seen.2 {
+                Some(j) => self.known[j] = located,
+                None => {
+                    seen.2 = Some(self.known.len());
+                    self.known.push(located);
+                }
+            }
+        }
+        Ok(&self.known)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn exp(latency: f64, form: FilterForm) -> Scenario {
+        let mut sc = Scenario::builtin("exp-line").unwrap();
+        sc.sensors.stream[0].latency = latency;
+        sc.estimator.filter = form;
+        sc.validate().unwrap();
+        sc
+    }
+
+    fn run(sc: &Scenario, arrivals: &[(usize, Arrival)], steps: usize) -> Vec<[f64; 6]> {
+        let mut est = make_estimator(FilterKind::Ukf, sc).unwrap();
+        let m = Measurement {
+            pose: [0.0; 3],
+            velocity: [0.0; 3],
+        };
+        let u = SVector::<f64, 2>::new(8.0, 9.0);
+        let truth = (Pose::default(), SlipParams::NONE);
+        (0..steps)
+            .map(|k| {
+                let now: Vec<Arrival> = arrivals
+                    .iter()
+                    .filter(|(at, _)| *at == k)
+                    .map(|(_, a)| *a)
+                    .collect();
+                let r = Readings {
+                    single: &m,
+                    arrivals: &now,
+                };
+                let e = est.step(k, &r, &u, (&truth.0, &truth.1)).unwrap();
+                let s = join_state(&e.pose, &e.slip);
+                core::array::from_fn(|i| s[i])
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_late_reading_is_fused_at_the_step_it_was_taken() {
+        // Two camera readings taken at steps 5 and 6, arriving 3 steps late;
+        // from step 9 on the late filter must equal the filter that had them
+        // on time (the replay re-runs the same predictions and updates).
+        let reading = |taken: usize, x: f64| Arrival {
+            stream: 0,
+            taken,
+            z: [x, 0.3, 0.1],
+        };
+        let on_time = [(5, reading(5, 0.9)), (6, reading(6, 1.1))];
+        let late = [(8, reading(5, 0.9)), (9, reading(6, 1.1))];
+        for form in FilterForm::ALL {
+            let a = run(&exp(0.0, form), &on_time, 14);
+            let b = run(&exp(0.06, form), &late, 14);
+            let c = run(&exp(0.06, form), &[], 14);
+            for k in 0..14 {
+                let d = a[k]
+                    .iter()
+                    .zip(&b[k])
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max);
+                if k < 5 {
+                    assert_eq!(a[k], b[k], "{form:?} step {k}");
+                } else if k < 8 {
+                    // Not arrived yet: the late filter has only predicted.
+                    assert_eq!(b[k], c[k], "{form:?} step {k}");
+                    assert!(d > 1e-3, "{form:?} step {k}");
+                } else if k >= 9 {
+                    assert!(d < 1e-9, "{form:?} step {k}: {d}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_streams_keep_their_rates_and_latencies() {
+        let mut sc = exp(0.1, FilterForm::Additive);
+        sc.sensors.stream[0].rate = Some(20.0);
+        let mut st = StreamState::new(0, &sc.sensors.stream[0], sc.ts, 7);
+        let now = Exact {
+            pose: Pose::default(),
+            odometry: Pose::default(),
+            rate: [0.0; 3],
+        };
+        let mut out = Vec::new();
+        let mut arrivals = Vec::new();
+        for k in 0..100 {
+            out.clear();
+            st.tick(k, k as f64 * sc.ts, &now, &mut out);
+            arrivals.extend(out.iter().map(|a| (k, a.taken)));
+        }
+        // 2 s at 20 Hz = 40 readings taken; those of the last 0.1 s (5
+        // steps) are still in flight.
+        assert!(arrivals.iter().all(|(at, taken)| at - taken == 5));
+        let taken: Vec<usize> = arrivals.iter().map(|a| a.1).collect();
+        assert_eq!(taken.len() + st.in_flight.len(), 40);
+        assert_eq!(&taken[..5], &[0, 3, 5, 8, 10]);
+    }
 }

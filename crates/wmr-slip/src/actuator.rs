@@ -129,6 +129,80 @@ impl Actuator {
     }
 }
 
+/// A drive motor behind a reduction gear: its speed limit as a wheel-speed
+/// limit, `ω_max = n_max · 2π / 60 / ratio`.
+///
+/// The paper's experimental robot (section 5.2) has motors "with the
+/// maximum permissible speed of 3900 n/min" connected to the wheels "by a
+/// reduction gears box" whose ratio it does not give.
+///
+/// # Example
+///
+/// ```
+/// use wmr_slip::Gearmotor;
+/// let drive = Gearmotor { max_motor_rpm: 3900.0, gear_ratio: 10.0 };
+/// // 3900 rpm = 408.4 rad/s at the motor, 40.84 rad/s at the wheel.
+/// assert!((drive.wheel_speed_limit()? - 40.840704496667314).abs() < 1e-12);
+/// # Ok::<(), wmr_slip::SlipError>(())
+/// ```
+///
+/// # References
+///
+/// Cui et al., section 5.2 (the motor limit).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct Gearmotor {
+    /// The motor's largest speed (revolutions per minute).
+    pub max_motor_rpm: f64,
+    /// Motor revolutions per wheel revolution (> 0).
+    pub gear_ratio: f64,
+}
+
+impl Gearmotor {
+    /// Check that both parameters are finite and > 0.
+    ///
+    /// # Errors
+    ///
+    /// [`SlipError::InvalidActuator`] naming the parameter.
+    pub fn validate(&self) -> Result<(), SlipError> {
+        if !(self.max_motor_rpm.is_finite() && self.max_motor_rpm > 0.0) {
+            return Err(SlipError::InvalidActuator(
+                "max_motor_rpm must be finite and > 0",
+            ));
+        }
+        if !(self.gear_ratio.is_finite() && self.gear_ratio > 0.0) {
+            return Err(SlipError::InvalidActuator(
+                "gear_ratio must be finite and > 0",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The wheel's largest speed (rad/s).
+    ///
+    /// # Errors
+    ///
+    /// As [`validate`](Self::validate).
+    pub fn wheel_speed_limit(&self) -> Result<f64, SlipError> {
+        self.validate()?;
+        Ok(self.max_motor_rpm * core::f64::consts::TAU / 60.0 / self.gear_ratio)
+    }
+
+    /// `w` with each wheel clamped to `±`[`wheel_speed_limit`](Self::wheel_speed_limit).
+    ///
+    /// # Errors
+    ///
+    /// As [`validate`](Self::validate).
+    pub fn clamp(&self, w: &WheelSpeeds) -> Result<WheelSpeeds, SlipError> {
+        let m = self.wheel_speed_limit()?;
+        Ok(WheelSpeeds {
+            left: w.left.clamp(-m, m),
+            right: w.right.clamp(-m, m),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -170,6 +244,36 @@ mod tests {
             assert_relative_eq!(w.left, (k as f64 * 1.0).min(5.0), epsilon = 1e-12);
         }
         assert_eq!(w.right, 0.0);
+    }
+
+    #[test]
+    fn the_gearmotor_limit_is_rpm_over_the_ratio_and_clamps_both_wheels() {
+        let g = Gearmotor {
+            max_motor_rpm: 600.0,
+            gear_ratio: 2.0,
+        };
+        // 600 rpm = 10 rev/s = 20π rad/s at the motor, 10π at the wheel.
+        let m = g.wheel_speed_limit().unwrap();
+        assert_relative_eq!(m, 10.0 * core::f64::consts::PI, epsilon = 1e-12);
+        let w = g
+            .clamp(&WheelSpeeds {
+                left: 100.0,
+                right: -100.0,
+            })
+            .unwrap();
+        assert_eq!((w.left, w.right), (m, -m));
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let a = Gearmotor {
+                max_motor_rpm: bad,
+                gear_ratio: 1.0,
+            };
+            let b = Gearmotor {
+                max_motor_rpm: 1.0,
+                gear_ratio: bad,
+            };
+            assert!(matches!(a.validate(), Err(SlipError::InvalidActuator(_))));
+            assert!(b.wheel_speed_limit().is_err());
+        }
     }
 
     #[test]

@@ -59,6 +59,8 @@ pub enum SlipError {
     InvalidProfile(&'static str),
     /// An actuator parameter out of range (named).
     InvalidActuator(&'static str),
+    /// A terrain patch that is invalid (no area, non-finite vertices).
+    InvalidTerrain(&'static str),
 }
 
 impl fmt::Display for SlipError {
@@ -84,6 +86,7 @@ impl fmt::Display for SlipError {
             }
             SlipError::InvalidProfile(w) => write!(f, "invalid slip profile: {w}"),
             SlipError::InvalidActuator(w) => write!(f, "invalid actuator: {w}"),
+            SlipError::InvalidTerrain(w) => write!(f, "invalid terrain patch: {w}"),
         }
     }
 }

@@ -152,6 +152,43 @@ impl MeasurementModel<6, 3, 2> for PoseSensor {
     }
 }
 
+/// Heading measurement `z = [θ]` (a camera's orientation, as in section
+/// 5.2), wrapped residual.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::SVector;
+/// use ukf_core::{Manifold, MeasurementModel};
+/// use wmr_slip::filter::HeadingSensor;
+/// let x = SVector::<f64, 6>::from([1.0, 2.0, 3.1, 0.0, 0.0, 0.0]);
+/// assert_eq!(HeadingSensor.measure(&x, &SVector::zeros())[0], 3.1);
+/// let r = HeadingSensor.residual(&SVector::from([-3.1]), &SVector::from([3.1]));
+/// assert!((r[0] - (2.0 * std::f64::consts::PI - 6.2)).abs() < 1e-12);
+/// ```
+#[derive(Clone, Copy, Debug, Default)]
+pub struct HeadingSensor;
+
+impl Manifold<1> for HeadingSensor {
+    fn residual(&self, a: &SVector<f64, 1>, b: &SVector<f64, 1>) -> SVector<f64, 1> {
+        residual_with_angles(a, b, &[0])
+    }
+    fn mean<const S: usize>(
+        &self,
+        p: &SMatrix<f64, 1, S>,
+        w: &SVector<f64, S>,
+        n: usize,
+    ) -> SVector<f64, 1> {
+        mean_with_angles(p, w, n, &[0])
+    }
+}
+
+impl MeasurementModel<6, 1, 2> for HeadingSensor {
+    fn measure(&self, x: &State, _u: &SVector<f64, 2>) -> SVector<f64, 1> {
+        SVector::<f64, 1>::new(x[idx::THETA])
+    }
+}
+
 /// The paper's "observed output" `y = [ẋ, ẏ, θ̇]` (section 3): the
 /// velocities of eq 5, which depend on the wheel-speed input `u`.
 #[derive(Clone, Copy, Debug)]

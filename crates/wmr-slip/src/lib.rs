@@ -16,6 +16,10 @@
 //!   acceleration limit (ideal by default), for the plant.
 //! - [`Integrator`]: explicit Euler (the paper), RK4, and the exact arc for
 //!   held inputs.
+//! - [`Gearmotor`]: a motor's speed limit through a reduction gear, as a
+//!   wheel-speed limit.
+//! - [`Terrain`]: slip that depends on the position, from [`Patch`]es
+//!   (circles or polygons, e.g. sand) with their own profiles.
 //! - [`SlipProfile`]: the true slip over time from composable, serde-able
 //!   [`Profile`]s with clipped Gaussian noise from a seeded RNG.
 //! - [`filter`]: `ukf-core` models on the joint state
@@ -50,8 +54,9 @@ mod integrate;
 mod kinematics;
 mod params;
 mod profile;
+mod terrain;
 
-pub use actuator::Actuator;
+pub use actuator::{Actuator, Gearmotor};
 pub use error::{SlipError, SlipField};
 pub use integrate::Integrator;
 pub use kinematics::{
@@ -60,5 +65,6 @@ pub use kinematics::{
 };
 pub use params::{Robot, SlipParams};
 pub use profile::{Profile, Segment, SlipNoise, SlipProfile};
+pub use terrain::{Patch, Shape, Terrain};
 /// Wrap an angle into `[-π, π)` (re-exported from `ukf-core`).
 pub use ukf_core::wrap_angle;

@@ -11,10 +11,48 @@ fn scenarios_lists_the_builtins() {
     let out = wmr().arg("scenarios").output().unwrap();
     assert!(out.status.success());
     let s = String::from_utf8(out.stdout).unwrap();
+    for name in ["paper-line", "paper-circle", "exp-line", "exp-circle"] {
+        assert!(s.contains(name), "{name}: {s}");
+    }
+}
+
+#[test]
+fn the_line_experiment_runs_and_its_written_scenario_reruns_identically() {
+    let dir = std::env::temp_dir().join(format!("wmr-cli-exp-{}", std::process::id()));
+    let out = wmr()
+        .args(["run", "exp-line", "--no-plots", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
     assert!(
-        s.contains("paper-line") && s.contains("paper-circle"),
-        "{s}"
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
+    let csv = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 1500, "header + one row per step");
+    // The written scenario (terrain, streams, ultrasonic, drive) parses back
+    // to the same run, bit for bit.
+    let again = wmr()
+        .args(["run"])
+        .arg(dir.join("scenario.toml"))
+        .args(["--no-plots", "--out"])
+        .arg(dir.join("again"))
+        .output()
+        .unwrap();
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    let a = std::fs::read_to_string(dir.join("metrics.json")).unwrap();
+    let b = std::fs::read_to_string(dir.join("again/metrics.json")).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(
+        csv,
+        std::fs::read_to_string(dir.join("again/log.csv")).unwrap()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
