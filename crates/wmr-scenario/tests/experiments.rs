@@ -238,6 +238,8 @@ fn reading_the_line_obstacle_as_3_4_3_7_keeps_the_robot_off_the_sand() {
     let sc = variant("exp-line-obstacle-3.4-3.7.toml");
     let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
     assert!(log.rows.iter().all(|r| !r.on_patch));
+    let detected = log.rows.iter().find(|r| r.region != 0).unwrap().t;
+    assert!(detected < 1.0, "{detected}");
     let m = wmr_scenario::Metrics::of(&sc, &log);
     assert!(!m.collided);
     let back = log
