@@ -11,6 +11,7 @@ mod callgrind;
 mod ci;
 mod controllers;
 mod experiments;
+mod fuzz;
 mod reproduce;
 
 const USAGE: &str = "\
@@ -25,6 +26,9 @@ Tasks:
   bench-plot
             after `cargo bench -p ukf-core --bench scaling`: docs/perf/scaling.{md,svg,png}
   callgrind instructions per ukf-core predict+update (valgrind), per filter form
+  fuzz [--seconds N] [--target T]
+            run the fuzz targets of fuzz/ (cargo fuzz; installs nightly and
+            cargo-fuzz if missing), N seconds each (default 60)
   ci        run what .ci/run runs: fmt --check, clippy -D warnings, tests
   help      print this message
 ";
@@ -36,6 +40,7 @@ fn main() -> ExitCode {
         Some("reproduce") => reproduce::run(&args[1..]),
         Some("bench-plot") => bench_plot::run(&args[1..]),
         Some("callgrind") => callgrind::run(&args[1..]),
+        Some("fuzz") => fuzz::run(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
             print!("{USAGE}");
             Ok(())

@@ -105,8 +105,66 @@ pub struct SensorStream {
     pub latency: f64,
 }
 
+/// A wheel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Wheel {
+    /// The left wheel.
+    Left,
+    /// The right wheel.
+    Right,
+}
+
+/// A sensor fault injected into a run (`[[faults]]`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Fault {
+    /// No readings from `sensors.stream[stream]` for `from ≤ t < to`.
+    Outage {
+        /// Index into `sensors.stream`.
+        stream: usize,
+        /// Start (s).
+        from: f64,
+        /// End (s).
+        to: f64,
+    },
+    /// Each reading of `sensors.stream[stream]` is, with probability
+    /// `fraction`, off by `magnitude` (m in a uniformly random direction for
+    /// poses, m/s for velocities, rad for a heading), drawn from a stream
+    /// of its own (the clean noise is unchanged).
+    Outliers {
+        /// Index into `sensors.stream`.
+        stream: usize,
+        /// Probability of an outlier per reading.
+        fraction: f64,
+        /// Size of the offset.
+        magnitude: f64,
+    },
+    /// The `wheel`'s encoder reports the speed it had at `from` until `to`
+    /// (the filter's input and the odometry see it; the wheel does not).
+    StuckEncoder {
+        /// Which wheel.
+        wheel: Wheel,
+        /// Start (s).
+        from: f64,
+        /// End (s).
+        to: f64,
+    },
+}
+
 /// The most steps a reading may be late (the filter's replay buffer).
 pub const MAX_LATENCY_STEPS: usize = 100;
+
+/// The most steps a run may have (2 h at T_s = 0.02 s; the log of one step
+/// is about 350 bytes, so 126 MB).
+pub const MAX_STEPS: usize = 360_000;
+/// The most obstacles, terrain patches, sensor streams, and vertices of one
+/// polygon a scenario may have.
+pub const MAX_ITEMS: usize = 64;
+/// The most vertices of one terrain polygon.
+pub const MAX_VERTICES: usize = 1024;
+/// The largest scenario file read (bytes).
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
 /// Sensor model: Gaussian noise with these standard deviations. Omitted
 /// fields get [`Sensors::default`].
@@ -367,6 +425,15 @@ pub struct EstimatorSpec {
     pub r_scale: f64,
     /// Initial slip estimate (the paper: zero).
     pub initial_slip: SlipParams,
+    /// Innovation gating: a reading whose NIS exceeds the χ² quantile of
+    /// this probability (for its dimension) is rejected and reported, like
+    /// robot_localization's Mahalanobis threshold; omitted: no gating (the
+    /// paper's filter).
+    pub gate: Option<f64>,
+    /// After this many rejections in a row of one sensor the gate lets its
+    /// next reading through: a filter that has drifted off would otherwise
+    /// reject every good reading from then on (lock-out).
+    pub gate_streak: usize,
     /// Adaptive-scheme settings.
     pub adaptive: AdaptiveSpec,
 }
@@ -375,7 +442,7 @@ impl Default for EstimatorSpec {
     /// The additive UKF with [`FilterOptions::default`] (the paper's sigma
     /// points), P₀ = diag(1e-4 × 3, 1e-2 × 3), Q = diag(2e-6 × 3, 1e-4 × 3)
     /// (ours: the paper gives neither), R equal to the sensors' covariance,
-    /// zero initial slip.
+    /// zero initial slip, no gating (a streak of 5 when gating is on, ours).
     fn default() -> Self {
         let o = FilterOptions::default();
         Self {
@@ -387,6 +454,8 @@ impl Default for EstimatorSpec {
             q: [2e-6, 2e-6, 2e-6, 1e-4, 1e-4, 1e-4],
             r_scale: 1.0,
             initial_slip: SlipParams::NONE,
+            gate: None,
+            gate_streak: 5,
             adaptive: AdaptiveSpec::default(),
         }
     }
@@ -476,6 +545,9 @@ pub struct Scenario {
     /// Obstacles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
+    /// Injected sensor faults; omitted: none.
+    #[serde(default)]
+    pub faults: Vec<Fault>,
     /// Obstacle sensing; omitted: the controller knows every obstacle from
     /// the start (section 5.1).
     #[serde(default)]
@@ -582,10 +654,19 @@ impl Scenario {
         if BUILTINS.iter().any(|(n, _)| *n == name_or_path) {
             return Self::builtin(name_or_path);
         }
-        let text = std::fs::read_to_string(name_or_path).map_err(|e| ScenarioError::Io {
+        let io = |e: std::io::Error| ScenarioError::Io {
             path: name_or_path.to_string(),
             message: e.to_string(),
-        })?;
+        };
+        let len = std::fs::metadata(name_or_path).map_err(io)?.len();
+        if len > MAX_FILE_BYTES {
+            return Err(ScenarioError::TooLarge {
+                what: format!("the size of `{name_or_path}` in bytes"),
+                requested: u128::from(len),
+                limit: u128::from(MAX_FILE_BYTES),
+            });
+        }
+        let text = std::fs::read_to_string(name_or_path).map_err(io)?;
         Self::from_toml(&text)
     }
 
@@ -644,6 +725,128 @@ impl Scenario {
             lyapunov_guard: c.lyapunov_guard,
             ..ControllerConfig::default()
         }
+    }
+
+    /// The start's sanity (part of [`validate`](Self::validate)): neither
+    /// the robot nor the reference may start inside an avoidance region,
+    /// and the avoidance regions may not enclose the robot's start.
+    fn check_start(&self) -> Result<(), ScenarioError> {
+        use avoidance_potential::{Obstacles, Region};
+        let obstacles = self.obstacles()?;
+        let field = Obstacles(&obstacles);
+        let r0 = unified_control::Trajectory::sample(&self.reference, 0.0);
+        for (name, x, y) in [
+            ("initial", self.initial.x, self.initial.y),
+            ("reference", r0.x, r0.y),
+        ] {
+            if let Some(i) = obstacles
+                .iter()
+                .position(|o| o.region(x, y) == Region::Avoidance)
+            {
+                return Err(invalid(
+                    name,
+                    format!(
+                        "starts at ({x}, {y}), inside the avoidance region of obstacles[{i}] \
+                         (distance {:.3} m < l = {} m)",
+                        obstacles[i].distance(x, y),
+                        obstacles[i].l
+                    ),
+                ));
+            }
+        }
+        if obstacles.len() < 2 {
+            return Ok(()); // one disc cannot enclose a point outside it
+        }
+        // Flood-fill the free space from the start on a grid that covers
+        // every avoidance region with a margin; enclosed if the fill never
+        // reaches the grid's edge.
+        let (x0, y0) = (self.initial.x, self.initial.y);
+        let reach = obstacles
+            .iter()
+            .map(|o| (o.x - x0).abs().max((o.y - y0).abs()) + o.l * o.alpha_c.max(o.beta_c))
+            .fold(0.0, f64::max)
+            + 1.0;
+        const CELLS: usize = 401;
+        let l_min = obstacles.iter().map(|o| o.l).fold(f64::INFINITY, f64::min);
+        let h = (2.0 * reach / (CELLS - 1) as f64).max(l_min / 8.0);
+        let n = ((2.0 * reach / h).ceil() as usize + 1).min(CELLS);
+        let c = n / 2;
+        let at = |i: usize, j: usize| {
+            (
+                x0 + (i as f64 - c as f64) * h,
+                y0 + (j as f64 - c as f64) * h,
+            )
+        };
+        let mut seen = vec![false; n * n];
+        let mut stack = vec![(c, c)];
+        seen[c * n + c] = true;
+        while let Some((i, j)) = stack.pop() {
+            if i == 0 || j == 0 || i + 1 == n || j + 1 == n {
+                return Ok(()); // out
+            }
+            for (a, b) in [(i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)] {
+                let k = a * n + b;
+                if !seen[k] {
+                    seen[k] = true;
+                    let (x, y) = at(a, b);
+                    if field.region(x, y) != Region::Avoidance {
+                        stack.push((a, b));
+                    }
+                }
+            }
+        }
+        Err(invalid(
+            "obstacles",
+            format!(
+                "their avoidance regions overlap around the robot's start ({x0}, {y0}): \
+                 no path leads out (checked on a {h:.3} m grid)"
+            ),
+        ))
+    }
+
+    /// The faults' checks (part of [`validate`](Self::validate)).
+    fn validate_faults(&self) -> Result<(), ScenarioError> {
+        let streams = self.sensors.stream.len();
+        for (i, f) in self.faults.iter().enumerate() {
+            let field = |name: &str| format!("faults[{i}].{name}");
+            let (stream, window) = match *f {
+                Fault::Outage { stream, from, to } => (Some(stream), Some((from, to))),
+                Fault::Outliers {
+                    stream,
+                    fraction,
+                    magnitude,
+                } => {
+                    if !(0.0..=1.0).contains(&fraction) {
+                        return Err(invalid(&field("fraction"), "must be in [0, 1]"));
+                    }
+                    if !(magnitude.is_finite() && magnitude >= 0.0) {
+                        return Err(invalid(&field("magnitude"), "must be finite and >= 0"));
+                    }
+                    (Some(stream), None)
+                }
+                Fault::StuckEncoder { from, to, .. } => (None, Some((from, to))),
+            };
+            if let Some(stream) = stream
+                && stream >= streams
+            {
+                return Err(invalid(
+                    &field("stream"),
+                    format!(
+                        "no sensors.stream[{stream}] ({streams} streams; faults of a stream need \
+                         sensors.kind = \"multi_rate\")"
+                    ),
+                ));
+            }
+            if let Some((from, to)) = window
+                && !(from.is_finite() && to.is_finite() && from < to)
+            {
+                return Err(invalid(
+                    &field("to"),
+                    format!("need finite from < to, got from = {from}, to = {to}"),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The sensor streams' checks (part of [`validate`](Self::validate)).
@@ -747,8 +950,41 @@ impl Scenario {
                 format!("must be > 0, got {}", self.duration),
             ));
         }
-        if self.steps() == 0 {
+        let steps = (self.duration / self.ts).round();
+        if steps < 1.0 {
             return Err(invalid("duration", "shorter than one sampling period"));
+        }
+        if steps > MAX_STEPS as f64 {
+            return Err(ScenarioError::TooLarge {
+                what: "duration / ts (steps)".into(),
+                requested: steps.min(u128::MAX as f64) as u128,
+                limit: MAX_STEPS as u128,
+            });
+        }
+        for (what, n) in [
+            ("obstacles", self.obstacles.len()),
+            ("terrain", self.terrain.len()),
+            ("sensors.stream", self.sensors.stream.len()),
+            ("faults", self.faults.len()),
+        ] {
+            if n > MAX_ITEMS {
+                return Err(ScenarioError::TooLarge {
+                    what: format!("the number of {what}"),
+                    requested: n as u128,
+                    limit: MAX_ITEMS as u128,
+                });
+            }
+        }
+        for (i, p) in self.terrain.iter().enumerate() {
+            if let wmr_slip::Shape::Polygon { points } = &p.shape
+                && points.len() > MAX_VERTICES
+            {
+                return Err(ScenarioError::TooLarge {
+                    what: format!("the vertices of terrain[{i}].shape"),
+                    requested: points.len() as u128,
+                    limit: MAX_VERTICES as u128,
+                });
+            }
         }
         self.robot
             .validate()
@@ -783,7 +1019,7 @@ impl Scenario {
                 return Err(invalid(f, "must be finite"));
             }
         }
-        self.obstacles()?;
+        self.check_start()?;
         self.slip
             .validate()
             .map_err(|e| invalid("slip", e.to_string()))?;
@@ -813,6 +1049,15 @@ impl Scenario {
             }
         }
         self.validate_sensors()?;
+        self.validate_faults()?;
+        if let Some(p) = self.estimator.gate
+            && !(p > 0.0 && p < 1.0)
+        {
+            return Err(invalid(
+                "estimator.gate",
+                format!("a probability in (0, 1), got {p}"),
+            ));
+        }
         if let Some(u) = &self.ultrasonic {
             if let Some(range) = u.range
                 && !pos(range)

@@ -39,6 +39,25 @@ pub enum ScenarioError {
     },
     /// A figure could not be drawn.
     Plot(String),
+    /// Writing would replace something `wmr` did not write: a file by a
+    /// directory (never allowed), or a file or directory without `wmr`'s
+    /// marker (only with `--force`).
+    WouldOverwrite {
+        /// The path.
+        path: String,
+        /// What is there and what would be needed.
+        reason: &'static str,
+    },
+    /// A size above the documented limit, refused before anything is
+    /// allocated.
+    TooLarge {
+        /// What (e.g. `--runs`, `duration / ts`).
+        what: String,
+        /// The size asked for.
+        requested: u128,
+        /// The limit.
+        limit: u128,
+    },
 }
 
 impl fmt::Display for ScenarioError {
@@ -69,6 +88,17 @@ impl fmt::Display for ScenarioError {
                 )
             }
             ScenarioError::Plot(m) => write!(f, "plot: {m}"),
+            ScenarioError::WouldOverwrite { path, reason } => {
+                write!(f, "refusing to write `{path}`: {reason}")
+            }
+            ScenarioError::TooLarge {
+                what,
+                requested,
+                limit,
+            } => write!(
+                f,
+                "{what} = {requested} is above the limit of {limit} (see docs/reliability.md)"
+            ),
         }
     }
 }

@@ -46,10 +46,11 @@ mod sim;
 
 pub use config::{
     AdaptiveSpec, BUILTINS, BarrierSpec, ControllerSpec, EXP_CIRCLE, EXP_LINE, EstimatorSpec,
-    FilterForm, MAX_LATENCY_STEPS, MetricsSpec, NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE,
-    Scenario, SensorKind, SensorStream, Sensors, SettleReference, StreamKind, UltrasonicSpec,
+    Fault, FilterForm, MAX_FILE_BYTES, MAX_ITEMS, MAX_LATENCY_STEPS, MAX_STEPS, MAX_VERTICES,
+    MetricsSpec, NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE, Scenario, SensorKind,
+    SensorStream, Sensors, SettleReference, StreamKind, UltrasonicSpec, Wheel,
 };
 pub use error::{ScenarioError, StepFailure};
-pub use mc::{MetricFn, MonteCarlo, SUMMARISED, monte_carlo};
+pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo};
 pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
 pub use sim::{FilterKind, LogRow, MAX_WINDOW, RunLog, simulate};

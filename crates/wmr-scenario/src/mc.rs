@@ -45,12 +45,54 @@ pub const SUMMARISED: &[(&str, MetricFn)] = &[
     }),
 ];
 
+/// The most runs of one Monte Carlo (their metrics take about 500 bytes
+/// each: 100 MB).
+pub const MAX_RUNS: usize = 200_000;
+
+/// Check a Monte-Carlo size before anything is allocated: `1 ≤ runs ≤`
+/// [`MAX_RUNS`] and `first + runs` within `u64`.
+///
+/// # Errors
+///
+/// [`ScenarioError::TooLarge`], [`ScenarioError::Invalid`].
+///
+/// # Example
+///
+/// ```
+/// assert!(wmr_scenario::check_runs(100, 0).is_ok());
+/// assert!(wmr_scenario::check_runs(100_000_000_000, 0).is_err());
+/// assert!(wmr_scenario::check_runs(2, u64::MAX).is_err());
+/// ```
+pub fn check_runs(runs: usize, first: u64) -> Result<(), ScenarioError> {
+    if runs == 0 {
+        return Err(ScenarioError::Invalid {
+            field: "--runs".into(),
+            problem: "must be at least 1".into(),
+        });
+    }
+    if runs > MAX_RUNS {
+        return Err(ScenarioError::TooLarge {
+            what: "--runs".into(),
+            requested: runs as u128,
+            limit: MAX_RUNS as u128,
+        });
+    }
+    if first.checked_add(runs as u64).is_none() {
+        return Err(ScenarioError::Invalid {
+            field: "--first-seed".into(),
+            problem: format!("{first} + {runs} runs overflows the seed range"),
+        });
+    }
+    Ok(())
+}
+
 /// Run `runs` seeds starting at `first` with `threads` worker threads
 /// (`0`: rayon's default), calling `progress` after each run.
 ///
 /// # Errors
 ///
-/// The first failing run's error, with its step and time.
+/// The first failing run's error, with its step and time; the errors of
+/// [`check_runs`].
 ///
 /// # Example
 ///
@@ -70,6 +112,7 @@ pub fn monte_carlo(
     threads: usize,
     progress: &(dyn Fn() + Sync),
 ) -> Result<MonteCarlo, ScenarioError> {
+    check_runs(runs, first)?;
     let seeds: Vec<u64> = (first..first + runs as u64).collect();
     let work = || -> Result<Vec<Metrics>, ScenarioError> {
         seeds

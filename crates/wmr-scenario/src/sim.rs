@@ -22,7 +22,7 @@ use wmr_slip::filter::{
 };
 use wmr_slip::{Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate};
 
-use crate::config::{FilterForm, Scenario, SensorKind, StreamKind, UltrasonicSpec};
+use crate::config::{Fault, FilterForm, Scenario, SensorKind, StreamKind, UltrasonicSpec, Wheel};
 use crate::error::{ScenarioError, StepFailure};
 
 /// The largest adaptive window the runner supports (the window's const
@@ -185,6 +185,8 @@ pub struct LogRow {
     /// Readings fused at this step (1 per step for the single-sensor
     /// kinds).
     pub fused: usize,
+    /// Readings rejected by the innovation gate at this step.
+    pub gated: usize,
 }
 
 /// A complete run.
@@ -209,6 +211,8 @@ struct Estimate {
     nis: f64,
     /// Readings fused at this step.
     fused: usize,
+    /// Readings the gate rejected at this step.
+    gated: usize,
 }
 
 /// The measurement available at one step (both kinds are always drawn, so
@@ -255,6 +259,7 @@ struct FilterEstimator<F, const M: usize, H> {
     h: H,
     pick: fn(&Measurement) -> SVector<f64, M>,
     adapter: Option<Box<dyn NoiseAdapter<6, M> + Send>>,
+    gate: Option<Gate>,
     ts: f64,
     blind: bool,
 }
@@ -273,13 +278,16 @@ where
     ) -> Result<Estimate, StepFailure> {
         predict_into(&mut self.filter, &self.process, u_prev, self.ts, k)?;
         let z = (self.pick)(m.single);
-        let nis = self
-            .filter
-            .update(&self.h, &z, u_prev)
-            .map_err(StepFailure::Update)?
-            .nis;
-        adapt(&mut self.filter, self.adapter.as_mut(), &self.h, u_prev)?;
-        Ok(estimate_of(&self.filter, self.blind, nis, 1))
+        let h = &self.h;
+        let (nis, rejected) = gated(&mut self.filter, self.gate.as_mut(), 0, M, |f| {
+            f.update(h, &z, u_prev).map(|r| r.nis)
+        })?;
+        if !rejected {
+            adapt(&mut self.filter, self.adapter.as_mut(), &self.h, u_prev)?;
+        }
+        let mut e = estimate_of(&self.filter, self.blind, nis, usize::from(!rejected));
+        e.gated = usize::from(rejected);
+        Ok(e)
     }
 }
 
@@ -297,6 +305,73 @@ fn predict_into<F: SigmaFilter<6, M, 2>, const M: usize>(
             .map_err(StepFailure::Predict)?;
     }
     Ok(())
+}
+
+/// Innovation gating: the χ² quantile of a probability for each
+/// measurement dimension 1..=6.
+#[derive(Clone, Debug)]
+struct Gate {
+    thresholds: [f64; 7],
+    /// The most rejections in a row of one sensor.
+    streak: usize,
+    /// Rejections in a row, per sensor.
+    run: Vec<usize>,
+}
+
+impl Gate {
+    fn new(
+        probability: Option<f64>,
+        streak: usize,
+        sensors: usize,
+    ) -> Result<Option<Self>, ScenarioError> {
+        use statrs::distribution::{ChiSquared, ContinuousCDF};
+        let Some(p) = probability else {
+            return Ok(None);
+        };
+        let mut thresholds = [f64::INFINITY; 7];
+        for (k, t) in thresholds.iter_mut().enumerate().skip(1) {
+            let chi = ChiSquared::new(k as f64).map_err(|e| ScenarioError::Invalid {
+                field: "estimator.gate".into(),
+                problem: e.to_string(),
+            })?;
+            *t = chi.inverse_cdf(p);
+        }
+        Ok(Some(Self {
+            thresholds,
+            streak,
+            run: vec![0; sensors.max(1)],
+        }))
+    }
+
+    /// Whether sensor `i`'s reading of dimension `dim` with this NIS is
+    /// rejected (and count it).
+    fn rejects(&mut self, i: usize, dim: usize, nis: f64) -> bool {
+        let reject = nis > self.thresholds[dim.min(6)] && self.run[i] < self.streak;
+        self.run[i] = if reject { self.run[i] + 1 } else { 0 };
+        reject
+    }
+}
+
+/// Run `update` on `filter`; with a gate, undo it (restore the prior) when
+/// its NIS is above the threshold of dimension `dim`. Returns the NIS and
+/// whether the reading was rejected.
+fn gated<F: SigmaFilter<6, M, 2>, const M: usize>(
+    filter: &mut F,
+    gate: Option<&mut Gate>,
+    sensor: usize,
+    dim: usize,
+    update: impl FnOnce(&mut F) -> Result<f64, UkfError>,
+) -> Result<(f64, bool), StepFailure> {
+    let Some(g) = gate else {
+        return Ok((update(filter).map_err(StepFailure::Update)?, false));
+    };
+    let (x, p) = (filter.state(), filter.covariance());
+    let nis = update(filter).map_err(StepFailure::Update)?;
+    if g.rejects(sensor, dim, nis) {
+        filter.set_state(x, p).map_err(StepFailure::Update)?;
+        return Ok((nis, true));
+    }
+    Ok((nis, false))
 }
 
 type Adapter<const M: usize> = Box<dyn NoiseAdapter<6, M> + Send>;
@@ -341,6 +416,7 @@ fn estimate_of<F: SigmaFilter<6, M, 2>, const M: usize>(
         var: core::array::from_fn(|i| p[(i, i)]),
         nis,
         fused,
+        gated: 0,
     }
 }
 
@@ -412,6 +488,7 @@ struct MultiRateEstimator<F> {
     own_stream: usize,
     fuse: Vec<Fuse>,
     adapter: Option<Adapter<3>>,
+    gate: Option<Gate>,
     ts: f64,
     blind: bool,
     /// The most steps any stream is late (0: no replay).
@@ -420,26 +497,29 @@ struct MultiRateEstimator<F> {
 }
 
 impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
-    /// Fuse one reading; its NIS.
-    fn fuse(&mut self, a: &Arrival, u: &SVector<f64, 2>) -> Result<f64, StepFailure> {
+    /// Fuse one reading (through the gate): its NIS and whether it was
+    /// rejected.
+    fn fuse(&mut self, a: &Arrival, u: &SVector<f64, 2>) -> Result<(f64, bool), StepFailure> {
         let three = SVector::<f64, 3>::from(a.z);
-        let rec = match &mut self.fuse[a.stream] {
-            Fuse::Own => self.filter.update(&self.own, &three, u).map(|r| r.nis),
-            Fuse::Three(h, sensor) => self
-                .filter
-                .update_sensor(sensor.as_mut(), &*h, Some(&three), u)
-                .map(|r| r.nis),
-            Fuse::Heading(sensor) => self
-                .filter
-                .update_sensor(
-                    sensor.as_mut(),
-                    &HeadingSensor,
-                    Some(&SVector::<f64, 1>::new(a.z[0])),
-                    u,
-                )
-                .map(|r| r.nis),
-        };
-        rec.map_err(StepFailure::Update)
+        let own = &self.own;
+        let gate = self.gate.as_mut();
+        let i = a.stream;
+        match &mut self.fuse[a.stream] {
+            Fuse::Own => gated(&mut self.filter, gate, i, 3, |f| {
+                f.update(own, &three, u).map(|r| r.nis)
+            }),
+            Fuse::Three(h, sensor) => gated(&mut self.filter, gate, i, 3, |f| {
+                f.update_sensor(sensor.as_mut(), &*h, Some(&three), u)
+                    .map(|r| r.nis)
+            }),
+            Fuse::Heading(sensor) => {
+                let z = SVector::<f64, 1>::new(a.z[0]);
+                gated(&mut self.filter, gate, i, 1, |f| {
+                    f.update_sensor(sensor.as_mut(), &HeadingSensor, Some(&z), u)
+                        .map(|r| r.nis)
+                })
+            }
+        }
     }
 }
 
@@ -454,10 +534,20 @@ impl<F: SigmaFilter<6, 3, 2> + Send> Estimator for MultiRateEstimator<F> {
         predict_into(&mut self.filter, &self.process, u_prev, self.ts, k)?;
         let mut nis = 0.0;
         let mut fused = 0;
-        let own_now = m.arrivals.iter().any(|a| a.stream == self.own_stream);
+        let mut rejected = 0;
+        let mut own_fused = false;
+        let own_stream = self.own_stream;
+        let mut count = |a: &Arrival, (n, r): (f64, bool), live: bool| {
+            nis = n;
+            if r {
+                rejected += 1;
+            } else if live && a.stream == own_stream {
+                own_fused = true;
+            }
+        };
         if self.keep == 0 {
             for a in m.arrivals {
-                nis = self.fuse(a, u_prev)?;
+                count(a, self.fuse(a, u_prev)?, true);
                 fused += 1;
             }
         } else {
@@ -484,7 +574,7 @@ impl<F: SigmaFilter<6, 3, 2> + Send> Estimator for MultiRateEstimator<F> {
             if oldest == k {
                 // Nothing late: fuse this step's readings in place.
                 for a in m.arrivals {
-                    nis = self.fuse(a, u_prev)?;
+                    count(a, self.fuse(a, u_prev)?, true);
                 }
             } else {
                 // Rewind to the oldest reading's step and re-run from there.
@@ -501,17 +591,27 @@ impl<F: SigmaFilter<6, 3, 2> + Send> Estimator for MultiRateEstimator<F> {
                         self.history[i].p = self.filter.covariance();
                     }
                     let u_in = self.history[i].u_in;
+                    let live = self.history[i].k == k;
                     for j in 0..self.history[i].fused.len() {
                         let a = self.history[i].fused[j];
-                        nis = self.fuse(&a, &u_in)?;
+                        let arrived_now = m
+                            .arrivals
+                            .iter()
+                            .any(|b| b.stream == a.stream && b.taken == a.taken);
+                        let r = self.fuse(&a, &u_in)?;
+                        if arrived_now || live {
+                            count(&a, r, true);
+                        }
                     }
                 }
             }
         }
-        if own_now {
+        if own_fused {
             adapt(&mut self.filter, self.adapter.as_mut(), &self.own, u_prev)?;
         }
-        Ok(estimate_of(&self.filter, self.blind, nis, fused))
+        let mut e = estimate_of(&self.filter, self.blind, nis, fused - rejected);
+        e.gated = rejected;
+        Ok(e)
     }
 }
 
@@ -532,6 +632,7 @@ impl Estimator for OracleEstimator {
             var: [0.0; 6],
             nis: 0.0,
             fused: 0,
+            gated: 0,
         })
     }
 }
@@ -624,6 +725,7 @@ trait Wrap<const M: usize> {
         self,
         filter: F,
         adapter: Option<Adapter<M>>,
+        gate: Option<Gate>,
     ) -> Box<dyn Estimator>;
 }
 
@@ -640,22 +742,27 @@ fn filter_estimator<const M: usize, const NA: usize, const S: usize, W: Wrap<M>>
     let opts = sc.estimator.filter_options();
     let (x, p, q, r, sp) = (i.x0, i.p0, i.q, i.r, SlipStateSpace);
     let a = adapter::<M>(kind, sc, i.q, i.r)?;
+    let g = Gate::new(
+        sc.estimator.gate,
+        sc.estimator.gate_streak,
+        sc.sensors.stream.len(),
+    )?;
     Ok(match sc.estimator.filter {
         FilterForm::Additive => {
             let f = Ukf::<6, M, 2, 13, _>::with_space(sp, x, p, q, r, opts);
-            w.wrap(f.map_err(bad_estimator)?, a)
+            w.wrap(f.map_err(bad_estimator)?, a, g)
         }
         FilterForm::SquareRoot => {
             let f = SquareRootUkf::<6, M, 2, 13, _>::with_space(sp, x, p, q, r, opts);
-            w.wrap(f.map_err(bad_estimator)?, a)
+            w.wrap(f.map_err(bad_estimator)?, a, g)
         }
         FilterForm::Augmented => {
             let f = AugmentedUkf::<6, M, 2, 6, M, NA, S, _>::with_space(sp, x, p, q, r, opts);
-            w.wrap(f.map_err(bad_estimator)?, a)
+            w.wrap(f.map_err(bad_estimator)?, a, g)
         }
         FilterForm::Dynamic => {
             let f = DynSlip::<M>::from_static(StaticModel(sp), x, p, q, r, opts);
-            w.wrap(f.map_err(bad_estimator)?, a)
+            w.wrap(f.map_err(bad_estimator)?, a, g)
         }
     })
 }
@@ -680,8 +787,10 @@ impl<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static> Wrap<M> for 
         self,
         filter: F,
         adapter: Option<Adapter<M>>,
+        gate: Option<Gate>,
     ) -> Box<dyn Estimator> {
         Box::new(FilterEstimator {
+            gate,
             filter,
             process: process_of(self.sc),
             h: self.h,
@@ -707,6 +816,7 @@ impl Wrap<3> for Multi<'_> {
         self,
         filter: F,
         adapter: Option<Adapter<3>>,
+        gate: Option<Gate>,
     ) -> Box<dyn Estimator> {
         let sc = self.sc;
         let keep = sc
@@ -717,6 +827,7 @@ impl Wrap<3> for Multi<'_> {
             .max()
             .unwrap_or(0);
         Box::new(MultiRateEstimator {
+            gate,
             filter,
             process: process_of(sc),
             own: three_model(sc, sc.sensors.stream[self.own_stream].kind),
@@ -885,7 +996,7 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             .stream
             .iter()
             .enumerate()
-            .map(|(i, st)| StreamState::new(i, st, sc.ts, seed))
+            .map(|(i, st)| StreamState::new(i, st, &sc.faults, sc.ts, seed))
             .collect()
     } else {
         Vec::new()
@@ -903,6 +1014,8 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
     let mut u_prev = WheelSpeeds::default();
     let mut slip_prev = ground.nominal(0.0, truth.x, truth.y);
     let mut estimate_collisions = 0;
+    // Per fault: the speed a stuck encoder holds.
+    let mut stuck: Vec<Option<f64>> = vec![None; sc.faults.len()];
     let fail = |step: usize, cause: StepFailure| ScenarioError::Simulation {
         step,
         time: step as f64 * sc.ts,
@@ -949,7 +1062,8 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
         for st in &mut streams {
             st.tick(k, t, &now, &mut arrivals);
         }
-        let u_vec = SVector::<f64, 2>::new(u_prev.left, u_prev.right);
+        let measured = encoders(&sc.faults, t, &u_prev, &mut stuck);
+        let u_vec = SVector::<f64, 2>::new(measured.left, measured.right);
         let readings = Readings {
             single: &m,
             arrivals: &arrivals,
@@ -1042,7 +1156,8 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             frozen: governor.is_frozen(),
             on_patch: ground.patch_at(truth.x, truth.y).is_some(),
             known_obstacles: known.len(),
-            fused: if multi { est.fused } else { 1 },
+            fused: if multi { est.fused } else { 1 - est.gated },
+            gated: est.gated,
         });
         let body = body_velocity(&sc.robot, &slip, &wheels);
         truth = sc
@@ -1056,7 +1171,11 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             .step(
                 &odometry,
                 &none,
-                &body_velocity(&sc.robot, &none, &wheels),
+                &body_velocity(
+                    &sc.robot,
+                    &none,
+                    &encoders(&sc.faults, t + sc.ts, &wheels, &mut stuck.clone()),
+                ),
                 sc.ts,
             )
             .map_err(|e| fail(k, StepFailure::Plant(e)))?;
@@ -1070,6 +1189,31 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
         rows,
         estimate_collisions,
     })
+}
+
+/// What the encoders report at time `t`: the wheels' actual speeds, but a
+/// stuck encoder holds the speed it had when its fault began.
+fn encoders(
+    faults: &[Fault],
+    t: f64,
+    actual: &WheelSpeeds,
+    stuck: &mut [Option<f64>],
+) -> WheelSpeeds {
+    let mut w = *actual;
+    for (f, held) in faults.iter().zip(stuck.iter_mut()) {
+        if let Fault::StuckEncoder { wheel, from, to } = *f {
+            if from <= t && t < to {
+                let slot = match wheel {
+                    Wheel::Left => &mut w.left,
+                    Wheel::Right => &mut w.right,
+                };
+                *slot = *held.get_or_insert(*slot);
+            } else {
+                *held = None;
+            }
+        }
+    }
+    w
 }
 
 /// The exact quantities the streams read at one step.
@@ -1091,10 +1235,36 @@ struct StreamState {
     delay: usize,
     rng: ChaCha8Rng,
     in_flight: std::collections::VecDeque<(usize, Arrival)>,
+    /// `[from, to)` intervals without readings.
+    outages: Vec<(f64, f64)>,
+    /// `(fraction, magnitude)` of outliers, with their own stream.
+    outliers: Option<(f64, f64)>,
+    outlier_rng: ChaCha8Rng,
 }
 
 impl StreamState {
-    fn new(index: usize, st: &crate::config::SensorStream, ts: f64, seed: u64) -> Self {
+    fn new(
+        index: usize,
+        st: &crate::config::SensorStream,
+        faults: &[Fault],
+        ts: f64,
+        seed: u64,
+    ) -> Self {
+        let outages = faults
+            .iter()
+            .filter_map(|f| match *f {
+                Fault::Outage { stream, from, to } if stream == index => Some((from, to)),
+                _ => None,
+            })
+            .collect();
+        let outliers = faults.iter().find_map(|f| match *f {
+            Fault::Outliers {
+                stream,
+                fraction,
+                magnitude,
+            } if stream == index => Some((fraction, magnitude)),
+            _ => None,
+        });
         let mut std = [0.0; 3];
         for (d, s) in std.iter_mut().zip(&st.std) {
             *d = *s;
@@ -1111,6 +1281,11 @@ impl StreamState {
             rng: ChaCha8Rng::seed_from_u64(stream_seed(seed, index)),
             in_flight: std::collections::VecDeque::with_capacity(
                 (delay as f64 * per_step).ceil() as usize + 1,
+            ),
+            outages,
+            outliers,
+            outlier_rng: ChaCha8Rng::seed_from_u64(
+                stream_seed(seed, index).rotate_left(7) ^ 0x0D71_1E25_u64,
             ),
         }
     }
@@ -1131,7 +1306,8 @@ impl StreamState {
                 due
             }
         };
-        if due {
+        let dark = self.outages.iter().any(|&(from, to)| from <= t && t < to);
+        if due && !dark {
             let mut g = || -> f64 { StandardNormal.sample(&mut self.rng) };
             let s = self.std;
             let pose = |p: &Pose, g: &mut dyn FnMut() -> f64| {
@@ -1153,6 +1329,22 @@ impl StreamState {
                     now.rate[2] + s[2] * g(),
                 ],
             };
+            let mut z = z;
+            if let Some((fraction, magnitude)) = self.outliers {
+                // Two draws per reading whatever happens: the stream does
+                // not depend on the outcomes.
+                let hit: f64 = rand::distr::StandardUniform.sample(&mut self.outlier_rng);
+                let turn: f64 = rand::distr::StandardUniform.sample(&mut self.outlier_rng);
+                let angle = turn * core::f64::consts::TAU;
+                if hit < fraction {
+                    if self.kind == StreamKind::CameraHeading {
+                        z[0] = wmr_slip::wrap_angle(z[0] + magnitude);
+                    } else {
+                        z[0] += magnitude * angle.cos();
+                        z[1] += magnitude * angle.sin();
+                    }
+                }
+            }
             self.in_flight.push_back((
                 k + self.delay,
                 Arrival {
@@ -1322,7 +1514,7 @@ mod tests {
     fn the_streams_keep_their_rates_and_latencies() {
         let mut sc = exp(0.1, FilterForm::Additive);
         sc.sensors.stream[0].rate = Some(20.0);
-        let mut st = StreamState::new(0, &sc.sensors.stream[0], sc.ts, 7);
+        let mut st = StreamState::new(0, &sc.sensors.stream[0], &[], sc.ts, 7);
         let now = Exact {
             pose: Pose::default(),
             odometry: Pose::default(),

@@ -214,12 +214,22 @@ fn variant(file: &str) -> Scenario {
 
 #[test]
 fn the_printed_circle_obstacle_contains_the_robots_start() {
-    // R25: (-1, 1.3) is 1.3 m from the start (-1, 0), inside l = 1.5 m.
-    let sc = variant("exp-circle-printed-obstacle.toml");
-    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
-    let first = &log.rows[0];
-    assert_eq!(first.region, 2);
-    assert!((first.d_ro - 1.3).abs() < 1e-12, "{}", first.d_ro);
+    // R25: (-1, 1.3) is 1.3 m from the start (-1, 0), inside l = 1.5 m; the
+    // scenario check rejects it, naming the robot's start.
+    let path = format!(
+        "{}/tests/exp-circle-printed-obstacle.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    match Scenario::load(&path) {
+        Err(ScenarioError::Invalid { field, problem }) => {
+            assert_eq!(field, "initial");
+            assert!(
+                problem.contains("distance 1.300 m < l = 1.5 m"),
+                "{problem}"
+            );
+        }
+        other => panic!("expected the start to be rejected, got {other:?}"),
+    }
     // The chosen reading starts outside the detection region.
     let ours = simulate(
         &Scenario::builtin("exp-circle").unwrap(),

@@ -1,7 +1,7 @@
 //! Scenario files, determinism, metrics and output.
 
 use approx::assert_relative_eq;
-use wmr_scenario::output::{build_dir_atomically, log_csv};
+use wmr_scenario::output::{Overwrite, build_dir_atomically, log_csv};
 use wmr_scenario::{
     FilterKind, Metrics, PAPER_LINE, Scenario, ScenarioError, Summary, monte_carlo, simulate,
 };
@@ -165,7 +165,12 @@ fn failed_output_leaves_nothing_behind() {
     let out = dir.join("run");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("metrics.json"), "old").unwrap();
-    let r = build_dir_atomically(&out, |d| {
+    // Not written by wmr (no manifest): replaced only with Force.
+    assert!(matches!(
+        build_dir_atomically(&out, Overwrite::OwnOnly, |_| Ok(())),
+        Err(ScenarioError::WouldOverwrite { .. })
+    ));
+    let r = build_dir_atomically(&out, Overwrite::Force, |d| {
         std::fs::write(d.join("log.csv"), "half").unwrap();
         Err(ScenarioError::Simulation {
             step: 3,
@@ -186,7 +191,7 @@ fn failed_output_leaves_nothing_behind() {
         .filter(|e| e.file_name() != "run")
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
-    build_dir_atomically(&out, |d| {
+    build_dir_atomically(&out, Overwrite::Force, |d| {
         std::fs::write(d.join("metrics.json"), "new")
             .map_err(|e| ScenarioError::Plot(e.to_string()))
     })
@@ -421,4 +426,51 @@ fn every_filter_form_runs_from_the_scenario_file() {
     );
     let e = Scenario::from_toml(&bad).unwrap_err().to_string();
     assert!(e.contains("estimator.sigma"), "{e}");
+}
+
+#[test]
+fn obstacles_that_enclose_the_start_are_rejected_and_a_gap_is_not() {
+    // Six avoidance discs (l = 2 m) on a ring of radius 3 m round the
+    // robot's start overlap their neighbours (3 m apart): no way out.
+    let ring = |skip: Option<usize>| -> String {
+        // The reference starts with the robot, at the ring's centre.
+        let mut text = PAPER_LINE
+            .replace(
+                "[[obstacles]]\nx = 8.0\ny = 10.0\nl = 2.0\nbig_l = 4.0\n",
+                "",
+            )
+            .replace("x0 = 0.0\ny0 = 0.0", "x0 = -2.0\ny0 = -2.0");
+        assert!(text.contains("x0 = -2.0"));
+        for k in 0..6 {
+            if Some(k) == skip {
+                continue;
+            }
+            let a = k as f64 * std::f64::consts::TAU / 6.0;
+            text.push_str(&format!(
+                "\n[[obstacles]]\nx = {}\ny = {}\nl = 2.0\nbig_l = 2.5\n",
+                -2.0 + 3.0 * a.cos(),
+                -2.0 + 3.0 * a.sin()
+            ));
+        }
+        text
+    };
+    let (f, p) = field_error(&ring(None));
+    assert_eq!(f, "obstacles");
+    assert!(p.contains("no path leads out"), "{p}");
+    // With one disc taken away its neighbours, 5.2 m apart, leave a 1.2 m
+    // gap: the check lets it through.
+    let open = Scenario::from_toml(&ring(Some(0)));
+    assert!(open.is_ok(), "{open:?}");
+}
+
+#[test]
+fn a_reference_that_starts_inside_an_avoidance_region_is_rejected() {
+    // The obstacle at (1, 1): 1.41 m from the reference's start (0, 0),
+    // inside l = 2; 4.24 m from the robot's (-2, -2), outside it.
+    let (f, p) = field_error(&PAPER_LINE.replace("x = 8.0\ny = 10.0", "x = 1.0\ny = 1.0"));
+    assert_eq!(f, "reference");
+    assert!(
+        p.contains("inside the avoidance region of obstacles[0]"),
+        "{p}"
+    );
 }

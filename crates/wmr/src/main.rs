@@ -1,8 +1,8 @@
 //! `wmr`: run the closed-loop scenarios of Cui et al. from the command line.
 //!
 //! ```text
-//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--no-plots] [OVERRIDES]
-//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE] [OVERRIDES]
+//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--no-plots] [--force] [OVERRIDES]
+//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE] [--force] [OVERRIDES]
 //!   OVERRIDES: [--law L] [--form additive|square_root|augmented|dynamic]
 //!              [--sigma paper|julier|simplex|cubature] [--cholesky fail|jitter|nearest_spd]
 //! wmr scenarios
@@ -13,7 +13,10 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use wmr_scenario::output::{build_dir_atomically, log_csv, write_atomic};
+use wmr_scenario::output::{
+    GENERATOR, Overwrite, build_dir_atomically, check_file_target, write_atomic, write_json_atomic,
+    write_log_csv,
+};
 use wmr_scenario::{
     BUILTINS, FilterForm, FilterKind, Metrics, Scenario, ScenarioError, monte_carlo, simulate,
 };
@@ -48,6 +51,10 @@ enum Command {
         /// Skip the SVG/PNG plots.
         #[arg(long)]
         no_plots: bool,
+        /// Replace an existing directory that wmr did not write (a file is
+        /// never replaced).
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         overrides: Overrides,
     },
@@ -70,6 +77,9 @@ enum Command {
         /// Also write every run's metrics as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Replace an existing --json file that wmr did not write.
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         overrides: Overrides,
     },
@@ -150,22 +160,42 @@ fn load(scenario: &str, o: &Overrides) -> Result<Scenario, ScenarioError> {
     Ok(sc)
 }
 
-fn run(
-    scenario: &str,
-    filter: &str,
+fn overwrite(force: bool) -> Overwrite {
+    if force {
+        Overwrite::Force
+    } else {
+        Overwrite::OwnOnly
+    }
+}
+
+struct RunArgs<'a> {
+    scenario: &'a str,
+    filter: &'a str,
     seed: u64,
     out: Option<PathBuf>,
     no_plots: bool,
-    overrides: &Overrides,
-) -> Result<(), ScenarioError> {
+    force: bool,
+}
+
+fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
+    let RunArgs {
+        scenario,
+        filter,
+        seed,
+        out,
+        no_plots,
+        force,
+    } = a;
     let sc = load(scenario, overrides)?;
     let kind = FilterKind::parse(filter)?;
     let out =
         out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-{seed}", sc.name, kind.name())));
+    // Refuse a target we may not write before spending the simulation.
+    wmr_scenario::output::check_dir_target(&out, overwrite(force))?;
     let log = simulate(&sc, kind, seed)?;
     let metrics = Metrics::of(&sc, &log);
-    build_dir_atomically(&out, |dir| {
-        write_atomic(&dir.join("log.csv"), &log_csv(&log.rows)?)?;
+    build_dir_atomically(&out, overwrite(force), |dir| {
+        write_log_csv(&dir.join("log.csv"), &log.rows)?;
         let json = serde_json::to_vec_pretty(&metrics)
             .map_err(|e| io_err(&dir.join("metrics.json"), e))?;
         write_atomic(&dir.join("metrics.json"), &json)?;
@@ -201,20 +231,37 @@ fn run(
     Ok(())
 }
 
-fn mc(
-    scenario: &str,
+struct McArgs<'a> {
+    scenario: &'a str,
     runs: usize,
-    filter: &str,
+    filter: &'a str,
     first: u64,
     threads: usize,
     json: Option<PathBuf>,
-    overrides: &Overrides,
-) -> Result<(), ScenarioError> {
-    if runs == 0 {
-        return Err(ScenarioError::Invalid {
-            field: "--runs".into(),
-            problem: "must be at least 1".into(),
-        });
+    force: bool,
+}
+
+/// `wmr mc --json`: the Monte Carlo with its generator's mark.
+#[derive(serde::Serialize)]
+struct McJson<'a> {
+    generator: &'static str,
+    #[serde(flatten)]
+    result: &'a wmr_scenario::MonteCarlo,
+}
+
+fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
+    let McArgs {
+        scenario,
+        runs,
+        filter,
+        first,
+        threads,
+        json,
+        force,
+    } = a;
+    wmr_scenario::check_runs(runs, first)?;
+    if let Some(path) = &json {
+        check_file_target(path, overwrite(force))?;
     }
     let sc = load(scenario, overrides)?;
     let kind = FilterKind::parse(filter)?;
@@ -248,10 +295,28 @@ fn mc(
         );
     }
     if let Some(path) = json {
-        let bytes = serde_json::to_vec_pretty(&result).map_err(|e| io_err(&path, e))?;
-        write_atomic(&path, &bytes)?;
+        let doc = McJson {
+            generator: GENERATOR,
+            result: &result,
+        };
+        check_file_target(&path, overwrite(force))?;
+        write_json_atomic(&path, &doc)?;
     }
     Ok(())
+}
+
+/// With `WMR_REPORT_PEAK_RSS` set, print the process's peak resident set
+/// (Linux `/proc/self/status`, `VmHWM`) to stderr: the memory-bound checks
+/// of `docs/reliability.md` read it.
+fn report_peak_rss() {
+    let peak = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .map(|l| l.trim_start_matches("VmHWM:").trim().to_string())
+        });
+    eprintln!("peak RSS: {}", peak.as_deref().unwrap_or("unknown"));
 }
 
 fn main() -> ExitCode {
@@ -263,8 +328,19 @@ fn main() -> ExitCode {
             seed,
             out,
             no_plots,
+            force,
             overrides,
-        } => run(&scenario, &filter, seed, out, no_plots, &overrides),
+        } => run(
+            RunArgs {
+                scenario: &scenario,
+                filter: &filter,
+                seed,
+                out,
+                no_plots,
+                force,
+            },
+            &overrides,
+        ),
         Command::Mc {
             scenario,
             runs,
@@ -272,9 +348,19 @@ fn main() -> ExitCode {
             first_seed,
             threads,
             json,
+            force,
             overrides,
         } => mc(
-            &scenario, runs, &filter, first_seed, threads, json, &overrides,
+            McArgs {
+                scenario: &scenario,
+                runs,
+                filter: &filter,
+                first: first_seed,
+                threads,
+                json,
+                force,
+            },
+            &overrides,
         ),
         Command::Scenarios => {
             for (name, text) in BUILTINS {
@@ -289,6 +375,9 @@ fn main() -> ExitCode {
             Ok(())
         }
     };
+    if std::env::var_os("WMR_REPORT_PEAK_RSS").is_some() {
+        report_peak_rss();
+    }
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

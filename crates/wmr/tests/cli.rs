@@ -169,3 +169,234 @@ fn wmr_scenario_text() -> String {
     std::fs::remove_dir_all(p).unwrap();
     t
 }
+
+fn scratch(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("wmr-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn fails_with(args: &[&std::ffi::OsStr], needle: &str) {
+    let out = wmr().args(args).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "succeeded: {args:?}");
+    assert!(e.contains(needle), "{args:?}: {e}");
+}
+
+#[test]
+fn run_never_replaces_a_users_file_with_a_directory() {
+    // The first case of the hardening issue: `--out paper-line.toml`, the
+    // user's own scenario file.
+    let d = scratch("keep-file");
+    let mine = d.join("paper-line.toml");
+    std::fs::write(&mine, "name = \"my own\"\n").unwrap();
+    for force in [false, true] {
+        let mut args: Vec<&std::ffi::OsStr> = vec![
+            "run".as_ref(),
+            "paper-line".as_ref(),
+            "--no-plots".as_ref(),
+            "--out".as_ref(),
+            mine.as_os_str(),
+        ];
+        if force {
+            args.push("--force".as_ref());
+        }
+        fails_with(&args, "never replaces a file");
+        assert_eq!(
+            std::fs::read_to_string(&mine).unwrap(),
+            "name = \"my own\"\n"
+        );
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn run_replaces_only_its_own_directories_unless_forced() {
+    let d = scratch("own-dir");
+    let theirs = d.join("results");
+    std::fs::create_dir_all(&theirs).unwrap();
+    std::fs::write(theirs.join("thesis.tex"), "chapter 1").unwrap();
+    let args = |dir: &std::path::Path, force: bool| -> Vec<std::ffi::OsString> {
+        let mut a: Vec<std::ffi::OsString> = ["run", "paper-line", "--no-plots", "--out"]
+            .iter()
+            .map(Into::into)
+            .collect();
+        a.push(dir.into());
+        if force {
+            a.push("--force".into());
+        }
+        a
+    };
+    let refuse = args(&theirs, false);
+    let refs: Vec<&std::ffi::OsStr> = refuse.iter().map(|s| s.as_os_str()).collect();
+    fails_with(&refs, "--force");
+    assert_eq!(
+        std::fs::read_to_string(theirs.join("thesis.tex")).unwrap(),
+        "chapter 1"
+    );
+    // A directory wmr wrote is written again without --force.
+    let own = d.join("own");
+    for _ in 0..2 {
+        let out = wmr().args(args(&own, false)).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(own.join("wmr-manifest.json").is_file());
+    }
+    // --force replaces the other directory (the user asked for it).
+    let out = wmr().args(args(&theirs, true)).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!theirs.join("thesis.tex").exists() && theirs.join("log.csv").is_file());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn mc_json_replaces_only_its_own_files_unless_forced() {
+    let d = scratch("mc-json");
+    let json = d.join("runs.json");
+    std::fs::write(&json, "{\"mine\": true}").unwrap();
+    let base = ["mc", "paper-line", "--runs", "2", "--json"];
+    let mut args: Vec<&std::ffi::OsStr> = base.iter().map(|s| s.as_ref()).collect();
+    args.push(json.as_os_str());
+    fails_with(&args, "wmr did not write");
+    assert_eq!(std::fs::read_to_string(&json).unwrap(), "{\"mine\": true}");
+    args.push("--force".as_ref());
+    assert!(wmr().args(&args).output().unwrap().status.success());
+    args.pop();
+    // Now it is wmr's own file: rewritten without --force.
+    let out = wmr().args(&args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&json).unwrap();
+    assert!(
+        text.contains("\"generator\": \"wmr-scenario"),
+        "{}",
+        &text[..200]
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn sizes_above_the_limits_are_refused_before_anything_is_allocated() {
+    // The second case of the hardening issue: 10^11 runs used to abort with
+    // "memory allocation of 800000000000 bytes failed".
+    let out = wmr()
+        .args(["mc", "paper-line", "--runs", "100000000000"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("--runs = 100000000000 is above the limit of 200000"),
+        "{e}"
+    );
+    assert!(!e.contains("memory allocation"), "{e}");
+    let out = wmr()
+        .args([
+            "mc",
+            "paper-line",
+            "--runs",
+            "2",
+            "--first-seed",
+            "18446744073709551615",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    // duration = 1e12 ran until memory ran out.
+    let d = scratch("long");
+    let long = d.join("long.toml");
+    std::fs::write(
+        &long,
+        wmr_scenario_text().replace("duration = 20.0", "duration = 1e12"),
+    )
+    .unwrap();
+    fails_with(
+        &["run".as_ref(), long.as_os_str(), "--no-plots".as_ref()],
+        "duration / ts (steps) = 50000000000000 is above the limit of 360000",
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_robot_that_starts_inside_an_avoidance_region_is_rejected() {
+    // The third case of the hardening issue: it used to run and exit 0.
+    let d = scratch("inside");
+    let f = d.join("inside.toml");
+    let text = wmr_scenario_text().replace("x = 8.0\ny = 10.0", "x = -1.0\ny = -1.0");
+    assert!(text.contains("x = -1.0\ny = -1.0"));
+    std::fs::write(&f, text).unwrap();
+    fails_with(
+        &["run".as_ref(), f.as_os_str(), "--no-plots".as_ref()],
+        "scenario field `initial`: starts at (-2, -2), inside the avoidance region of obstacles[0]",
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// Peak resident set of a `wmr` run in kB (from `WMR_REPORT_PEAK_RSS`).
+fn peak_kb(args: &[&std::ffi::OsStr]) -> u64 {
+    let out = wmr()
+        .args(args)
+        .env("WMR_REPORT_PEAK_RSS", "1")
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{e}");
+    let line = e.lines().find(|l| l.starts_with("peak RSS:")).unwrap();
+    line.trim_start_matches("peak RSS:")
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+#[ignore = "memory bound: a one-hour run; CI runs it in release"]
+fn a_one_hour_run_stays_within_200_mb() {
+    let d = scratch("hour");
+    let f = d.join("hour.toml");
+    std::fs::write(
+        &f,
+        wmr_scenario_text().replace("duration = 20.0", "duration = 3600.0"),
+    )
+    .unwrap();
+    let out = d.join("out");
+    let kb = peak_kb(&[
+        "run".as_ref(),
+        f.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    println!("one-hour run (180 000 steps, with plots): peak RSS {kb} kB");
+    let rows = std::fs::read_to_string(out.join("log.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert_eq!(rows, 1 + 180_000);
+    assert!(kb < 200 * 1024, "{kb} kB");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+#[ignore = "memory bound: 100 000 runs (minutes); CI runs it in release"]
+fn a_100000_run_monte_carlo_stays_within_200_mb() {
+    let kb = peak_kb(&[
+        "mc".as_ref(),
+        "paper-line".as_ref(),
+        "--runs".as_ref(),
+        "100000".as_ref(),
+    ]);
+    println!("100 000-run Monte Carlo: peak RSS {kb} kB");
+    assert!(kb < 200 * 1024, "{kb} kB");
+}
