@@ -816,6 +816,15 @@ impl Scenario {
                     fraction,
                     magnitude,
                 } => {
+                    let twice = self.faults[..i]
+                        .iter()
+                        .any(|g| matches!(g, Fault::Outliers { stream: s, .. } if *s == stream));
+                    if twice {
+                        return Err(invalid(
+                            &field("stream"),
+                            "one outliers fault per stream (merge them)",
+                        ));
+                    }
                     if !(0.0..=1.0).contains(&fraction) {
                         return Err(invalid(&field("fraction"), "must be in [0, 1]"));
                     }

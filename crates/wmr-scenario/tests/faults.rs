@@ -177,6 +177,19 @@ fn fault_sections_name_the_field() {
             .contains("faults[0].fraction")
     );
     let mut sc = base();
+    for _ in 0..2 {
+        sc.faults.push(Fault::Outliers {
+            stream: 0,
+            fraction: 0.1,
+            magnitude: 1.0,
+        });
+    }
+    let e = sc.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("faults[1].stream") && e.contains("one outliers fault"),
+        "{e}"
+    );
+    let mut sc = base();
     sc.estimator.gate = Some(1.0);
     assert!(
         sc.validate()
