@@ -115,19 +115,8 @@ pub fn check_file_target(path: &Path, overwrite: Overwrite) -> Result<(), Scenar
 ///
 /// [`ScenarioError::Io`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ScenarioError> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    let name = path
-        .file_name()
-        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.tmp-{}", unique_suffix()));
-    fs::write(&tmp, bytes).map_err(|e| io(&tmp, e))?;
-    fs::rename(&tmp, path).map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        io(path, e)
+    stream_atomic(path, |w, tmp| {
+        std::io::Write::write_all(w, bytes).map_err(|e| io(tmp, e))
     })
 }
 

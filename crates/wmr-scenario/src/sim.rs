@@ -1053,6 +1053,22 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
                 ],
             }
         };
+        // What the encoders report over the last step: the filter's input,
+        // and what the odometry integrates (without slip).
+        let measured = encoders(&sc.faults, t, &u_prev, &mut stuck);
+        if k > 0 {
+            let none = SlipParams::NONE;
+            odometry = sc
+                .integrator
+                .step(
+                    &odometry,
+                    &none,
+                    &body_velocity(&sc.robot, &none, &measured),
+                    sc.ts,
+                )
+                .map_err(|e| fail(k, StepFailure::Plant(e)))?;
+            odometry.theta = wmr_slip::wrap_angle(odometry.theta);
+        }
         arrivals.clear();
         let now = Exact {
             pose: truth,
@@ -1062,7 +1078,6 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
         for st in &mut streams {
             st.tick(k, t, &now, &mut arrivals);
         }
-        let measured = encoders(&sc.faults, t, &u_prev, &mut stuck);
         let u_vec = SVector::<f64, 2>::new(measured.left, measured.right);
         let readings = Readings {
             single: &m,
@@ -1165,21 +1180,6 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             .step(&truth, &slip, &body, sc.ts)
             .map_err(|e| fail(k, StepFailure::Plant(e)))?;
         truth.theta = wmr_slip::wrap_angle(truth.theta);
-        let none = SlipParams::NONE;
-        odometry = sc
-            .integrator
-            .step(
-                &odometry,
-                &none,
-                &body_velocity(
-                    &sc.robot,
-                    &none,
-                    &encoders(&sc.faults, t + sc.ts, &wheels, &mut stuck.clone()),
-                ),
-                sc.ts,
-            )
-            .map_err(|e| fail(k, StepFailure::Plant(e)))?;
-        odometry.theta = wmr_slip::wrap_angle(odometry.theta);
         u_prev = wheels;
         slip_prev = slip;
     }
