@@ -158,13 +158,16 @@ fn mc_prints_a_summary() {
 }
 
 fn wmr_scenario_text() -> String {
+    // Tests run in parallel in one process: each call needs its own directory.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let p = std::env::temp_dir().join(format!("wmr-src-{}-{n}", std::process::id()));
     let out = wmr()
         .args(["run", "paper-line", "--no-plots", "--out"])
-        .arg(std::env::temp_dir().join(format!("wmr-src-{}", std::process::id())))
+        .arg(&p)
         .output()
         .unwrap();
     assert!(out.status.success());
-    let p = std::env::temp_dir().join(format!("wmr-src-{}", std::process::id()));
     let t = std::fs::read_to_string(p.join("scenario.toml")).unwrap();
     std::fs::remove_dir_all(p).unwrap();
     t
