@@ -9,7 +9,7 @@ use std::process::Command;
 use crate::project_root;
 
 /// The targets, in `fuzz/Cargo.toml`.
-pub const TARGETS: [&str; 2] = ["scenario_toml", "filter_steps"];
+pub const TARGETS: [&str; 3] = ["scenario_toml", "filter_steps", "robot_log"];
 
 fn status(cmd: &mut Command) -> Result<bool, String> {
     cmd.status()

@@ -12,6 +12,7 @@ mod ci;
 mod controllers;
 mod experiments;
 mod fuzz;
+mod logs;
 mod reproduce;
 
 const USAGE: &str = "\

@@ -24,8 +24,8 @@ use wmr_scenario::{
     FilterKind, Metrics, MonteCarlo, RunLog, Scenario, Summary, monte_carlo, simulate,
 };
 
-use crate::project_root;
 use crate::{controllers, experiments};
+use crate::{logs, project_root};
 
 /// `(filter, parameter, max, mean)` as printed in the paper.
 type PaperTable = [(&'static str, &'static str, f64, f64); 6];
@@ -585,6 +585,22 @@ fn draw_failures(dir: &Path, study: &Study, r: &StudyResult) -> Result<(), Strin
     .map_err(err)
 }
 
+/// The results README's section on robot logs: the verdicts, and where the
+/// tables are.
+fn logs_section(verdicts: &[logs::Verdict], seeds: u64) -> String {
+    let mut s = format!(
+        "\n## Robot logs: `wmr estimate` and `wmr tune` on simulated logs\n\n\
+         {seeds} exported `paper-line` logs per setting; every seed and the fitted variances are in \
+         [robot-logs.md](robot-logs.md) and `robot-logs.csv`, the slip estimates with ±3σ bands in `logs/`.\n\n\
+         | claim | verdict | evidence |\n|---|---|---|\n"
+    );
+    for v in verdicts {
+        let verdict = if v.holds { "**holds**" } else { "**fails**" };
+        let _ = writeln!(s, "| {} | {verdict} | {} |", v.claim, v.evidence);
+    }
+    s
+}
+
 pub fn run(args: &[String]) -> Result<(), String> {
     let mut quick = false;
     let mut check = false;
@@ -638,6 +654,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
         exp_traces.push((e, t));
     }
     let exp_verdicts = experiments::verdicts(&exp_rows);
+    let log_seeds = if quick { 2 } else { 10 };
+    let (log_rows, log_trace) = logs::compute(log_seeds)?;
+    let log_verdicts = logs::verdicts(&log_rows);
     let computed = start.elapsed();
     let mut files: Vec<(PathBuf, String)> = Vec::new();
     for (study, _, rows) in &results {
@@ -654,8 +673,14 @@ pub fn run(args: &[String]) -> Result<(), String> {
         out.join("README.md"),
         readme(&results, seeds)
             + &controllers::markdown(&control_rows, &checks, seeds)
-            + &experiments::markdown(&exp_rows, &exp_verdicts, seeds),
+            + &experiments::markdown(&exp_rows, &exp_verdicts, seeds)
+            + &logs_section(&log_verdicts, log_seeds),
     ));
+    files.push((
+        out.join("robot-logs.md"),
+        logs::markdown(&log_rows, &log_verdicts, log_seeds),
+    ));
+    files.push((out.join("robot-logs.csv"), logs::csv(&log_rows)));
     files.push((out.join("controllers.csv"), controllers::csv(&control_rows)));
     files.push((out.join("experiments.csv"), experiments::csv(&exp_rows)));
     if check {
@@ -715,6 +740,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let dir = out.join(e.fig_dir);
         std::fs::create_dir_all(&dir).map_err(err)?;
         experiments::draw(&dir, e.figure, t)?;
+    }
+    if let Some(t) = &log_trace {
+        let dir = out.join("logs");
+        std::fs::create_dir_all(&dir).map_err(err)?;
+        logs::draw(&dir, t)?;
     }
     println!(
         "wrote {} ({} seeds): simulations {:.1} s, total {:.1} s",

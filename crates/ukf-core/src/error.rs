@@ -101,6 +101,13 @@ pub enum UkfError {
         /// Human-readable reason.
         reason: &'static str,
     },
+    /// The RTS smoother could not use a step of the pass.
+    Smoothing {
+        /// The index of the step in the pass.
+        step: usize,
+        /// What was wrong there.
+        quantity: Quantity,
+    },
 }
 
 impl fmt::Display for UkfError {
@@ -131,6 +138,9 @@ impl fmt::Display for UkfError {
                 write!(f, "dimension mismatch: expected {expected}, found {found}")
             }
             UkfError::InvalidOption { reason } => write!(f, "invalid filter option: {reason}"),
+            UkfError::Smoothing { step, quantity } => {
+                write!(f, "smoother: step {step}: bad or unusable {quantity}")
+            }
         }
     }
 }

@@ -27,6 +27,9 @@
 //! - Every step fills a plain [`StepRecord`] (innovation, residual, `P_yy`,
 //!   `P_xy`, gain, prior, posterior, NIS, log-likelihood) for adaptive
 //!   schemes, without allocating.
+//! - [`UnscentedRts`] smooths the posteriors of any of them backwards
+//!   (Särkkä 2008), with each step's own `Q`, irregular steps and missing
+//!   measurements.
 //! - Cholesky failures follow an explicit [`CholeskyPolicy`]: error, growing
 //!   jitter, or the nearest SPD matrix. A failed step never leaves NaN or a
 //!   half-updated filter.
@@ -103,6 +106,7 @@ mod math;
 mod model;
 mod record;
 mod sigma;
+mod smoother;
 mod srukf;
 mod transform;
 mod ukf;
@@ -120,6 +124,7 @@ pub use model::{
 };
 pub use record::{FilterOptions, SigmaRedraw, StepRecord, all_finite, nees};
 pub use sigma::{SigmaFamily, SigmaWeights, sigma_count};
+pub use smoother::{RtsStep, UnscentedRts};
 pub use srukf::SquareRootUkf;
 pub use transform::{Euclidean, Transformed, unscented_transform, unscented_transform_on};
 pub use ukf::Ukf;

@@ -195,6 +195,23 @@ fn filter_steps_do_not_allocate() {
         });
         assert_eq!(n, 0, "dynamic n = 60 allocated {n} times");
     }
+    // The unscented RTS smoother over a recorded pass: the Vec of steps is
+    // the caller's; the backward pass allocates nothing.
+    let mut pass = Vec::with_capacity(200);
+    for _ in 0..200 {
+        add.predict(&Unicycle, &u, 0.02).unwrap();
+        add.update(&PoseSensor, &z, &u).unwrap();
+        pass.push(ukf_core::RtsStep {
+            mean: add.state(),
+            cov: add.covariance(),
+            u,
+            dt: 0.02,
+            q: add.process_noise(),
+        });
+    }
+    let rts = ukf_core::UnscentedRts::<6, 13, _>::new(PoseSpace, opts).unwrap();
+    let n = count(|| rts.smooth(&Unicycle, &mut pass).unwrap());
+    assert_eq!(n, 0, "the smoother allocated {n} times");
     // The counter works: a Vec allocates.
     let n = count(|| {
         let v: Vec<u8> = Vec::with_capacity(16);

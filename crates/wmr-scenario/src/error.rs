@@ -37,6 +37,15 @@ pub enum ScenarioError {
         /// What failed.
         cause: StepFailure,
     },
+    /// Estimation from a robot log failed at a row (nothing is written).
+    Estimation {
+        /// The row's index among the log's rows (0-based).
+        row: usize,
+        /// Its time (s).
+        time: f64,
+        /// What failed.
+        cause: StepFailure,
+    },
     /// A figure could not be drawn.
     Plot(String),
     /// Writing would replace something `wmr` did not write: a file by a
@@ -47,6 +56,16 @@ pub enum ScenarioError {
         path: String,
         /// What is there and what would be needed.
         reason: &'static str,
+    },
+    /// A robot log that does not follow the format (`docs/robot-logs.md`):
+    /// the file, the line (1-based, as an editor counts it) and the problem.
+    BadLog {
+        /// The file.
+        path: String,
+        /// The line.
+        line: u64,
+        /// What is wrong there.
+        problem: String,
     },
     /// A size above the documented limit, refused before anything is
     /// allocated.
@@ -87,10 +106,19 @@ impl fmt::Display for ScenarioError {
                     "simulation failed at step {step} (t = {time:.2} s): {cause}"
                 )
             }
+            ScenarioError::Estimation { row, time, cause } => write!(
+                f,
+                "estimation failed at log row {row} (t = {time} s): {cause}"
+            ),
             ScenarioError::Plot(m) => write!(f, "plot: {m}"),
             ScenarioError::WouldOverwrite { path, reason } => {
                 write!(f, "refusing to write `{path}`: {reason}")
             }
+            ScenarioError::BadLog {
+                path,
+                line,
+                problem,
+            } => write!(f, "{path}:{line}: {problem}"),
             ScenarioError::TooLarge {
                 what,
                 requested,
@@ -106,7 +134,9 @@ impl fmt::Display for ScenarioError {
 impl std::error::Error for ScenarioError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            ScenarioError::Simulation { cause, .. } => Some(cause),
+            ScenarioError::Simulation { cause, .. } | ScenarioError::Estimation { cause, .. } => {
+                Some(cause)
+            }
             _ => None,
         }
     }
@@ -132,6 +162,8 @@ pub enum StepFailure {
     Plant(wmr_slip::SlipError),
     /// An obstacle located by the ultrasonic sensors.
     Obstacle(avoidance_potential::PotentialError),
+    /// The RTS smoother.
+    Smoother(ukf_core::UkfError),
 }
 
 impl fmt::Display for StepFailure {
@@ -145,6 +177,7 @@ impl fmt::Display for StepFailure {
             StepFailure::Actuator(e) => write!(f, "actuator: {e}"),
             StepFailure::Plant(e) => write!(f, "plant: {e}"),
             StepFailure::Obstacle(e) => write!(f, "located obstacle: {e}"),
+            StepFailure::Smoother(e) => write!(f, "RTS smoother: {e}"),
         }
     }
 }

@@ -225,3 +225,89 @@ pub fn draw_panels(
         false,
     )
 }
+
+/// The file stems of [`draw_slip_estimates`], for i_L, i_R and δ.
+pub const SLIP_PANELS: [&str; 3] = ["slip_i_l", "slip_i_r", "slip_delta"];
+
+/// The slip estimates of a robot log's pass, filtered and smoothed, each
+/// with its ±3σ band, and the truth when it is known (a simulated log's
+/// `truth.csv`): one chart per slip parameter in `dir`
+/// ([`SLIP_PANELS`]). Long logs are thinned to at most 4000 points per
+/// curve for drawing.
+///
+/// # Errors
+///
+/// [`ScenarioError::Plot`].
+pub fn draw_slip_estimates(
+    dir: &Path,
+    title: &str,
+    est: &crate::estimate::Estimation,
+    truth: Option<&[crate::robotlog::TruthRow]>,
+) -> Result<(), ScenarioError> {
+    use crate::plots::{Band, band_chart};
+    let stride = est.rows.len().div_ceil(4000).max(1);
+    // (panel, name, state index, the truth's nominal value)
+    type Pick = fn(&crate::robotlog::TruthRow) -> f64;
+    let panels: [(&str, &str, usize, Pick); 3] = [
+        (SLIP_PANELS[0], "i_L", 4, |r| r.nominal_i_l),
+        (SLIP_PANELS[1], "i_R", 3, |r| r.nominal_i_r),
+        (SLIP_PANELS[2], "δ", 5, |r| r.nominal_delta),
+    ];
+    for (stem, name, i, pick) in panels {
+        let rows = || est.rows.iter().step_by(stride);
+        let band =
+            |label: &str,
+             color,
+             mean: fn(&crate::estimate::EstimateRow) -> ([f64; 6], [f64; 6])| Band {
+                label: label.to_string(),
+                points: rows()
+                    .map(|r| {
+                        let (m, s) = mean(r);
+                        (r.t, m[i] - 3.0 * s[i], m[i] + 3.0 * s[i])
+                    })
+                    .collect(),
+                color,
+            };
+        let line =
+            |label: &str, color, dashed, mean: fn(&crate::estimate::EstimateRow) -> [f64; 6]| {
+                Series {
+                    label: label.to_string(),
+                    points: rows().map(|r| (r.t, mean(r)[i])).collect(),
+                    color,
+                    dashed,
+                }
+            };
+        let bands = [
+            band("filtered ± 3σ", palette::UKF, |r| {
+                (r.filtered, r.filtered_sd)
+            }),
+            band("smoothed ± 3σ", palette::AUKF, |r| {
+                (r.smoothed, r.smoothed_sd)
+            }),
+        ];
+        let mut series = vec![
+            line("filtered", palette::UKF, false, |r| r.filtered),
+            line("smoothed", palette::AUKF, false, |r| r.smoothed),
+        ];
+        if let Some(truth) = truth {
+            series.push(Series {
+                label: "nominal (truth)".into(),
+                points: truth
+                    .iter()
+                    .step_by(stride)
+                    .map(|r| (r.t, pick(r)))
+                    .collect(),
+                color: palette::TRUTH,
+                dashed: true,
+            });
+        }
+        band_chart(
+            &dir.join(stem),
+            &format!("{title}: {name}"),
+            ("t (s)", name),
+            &series,
+            &bands,
+        )?;
+    }
+    Ok(())
+}

@@ -35,6 +35,7 @@
 
 mod config;
 mod error;
+pub mod estimate;
 #[cfg(feature = "plots")]
 pub mod figures;
 mod mc;
@@ -42,6 +43,7 @@ mod metrics;
 pub mod output;
 #[cfg(feature = "plots")]
 pub mod plots;
+pub mod robotlog;
 mod sim;
 
 pub use config::{
@@ -53,4 +55,4 @@ pub use config::{
 pub use error::{ScenarioError, StepFailure};
 pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo};
 pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
-pub use sim::{FilterKind, LogRow, MAX_WINDOW, RunLog, simulate};
+pub use sim::{FilterKind, LogRow, MAX_WINDOW, RunLog, simulate, simulate_with_log};

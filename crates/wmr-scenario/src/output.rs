@@ -42,7 +42,13 @@ pub enum Overwrite {
     Force,
 }
 
+/// The first line of a text file (a TOML fragment) that `wmr` wrote.
+pub const TEXT_MARK: &str = "# generator: wmr";
+
 fn generated_by_wmr(bytes: &[u8]) -> bool {
+    if bytes.starts_with(TEXT_MARK.as_bytes()) {
+        return true;
+    }
     serde_json::from_slice::<serde_json::Value>(bytes).is_ok_and(|v| {
         v.get("generator")
             .and_then(|g| g.as_str())
@@ -166,6 +172,45 @@ pub fn write_log_csv(path: &Path, rows: &[LogRow]) -> Result<(), ScenarioError> 
         }
         c.flush().map_err(|e| io(tmp, e))
     })
+}
+
+/// Write a robot log ([`RobotLog`](crate::robotlog::RobotLog)) as CSV to
+/// `path` atomically.
+///
+/// # Errors
+///
+/// [`ScenarioError::Io`].
+pub fn write_robot_log(path: &Path, log: &crate::robotlog::RobotLog) -> Result<(), ScenarioError> {
+    stream_atomic(path, |w, tmp| log.write(w).map_err(|e| io(tmp, e)))
+}
+
+/// Write the truth of a run (`truth.csv`: pose, noisy and nominal slip)
+/// to `path` atomically.
+///
+/// # Errors
+///
+/// [`ScenarioError::Io`].
+pub fn write_truth_csv(path: &Path, rows: &[LogRow]) -> Result<(), ScenarioError> {
+    stream_atomic(path, |w, tmp| {
+        let mut c = csv::Writer::from_writer(w);
+        for r in rows {
+            c.serialize(crate::robotlog::TruthRow::of(r))
+                .map_err(|e| io(tmp, e))?;
+        }
+        c.flush().map_err(|e| io(tmp, e))
+    })
+}
+
+/// Write `estimate.csv` to `path` atomically.
+///
+/// # Errors
+///
+/// [`ScenarioError::Io`].
+pub fn write_estimate_csv(
+    path: &Path,
+    est: &crate::estimate::Estimation,
+) -> Result<(), ScenarioError> {
+    stream_atomic(path, |w, tmp| est.write_csv(w).map_err(|e| io(tmp, e)))
 }
 
 /// Write `value` as pretty JSON to `path` atomically, streamed to a

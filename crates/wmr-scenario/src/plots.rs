@@ -79,6 +79,17 @@ pub struct HLine {
     pub color: RGBColor,
 }
 
+/// A shaded band between two curves (e.g. an estimate ± 3σ).
+#[derive(Clone, Debug)]
+pub struct Band {
+    /// Legend label.
+    pub label: String,
+    /// `(x, lower, upper)` points.
+    pub points: Vec<(f64, f64, f64)>,
+    /// Colour (drawn translucent).
+    pub color: RGBColor,
+}
+
 /// Colours used for filters and references.
 pub mod palette {
     use plotters::style::RGBColor;
@@ -117,11 +128,13 @@ fn bounds(series: &[Series], extra: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
     (pad(xs), pad(ys))
 }
 
+#[allow(clippy::too_many_arguments)]
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
     labels: (&str, &str),
     series: &[Series],
+    bands: &[Band],
     hlines: &[HLine],
     obstacles: &[ObstacleSpec],
     equal_aspect: bool,
@@ -131,6 +144,9 @@ where
 {
     root.fill(&WHITE).map_err(plot_err)?;
     let mut extra: Vec<(f64, f64)> = hlines.iter().map(|h| (f64::NAN, h.y)).collect();
+    for b in bands {
+        extra.extend(b.points.iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]));
+    }
     for o in obstacles {
         extra.push((o.x - o.big_l * o.alpha_c, o.y - o.big_l * o.beta_c));
         extra.push((o.x + o.big_l * o.alpha_c, o.y + o.big_l * o.beta_c));
@@ -196,6 +212,22 @@ where
             )))
             .map_err(plot_err)?;
     }
+    for b in bands {
+        let c = b.color;
+        let outline: Vec<(f64, f64)> = b
+            .points
+            .iter()
+            .map(|&(x, _, hi)| (x, hi))
+            .chain(b.points.iter().rev().map(|&(x, lo, _)| (x, lo)))
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.22).filled())))
+            .map_err(plot_err)?
+            .label(b.label.clone())
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], c.mix(0.22).filled())
+            });
+    }
     for h in hlines {
         let c = h.color;
         chart
@@ -256,14 +288,53 @@ pub fn chart(
     obstacles: &[ObstacleSpec],
     equal_aspect: bool,
 ) -> Result<(), ScenarioError> {
+    both(
+        base,
+        title,
+        (x_label, y_label),
+        series,
+        &[],
+        hlines,
+        obstacles,
+        equal_aspect,
+    )
+}
+
+/// A chart of curves over shaded bands, as `base.svg` and `base.png`.
+///
+/// # Errors
+///
+/// [`ScenarioError::Plot`] (no font, a drawing error).
+pub fn band_chart(
+    base: &Path,
+    title: &str,
+    labels: (&str, &str),
+    series: &[Series],
+    bands: &[Band],
+) -> Result<(), ScenarioError> {
+    both(base, title, labels, series, bands, &[], &[], false)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn both(
+    base: &Path,
+    title: &str,
+    labels: (&str, &str),
+    series: &[Series],
+    bands: &[Band],
+    hlines: &[HLine],
+    obstacles: &[ObstacleSpec],
+    equal_aspect: bool,
+) -> Result<(), ScenarioError> {
     ensure_font()?;
     let size = (900, 560);
     let svg = base.with_extension("svg");
     draw(
         SVGBackend::new(&svg, size).into_drawing_area(),
         title,
-        (x_label, y_label),
+        labels,
         series,
+        bands,
         hlines,
         obstacles,
         equal_aspect,
@@ -272,8 +343,9 @@ pub fn chart(
     draw(
         BitMapBackend::new(&png, size).into_drawing_area(),
         title,
-        (x_label, y_label),
+        labels,
         series,
+        bands,
         hlines,
         obstacles,
         equal_aspect,

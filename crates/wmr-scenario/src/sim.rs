@@ -24,6 +24,7 @@ use wmr_slip::{Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate};
 
 use crate::config::{Fault, FilterForm, Scenario, SensorKind, StreamKind, UltrasonicSpec, Wheel};
 use crate::error::{ScenarioError, StepFailure};
+use crate::robotlog::{Channel, RobotLog, Sample};
 
 /// The largest adaptive window the runner supports (the window's const
 /// capacity).
@@ -279,8 +280,8 @@ where
         predict_into(&mut self.filter, &self.process, u_prev, self.ts, k)?;
         let z = (self.pick)(m.single);
         let h = &self.h;
-        let (nis, rejected) = gated(&mut self.filter, self.gate.as_mut(), 0, M, |f| {
-            f.update(h, &z, u_prev).map(|r| r.nis)
+        let (nis, _, rejected) = gated(&mut self.filter, self.gate.as_mut(), 0, M, |f| {
+            f.update(h, &z, u_prev).map(scores)
         })?;
         if !rejected {
             adapt(&mut self.filter, self.adapter.as_mut(), &self.h, u_prev)?;
@@ -352,26 +353,32 @@ impl Gate {
     }
 }
 
+/// The NIS and the log-likelihood of an update.
+fn scores<const N: usize, const K: usize>(r: &ukf_core::StepRecord<N, K>) -> (f64, f64) {
+    (r.nis, r.log_likelihood)
+}
+
 /// Run `update` on `filter`; with a gate, undo it (restore the prior) when
-/// its NIS is above the threshold of dimension `dim`. Returns the NIS and
-/// whether the reading was rejected.
+/// its NIS is above the threshold of dimension `dim`. Returns the NIS, the
+/// log-likelihood of the reading and whether it was rejected.
 fn gated<F: SigmaFilter<6, M, 2>, const M: usize>(
     filter: &mut F,
     gate: Option<&mut Gate>,
     sensor: usize,
     dim: usize,
-    update: impl FnOnce(&mut F) -> Result<f64, UkfError>,
-) -> Result<(f64, bool), StepFailure> {
+    update: impl FnOnce(&mut F) -> Result<(f64, f64), UkfError>,
+) -> Result<(f64, f64, bool), StepFailure> {
     let Some(g) = gate else {
-        return Ok((update(filter).map_err(StepFailure::Update)?, false));
+        let (nis, ll) = update(filter).map_err(StepFailure::Update)?;
+        return Ok((nis, ll, false));
     };
     let (x, p) = (filter.state(), filter.covariance());
-    let nis = update(filter).map_err(StepFailure::Update)?;
+    let (nis, ll) = update(filter).map_err(StepFailure::Update)?;
     if g.rejects(sensor, dim, nis) {
         filter.set_state(x, p).map_err(StepFailure::Update)?;
-        return Ok((nis, true));
+        return Ok((nis, ll, true));
     }
-    Ok((nis, false))
+    Ok((nis, ll, false))
 }
 
 type Adapter<const M: usize> = Box<dyn NoiseAdapter<6, M> + Send>;
@@ -497,26 +504,26 @@ struct MultiRateEstimator<F> {
 }
 
 impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
-    /// Fuse one reading (through the gate): its NIS and whether it was
-    /// rejected.
-    fn fuse(&mut self, a: &Arrival, u: &SVector<f64, 2>) -> Result<(f64, bool), StepFailure> {
+    /// Fuse one reading (through the gate): its NIS, its log-likelihood and
+    /// whether it was rejected.
+    fn fuse(&mut self, a: &Arrival, u: &SVector<f64, 2>) -> Result<(f64, f64, bool), StepFailure> {
         let three = SVector::<f64, 3>::from(a.z);
         let own = &self.own;
         let gate = self.gate.as_mut();
         let i = a.stream;
         match &mut self.fuse[a.stream] {
             Fuse::Own => gated(&mut self.filter, gate, i, 3, |f| {
-                f.update(own, &three, u).map(|r| r.nis)
+                f.update(own, &three, u).map(scores)
             }),
             Fuse::Three(h, sensor) => gated(&mut self.filter, gate, i, 3, |f| {
                 f.update_sensor(sensor.as_mut(), &*h, Some(&three), u)
-                    .map(|r| r.nis)
+                    .map(scores)
             }),
             Fuse::Heading(sensor) => {
                 let z = SVector::<f64, 1>::new(a.z[0]);
                 gated(&mut self.filter, gate, i, 1, |f| {
                     f.update_sensor(sensor.as_mut(), &HeadingSensor, Some(&z), u)
-                        .map(|r| r.nis)
+                        .map(scores)
                 })
             }
         }
@@ -537,7 +544,7 @@ impl<F: SigmaFilter<6, 3, 2> + Send> Estimator for MultiRateEstimator<F> {
         let mut rejected = 0;
         let mut own_fused = false;
         let own_stream = self.own_stream;
-        let mut count = |a: &Arrival, (n, r): (f64, bool), live: bool| {
+        let mut count = |a: &Arrival, (n, _, r): (f64, f64, bool), live: bool| {
             nis = n;
             if r {
                 rejected += 1;
@@ -612,6 +619,77 @@ impl<F: SigmaFilter<6, 3, 2> + Send> Estimator for MultiRateEstimator<F> {
         let mut e = estimate_of(&self.filter, self.blind, nis, fused - rejected);
         e.gated = rejected;
         Ok(e)
+    }
+}
+
+/// What one row of a robot log's pass leaves: the posterior after every
+/// reading of the row, the process noise of the prediction into it, and
+/// the innovation log-likelihood of its readings.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PassStep {
+    pub(crate) x: SVector<f64, 6>,
+    pub(crate) p: SMatrix<f64, 6, 6>,
+    pub(crate) q: SMatrix<f64, 6, 6>,
+    pub(crate) log_likelihood: f64,
+    pub(crate) fused: usize,
+    pub(crate) gated: usize,
+}
+
+/// A filter driven by a robot log: a prediction over the row's own time
+/// step (none into the first row), then the row's readings, each a stream
+/// index and its values.
+pub(crate) trait LogPass {
+    fn step(
+        &mut self,
+        dt: Option<f64>,
+        readings: &[(usize, [f64; 3])],
+        u: &SVector<f64, 2>,
+    ) -> Result<PassStep, StepFailure>;
+}
+
+impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
+    fn step(
+        &mut self,
+        dt: Option<f64>,
+        readings: &[(usize, [f64; 3])],
+        u: &SVector<f64, 2>,
+    ) -> Result<PassStep, StepFailure> {
+        let q = self.filter.process_noise();
+        if let Some(dt) = dt {
+            self.filter
+                .predict(&self.process, u, dt)
+                .map_err(StepFailure::Predict)?;
+        }
+        let mut out = PassStep {
+            x: SVector::zeros(),
+            p: SMatrix::zeros(),
+            q,
+            log_likelihood: 0.0,
+            fused: 0,
+            gated: 0,
+        };
+        let mut own_fused = false;
+        for &(stream, z) in readings {
+            let a = Arrival {
+                stream,
+                taken: 0,
+                z,
+            };
+            let (_, ll, rejected) = self.fuse(&a, u)?;
+            if rejected {
+                out.gated += 1;
+            } else {
+                out.fused += 1;
+                out.log_likelihood += ll;
+                own_fused |= stream == self.own_stream;
+            }
+        }
+        if own_fused {
+            adapt(&mut self.filter, self.adapter.as_mut(), &self.own, u)?;
+        }
+        out.x = self.filter.state();
+        out.p = self.filter.covariance();
+        Ok(out)
     }
 }
 
@@ -721,12 +799,14 @@ type DynSlip<const M: usize> = Fixed<6, M, 2, StaticModel<SlipStateSpace, 6, 6, 
 /// Turns a built filter into the run's estimator (the legacy single
 /// sensor, or the multi-rate streams).
 trait Wrap<const M: usize> {
+    /// What the built filter becomes.
+    type Out;
     fn wrap<F: SigmaFilter<6, M, 2> + Send + 'static>(
         self,
         filter: F,
         adapter: Option<Adapter<M>>,
         gate: Option<Gate>,
-    ) -> Box<dyn Estimator>;
+    ) -> Self::Out;
 }
 
 /// The scenario's filter form for measurement size `M` (the augmented form
@@ -737,7 +817,7 @@ fn filter_estimator<const M: usize, const NA: usize, const S: usize, W: Wrap<M>>
     sc: &Scenario,
     r_std: &[f64],
     w: W,
-) -> Result<Box<dyn Estimator>, ScenarioError> {
+) -> Result<W::Out, ScenarioError> {
     let i = init::<M>(sc, r_std);
     let opts = sc.estimator.filter_options();
     let (x, p, q, r, sp) = (i.x0, i.p0, i.q, i.r, SlipStateSpace);
@@ -783,6 +863,7 @@ struct Single<'a, const M: usize, H> {
 }
 
 impl<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static> Wrap<M> for Single<'_, M, H> {
+    type Out = Box<dyn Estimator>;
     fn wrap<F: SigmaFilter<6, M, 2> + Send + 'static>(
         self,
         filter: F,
@@ -811,13 +892,13 @@ struct Multi<'a> {
     fuse: Vec<Fuse>,
 }
 
-impl Wrap<3> for Multi<'_> {
-    fn wrap<F: SigmaFilter<6, 3, 2> + Send + 'static>(
+impl Multi<'_> {
+    fn build<F: SigmaFilter<6, 3, 2>>(
         self,
         filter: F,
         adapter: Option<Adapter<3>>,
         gate: Option<Gate>,
-    ) -> Box<dyn Estimator> {
+    ) -> MultiRateEstimator<F> {
         let sc = self.sc;
         let keep = sc
             .sensors
@@ -826,7 +907,7 @@ impl Wrap<3> for Multi<'_> {
             .map(|s| latency_steps(s.latency, sc.ts))
             .max()
             .unwrap_or(0);
-        Box::new(MultiRateEstimator {
+        MultiRateEstimator {
             gate,
             filter,
             process: process_of(sc),
@@ -838,7 +919,34 @@ impl Wrap<3> for Multi<'_> {
             blind: self.kind == FilterKind::SlipBlind,
             keep,
             history: std::collections::VecDeque::with_capacity(keep + 1),
-        })
+        }
+    }
+}
+
+impl Wrap<3> for Multi<'_> {
+    type Out = Box<dyn Estimator>;
+    fn wrap<F: SigmaFilter<6, 3, 2> + Send + 'static>(
+        self,
+        filter: F,
+        adapter: Option<Adapter<3>>,
+        gate: Option<Gate>,
+    ) -> Box<dyn Estimator> {
+        Box::new(self.build(filter, adapter, gate))
+    }
+}
+
+/// The multi-rate streams of a robot log's pass.
+struct ForLog<'a>(Multi<'a>);
+
+impl Wrap<3> for ForLog<'_> {
+    type Out = Box<dyn LogPass>;
+    fn wrap<F: SigmaFilter<6, 3, 2> + Send + 'static>(
+        self,
+        filter: F,
+        adapter: Option<Adapter<3>>,
+        gate: Option<Gate>,
+    ) -> Box<dyn LogPass> {
+        Box::new(self.0.build(filter, adapter, gate))
     }
 }
 
@@ -866,6 +974,22 @@ fn stream_r<const K: usize>(sc: &Scenario, std: &[f64]) -> SMatrix<f64, K, K> {
 }
 
 fn multi_estimator(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn Estimator>, ScenarioError> {
+    let w = multi_parts(kind, sc)?;
+    let std = &sc.sensors.stream[w.own_stream].std;
+    filter_estimator::<3, 15, 31, _>(kind, sc, std, w)
+}
+
+/// The pass of a robot log through the filter of `sc`, whose streams are
+/// the log's channels (every reading on time).
+pub(crate) fn log_pass(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn LogPass>, ScenarioError> {
+    let w = multi_parts(kind, sc)?;
+    let std = &sc.sensors.stream[w.own_stream].std;
+    filter_estimator::<3, 15, 31, _>(kind, sc, std, ForLog(w))
+}
+
+/// The streams of a multi-rate scenario: which is the filter's own, and
+/// how each other one is fused.
+fn multi_parts(kind: FilterKind, sc: &Scenario) -> Result<Multi<'_>, ScenarioError> {
     let streams = &sc.sensors.stream;
     let own_stream = streams
         .iter()
@@ -893,13 +1017,12 @@ fn multi_estimator(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn Estimator>
             ))
         });
     }
-    let w = Multi {
+    Ok(Multi {
         sc,
         kind,
         own_stream,
         fuse,
-    };
-    filter_estimator::<3, 15, 31, _>(kind, sc, &streams[own_stream].std, w)
+    })
 }
 
 fn pose_of(m: &Measurement) -> SVector<f64, 3> {
@@ -980,6 +1103,69 @@ fn slip_seed(seed: u64) -> u64 {
 /// # Ok::<(), wmr_scenario::ScenarioError>(())
 /// ```
 pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, ScenarioError> {
+    run(sc, kind, seed, None)
+}
+
+/// Run one closed loop and record what its robot's sensors gave, as a
+/// robot log ([`RobotLog`]): the encoders' wheel speeds at every step, and
+/// every measurement at the step it was taken (a late reading under the
+/// step it was taken at, as a robot timestamps it).
+///
+/// # Errors
+///
+/// As [`simulate`]; [`ScenarioError::Invalid`] for a multi-rate scenario
+/// with two streams of one kind (a log has one column group per kind).
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::robotlog::Channel;
+/// let sc = wmr_scenario::Scenario::builtin("paper-line")?;
+/// let (run, log) = wmr_scenario::simulate_with_log(&sc, wmr_scenario::FilterKind::Ukf, 0)?;
+/// assert_eq!(log.samples.len(), run.rows.len());
+/// assert_eq!(log.channels, vec![Channel::Pose, Channel::Velocity]);
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+pub fn simulate_with_log(
+    sc: &Scenario,
+    kind: FilterKind,
+    seed: u64,
+) -> Result<(RunLog, RobotLog), ScenarioError> {
+    let channels: Vec<Channel> = match sc.sensors.kind {
+        SensorKind::Pose => vec![Channel::Pose],
+        SensorKind::Velocity => vec![Channel::Velocity],
+        SensorKind::PoseVelocity => vec![Channel::Pose, Channel::Velocity],
+        SensorKind::MultiRate => {
+            let mut c: Vec<Channel> = Vec::new();
+            for st in &sc.sensors.stream {
+                let ch = Channel::of_stream(st.kind);
+                if c.contains(&ch) {
+                    return Err(ScenarioError::Invalid {
+                        field: "sensors.stream".into(),
+                        problem: format!(
+                            "two streams of kind {:?}: a robot log has one column group ({}) per kind",
+                            st.kind,
+                            ch.columns().join(", ")
+                        ),
+                    });
+                }
+                c.push(ch);
+            }
+            c.sort();
+            c
+        }
+    };
+    let mut samples = Vec::with_capacity(sc.steps());
+    let run = run(sc, kind, seed, Some(&mut samples))?;
+    Ok((run, RobotLog { channels, samples }))
+}
+
+fn run(
+    sc: &Scenario,
+    kind: FilterKind,
+    seed: u64,
+    mut export: Option<&mut Vec<Sample>>,
+) -> Result<RunLog, ScenarioError> {
     let obstacles: Vec<Obstacle> = sc.obstacles()?;
     let mut estimator = make_estimator(kind, sc)?;
     let cfg = sc.controller_config();
@@ -1079,6 +1265,29 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
             st.tick(k, t, &now, &mut arrivals);
         }
         let u_vec = SVector::<f64, 2>::new(measured.left, measured.right);
+        if let Some(out) = export.as_deref_mut() {
+            let mut sample = Sample {
+                t,
+                wheels: (k > 0).then_some([measured.left, measured.right]),
+                readings: [None; 4],
+            };
+            match sc.sensors.kind {
+                SensorKind::Pose => sample.set_reading(Channel::Pose, m.pose),
+                SensorKind::Velocity => sample.set_reading(Channel::Velocity, m.velocity),
+                SensorKind::PoseVelocity => {
+                    sample.set_reading(Channel::Pose, m.pose);
+                    sample.set_reading(Channel::Velocity, m.velocity);
+                }
+                SensorKind::MultiRate => {}
+            }
+            out.push(sample);
+            for a in &arrivals {
+                let ch = Channel::of_stream(sc.sensors.stream[a.stream].kind);
+                if let Some(row) = out.get_mut(a.taken) {
+                    row.set_reading(ch, a.z);
+                }
+            }
+        }
         let readings = Readings {
             single: &m,
             arrivals: &arrivals,

@@ -1,24 +1,32 @@
 //! `wmr`: run the closed-loop scenarios of Cui et al. from the command line.
 //!
 //! ```text
-//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--no-plots] [--force] [OVERRIDES]
+//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--export-log DIR] [--no-plots] [--force] [OVERRIDES]
 //! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE] [--force] [OVERRIDES]
 //!   OVERRIDES: [--law L] [--form additive|square_root|augmented|dynamic]
 //!              [--sigma paper|julier|simplex|cubature] [--cholesky fail|jitter|nearest_spd]
+//! wmr estimate LOG.csv --scenario S --out DIR [--filter F] [--truth truth.csv] [--no-plots] [--force] [OVERRIDES]
+//! wmr tune LOG.csv --scenario S [--out FILE.toml] [--max-iterations N] [--force] [OVERRIDES]
 //! wmr scenarios
 //! ```
+//!
+//! The robot-log format is in `docs/robot-logs.md`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use wmr_scenario::estimate::TuneOptions;
 use wmr_scenario::output::{
-    GENERATOR, Overwrite, build_dir_atomically, check_file_target, write_atomic, write_json_atomic,
-    write_log_csv,
+    GENERATOR, Overwrite, TEXT_MARK, build_dir_atomically, check_dir_target, check_file_target,
+    write_atomic, write_estimate_csv, write_json_atomic, write_log_csv, write_robot_log,
+    write_truth_csv,
 };
+use wmr_scenario::robotlog::{Channel, RobotLog, TruthRow};
 use wmr_scenario::{
     BUILTINS, FilterForm, FilterKind, Metrics, Scenario, ScenarioError, monte_carlo, simulate,
+    simulate_with_log,
 };
 
 #[derive(Parser, Debug)]
@@ -48,11 +56,64 @@ enum Command {
         /// Output directory (default: out/<scenario>-<filter>-<seed>).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write what the robot's sensors gave as a robot log:
+        /// DIR/log.csv (the format `wmr estimate` reads), DIR/truth.csv and
+        /// DIR/scenario.toml.
+        #[arg(long, value_name = "DIR")]
+        export_log: Option<PathBuf>,
         /// Skip the SVG/PNG plots.
         #[arg(long)]
         no_plots: bool,
         /// Replace an existing directory that wmr did not write (a file is
         /// never replaced).
+        #[arg(long)]
+        force: bool,
+        #[command(flatten)]
+        overrides: Overrides,
+    },
+    /// Estimate pose and slip from a robot log: the scenario's filter, then
+    /// the unscented RTS smoother. Writes DIR/estimate.csv, DIR/summary.json
+    /// and the slip estimates with ±3σ bands in DIR/plots/.
+    Estimate {
+        /// The robot log (CSV; docs/robot-logs.md).
+        log: PathBuf,
+        /// The scenario that gives the robot, the filter and its noise (a
+        /// built-in name or a TOML file).
+        #[arg(long)]
+        scenario: String,
+        /// Estimator: ukf, aukf, innovation, residual, forgetting, sage-husa.
+        #[arg(long, default_value = "ukf")]
+        filter: String,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// A simulated log's truth.csv, drawn beside the estimates.
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Skip the SVG/PNG plots.
+        #[arg(long)]
+        no_plots: bool,
+        /// Replace an existing directory that wmr did not write.
+        #[arg(long)]
+        force: bool,
+        #[command(flatten)]
+        overrides: Overrides,
+    },
+    /// Fit diagonal Q and R to a robot log by maximum likelihood: prints
+    /// them, and the TOML to put in the scenario file.
+    Tune {
+        /// The robot log (CSV; docs/robot-logs.md).
+        log: PathBuf,
+        /// The scenario whose filter and noise to start from.
+        #[arg(long)]
+        scenario: String,
+        /// Also write the TOML fragment to this file.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The most Nelder–Mead iterations (default: the library's).
+        #[arg(long)]
+        max_iterations: Option<u64>,
+        /// Replace an existing --out file that wmr did not write.
         #[arg(long)]
         force: bool,
         #[command(flatten)]
@@ -173,6 +234,7 @@ struct RunArgs<'a> {
     filter: &'a str,
     seed: u64,
     out: Option<PathBuf>,
+    export_log: Option<PathBuf>,
     no_plots: bool,
     force: bool,
 }
@@ -183,6 +245,7 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         filter,
         seed,
         out,
+        export_log,
         no_plots,
         force,
     } = a;
@@ -191,8 +254,17 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
     let out =
         out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-{seed}", sc.name, kind.name())));
     // Refuse a target we may not write before spending the simulation.
-    wmr_scenario::output::check_dir_target(&out, overwrite(force))?;
-    let log = simulate(&sc, kind, seed)?;
+    check_dir_target(&out, overwrite(force))?;
+    if let Some(dir) = &export_log {
+        check_dir_target(dir, overwrite(force))?;
+    }
+    let (log, robot_log) = match &export_log {
+        Some(_) => {
+            let (run, robot) = simulate_with_log(&sc, kind, seed)?;
+            (run, Some(robot))
+        }
+        None => (simulate(&sc, kind, seed)?, None),
+    };
     let metrics = Metrics::of(&sc, &log);
     build_dir_atomically(&out, overwrite(force), |dir| {
         write_log_csv(&dir.join("log.csv"), &log.rows)?;
@@ -213,6 +285,20 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         }
         Ok(())
     })?;
+    if let (Some(dir), Some(robot)) = (&export_log, &robot_log) {
+        build_dir_atomically(dir, overwrite(force), |d| {
+            write_robot_log(&d.join("log.csv"), robot)?;
+            write_truth_csv(&d.join("truth.csv"), &log.rows)?;
+            let toml = toml::to_string(&sc).map_err(|e| io_err(&d.join("scenario.toml"), e))?;
+            write_atomic(&d.join("scenario.toml"), toml.as_bytes())
+        })?;
+        println!(
+            "exported the robot log ({} rows; {}) to {}",
+            robot.samples.len(),
+            channel_names(&robot.channels),
+            dir.display()
+        );
+    }
     println!(
         "{} with {} ({} filter, seed {seed}): min d_ro {:.3} m, collided {}, last-2-s error {:.4} m, mean |Δω| {:.3} rad/s per step, saturated {:.1} %, i_L/i_R/δ mean |err| {:.4}/{:.4}/{:.4}; wrote {}",
         sc.name,
@@ -228,6 +314,168 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         metrics.delta.vs_nominal.mean_abs,
         out.display()
     );
+    Ok(())
+}
+
+fn channel_names(channels: &[Channel]) -> String {
+    channels
+        .iter()
+        .map(|c| c.columns().join(" "))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+fn bar(len: u64, unit: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{spinner}} [{{elapsed_precise}}] {{bar:40}} {{pos}}/{{len}} {unit} ({{eta}})"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+struct EstimateArgs {
+    log: PathBuf,
+    scenario: String,
+    filter: String,
+    out: PathBuf,
+    truth: Option<PathBuf>,
+    no_plots: bool,
+    force: bool,
+}
+
+/// `summary.json` of `wmr estimate`.
+#[derive(serde::Serialize)]
+struct EstimateSummary<'a> {
+    generator: &'static str,
+    log: String,
+    scenario: &'a str,
+    filter: &'static str,
+    form: &'static str,
+    rows: usize,
+    channels: &'a [Channel],
+    readings_fused: usize,
+    readings_gated: usize,
+    log_likelihood: f64,
+}
+
+fn estimate(a: EstimateArgs, overrides: &Overrides) -> Result<(), ScenarioError> {
+    // Everything that can be refused is refused before anything is written.
+    check_dir_target(&a.out, overwrite(a.force))?;
+    let sc = load(&a.scenario, overrides)?;
+    let kind = FilterKind::parse(&a.filter)?;
+    let log = RobotLog::read(&a.log)?;
+    let truth = a.truth.as_deref().map(TruthRow::read).transpose()?;
+    let bar = bar(log.samples.len() as u64, "rows");
+    let est =
+        wmr_scenario::estimate::estimate(&sc, kind, &log, &mut |n| bar.set_position(n as u64));
+    bar.finish_and_clear();
+    let est = est?;
+    let summary = EstimateSummary {
+        generator: GENERATOR,
+        log: a.log.display().to_string(),
+        scenario: &sc.name,
+        filter: kind.name(),
+        form: sc.estimator.filter.name(),
+        rows: est.rows.len(),
+        channels: &est.channels,
+        readings_fused: est.rows.iter().map(|r| r.fused).sum(),
+        readings_gated: est.rows.iter().map(|r| r.gated).sum(),
+        log_likelihood: est.log_likelihood,
+    };
+    build_dir_atomically(&a.out, overwrite(a.force), |dir| {
+        write_estimate_csv(&dir.join("estimate.csv"), &est)?;
+        write_json_atomic(&dir.join("summary.json"), &summary)?;
+        if !a.no_plots {
+            let plots = dir.join("plots");
+            std::fs::create_dir_all(&plots).map_err(|e| io_err(&plots, e))?;
+            wmr_scenario::figures::draw_slip_estimates(&plots, &sc.name, &est, truth.as_deref())?;
+        }
+        Ok(())
+    })?;
+    let last = est.rows.last();
+    println!(
+        "{} rows ({}), {} with the {} filter: {} readings fused, {} gated, log-likelihood {:.3}; final slip i_L/i_R/δ smoothed {}; wrote {}",
+        est.rows.len(),
+        channel_names(&est.channels),
+        kind.name(),
+        sc.estimator.filter.name(),
+        summary.readings_fused,
+        summary.readings_gated,
+        est.log_likelihood,
+        last.map_or_else(String::new, |r| format!(
+            "{:.4} ± {:.4} / {:.4} ± {:.4} / {:.4} ± {:.4}",
+            r.smoothed[4],
+            r.smoothed_sd[4],
+            r.smoothed[3],
+            r.smoothed_sd[3],
+            r.smoothed[5],
+            r.smoothed_sd[5]
+        )),
+        a.out.display()
+    );
+    Ok(())
+}
+
+struct TuneArgs {
+    log: PathBuf,
+    scenario: String,
+    out: Option<PathBuf>,
+    max_iterations: Option<u64>,
+    force: bool,
+}
+
+fn tune(a: TuneArgs, overrides: &Overrides) -> Result<(), ScenarioError> {
+    if let Some(path) = &a.out {
+        check_file_target(path, overwrite(a.force))?;
+    }
+    let sc = load(&a.scenario, overrides)?;
+    let log = RobotLog::read(&a.log)?;
+    let mut options = TuneOptions::default();
+    if let Some(n) = a.max_iterations {
+        options.max_iterations = n;
+    }
+    let spinner = ProgressBar::new_spinner();
+    spinner.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {pos} filter passes")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    let tuned = wmr_scenario::estimate::tune(&sc, &log, options, &mut |n| {
+        spinner.set_position(n as u64);
+    });
+    spinner.finish_and_clear();
+    let tuned = tuned?;
+    println!(
+        "log-likelihood {:.3} with the scenario's noise -> {:.3} fitted ({} filter passes)",
+        tuned.before, tuned.after, tuned.evaluations
+    );
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.4e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    println!(
+        "Q diagonal ({}): [{}]",
+        wmr_scenario::estimate::STATE_NAMES.join(", "),
+        list(&tuned.q)
+    );
+    for (c, var) in &tuned.r {
+        println!("R diagonal ({}): [{}]", c.columns().join(", "), list(var));
+    }
+    let fragment = format!(
+        "{TEXT_MARK}-scenario {}\n{}",
+        env!("CARGO_PKG_VERSION"),
+        tuned.toml_fragment(&sc)
+    );
+    println!("\n{fragment}");
+    if let Some(path) = &a.out {
+        check_file_target(path, overwrite(a.force))?;
+        write_atomic(path, fragment.as_bytes())?;
+        println!("wrote {}", path.display());
+    }
     Ok(())
 }
 
@@ -265,13 +513,7 @@ fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
     }
     let sc = load(scenario, overrides)?;
     let kind = FilterKind::parse(filter)?;
-    let bar = ProgressBar::new(runs as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs ({eta})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = bar(runs as u64, "runs");
     let result = monte_carlo(&sc, kind, first, runs, threads, &|| bar.inc(1));
     bar.finish_and_clear();
     let result = result?;
@@ -327,6 +569,7 @@ fn main() -> ExitCode {
             filter,
             seed,
             out,
+            export_log,
             no_plots,
             force,
             overrides,
@@ -336,7 +579,46 @@ fn main() -> ExitCode {
                 filter: &filter,
                 seed,
                 out,
+                export_log,
                 no_plots,
+                force,
+            },
+            &overrides,
+        ),
+        Command::Estimate {
+            log,
+            scenario,
+            filter,
+            out,
+            truth,
+            no_plots,
+            force,
+            overrides,
+        } => estimate(
+            EstimateArgs {
+                log,
+                scenario,
+                filter,
+                out,
+                truth,
+                no_plots,
+                force,
+            },
+            &overrides,
+        ),
+        Command::Tune {
+            log,
+            scenario,
+            out,
+            max_iterations,
+            force,
+            overrides,
+        } => tune(
+            TuneArgs {
+                log,
+                scenario,
+                out,
+                max_iterations,
                 force,
             },
             &overrides,

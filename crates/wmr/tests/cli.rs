@@ -403,3 +403,145 @@ fn a_100000_run_monte_carlo_stays_within_200_mb() {
     println!("100 000-run Monte Carlo: peak RSS {kb} kB");
     assert!(kb < 200 * 1024, "{kb} kB");
 }
+
+/// Run `wmr` with `args`, assert that it succeeds, and return its stdout.
+fn succeed(args: &[&std::ffi::OsStr]) -> String {
+    let out = wmr().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn export_estimate_and_tune_a_log_end_to_end() {
+    let d = scratch("logs");
+    let p = |rel: &str| d.join(rel).into_os_string();
+    let a = |s: &'static str| std::ffi::OsStr::new(s);
+    let (run, sim, est, short, tuned) = (
+        p("run"),
+        p("sim"),
+        p("est"),
+        p("short.csv"),
+        p("tuned.toml"),
+    );
+    let (log_csv, truth) = (p("sim/log.csv"), p("sim/truth.csv"));
+    succeed(&[
+        a("run"),
+        a("paper-line"),
+        a("--filter"),
+        a("ukf"),
+        a("--no-plots"),
+        a("--out"),
+        &run,
+        a("--export-log"),
+        &sim,
+    ]);
+    let log = std::fs::read_to_string(&log_csv).unwrap();
+    assert!(log.starts_with("t,omega_l,omega_r,x,y,theta,vx,vy,vtheta\n"));
+    assert_eq!(log.lines().count(), 1 + 1000);
+    assert!(d.join("sim/truth.csv").is_file() && d.join("sim/scenario.toml").is_file());
+    succeed(&[
+        a("estimate"),
+        &log_csv,
+        a("--scenario"),
+        a("paper-line"),
+        a("--out"),
+        &est,
+        a("--truth"),
+        &truth,
+    ]);
+    let csv = std::fs::read_to_string(d.join("est/estimate.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 1000);
+    assert!(csv.starts_with("t,filtered_x,filtered_y,filtered_theta,filtered_i_r,"));
+    for stem in ["slip_i_l", "slip_i_r", "slip_delta"] {
+        for ext in ["svg", "png"] {
+            assert!(
+                d.join(format!("est/plots/{stem}.{ext}")).is_file(),
+                "{stem}.{ext}"
+            );
+        }
+    }
+    let summary = std::fs::read_to_string(d.join("est/summary.json")).unwrap();
+    assert!(summary.contains("\"readings_fused\": 2000"), "{summary}");
+    // The same log estimated again replaces the directory wmr wrote.
+    succeed(&[
+        a("estimate"),
+        &log_csv,
+        a("--scenario"),
+        a("paper-line"),
+        a("--no-plots"),
+        a("--filter"),
+        a("aukf"),
+        a("--out"),
+        &est,
+    ]);
+    // tune, on a short log, writes a fragment it may replace later.
+    let head: String = log.lines().take(120).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&short, head).unwrap();
+    for _ in 0..2 {
+        let text = succeed(&[
+            a("tune"),
+            &short,
+            a("--scenario"),
+            a("paper-line"),
+            a("--max-iterations"),
+            a("20"),
+            a("--out"),
+            &tuned,
+        ]);
+        assert!(
+            text.contains("Q diagonal") && text.contains("R diagonal (x, y, theta)"),
+            "{text}"
+        );
+    }
+    let fragment = std::fs::read_to_string(&tuned).unwrap();
+    assert!(
+        fragment.starts_with("# generator: wmr-scenario"),
+        "{fragment}"
+    );
+    assert!(fragment.contains("[estimator]\nq = [") && fragment.contains("pose_std = ["));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_bad_log_is_refused_with_its_line_and_nothing_is_written() {
+    let d = scratch("badlog");
+    let cases = [
+        (
+            "t,omega_l,omega_r\n0,0,0\n0.02,1,1\n0.02,1,1\n",
+            "bad.csv:4: t = 0.02 does not increase",
+        ),
+        (
+            "t,omega_l,omega_r\n0,0,0\n0.02,NaN,1\n",
+            "bad.csv:3: `omega_l` = NaN is not finite",
+        ),
+        (
+            "t,omega_l,omega_r,speed\n0,0,0,1\n",
+            "bad.csv:1: unknown column `speed`",
+        ),
+    ];
+    for (text, want) in cases {
+        let log = d.join("bad.csv");
+        std::fs::write(&log, text).unwrap();
+        for cmd in ["estimate", "tune"] {
+            let out = d.join(format!("{cmd}-out"));
+            let mut c = wmr();
+            c.arg(cmd)
+                .arg(&log)
+                .args(["--scenario", "paper-line", "--out"])
+                .arg(&out);
+            let o = c.output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success(), "{cmd}: {text}");
+            assert!(err.contains(want), "{cmd}: {err}");
+            assert!(!out.exists(), "{cmd} wrote {}", out.display());
+        }
+    }
+    // Only the log itself is left: no output, no temporary files.
+    let left: Vec<_> = std::fs::read_dir(&d).unwrap().collect();
+    assert_eq!(left.len(), 1, "{left:?}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -1,0 +1,654 @@
+//! Estimation from a robot's own log: the forward filter of a scenario, the
+//! unscented RTS smoother, and maximum-likelihood noise tuning
+//! (`wmr estimate`, `wmr tune`; the format is [`crate::robotlog`]).
+
+use std::cell::{Cell, RefCell};
+
+use nalgebra::SVector;
+use ukf_core::{RtsStep, UnscentedRts};
+use wmr_slip::filter::{SlipProcess, SlipStateSpace};
+
+use crate::config::{Scenario, SensorKind, SensorStream, StreamKind};
+use crate::error::{ScenarioError, StepFailure};
+use crate::robotlog::{Channel, MAX_LOG_ROWS, RobotLog};
+use crate::sim::{FilterKind, log_pass};
+
+/// The state's names, in the filter's order (`wmr_slip::filter::idx`).
+pub const STATE_NAMES: [&str; 6] = ["x", "y", "theta", "i_r", "i_l", "delta"];
+
+/// One row of `estimate.csv`: the filtered and the smoothed state and
+/// their standard deviations at a log row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EstimateRow {
+    /// Time (s).
+    pub t: f64,
+    /// Filtered state `[x, y, θ, i_R, i_L, δ]`.
+    pub filtered: [f64; 6],
+    /// Filtered standard deviations.
+    pub filtered_sd: [f64; 6],
+    /// Smoothed state.
+    pub smoothed: [f64; 6],
+    /// Smoothed standard deviations.
+    pub smoothed_sd: [f64; 6],
+    /// Readings fused at this row.
+    pub fused: usize,
+    /// Readings the innovation gate rejected at this row.
+    pub gated: usize,
+}
+
+/// The result of [`estimate`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimation {
+    /// One row per log row.
+    pub rows: Vec<EstimateRow>,
+    /// The innovation log-likelihood `Σ −½(νᵀS⁻¹ν + ln det 2πS)` of every
+    /// fused reading.
+    pub log_likelihood: f64,
+    /// The log's channels, as fused: the filter's own sensor first.
+    pub channels: Vec<Channel>,
+}
+
+impl Estimation {
+    /// The CSV header of [`write_csv`](Self::write_csv).
+    pub fn header() -> Vec<String> {
+        let mut h = vec!["t".to_string()];
+        for prefix in ["filtered_", "filtered_sd_", "smoothed_", "smoothed_sd_"] {
+            h.extend(STATE_NAMES.iter().map(|n| format!("{prefix}{n}")));
+        }
+        h.push("fused".into());
+        h.push("gated".into());
+        h
+    }
+
+    /// Write `estimate.csv` to `w`.
+    ///
+    /// # Errors
+    ///
+    /// The writer's error.
+    pub fn write_csv<W: std::io::Write>(&self, w: W) -> Result<(), csv::Error> {
+        let mut c = csv::Writer::from_writer(w);
+        c.write_record(Self::header())?;
+        let mut rec: Vec<String> = Vec::with_capacity(27);
+        for r in &self.rows {
+            rec.clear();
+            rec.push(r.t.to_string());
+            for block in [&r.filtered, &r.filtered_sd, &r.smoothed, &r.smoothed_sd] {
+                rec.extend(block.iter().map(f64::to_string));
+            }
+            rec.push(r.fused.to_string());
+            rec.push(r.gated.to_string());
+            c.write_record(&rec)?;
+        }
+        c.flush()?;
+        Ok(())
+    }
+}
+
+/// The noise standard deviations a scenario gives a channel, or `None`.
+fn channel_std(sc: &Scenario, c: Channel) -> Option<Vec<f64>> {
+    let s = &sc.sensors;
+    match s.kind {
+        SensorKind::MultiRate => s
+            .stream
+            .iter()
+            .find(|st| Channel::of_stream(st.kind) == c)
+            .map(|st| st.std.clone()),
+        _ => match c {
+            Channel::Pose => Some(s.pose_std.to_vec()),
+            Channel::Velocity => Some(s.velocity_std.to_vec()),
+            Channel::Odometry | Channel::Heading => None,
+        },
+    }
+}
+
+/// The order in which a scenario fuses the channels: its own sensor's
+/// first, then its other streams, then the rest in [`Channel::ALL`] order.
+fn preference(sc: &Scenario) -> Vec<Channel> {
+    let mut order: Vec<Channel> = match sc.sensors.kind {
+        SensorKind::Pose | SensorKind::PoseVelocity => vec![Channel::Pose, Channel::Velocity],
+        SensorKind::Velocity => vec![Channel::Velocity, Channel::Pose],
+        SensorKind::MultiRate => sc
+            .sensors
+            .stream
+            .iter()
+            .map(|st| Channel::of_stream(st.kind))
+            .collect(),
+    };
+    for c in Channel::ALL {
+        if !order.contains(&c) {
+            order.push(c);
+        }
+    }
+    order
+}
+
+/// The scenario whose filter a log's pass runs: `sc` with one on-time
+/// stream per channel of the log (with the scenario's noise for it), in
+/// the scenario's order; and those channels.
+///
+/// # Errors
+///
+/// [`ScenarioError::Invalid`] if the log has a channel the scenario gives
+/// no noise for, or no channel of three quantities (the filter's own
+/// sensor).
+pub fn log_scenario(
+    sc: &Scenario,
+    log: &RobotLog,
+) -> Result<(Scenario, Vec<Channel>), ScenarioError> {
+    let channels: Vec<Channel> = preference(sc)
+        .into_iter()
+        .filter(|c| log.channels.contains(c))
+        .collect();
+    if !channels.iter().any(|c| c.dim() == 3) {
+        return Err(ScenarioError::Invalid {
+            field: "log".into(),
+            problem: "the log has no pose, odometry or velocity columns: the filter needs one three-quantity sensor".into(),
+        });
+    }
+    let mut stream = Vec::with_capacity(channels.len());
+    for &c in &channels {
+        let std = channel_std(sc, c).ok_or_else(|| ScenarioError::Invalid {
+            field: "sensors".into(),
+            problem: format!(
+                "the log has the columns {}, but the scenario gives no noise for them: add a [[sensors.stream]] of kind \"{}\" (sensors.kind = \"multi_rate\")",
+                c.columns().join(", "),
+                stream_kind_name(c.stream_kind())
+            ),
+        })?;
+        stream.push(SensorStream {
+            kind: c.stream_kind(),
+            std,
+            rate: None,
+            latency: 0.0,
+        });
+    }
+    let mut out = sc.clone();
+    out.sensors.kind = SensorKind::MultiRate;
+    out.sensors.stream = stream;
+    Ok((out, channels))
+}
+
+fn stream_kind_name(k: StreamKind) -> &'static str {
+    match k {
+        StreamKind::Odometry => "odometry",
+        StreamKind::CameraPose => "camera_pose",
+        StreamKind::CameraHeading => "camera_heading",
+        StreamKind::Velocity => "velocity",
+    }
+}
+
+fn check_kind(kind: FilterKind) -> Result<(), ScenarioError> {
+    match kind {
+        FilterKind::Oracle | FilterKind::SlipBlind => Err(ScenarioError::Invalid {
+            field: "filter".into(),
+            problem: format!(
+                "`{}` is not an estimator of a log (the oracle needs the truth; slip-blind is a controller on the ukf)",
+                kind.name()
+            ),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// The forward pass: one smoother step per row, the log-likelihood, and
+/// the fused and gated counts.
+struct Forward {
+    steps: Vec<RtsStep<6, 2>>,
+    counts: Vec<(usize, usize)>,
+    log_likelihood: f64,
+}
+
+fn forward(
+    kind: FilterKind,
+    sc: &Scenario,
+    log: &RobotLog,
+    channels: &[Channel],
+    keep: bool,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Forward, ScenarioError> {
+    if log.samples.len() > MAX_LOG_ROWS {
+        return Err(ScenarioError::TooLarge {
+            what: "rows of the log".into(),
+            requested: log.samples.len() as u128,
+            limit: MAX_LOG_ROWS as u128,
+        });
+    }
+    let mut pass = log_pass(kind, sc)?;
+    let n = if keep { log.samples.len() } else { 0 };
+    let mut out = Forward {
+        steps: Vec::with_capacity(n),
+        counts: Vec::with_capacity(n),
+        log_likelihood: 0.0,
+    };
+    let mut u = SVector::<f64, 2>::zeros();
+    let mut readings: Vec<(usize, [f64; 3])> = Vec::with_capacity(channels.len());
+    let mut prev_t = None;
+    for (j, s) in log.samples.iter().enumerate() {
+        if let Some([l, r]) = s.wheels {
+            u = SVector::<f64, 2>::new(l, r);
+        }
+        readings.clear();
+        for (i, &c) in channels.iter().enumerate() {
+            if let Some(v) = s.reading(c) {
+                let mut z = [0.0; 3];
+                z[..v.len()].copy_from_slice(v);
+                readings.push((i, z));
+            }
+        }
+        let dt = prev_t.map(|p: f64| s.t - p);
+        prev_t = Some(s.t);
+        let step = pass
+            .step(dt, &readings, &u)
+            .map_err(|cause| ScenarioError::Estimation {
+                row: j,
+                time: s.t,
+                cause,
+            })?;
+        out.log_likelihood += step.log_likelihood;
+        if keep {
+            out.steps.push(RtsStep {
+                mean: step.x,
+                cov: step.p,
+                u,
+                dt: dt.unwrap_or(1.0),
+                q: step.q,
+            });
+            out.counts.push((step.fused, step.gated));
+        }
+        if j % 1024 == 0 {
+            progress(j);
+        }
+    }
+    progress(log.samples.len());
+    Ok(out)
+}
+
+fn sd(p: &nalgebra::SMatrix<f64, 6, 6>) -> [f64; 6] {
+    core::array::from_fn(|i| p[(i, i)].max(0.0).sqrt())
+}
+
+/// Run the scenario's filter (`kind`: any estimator but the oracle and
+/// slip-blind) over a robot log, then the unscented RTS smoother.
+///
+/// Each row predicts over its own time step with its wheel speeds (the
+/// last given, if the row has none), then fuses the row's readings in the
+/// order of [`Estimation::channels`]. The filter starts from the
+/// scenario's `[initial]` pose and `estimator.initial_slip`, with its `p0`,
+/// `q` and the sensors' noise; the smoother uses the Q of each prediction
+/// (an adaptive filter's as it was then).
+///
+/// `progress` is called with the number of rows done.
+///
+/// # Errors
+///
+/// [`ScenarioError::Estimation`] naming the row and time where the filter
+/// or the smoother failed; [`ScenarioError::Invalid`] as [`log_scenario`].
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::{estimate::estimate, simulate_with_log, FilterKind, Scenario};
+/// let sc = Scenario::builtin("paper-line")?;
+/// let (_, log) = simulate_with_log(&sc, FilterKind::Ukf, 0)?;
+/// let e = estimate(&sc, FilterKind::Ukf, &log, &mut |_| {})?;
+/// assert_eq!(e.rows.len(), log.samples.len());
+/// // The smoother is at least as certain as the filter.
+/// assert!(e.rows[500].smoothed_sd[4] <= e.rows[500].filtered_sd[4]);
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+///
+/// # References
+///
+/// S. Särkkä, "Unscented Rauch–Tung–Striebel smoother", IEEE TAC 2008.
+pub fn estimate(
+    sc: &Scenario,
+    kind: FilterKind,
+    log: &RobotLog,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Estimation, ScenarioError> {
+    check_kind(kind)?;
+    let (sc2, channels) = log_scenario(sc, log)?;
+    let fwd = forward(kind, &sc2, log, &channels, true, progress)?;
+    let mut rows: Vec<EstimateRow> = fwd
+        .steps
+        .iter()
+        .zip(&log.samples)
+        .zip(&fwd.counts)
+        .map(|((s, sample), &(fused, gated))| EstimateRow {
+            t: sample.t,
+            filtered: s.mean.into(),
+            filtered_sd: sd(&s.cov),
+            smoothed: [0.0; 6],
+            smoothed_sd: [0.0; 6],
+            fused,
+            gated,
+        })
+        .collect();
+    let mut steps = fwd.steps;
+    let process = SlipProcess {
+        robot: sc.robot,
+        integrator: sc.integrator,
+    };
+    let rts = UnscentedRts::<6, 13, _>::new(SlipStateSpace, sc.estimator.filter_options())
+        .map_err(|e| ScenarioError::Invalid {
+            field: "estimator.sigma".into(),
+            problem: e.to_string(),
+        })?;
+    rts.smooth(&process, &mut steps).map_err(|e| {
+        let row = match e {
+            ukf_core::UkfError::Smoothing { step, .. } => step,
+            _ => 0,
+        };
+        ScenarioError::Estimation {
+            row,
+            time: log.samples.get(row).map_or(0.0, |s| s.t),
+            cause: StepFailure::Smoother(e),
+        }
+    })?;
+    for (r, s) in rows.iter_mut().zip(&steps) {
+        let mut m: [f64; 6] = s.mean.into();
+        m[2] = wmr_slip::wrap_angle(m[2]);
+        r.smoothed = m;
+        r.smoothed_sd = sd(&s.cov);
+    }
+    Ok(Estimation {
+        rows,
+        log_likelihood: fwd.log_likelihood,
+        channels,
+    })
+}
+
+/// The innovation log-likelihood of the scenario's filter over a log
+/// (the quantity [`tune`] maximises).
+///
+/// # Errors
+///
+/// As [`estimate`].
+pub fn log_likelihood(
+    sc: &Scenario,
+    kind: FilterKind,
+    log: &RobotLog,
+) -> Result<f64, ScenarioError> {
+    check_kind(kind)?;
+    let (sc2, channels) = log_scenario(sc, log)?;
+    Ok(forward(kind, &sc2, log, &channels, false, &mut |_| {})?.log_likelihood)
+}
+
+/// Fitted noise: the diagonal `Q` and each channel's variances.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tuned {
+    /// The diagonal of `Q`, in the state's order.
+    pub q: [f64; 6],
+    /// Each channel's measurement variances (`R`'s diagonal), own sensor
+    /// first.
+    pub r: Vec<(Channel, Vec<f64>)>,
+    /// The same as standard deviations, exactly as the fit's filter used
+    /// them (what [`apply`](Self::apply) installs).
+    pub r_std: Vec<(Channel, Vec<f64>)>,
+    /// The log-likelihood with the scenario's noise.
+    pub before: f64,
+    /// The log-likelihood with the fitted noise.
+    pub after: f64,
+    /// How many filter passes the fit took.
+    pub evaluations: usize,
+}
+
+/// Options of [`tune`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TuneOptions {
+    /// The most Nelder–Mead iterations.
+    pub max_iterations: u64,
+    /// Stop when the standard deviation of the simplex's costs is below
+    /// this.
+    pub tolerance: f64,
+    /// The initial simplex's step in each log-variance (1: a factor e).
+    pub step: f64,
+}
+
+impl Default for TuneOptions {
+    /// 3000 iterations, tolerance 1e-4 in log-likelihood, step 1.
+    fn default() -> Self {
+        Self {
+            max_iterations: 3000,
+            tolerance: 1e-4,
+            step: 1.0,
+        }
+    }
+}
+
+impl Tuned {
+    /// `sc` with the fitted noise: `estimator.q`, `r_scale = 1`, the
+    /// channels' noise (in `pose_std`/`velocity_std`, or the streams'
+    /// `std` of a multi-rate scenario), no adaptation or gate changes.
+    pub fn apply(&self, sc: &Scenario) -> Scenario {
+        let mut out = sc.clone();
+        out.estimator.q = self.q;
+        out.estimator.r_scale = 1.0;
+        for (c, std) in &self.r_std {
+            let std = std.clone();
+            match out.sensors.kind {
+                SensorKind::MultiRate => {
+                    for st in &mut out.sensors.stream {
+                        if Channel::of_stream(st.kind) == *c {
+                            st.std.clone_from(&std);
+                        }
+                    }
+                }
+                _ => {
+                    let slot = match c {
+                        Channel::Pose => Some(&mut out.sensors.pose_std),
+                        Channel::Velocity => Some(&mut out.sensors.velocity_std),
+                        _ => None,
+                    };
+                    if let Some(slot) = slot {
+                        for (d, s) in slot.iter_mut().zip(&std) {
+                            *d = *s;
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The fitted noise as a TOML fragment for a scenario file: replace
+    /// these keys in it.
+    pub fn toml_fragment(&self, sc: &Scenario) -> String {
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let tuned = self.apply(sc);
+        let mut s = format!(
+            "# wmr tune: innovation log-likelihood {:.3} with the scenario's noise, {:.3} fitted ({} filter passes)\n\n[estimator]\nq = [{}]\nr_scale = 1.0\n\n[sensors]\n",
+            self.before,
+            self.after,
+            self.evaluations,
+            list(&self.q)
+        );
+        match tuned.sensors.kind {
+            SensorKind::MultiRate => {
+                s.push_str("kind = \"multi_rate\"\n");
+                for st in &tuned.sensors.stream {
+                    s.push_str(&format!(
+                        "\n[[sensors.stream]]\nkind = \"{}\"\nstd = [{}]\n",
+                        stream_kind_name(st.kind),
+                        list(&st.std)
+                    ));
+                    if let Some(rate) = st.rate {
+                        s.push_str(&format!("rate = {rate:?}\n"));
+                    }
+                    if st.latency != 0.0 {
+                        s.push_str(&format!("latency = {:?}\n", st.latency));
+                    }
+                }
+            }
+            _ => {
+                for (c, _) in &self.r {
+                    match c {
+                        Channel::Pose => {
+                            s.push_str(&format!("pose_std = [{}]\n", list(&tuned.sensors.pose_std)))
+                        }
+                        Channel::Velocity => s.push_str(&format!(
+                            "velocity_std = [{}]\n",
+                            list(&tuned.sensors.velocity_std)
+                        )),
+                        _ => {}
+                    }
+                }
+            }
+        }
+        s
+    }
+}
+
+/// The standard deviation of a log-variance (one place, so that the fit's
+/// filter and [`Tuned::apply`] install the same bits).
+fn std_of(log_variance: f64) -> f64 {
+    (0.5 * log_variance).exp()
+}
+
+/// The cost argmin minimises: the negative log-likelihood of the fixed-noise
+/// filter with `Q = diag(e^θ[..6])` and the channels' variances `e^θ[6..]`.
+struct Cost<'a, 'p> {
+    sc: &'a Scenario,
+    log: &'a RobotLog,
+    channels: &'a [Channel],
+    evaluations: &'a Cell<usize>,
+    progress: &'a RefCell<&'p mut dyn FnMut(usize)>,
+}
+
+impl Cost<'_, '_> {
+    fn scenario(&self, theta: &[f64]) -> Scenario {
+        let mut sc = self.sc.clone();
+        for (q, t) in sc.estimator.q.iter_mut().zip(theta) {
+            *q = t.exp();
+        }
+        sc.estimator.r_scale = 1.0;
+        let mut at = 6;
+        for (st, c) in sc.sensors.stream.iter_mut().zip(self.channels) {
+            st.std = theta[at..at + c.dim()].iter().map(|&t| std_of(t)).collect();
+            at += c.dim();
+        }
+        sc
+    }
+
+    fn evaluate(&self, theta: &[f64]) -> f64 {
+        self.evaluations.set(self.evaluations.get() + 1);
+        if let Ok(mut p) = self.progress.try_borrow_mut() {
+            (*p)(self.evaluations.get());
+        }
+        let sc = self.scenario(theta);
+        match forward(
+            FilterKind::Ukf,
+            &sc,
+            self.log,
+            self.channels,
+            false,
+            &mut |_| {},
+        ) {
+            Ok(f) if f.log_likelihood.is_finite() => -f.log_likelihood,
+            // A setting the filter cannot run with is as bad as can be.
+            _ => f64::MAX,
+        }
+    }
+}
+
+impl argmin::core::CostFunction for Cost<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, theta: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.evaluate(theta))
+    }
+}
+
+/// Fit diagonal `Q` and `R` to a log by maximising the innovation
+/// log-likelihood of the scenario's filter form (fixed noise: no
+/// adaptation and no gate while fitting), over the logarithms of the
+/// variances, with argmin's Nelder–Mead from the scenario's own noise.
+///
+/// `progress` is called with the number of filter passes so far.
+///
+/// # Errors
+///
+/// As [`estimate`]; [`ScenarioError::Invalid`] if the optimiser fails.
+///
+/// # References
+///
+/// - R. K. Mehra, "Approaches to adaptive filtering", IEEE TAC 17(5), 1972
+///   (noise identification by maximum likelihood of the innovations).
+/// - J. A. Nelder, R. Mead, "A simplex method for function minimization",
+///   The Computer Journal 7(4), 1965.
+pub fn tune(
+    sc: &Scenario,
+    log: &RobotLog,
+    options: TuneOptions,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Tuned, ScenarioError> {
+    let (mut sc2, channels) = log_scenario(sc, log)?;
+    sc2.estimator.gate = None;
+    // The scenario's own noise, as log-variances.
+    let mut theta0: Vec<f64> = sc2.estimator.q.iter().map(|q| q.max(1e-300).ln()).collect();
+    for st in &sc2.sensors.stream {
+        theta0.extend(
+            st.std
+                .iter()
+                .map(|s| (s * sc2.estimator.r_scale).powi(2).max(1e-300).ln()),
+        );
+    }
+    let evaluations = Cell::new(0);
+    let progress = RefCell::new(progress);
+    let cost = Cost {
+        sc: &sc2,
+        log,
+        channels: &channels,
+        evaluations: &evaluations,
+        progress: &progress,
+    };
+    let before = -cost.evaluate(&theta0);
+    let mut simplex = vec![theta0.clone()];
+    for i in 0..theta0.len() {
+        let mut v = theta0.clone();
+        v[i] += options.step;
+        simplex.push(v);
+    }
+    let bad = |e: argmin::core::Error| ScenarioError::Invalid {
+        field: "tune".into(),
+        problem: e.to_string(),
+    };
+    let solver = argmin::solver::neldermead::NelderMead::new(simplex)
+        .with_sd_tolerance(options.tolerance)
+        .map_err(bad)?;
+    let result = argmin::core::Executor::new(cost, solver)
+        .configure(|s| s.max_iters(options.max_iterations))
+        .run()
+        .map_err(bad)?;
+    let state = result.state();
+    let best = state.best_param.clone().unwrap_or_else(|| theta0.clone());
+    let (theta, after) = if -state.best_cost >= before {
+        (best, -state.best_cost)
+    } else {
+        (theta0, before)
+    };
+    let mut r_std = Vec::with_capacity(channels.len());
+    let mut at = 6;
+    for &c in &channels {
+        let std: Vec<f64> = theta[at..at + c.dim()].iter().map(|&t| std_of(t)).collect();
+        r_std.push((c, std));
+        at += c.dim();
+    }
+    let r = r_std
+        .iter()
+        .map(|(c, s)| (*c, s.iter().map(|s| s * s).collect()))
+        .collect();
+    Ok(Tuned {
+        q: core::array::from_fn(|i| theta[i].exp()),
+        r,
+        r_std,
+        before,
+        after,
+        evaluations: evaluations.get(),
+    })
+}

@@ -1,0 +1,598 @@
+//! A robot's log: the CSV format that `wmr estimate` and `wmr tune` read and
+//! `wmr run --export-log` writes (`docs/robot-logs.md`).
+//!
+//! One header row, then one row per time at which anything was recorded:
+//!
+//! | column | unit | meaning |
+//! |---|---|---|
+//! | `t` | s | time; strictly increasing; rows may be irregular |
+//! | `omega_l`, `omega_r` | rad/s | the wheel speeds the encoders report over the interval that ends at this row (the input of the prediction into it); empty: the last speeds given hold |
+//! | `x`, `y`, `theta` | m, m, rad | a pose measurement (a camera) |
+//! | `odom_x`, `odom_y`, `odom_theta` | m, m, rad | the wheel odometry's pose, fused as a measurement |
+//! | `heading` | rad | a heading measurement alone |
+//! | `vx`, `vy`, `vtheta` | m/s, m/s, rad/s | the velocities `[ẋ, ẏ, θ̇]` over the interval that ends at this row |
+//!
+//! Only `t`, `omega_l` and `omega_r` are required; the measurement columns
+//! come in whole groups, in any order. An empty cell means "not measured at
+//! this row"; a group is measured in full or not at all. Lines starting with
+//! `#` are comments.
+
+use std::io::Read;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::config::StreamKind;
+use crate::error::ScenarioError;
+
+/// The most rows a log may have (two hours at 50 Hz): the pass keeps a
+/// record per row for the smoother.
+pub const MAX_LOG_ROWS: usize = 360_000;
+
+/// A group of measurement columns: one sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Channel {
+    /// `x`, `y`, `theta`: a camera's pose.
+    Pose,
+    /// `odom_x`, `odom_y`, `odom_theta`: the wheel odometry's pose.
+    Odometry,
+    /// `heading`: a heading alone.
+    Heading,
+    /// `vx`, `vy`, `vtheta`: velocities.
+    Velocity,
+}
+
+impl Channel {
+    /// Every channel, in the order of the columns [`RobotLog::write`]
+    /// writes.
+    pub const ALL: [Channel; 4] = [
+        Channel::Pose,
+        Channel::Odometry,
+        Channel::Heading,
+        Channel::Velocity,
+    ];
+
+    /// The channel's columns.
+    pub fn columns(self) -> &'static [&'static str] {
+        match self {
+            Channel::Pose => &["x", "y", "theta"],
+            Channel::Odometry => &["odom_x", "odom_y", "odom_theta"],
+            Channel::Heading => &["heading"],
+            Channel::Velocity => &["vx", "vy", "vtheta"],
+        }
+    }
+
+    /// How many quantities a reading has.
+    pub fn dim(self) -> usize {
+        self.columns().len()
+    }
+
+    /// The kind of a scenario's sensor stream that measures this.
+    pub fn stream_kind(self) -> StreamKind {
+        match self {
+            Channel::Pose => StreamKind::CameraPose,
+            Channel::Odometry => StreamKind::Odometry,
+            Channel::Heading => StreamKind::CameraHeading,
+            Channel::Velocity => StreamKind::Velocity,
+        }
+    }
+
+    /// The channel of a stream kind.
+    pub fn of_stream(kind: StreamKind) -> Self {
+        match kind {
+            StreamKind::CameraPose => Channel::Pose,
+            StreamKind::Odometry => Channel::Odometry,
+            StreamKind::CameraHeading => Channel::Heading,
+            StreamKind::Velocity => Channel::Velocity,
+        }
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// One row of a log.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// `[omega_l, omega_r]` over the interval that ends here, if given.
+    pub wheels: Option<[f64; 2]>,
+    /// The reading of each channel (indexed as [`Channel::ALL`]; a
+    /// heading is the first entry).
+    pub readings: [Option<[f64; 3]>; 4],
+}
+
+impl Sample {
+    /// The reading of channel `c` (its first `c.dim()` values), if any.
+    pub fn reading(&self, c: Channel) -> Option<&[f64]> {
+        self.readings[c.index()].as_ref().map(|r| &r[..c.dim()])
+    }
+
+    /// Set the reading of channel `c` (the first `c.dim()` values count).
+    pub fn set_reading(&mut self, c: Channel, values: [f64; 3]) {
+        self.readings[c.index()] = Some(values);
+    }
+}
+
+/// A robot's log: which channels its header has, and its rows.
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::robotlog::{Channel, RobotLog};
+/// let text = "t,omega_l,omega_r,heading\n0,,,0.1\n0.02,8,8,\n0.04,8,8.5,0.12\n";
+/// let log = RobotLog::parse(text.as_bytes(), "log.csv")?;
+/// assert_eq!(log.channels, vec![Channel::Heading]);
+/// assert_eq!(log.samples[2].reading(Channel::Heading), Some(&[0.12][..]));
+/// assert!(log.samples[1].reading(Channel::Heading).is_none());
+/// // A time that does not increase is refused with its line number.
+/// let bad = "t,omega_l,omega_r\n0,0,0\n0.02,0,0\n0.02,0,0\n";
+/// let e = RobotLog::parse(bad.as_bytes(), "log.csv").unwrap_err().to_string();
+/// assert!(e.starts_with("log.csv:4:"), "{e}");
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct RobotLog {
+    /// The measurement channels the header has, in [`Channel::ALL`] order.
+    pub channels: Vec<Channel>,
+    /// The rows, in time order.
+    pub samples: Vec<Sample>,
+}
+
+/// Where a header column goes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Slot {
+    Time,
+    Wheel(usize),
+    Reading(Channel, usize),
+}
+
+fn slot_of(name: &str) -> Option<Slot> {
+    match name {
+        "t" => Some(Slot::Time),
+        "omega_l" => Some(Slot::Wheel(0)),
+        "omega_r" => Some(Slot::Wheel(1)),
+        _ => Channel::ALL.into_iter().find_map(|c| {
+            c.columns()
+                .iter()
+                .position(|&n| n == name)
+                .map(|i| Slot::Reading(c, i))
+        }),
+    }
+}
+
+fn known_columns() -> String {
+    let mut names = vec!["t", "omega_l", "omega_r"];
+    for c in Channel::ALL {
+        names.extend_from_slice(c.columns());
+    }
+    names.join(", ")
+}
+
+impl RobotLog {
+    /// Read a log file.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Io`] if it cannot be read; otherwise as
+    /// [`parse`](Self::parse).
+    pub fn read(path: &Path) -> Result<Self, ScenarioError> {
+        let file = std::fs::File::open(path).map_err(|e| ScenarioError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::parse(std::io::BufReader::new(file), &path.display().to_string())
+    }
+
+    /// Parse a log from `input`; errors name `name` and the line.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::BadLog`] with the line number: an unknown,
+    /// repeated or missing column, a partial group in the header or in a
+    /// row, a field that is not a finite number, a `t` that does not
+    /// increase, a row with the wrong number of fields, a prediction
+    /// before any wheel speeds, no rows; [`ScenarioError::TooLarge`] above
+    /// [`MAX_LOG_ROWS`] rows.
+    pub fn parse<R: Read>(input: R, name: &str) -> Result<Self, ScenarioError> {
+        let bad = |line: u64, problem: String| ScenarioError::BadLog {
+            path: name.to_string(),
+            line,
+            problem,
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(input);
+        let mut records = reader.records();
+        let header = match records.next() {
+            None => return Err(bad(1, "the log is empty: it needs a header row".into())),
+            Some(r) => r.map_err(|e| bad(csv_line(&e), e.to_string()))?,
+        };
+        let header_line = header.position().map_or(1, |p| p.line());
+        let mut slots = Vec::with_capacity(header.len());
+        for name in &header {
+            let slot = slot_of(name).ok_or_else(|| {
+                bad(
+                    header_line,
+                    format!(
+                        "unknown column `{name}`; the columns are {}",
+                        known_columns()
+                    ),
+                )
+            })?;
+            if slots.contains(&slot) {
+                return Err(bad(header_line, format!("column `{name}` appears twice")));
+            }
+            slots.push(slot);
+        }
+        for (need, slot) in [
+            ("t", Slot::Time),
+            ("omega_l", Slot::Wheel(0)),
+            ("omega_r", Slot::Wheel(1)),
+        ] {
+            if !slots.contains(&slot) {
+                return Err(bad(header_line, format!("the column `{need}` is missing")));
+            }
+        }
+        let mut channels = Vec::new();
+        for c in Channel::ALL {
+            let have = (0..c.dim())
+                .filter(|&i| slots.contains(&Slot::Reading(c, i)))
+                .count();
+            if have == c.dim() {
+                channels.push(c);
+            } else if have > 0 {
+                return Err(bad(
+                    header_line,
+                    format!(
+                        "the columns {} come together; some are missing",
+                        c.columns().join(", ")
+                    ),
+                ));
+            }
+        }
+        let mut samples: Vec<Sample> = Vec::new();
+        let mut wheels_seen = false;
+        for record in records {
+            let record = record.map_err(|e| bad(csv_line(&e), e.to_string()))?;
+            let line = record.position().map_or(0, |p| p.line());
+            if record.len() != slots.len() {
+                return Err(bad(
+                    line,
+                    format!(
+                        "{} fields, but the header has {}",
+                        record.len(),
+                        slots.len()
+                    ),
+                ));
+            }
+            if samples.len() == MAX_LOG_ROWS {
+                return Err(ScenarioError::TooLarge {
+                    what: format!("rows of {name}"),
+                    requested: MAX_LOG_ROWS as u128 + 1,
+                    limit: MAX_LOG_ROWS as u128,
+                });
+            }
+            let mut t = None;
+            let mut wheel = [None; 2];
+            let mut values = [[None; 3]; 4];
+            for (field, (slot, column)) in record.iter().zip(slots.iter().zip(&header)) {
+                if field.is_empty() {
+                    continue;
+                }
+                let v: f64 = field
+                    .parse()
+                    .map_err(|_| bad(line, format!("`{column}` = `{field}` is not a number")))?;
+                if !v.is_finite() {
+                    return Err(bad(line, format!("`{column}` = {field} is not finite")));
+                }
+                match *slot {
+                    Slot::Time => t = Some(v),
+                    Slot::Wheel(i) => wheel[i] = Some(v),
+                    Slot::Reading(c, i) => values[c.index()][i] = Some(v),
+                }
+            }
+            let t = t.ok_or_else(|| bad(line, "`t` is empty".into()))?;
+            if let Some(prev) = samples.last().filter(|p| !(t > p.t)) {
+                return Err(bad(
+                    line,
+                    format!(
+                        "t = {t} does not increase (the previous row has t = {})",
+                        prev.t
+                    ),
+                ));
+            }
+            let wheels = match wheel {
+                [Some(l), Some(r)] => Some([l, r]),
+                [None, None] => None,
+                _ => {
+                    return Err(bad(
+                        line,
+                        "omega_l and omega_r are given together or not at all".into(),
+                    ));
+                }
+            };
+            wheels_seen |= wheels.is_some();
+            if !samples.is_empty() && !wheels_seen {
+                return Err(bad(
+                    line,
+                    "no wheel speeds yet: the prediction into this row needs omega_l and omega_r"
+                        .into(),
+                ));
+            }
+            let mut sample = Sample {
+                t,
+                wheels,
+                readings: [None; 4],
+            };
+            for c in Channel::ALL {
+                let got = &values[c.index()][..c.dim()];
+                let n = got.iter().filter(|v| v.is_some()).count();
+                if n == c.dim() {
+                    let mut r = [0.0; 3];
+                    for (d, v) in r.iter_mut().zip(got) {
+                        *d = v.unwrap_or_default();
+                    }
+                    sample.set_reading(c, r);
+                } else if n > 0 {
+                    return Err(bad(
+                        line,
+                        format!(
+                            "{} are measured together; some are empty",
+                            c.columns().join(", ")
+                        ),
+                    ));
+                }
+            }
+            samples.push(sample);
+        }
+        if samples.is_empty() {
+            return Err(bad(header_line + 1, "the log has no rows".into()));
+        }
+        Ok(Self { channels, samples })
+    }
+
+    /// The CSV text's header.
+    fn header(&self) -> Vec<&'static str> {
+        let mut h = vec!["t", "omega_l", "omega_r"];
+        for c in &self.channels {
+            h.extend_from_slice(c.columns());
+        }
+        h
+    }
+
+    /// Write the log as CSV to `w` (numbers in Rust's shortest form that
+    /// reads back to the same `f64`, so a written log parses back equal).
+    ///
+    /// # Errors
+    ///
+    /// The writer's I/O error.
+    pub fn write<W: std::io::Write>(&self, w: W) -> Result<(), csv::Error> {
+        let mut c = csv::Writer::from_writer(w);
+        c.write_record(self.header())?;
+        let mut row: Vec<String> = Vec::new();
+        for s in &self.samples {
+            row.clear();
+            row.push(s.t.to_string());
+            match s.wheels {
+                Some([l, r]) => {
+                    row.push(l.to_string());
+                    row.push(r.to_string());
+                }
+                None => row.extend([String::new(), String::new()]),
+            }
+            for &ch in &self.channels {
+                match s.reading(ch) {
+                    Some(v) => row.extend(v.iter().map(f64::to_string)),
+                    None => row.extend((0..ch.dim()).map(|_| String::new())),
+                }
+            }
+            c.write_record(&row)?;
+        }
+        c.flush()?;
+        Ok(())
+    }
+}
+
+fn csv_line(e: &csv::Error) -> u64 {
+    e.position().map_or(0, |p| p.line())
+}
+
+/// The truth of a simulated log (`truth.csv`): pose, noisy and nominal
+/// slip.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct TruthRow {
+    /// Time (s).
+    pub t: f64,
+    /// True x (m).
+    pub x: f64,
+    /// True y (m).
+    pub y: f64,
+    /// True heading (rad).
+    pub theta: f64,
+    /// True (noisy) i_L.
+    pub i_l: f64,
+    /// True (noisy) i_R.
+    pub i_r: f64,
+    /// True (noisy) δ.
+    pub delta: f64,
+    /// Nominal i_L.
+    pub nominal_i_l: f64,
+    /// Nominal i_R.
+    pub nominal_i_r: f64,
+    /// Nominal δ.
+    pub nominal_delta: f64,
+}
+
+impl TruthRow {
+    /// The truth of a closed loop's step.
+    pub fn of(r: &crate::sim::LogRow) -> Self {
+        Self {
+            t: r.t,
+            x: r.x,
+            y: r.y,
+            theta: r.theta,
+            i_l: r.i_l,
+            i_r: r.i_r,
+            delta: r.delta,
+            nominal_i_l: r.nominal_i_l,
+            nominal_i_r: r.nominal_i_r,
+            nominal_delta: r.nominal_delta,
+        }
+    }
+
+    /// Read a `truth.csv`.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Io`] if it cannot be read; [`ScenarioError::BadLog`]
+    /// with the line of a row that does not parse.
+    pub fn read(path: &Path) -> Result<Vec<Self>, ScenarioError> {
+        let name = path.display().to_string();
+        let mut r = csv::Reader::from_path(path).map_err(|e| ScenarioError::Io {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
+        let mut out = Vec::new();
+        for row in r.deserialize() {
+            let row: Self = row.map_err(|e| ScenarioError::BadLog {
+                path: name.clone(),
+                line: csv_line(&e),
+                problem: e.to_string(),
+            })?;
+            if out.len() == MAX_LOG_ROWS {
+                return Err(ScenarioError::TooLarge {
+                    what: format!("rows of {name}"),
+                    requested: MAX_LOG_ROWS as u128 + 1,
+                    limit: MAX_LOG_ROWS as u128,
+                });
+            }
+            out.push(row);
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<RobotLog, String> {
+        RobotLog::parse(text.as_bytes(), "log.csv").map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn every_bad_row_names_its_line() {
+        let cases = [
+            ("", "log.csv:1: the log is empty"),
+            (
+                "t,omega_l,omega_r,speed\n",
+                "log.csv:1: unknown column `speed`",
+            ),
+            (
+                "t,omega_l\n0,1\n",
+                "log.csv:1: the column `omega_r` is missing",
+            ),
+            (
+                "t,t,omega_l,omega_r\n",
+                "log.csv:1: column `t` appears twice",
+            ),
+            (
+                "t,omega_l,omega_r,x,y\n",
+                "log.csv:1: the columns x, y, theta come together",
+            ),
+            ("t,omega_l,omega_r\n", "log.csv:2: the log has no rows"),
+            (
+                "t,omega_l,omega_r\n0,0,0\n0.1,NaN,0\n",
+                "log.csv:3: `omega_l` = NaN is not finite",
+            ),
+            (
+                "t,omega_l,omega_r\n0,0,0\n0.1,inf,0\n",
+                "log.csv:3: `omega_l` = inf is not finite",
+            ),
+            (
+                "t,omega_l,omega_r\n0,0,0\n0.1,abc,0\n",
+                "log.csv:3: `omega_l` = `abc` is not a number",
+            ),
+            (
+                "t,omega_l,omega_r\n0,0,0\n0.1,0,0\n0.05,0,0\n",
+                "log.csv:4: t = 0.05 does not increase",
+            ),
+            (
+                "t,omega_l,omega_r\n0,0,0\n0,0,0\n",
+                "log.csv:3: t = 0 does not increase",
+            ),
+            (
+                "t,omega_l,omega_r\n0,0,0\n,0,0\n",
+                "log.csv:3: `t` is empty",
+            ),
+            (
+                "t,omega_l,omega_r\n0,0,0\n0.1,0\n",
+                "log.csv:3: 2 fields, but the header has 3",
+            ),
+            (
+                "t,omega_l,omega_r\n0,0,0\n0.1,1,\n",
+                "log.csv:3: omega_l and omega_r are given together",
+            ),
+            (
+                "t,omega_l,omega_r\n0,,\n0.1,,\n",
+                "log.csv:3: no wheel speeds yet",
+            ),
+            (
+                "t,omega_l,omega_r,x,y,theta\n0,0,0,1,,2\n",
+                "log.csv:2: x, y, theta are measured together",
+            ),
+            (
+                "# robot 7\nt,omega_l,omega_r\n0,0,0\n1,0,0\n0.5,0,0\n",
+                "log.csv:5: t = 0.5 does not increase",
+            ),
+        ];
+        for (text, want) in cases {
+            let got = parse(text).expect_err(text);
+            assert!(got.starts_with(want), "{text:?}: {got}");
+        }
+    }
+
+    #[test]
+    fn a_log_reads_back_exactly_as_written() {
+        let text = "t,omega_l,omega_r,theta,x,y,vx,vy,vtheta\n\
+                    0,,,0.75,-2,-2,,,\n\
+                    0.02,16.000000000000004,15.9,,,,1.4,1.41,0.001\n\
+                    0.05,,,0.79,-1.97,-1.97,,,\n";
+        let log = parse(text).unwrap();
+        assert_eq!(log.channels, vec![Channel::Pose, Channel::Velocity]);
+        assert_eq!(log.samples.len(), 3);
+        assert_eq!(log.samples[1].wheels, Some([16.000000000000004, 15.9]));
+        assert_eq!(log.samples[2].wheels, None);
+        assert_eq!(
+            log.samples[0].reading(Channel::Pose),
+            Some(&[-2.0, -2.0, 0.75][..])
+        );
+        let mut out = Vec::new();
+        log.write(&mut out).unwrap();
+        let again = RobotLog::parse(out.as_slice(), "again.csv").unwrap();
+        assert_eq!(again, log);
+        // The written header is in the documented order.
+        let first = String::from_utf8(out).unwrap();
+        assert!(
+            first.starts_with("t,omega_l,omega_r,x,y,theta,vx,vy,vtheta\n"),
+            "{first}"
+        );
+    }
+
+    #[test]
+    fn too_many_rows_are_refused() {
+        let mut text = String::from("t,omega_l,omega_r\n");
+        for k in 0..=MAX_LOG_ROWS {
+            text.push_str(&format!("{k},0,0\n"));
+        }
+        let e = parse(&text).unwrap_err();
+        assert!(e.contains("above the limit of 360000"), "{e}");
+    }
+}

@@ -1,0 +1,130 @@
+//! Robot logs: the exported format, the log-driven filter against the
+//! closed loop's, the smoother and the tuner on simulated logs.
+
+use wmr_scenario::estimate::{TuneOptions, estimate, log_likelihood, tune};
+use wmr_scenario::robotlog::{Channel, RobotLog};
+use wmr_scenario::{FilterKind, RunLog, Scenario, simulate_with_log};
+
+fn pose_only() -> Scenario {
+    let text = wmr_scenario::PAPER_LINE.replace("kind = \"pose_velocity\"", "kind = \"pose\"");
+    Scenario::from_toml(&text).unwrap()
+}
+
+/// The slip RMSE (i_L, i_R, δ pooled) of estimates against the run's
+/// nominal slip, from `from` on.
+fn slip_rmse(run: &RunLog, est: impl Fn(usize) -> [f64; 3], from: usize) -> f64 {
+    let mut s = 0.0;
+    let mut n = 0;
+    for (k, r) in run.rows.iter().enumerate().skip(from) {
+        let e = est(k);
+        for (a, b) in e
+            .iter()
+            .zip([r.nominal_i_l, r.nominal_i_r, r.nominal_delta])
+        {
+            s += (a - b).powi(2);
+            n += 1;
+        }
+    }
+    (s / n as f64).sqrt()
+}
+
+#[test]
+fn the_log_pass_is_the_closed_loops_filter() {
+    // A pose-only scenario: the log's pass fuses the same readings with
+    // the same inputs, so its filtered estimate is the one the controller
+    // used, for the UKF and for the AUKF.
+    let sc = pose_only();
+    for kind in [FilterKind::Ukf, FilterKind::Aukf] {
+        let (run, log) = simulate_with_log(&sc, kind, 3).unwrap();
+        let e = estimate(&sc, kind, &log, &mut |_| {}).unwrap();
+        let worst = run
+            .rows
+            .iter()
+            .zip(&e.rows)
+            .map(|(r, f)| {
+                let a = [
+                    r.est_x,
+                    r.est_y,
+                    r.est_theta,
+                    r.est_i_r,
+                    r.est_i_l,
+                    r.est_delta,
+                ];
+                a.iter()
+                    .zip(&f.filtered)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-12, "{kind:?}: {worst}");
+    }
+}
+
+#[test]
+fn an_exported_log_reads_back_equal() {
+    let sc = Scenario::builtin("paper-line").unwrap();
+    let (_, log) = simulate_with_log(&sc, FilterKind::Ukf, 1).unwrap();
+    let mut bytes = Vec::new();
+    log.write(&mut bytes).unwrap();
+    let back = RobotLog::parse(bytes.as_slice(), "log.csv").unwrap();
+    assert_eq!(back, log);
+    assert_eq!(back.channels, vec![Channel::Pose, Channel::Velocity]);
+}
+
+/// Merge TOML table `b` into `a` (b's keys win).
+fn merge(a: &mut toml::Table, b: toml::Table) {
+    for (k, v) in b {
+        match (a.get_mut(&k), v) {
+            (Some(toml::Value::Table(x)), toml::Value::Table(y)) => merge(x, y),
+            (_, v) => {
+                a.insert(k, v);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_toml_fragment_reproduces_the_fitted_likelihood_exactly() {
+    let sc = Scenario::builtin("paper-line").unwrap();
+    let (_, mut log) = simulate_with_log(&sc, FilterKind::Ukf, 2).unwrap();
+    log.samples.truncate(150);
+    let opts = TuneOptions {
+        max_iterations: 40,
+        ..TuneOptions::default()
+    };
+    let t = tune(&sc, &log, opts, &mut |_| {}).unwrap();
+    assert!(t.after > t.before, "{} -> {}", t.before, t.after);
+    let fragment = t.toml_fragment(&sc);
+    let mut doc: toml::Table = toml::from_str(&toml::to_string(&sc).unwrap()).unwrap();
+    merge(&mut doc, toml::from_str(&fragment).unwrap());
+    let edited = Scenario::from_toml(&toml::to_string(&doc).unwrap()).unwrap();
+    assert_eq!(edited, t.apply(&sc));
+    let ll = log_likelihood(&edited, FilterKind::Ukf, &log).unwrap();
+    assert_eq!(ll, t.after, "{fragment}");
+}
+
+/// The checks on 10 exported paper-line logs.
+#[test]
+#[ignore = "statistical: 10 seeds of tune (about a minute in release); CI runs it in release"]
+fn round_trip_on_ten_paper_line_logs() {
+    let sc = Scenario::builtin("paper-line").unwrap();
+    let pose_var = sc.sensors.pose_std.map(|s| s * s);
+    for seed in 0..10 {
+        let (run, log) = simulate_with_log(&sc, FilterKind::Ukf, seed).unwrap();
+        let e = estimate(&sc, FilterKind::Ukf, &log, &mut |_| {}).unwrap();
+        let slip = |m: &[f64; 6]| [m[4], m[3], m[5]];
+        let f = slip_rmse(&run, |k| slip(&e.rows[k].filtered), 0);
+        let s = slip_rmse(&run, |k| slip(&e.rows[k].smoothed), 0);
+        assert!(s < f, "seed {seed}: smoothed {s} vs filtered {f}");
+        let t = tune(&sc, &log, TuneOptions::default(), &mut |_| {}).unwrap();
+        assert!(t.after >= t.before, "seed {seed}");
+        let (c, fitted) = &t.r[0];
+        assert_eq!(*c, Channel::Pose);
+        for (a, b) in fitted.iter().zip(pose_var) {
+            assert!(
+                (a / b - 1.0).abs() <= 0.25,
+                "seed {seed}: pose variance {a} vs {b}"
+            );
+        }
+    }
+}
