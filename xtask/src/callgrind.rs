@@ -133,6 +133,16 @@ pub fn run(_args: &[String]) -> Result<(), String> {
     let steps = build("ukf-core", "step_loop")?;
     print!("{}", markdown(&counts(&steps, &FORMS)?));
     println!();
+    let rts = build("ukf-core", "rts_loop")?;
+    let with = counts(&rts, &["additive_rts"])?;
+    if let (Some(s), Some(a)) = (with.first(), counts(&steps, &["additive"])?.first()) {
+        println!(
+            "| additive + unscented RTS smoother (rts_loop) | {:.0} |\n| the smoother's backward step (the difference) | {:.0} |",
+            s.per_step,
+            s.per_step - a.per_step
+        );
+    }
+    println!();
     let adapt = build("ukf-adaptive", "adapt_loop")?;
     print!("{}", markdown_overheads(&counts(&adapt, &SCHEMES)?));
     Ok(())

@@ -4,10 +4,12 @@
 //! - default: seed-0 runs, a Monte Carlo over 100 seeds, tables (Markdown,
 //!   CSV), every panel (a)–(j) as SVG and PNG, and `README.md` with the
 //!   claims of section 5.1 checked, and the experiments of section 5.2
-//!   (Figs 8–9, the settling and no-collision claims; `experiments`), all
-//!   written to `docs/results/`;
-//! - `--quick`: 8 seeds, written to `target/reproduce-quick/` (the CI smoke
-//!   run; the committed results are not touched);
+//!   (Figs 8–9, the settling and no-collision claims; `experiments`), and
+//!   the robot-log study (`wmr estimate` and `wmr tune` on 10 exported
+//!   `paper-line` logs per setting; `logs`), all written to `docs/results/`;
+//! - `--quick`: 8 seeds (2 robot logs per setting), written to
+//!   `target/reproduce-quick/` (the CI smoke run; the committed results are
+//!   not touched);
 //! - `--check`: recompute the tables and the README in memory and fail if
 //!   the committed ones differ (no figures are drawn).
 

@@ -74,7 +74,41 @@ fn forms<P: ProcessModel<6, 2>>(
     g.finish();
 }
 
+/// The unscented RTS smoother's backward pass over 1000 recorded steps of
+/// the paper's slip model (per pass; divide by 999 for one backward step).
+fn smoother(c: &mut Criterion) {
+    let model = PaperSlip::PAPER;
+    let u = SVector::<f64, 2>::new(16.0, 17.0);
+    let z = SVector::<f64, 3>::new(0.02, 0.01, 0.8);
+    let opts = FilterOptions::default();
+    let mut f =
+        Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, paper_x0(), p0(), q(), r(), opts)
+            .unwrap();
+    let mut pass = Vec::with_capacity(1000);
+    for _ in 0..1000 {
+        f.predict(&model, &u, 0.02).unwrap();
+        f.update(&PoseSensor, &z, &u).unwrap();
+        pass.push(ukf_core::RtsStep {
+            mean: f.state(),
+            cov: f.covariance(),
+            u,
+            dt: 0.02,
+            q: f.process_noise(),
+        });
+    }
+    let rts = ukf_core::UnscentedRts::<6, 13, _>::new(PoseSpace, opts).unwrap();
+    let mut work = pass.clone();
+    c.bench_function("paper_slip_n6_rts_pass_1000", |b| {
+        b.iter(|| {
+            work.copy_from_slice(&pass);
+            rts.smooth(&model, black_box(&mut work)).unwrap();
+            black_box(work[0].mean[0])
+        })
+    });
+}
+
 fn bench(c: &mut Criterion) {
+    smoother(c);
     forms(
         c,
         "paper_slip_n6_m3",

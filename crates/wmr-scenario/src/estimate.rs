@@ -575,6 +575,23 @@ impl argmin::core::CostFunction for Cost<'_, '_> {
 ///
 /// As [`estimate`]; [`ScenarioError::Invalid`] if the optimiser fails.
 ///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::estimate::{log_likelihood, tune, TuneOptions};
+/// use wmr_scenario::{simulate_with_log, FilterKind, Scenario};
+/// let sc = Scenario::builtin("paper-line")?;
+/// let (_, mut log) = simulate_with_log(&sc, FilterKind::Ukf, 0)?;
+/// log.samples.truncate(100);
+/// let opts = TuneOptions { max_iterations: 30, ..TuneOptions::default() };
+/// let t = tune(&sc, &log, opts, &mut |_| {})?;
+/// assert!(t.after >= t.before);
+/// // The fitted noise, installed in the scenario, gives the fitted likelihood.
+/// assert_eq!(log_likelihood(&t.apply(&sc), FilterKind::Ukf, &log)?, t.after);
+/// assert!(t.toml_fragment(&sc).contains("pose_std = ["));
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+///
 /// # References
 ///
 /// - R. K. Mehra, "Approaches to adaptive filtering", IEEE TAC 17(5), 1972

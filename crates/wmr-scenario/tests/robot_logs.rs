@@ -128,3 +128,58 @@ fn round_trip_on_ten_paper_line_logs() {
         }
     }
 }
+
+#[test]
+fn what_a_log_cannot_be_estimated_with_is_named() {
+    let sc = Scenario::builtin("paper-line").unwrap();
+    let parse = |t: &str| RobotLog::parse(t.as_bytes(), "log.csv").unwrap();
+    let err = |sc: &Scenario, kind, log: &RobotLog| {
+        estimate(sc, kind, log, &mut |_| {})
+            .unwrap_err()
+            .to_string()
+    };
+    // Odometry columns, but the scenario gives no noise for them.
+    let odom = parse("t,omega_l,omega_r,odom_x,odom_y,odom_theta\n0,0,0,0,0,0\n");
+    let e = err(&sc, FilterKind::Ukf, &odom);
+    assert!(
+        e.contains("odom_x, odom_y, odom_theta") && e.contains("kind \"odometry\""),
+        "{e}"
+    );
+    // A heading alone: no three-quantity sensor for the filter.
+    let heading = parse("t,omega_l,omega_r,heading\n0,0,0,0.1\n");
+    let e = err(&sc, FilterKind::Ukf, &heading);
+    assert!(e.contains("no pose, odometry or velocity columns"), "{e}");
+    // The oracle and slip-blind are not estimators of a log.
+    let pose = parse("t,omega_l,omega_r,x,y,theta\n0,0,0,0,0,0\n");
+    for kind in [FilterKind::Oracle, FilterKind::SlipBlind] {
+        let e = err(&sc, kind, &pose);
+        assert!(e.contains("is not an estimator of a log"), "{e}");
+    }
+    // A multi-rate scenario with two streams of one kind cannot be exported.
+    let text = wmr_scenario::EXP_LINE.to_string()
+        + "\n[[sensors.stream]]\nkind = \"camera_pose\"\nstd = [0.1, 0.1, 0.1]\n";
+    let two = Scenario::from_toml(&text).unwrap();
+    let e = simulate_with_log(&two, FilterKind::Ukf, 0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("two streams of kind CameraPose"), "{e}");
+}
+
+#[test]
+fn a_filter_that_fails_on_a_log_names_the_row() {
+    // As the closed loop's failing-run test: R ~ 1e-300 breaks the next
+    // Cholesky; the estimate names the log row and its time.
+    let sc = Scenario::builtin("paper-line").unwrap();
+    let (_, log) = simulate_with_log(&sc, FilterKind::Ukf, 0).unwrap();
+    let mut bad = sc.clone();
+    bad.estimator.r_scale = 1e-150;
+    match estimate(&bad, FilterKind::Ukf, &log, &mut |_| {}) {
+        Err(wmr_scenario::ScenarioError::Estimation { row, time, cause }) => {
+            assert!(row < log.samples.len());
+            assert_eq!(time, log.samples[row].t);
+            let text = cause.to_string();
+            assert!(text.contains("not positive definite"), "{text}");
+        }
+        other => panic!("expected an estimation failure, got {other:?}"),
+    }
+}
