@@ -36,6 +36,14 @@ impl Setting {
         }
     }
 
+    /// The label in the CSV (no commas).
+    pub fn slug(self) -> &'static str {
+        match self {
+            Setting::PaperLine => "paper-line",
+            Setting::NoSlipNoise => "paper-line-no-slip-noise",
+        }
+    }
+
     fn scenario(self) -> Result<Scenario, String> {
         let text = match self {
             Setting::PaperLine => wmr_scenario::PAPER_LINE.to_string(),
@@ -402,7 +410,7 @@ pub fn csv(rows: &[Row]) -> String {
         let _ = write!(
             s,
             "{},{},{},{},{},{},{},{},{}",
-            r.setting.label(),
+            r.setting.slug(),
             r.seed,
             r.rmse_hand.0,
             r.rmse_hand.1,
@@ -521,6 +529,10 @@ mod tests {
             v.len()
         );
         assert!(md.contains("## paper-line, slip noise off"));
-        assert_eq!(csv(&rows).lines().count(), 3);
+        let text = csv(&rows);
+        assert_eq!(text.lines().count(), 3);
+        // Every line has the header's number of fields.
+        let n = text.lines().next().unwrap().split(',').count();
+        assert!(text.lines().all(|l| l.split(',').count() == n), "{text}");
     }
 }

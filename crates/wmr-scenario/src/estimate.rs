@@ -385,7 +385,8 @@ pub struct Tuned {
     /// The same as standard deviations, exactly as the fit's filter used
     /// them (what [`apply`](Self::apply) installs).
     pub r_std: Vec<(Channel, Vec<f64>)>,
-    /// The log-likelihood with the scenario's noise.
+    /// The log-likelihood with the scenario's noise (of the fixed-noise
+    /// filter without a gate, as the fit runs it).
     pub before: f64,
     /// The log-likelihood with the fitted noise.
     pub after: f64,
@@ -510,6 +511,13 @@ fn std_of(log_variance: f64) -> f64 {
     (0.5 * log_variance).exp()
 }
 
+fn variances(r_std: &[(Channel, Vec<f64>)]) -> Vec<(Channel, Vec<f64>)> {
+    r_std
+        .iter()
+        .map(|(c, s)| (*c, s.iter().map(|s| s * s).collect()))
+        .collect()
+}
+
 /// The cost argmin minimises: the negative log-likelihood of the fixed-noise
 /// filter with `Q = diag(e^θ[..6])` and the channels' variances `e^θ[6..]`.
 struct Cost<'a, 'p> {
@@ -624,7 +632,9 @@ pub fn tune(
         evaluations: &evaluations,
         progress: &progress,
     };
-    let before = -cost.evaluate(&theta0);
+    // The likelihood with the scenario's own noise, exactly as `log_likelihood`
+    // computes it (the start's log-variances round-trip it only to rounding).
+    let before = forward(FilterKind::Ukf, &sc2, log, &channels, false, &mut |_| {})?.log_likelihood;
     let mut simplex = vec![theta0.clone()];
     for i in 0..theta0.len() {
         let mut v = theta0.clone();
@@ -643,12 +653,32 @@ pub fn tune(
         .run()
         .map_err(bad)?;
     let state = result.state();
-    let best = state.best_param.clone().unwrap_or_else(|| theta0.clone());
-    let (theta, after) = if -state.best_cost >= before {
-        (best, -state.best_cost)
-    } else {
-        (theta0, before)
+    let found = state
+        .best_param
+        .clone()
+        .filter(|_| -state.best_cost > before);
+    let Some(theta) = found else {
+        // Nothing better than the start: the scenario's own noise, exactly.
+        let r_std: Vec<(Channel, Vec<f64>)> = channels
+            .iter()
+            .zip(&sc2.sensors.stream)
+            .map(|(&c, st)| {
+                (
+                    c,
+                    st.std.iter().map(|s| s * sc2.estimator.r_scale).collect(),
+                )
+            })
+            .collect();
+        return Ok(Tuned {
+            q: sc2.estimator.q,
+            r: variances(&r_std),
+            r_std,
+            before,
+            after: before,
+            evaluations: evaluations.get(),
+        });
     };
+    let after = -state.best_cost;
     let mut r_std = Vec::with_capacity(channels.len());
     let mut at = 6;
     for &c in &channels {
@@ -656,10 +686,7 @@ pub fn tune(
         r_std.push((c, std));
         at += c.dim();
     }
-    let r = r_std
-        .iter()
-        .map(|(c, s)| (*c, s.iter().map(|s| s * s).collect()))
-        .collect();
+    let r = variances(&r_std);
     Ok(Tuned {
         q: core::array::from_fn(|i| theta[i].exp()),
         r,

@@ -94,6 +94,11 @@ fn the_toml_fragment_reproduces_the_fitted_likelihood_exactly() {
     };
     let t = tune(&sc, &log, opts, &mut |_| {}).unwrap();
     assert!(t.after > t.before, "{} -> {}", t.before, t.after);
+    // "Before" is the scenario's own likelihood, bit for bit.
+    assert_eq!(
+        t.before,
+        log_likelihood(&sc, FilterKind::Ukf, &log).unwrap()
+    );
     let fragment = t.toml_fragment(&sc);
     let mut doc: toml::Table = toml::from_str(&toml::to_string(&sc).unwrap()).unwrap();
     merge(&mut doc, toml::from_str(&fragment).unwrap());

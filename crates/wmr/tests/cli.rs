@@ -404,6 +404,47 @@ fn a_100000_run_monte_carlo_stays_within_200_mb() {
     assert!(kb < 200 * 1024, "{kb} kB");
 }
 
+#[test]
+#[ignore = "memory bound: a log of the largest size (360 000 rows); CI runs it in release"]
+fn estimating_the_largest_log_stays_within_400_mb() {
+    let d = scratch("biglog");
+    let f = d.join("long.toml");
+    std::fs::write(
+        &f,
+        wmr_scenario_text().replace("duration = 20.0", "duration = 7200.0"),
+    )
+    .unwrap();
+    let (sim, est) = (d.join("sim"), d.join("est"));
+    succeed(&[
+        "run".as_ref(),
+        f.as_os_str(),
+        "--filter".as_ref(),
+        "ukf".as_ref(),
+        "--no-plots".as_ref(),
+        "--out".as_ref(),
+        d.join("run").as_os_str(),
+        "--export-log".as_ref(),
+        sim.as_os_str(),
+    ]);
+    let kb = peak_kb(&[
+        "estimate".as_ref(),
+        sim.join("log.csv").as_os_str(),
+        "--scenario".as_ref(),
+        f.as_os_str(),
+        "--no-plots".as_ref(),
+        "--out".as_ref(),
+        est.as_os_str(),
+    ]);
+    println!("estimate of a 360 000-row log: peak RSS {kb} kB");
+    let rows = std::fs::read_to_string(est.join("estimate.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert_eq!(rows, 1 + 360_000);
+    assert!(kb < 400 * 1024, "{kb} kB");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 /// Run `wmr` with `args`, assert that it succeeds, and return its stdout.
 fn succeed(args: &[&std::ffi::OsStr]) -> String {
     let out = wmr().args(args).output().unwrap();
@@ -503,6 +544,19 @@ fn export_estimate_and_tune_a_log_end_to_end() {
         "{fragment}"
     );
     assert!(fragment.contains("[estimator]\nq = [") && fragment.contains("pose_std = ["));
+    // A user's file is not replaced without --force.
+    let mine = d.join("mine.toml");
+    std::fs::write(&mine, "name = \"mine\"\n").unwrap();
+    let o = wmr()
+        .arg("tune")
+        .arg(&short)
+        .args(["--scenario", "paper-line", "--max-iterations", "5", "--out"])
+        .arg(&mine)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("pass --force"));
+    assert_eq!(std::fs::read_to_string(&mine).unwrap(), "name = \"mine\"\n");
     std::fs::remove_dir_all(&d).unwrap();
 }
 
