@@ -28,13 +28,27 @@ fn slip_rmse(run: &RunLog, est: impl Fn(usize) -> [f64; 3], from: usize) -> f64 
     (s / n as f64).sqrt()
 }
 
+/// `exp-line` with a heading sensor at 50 Hz and velocities at 25 Hz
+/// besides its 20 Hz camera: most rows have no camera reading.
+fn three_streams() -> Scenario {
+    let text = wmr_scenario::EXP_LINE.to_string()
+        + "\n[[sensors.stream]]\nkind = \"camera_heading\"\nstd = [0.01]\n\n\
+           [[sensors.stream]]\nkind = \"velocity\"\nstd = [0.05, 0.05, 0.02]\nrate = 25.0\n";
+    Scenario::from_toml(&text).unwrap()
+}
+
 #[test]
 fn the_log_pass_is_the_closed_loops_filter() {
-    // A pose-only scenario: the log's pass fuses the same readings with
-    // the same inputs, so its filtered estimate is the one the controller
-    // used, for the UKF and for the AUKF.
-    let sc = pose_only();
-    for kind in [FilterKind::Ukf, FilterKind::Aukf] {
+    // The log's pass fuses the same readings with the same inputs, so its
+    // filtered estimate is the one the controller used: a pose-only
+    // scenario with the UKF and the AUKF, and three streams at their own
+    // rates (rows without a camera reading) with the UKF.
+    let cases = [
+        (pose_only(), FilterKind::Ukf),
+        (pose_only(), FilterKind::Aukf),
+        (three_streams(), FilterKind::Ukf),
+    ];
+    for (sc, kind) in cases {
         let (run, log) = simulate_with_log(&sc, kind, 3).unwrap();
         let e = estimate(&sc, kind, &log, &mut |_| {}).unwrap();
         let worst = run
