@@ -14,6 +14,7 @@ mod experiments;
 mod fuzz;
 mod logs;
 mod reproduce;
+mod sensitivity;
 
 const USAGE: &str = "\
 cargo xtask <task>
@@ -21,8 +22,9 @@ cargo xtask <task>
 Tasks:
   reproduce [--quick] [--check] [--runs N]
             the paper's Figs 4-5 and Tables 1-2, the experiments' Figs 8-9
-            and their settling table, and the robot-log study (smoother and
-            tune on 10 exported logs) into docs/results/
+            and their settling table, the robot-log study (smoother and
+            tune on 10 exported logs) and the sensitivity sweep against
+            Tables 1-2 into docs/results/
             (--quick: 8 seeds into target/reproduce-quick/;
              --check: fail if the committed tables/README are stale)
   bench-plot

@@ -27,14 +27,14 @@ use wmr_scenario::{
 };
 
 use crate::{controllers, experiments};
-use crate::{logs, project_root};
+use crate::{logs, project_root, sensitivity};
 
 /// `(filter, parameter, max, mean)` as printed in the paper.
-type PaperTable = [(&'static str, &'static str, f64, f64); 6];
+pub type PaperTable = [(&'static str, &'static str, f64, f64); 6];
 
 /// Cui et al., Table 1 (straight line): the paper's numbers, shown only in
 /// the columns labelled as the paper's.
-const PAPER_TABLE1: PaperTable = [
+pub const PAPER_TABLE1: PaperTable = [
     ("UKF", "i_L", 0.2273, 0.0032),
     ("UKF", "i_R", 0.0682, 0.0033),
     ("UKF", "delta", 0.0205, 0.0042),
@@ -44,7 +44,7 @@ const PAPER_TABLE1: PaperTable = [
 ];
 
 /// Cui et al., Table 2 (circle): the paper's numbers.
-const PAPER_TABLE2: PaperTable = [
+pub const PAPER_TABLE2: PaperTable = [
     ("UKF", "i_L", 0.3997, 0.0033),
     ("UKF", "i_R", 0.1398, 0.0023),
     ("UKF", "delta", 0.4897, 0.0048),
@@ -659,6 +659,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let log_seeds = if quick { 2 } else { 10 };
     let (log_rows, log_trace) = logs::compute(log_seeds)?;
     let log_verdicts = logs::verdicts(&log_rows);
+    let sens_seeds = if quick { 2 } else { 10 };
+    let mut sens_rows = sensitivity::compute("paper-line", &PAPER_TABLE1, sens_seeds)?;
+    sens_rows.extend(sensitivity::compute(
+        "paper-circle",
+        &PAPER_TABLE2,
+        sens_seeds,
+    )?);
     let computed = start.elapsed();
     let mut files: Vec<(PathBuf, String)> = Vec::new();
     for (study, _, rows) in &results {
@@ -676,13 +683,21 @@ pub fn run(args: &[String]) -> Result<(), String> {
         readme(&results, seeds)
             + &controllers::markdown(&control_rows, &checks, seeds)
             + &experiments::markdown(&exp_rows, &exp_verdicts, seeds)
-            + &logs_section(&log_verdicts, log_seeds),
+            + &logs_section(&log_verdicts, log_seeds)
+            + "\n## Tables 1–2 explained by a sweep\n\n\
+               The settings the paper leaves open (the slip states' Q, the sensor noise, the slip \
+               noise) crossed with eight readings of its \"max\" and \"mean\" errors, against Tables \
+               1–2: [sensitivity.md](sensitivity.md); figures in `sensitivity/`.\n",
     ));
     files.push((
         out.join("robot-logs.md"),
         logs::markdown(&log_rows, &log_verdicts, log_seeds),
     ));
     files.push((out.join("robot-logs.csv"), logs::csv(&log_rows)));
+    files.push((
+        out.join("sensitivity.md"),
+        sensitivity::markdown(&sens_rows, sens_seeds),
+    ));
     files.push((out.join("controllers.csv"), controllers::csv(&control_rows)));
     files.push((out.join("experiments.csv"), experiments::csv(&exp_rows)));
     if check {
@@ -743,6 +758,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
         std::fs::create_dir_all(&dir).map_err(err)?;
         experiments::draw(&dir, e.figure, t)?;
     }
+    let dir = out.join("sensitivity");
+    std::fs::create_dir_all(&dir).map_err(err)?;
+    sensitivity::draw(&dir, &sens_rows)?;
     if let Some(t) = &log_trace {
         let dir = out.join("logs");
         std::fs::create_dir_all(&dir).map_err(err)?;

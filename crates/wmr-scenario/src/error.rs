@@ -67,6 +67,14 @@ pub enum ScenarioError {
         /// What is wrong there.
         problem: String,
     },
+    /// Shard files that do not make one Monte Carlo or sweep: which file,
+    /// and why.
+    Merge {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        problem: String,
+    },
     /// A size above the documented limit, refused before anything is
     /// allocated.
     TooLarge {
@@ -119,6 +127,7 @@ impl fmt::Display for ScenarioError {
                 line,
                 problem,
             } => write!(f, "{path}:{line}: {problem}"),
+            ScenarioError::Merge { path, problem } => write!(f, "merge: {path}: {problem}"),
             ScenarioError::TooLarge {
                 what,
                 requested,

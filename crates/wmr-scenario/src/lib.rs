@@ -44,7 +44,9 @@ pub mod output;
 #[cfg(feature = "plots")]
 pub mod plots;
 pub mod robotlog;
+pub mod shard;
 mod sim;
+pub mod sweep;
 
 pub use config::{
     AdaptiveSpec, BUILTINS, BarrierSpec, ControllerSpec, EXP_CIRCLE, EXP_LINE, EstimatorSpec,
@@ -53,6 +55,6 @@ pub use config::{
     SensorStream, Sensors, SettleReference, StreamKind, UltrasonicSpec, Wheel,
 };
 pub use error::{ScenarioError, StepFailure};
-pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo};
+pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo, summary_text};
 pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
 pub use sim::{FilterKind, LogRow, MAX_WINDOW, RunLog, simulate, simulate_with_log};

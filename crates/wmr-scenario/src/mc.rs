@@ -159,3 +159,45 @@ impl MonteCarlo {
         self.runs.iter().filter(|m| m.collided).count()
     }
 }
+
+/// The text `wmr mc` prints (and `wmr merge` prints for merged shards):
+/// a title line with the seeds and collisions, then one row per
+/// [`SUMMARISED`] scalar (mean, std, 95 % CI half-width, min, max).
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::{monte_carlo, summary_text, FilterKind, Scenario};
+/// let sc = Scenario::builtin("paper-line")?;
+/// let mc = monte_carlo(&sc, FilterKind::Ukf, 0, 2, 0, &|| {})?;
+/// let t = summary_text(&sc.name, "ukf", 0, 2, mc.collisions(), &mc.summaries());
+/// assert!(t.starts_with("paper-line with ukf: 2 runs (seeds 0..2), 0 collisions\n"));
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+pub fn summary_text(
+    scenario: &str,
+    filter: &str,
+    first: u64,
+    runs: usize,
+    collisions: usize,
+    summaries: &[(&str, Summary)],
+) -> String {
+    use std::fmt::Write as _;
+    let mut s = format!(
+        "{scenario} with {filter}: {runs} runs (seeds {first}..{}), {collisions} collisions\n",
+        first + runs as u64
+    );
+    let _ = writeln!(
+        s,
+        "{:<24} {:>12} {:>12} {:>12} {:>12} {:>12}",
+        "metric", "mean", "std", "95% CI ±", "min", "max"
+    );
+    for (name, m) in summaries {
+        let _ = writeln!(
+            s,
+            "{name:<24} {:>12.5} {:>12.5} {:>12.5} {:>12.5} {:>12.5}",
+            m.mean, m.std, m.ci95, m.min, m.max
+        );
+    }
+    s
+}

@@ -174,6 +174,22 @@ pub fn write_log_csv(path: &Path, rows: &[LogRow]) -> Result<(), ScenarioError> 
     })
 }
 
+/// Stream a CSV to `path` atomically: `fill` writes the records.
+///
+/// # Errors
+///
+/// [`ScenarioError::Io`].
+pub fn stream_csv_atomic<F>(path: &Path, fill: F) -> Result<(), ScenarioError>
+where
+    F: FnOnce(&mut csv::Writer<&mut std::io::BufWriter<fs::File>>) -> Result<(), csv::Error>,
+{
+    stream_atomic(path, |w, tmp| {
+        let mut c = csv::Writer::from_writer(w);
+        fill(&mut c).map_err(|e| io(tmp, e))?;
+        c.flush().map_err(|e| io(tmp, e))
+    })
+}
+
 /// Write a robot log ([`RobotLog`](crate::robotlog::RobotLog)) as CSV to
 /// `path` atomically.
 ///

@@ -24,9 +24,11 @@ use wmr_scenario::output::{
     write_truth_csv,
 };
 use wmr_scenario::robotlog::{Channel, RobotLog, TruthRow};
+use wmr_scenario::shard::{Shard, check_csv_target, manifest_path, run_shard};
+use wmr_scenario::sweep::{Sweep, SweepSpec};
 use wmr_scenario::{
     BUILTINS, FilterForm, FilterKind, Metrics, Scenario, ScenarioError, monte_carlo, simulate,
-    simulate_with_log,
+    simulate_with_log, summary_text,
 };
 
 #[derive(Parser, Debug)]
@@ -138,11 +140,52 @@ enum Command {
         /// Also write every run's metrics as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// Replace an existing --json file that wmr did not write.
+        /// Run only shard i of n (0-based): the seeds
+        /// first + ⌊runs·i/n⌋ .. first + ⌊runs·(i+1)/n⌋. Needs --out.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Write one CSV row per run (seed, collided, the summarised
+        /// metrics) here, with FILE.manifest.json beside it, for `wmr merge`.
+        #[arg(long, value_name = "FILE.csv")]
+        out: Option<PathBuf>,
+        /// Replace an existing --json or --out file that wmr did not write.
         #[arg(long)]
         force: bool,
         #[command(flatten)]
         overrides: Overrides,
+    },
+    /// Merge the shards of one Monte Carlo (`wmr mc --shard i/n --out`):
+    /// checks that their manifests agree and prints the summary `wmr mc`
+    /// prints for the whole run, bit for bit.
+    Merge {
+        /// The shards' CSV files (their manifests are read beside them).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Also write the summary text here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace an existing --out file that wmr did not write.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Run a parameter sweep (a grid or a list over scenario fields by
+    /// dotted path, times filters and seeds; docs/batch.md): one CSV row per
+    /// run, with the parameters as columns.
+    Sweep {
+        /// The sweep file (TOML).
+        sweep: PathBuf,
+        /// The CSV to write (FILE.manifest.json beside it).
+        #[arg(long, value_name = "FILE.csv")]
+        out: PathBuf,
+        /// Run only shard i of n of the runs (0-based).
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Worker threads (0: all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Replace an existing --out file that wmr did not write.
+        #[arg(long)]
+        force: bool,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -486,6 +529,8 @@ struct McArgs<'a> {
     first: u64,
     threads: usize,
     json: Option<PathBuf>,
+    shard: Option<String>,
+    out: Option<PathBuf>,
     force: bool,
 }
 
@@ -505,37 +550,64 @@ fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         first,
         threads,
         json,
+        shard,
+        out,
         force,
     } = a;
     wmr_scenario::check_runs(runs, first)?;
     if let Some(path) = &json {
         check_file_target(path, overwrite(force))?;
     }
+    let shard = shard.as_deref().map(Shard::parse).transpose()?;
+    if shard.is_some() && out.is_none() {
+        return Err(ScenarioError::Invalid {
+            field: "--shard".into(),
+            problem: "needs --out FILE.csv (the shard's runs, for wmr merge)".into(),
+        });
+    }
+    if let Some(path) = &out {
+        check_csv_target(path, overwrite(force))?;
+    }
     let sc = load(scenario, overrides)?;
     let kind = FilterKind::parse(filter)?;
-    let bar = bar(runs as u64, "runs");
-    let result = monte_carlo(&sc, kind, first, runs, threads, &|| bar.inc(1));
-    bar.finish_and_clear();
-    let result = result?;
-    println!(
-        "{} with {}: {} runs (seeds {}..{}), {} collisions",
-        sc.name,
-        kind.name(),
-        runs,
-        first,
-        first + runs as u64,
-        result.collisions()
-    );
-    println!(
-        "{:<24} {:>12} {:>12} {:>12} {:>12} {:>12}",
-        "metric", "mean", "std", "95% CI ±", "min", "max"
-    );
-    for (name, s) in result.summaries() {
+    let result = if let Some(path) = &out {
+        let shard = shard.unwrap_or(Shard::WHOLE);
+        let seeds = shard.seeds(first, runs);
+        let bar = bar(seeds.end - seeds.start, "runs");
+        let r = run_shard(&sc, kind, first, runs, shard, threads, path, &|| bar.inc(1));
+        bar.finish_and_clear();
+        let r = r?;
         println!(
-            "{name:<24} {:>12.5} {:>12.5} {:>12.5} {:>12.5} {:>12.5}",
-            s.mean, s.std, s.ci95, s.min, s.max
+            "shard {}/{}: seeds {}..{}; wrote {} and {}",
+            shard.index,
+            shard.count,
+            seeds.start,
+            seeds.end,
+            path.display(),
+            manifest_path(path).display()
         );
-    }
+        r
+    } else {
+        let bar = bar(runs as u64, "runs");
+        let r = monte_carlo(&sc, kind, first, runs, threads, &|| bar.inc(1));
+        bar.finish_and_clear();
+        r?
+    };
+    let (start, n) = (
+        result.seeds.first().copied().unwrap_or(first),
+        result.seeds.len(),
+    );
+    print!(
+        "{}",
+        summary_text(
+            &sc.name,
+            kind.name(),
+            start,
+            n,
+            result.collisions(),
+            &result.summaries()
+        )
+    );
     if let Some(path) = json {
         let doc = McJson {
             generator: GENERATOR,
@@ -543,6 +615,95 @@ fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         };
         check_file_target(&path, overwrite(force))?;
         write_json_atomic(&path, &doc)?;
+    }
+    Ok(())
+}
+
+struct SweepArgs {
+    sweep: PathBuf,
+    out: PathBuf,
+    shard: Option<String>,
+    threads: usize,
+    force: bool,
+}
+
+fn sweep(a: SweepArgs) -> Result<(), ScenarioError> {
+    let shard = a
+        .shard
+        .as_deref()
+        .map(Shard::parse)
+        .transpose()?
+        .unwrap_or(Shard::WHOLE);
+    check_csv_target(&a.out, overwrite(a.force))?;
+    let len = std::fs::metadata(&a.sweep)
+        .map_err(|e| io_err(&a.sweep, e))?
+        .len();
+    if len > wmr_scenario::MAX_FILE_BYTES {
+        return Err(ScenarioError::TooLarge {
+            what: format!("the size of `{}` in bytes", a.sweep.display()),
+            requested: u128::from(len),
+            limit: u128::from(wmr_scenario::MAX_FILE_BYTES),
+        });
+    }
+    let text = std::fs::read_to_string(&a.sweep).map_err(|e| io_err(&a.sweep, e))?;
+    let spec = SweepSpec::from_toml(&text)?;
+    let dir = a.sweep.parent().unwrap_or(std::path::Path::new("."));
+    let sw = Sweep::new(spec, dir)?;
+    let jobs = sw.jobs().len();
+    let mine = shard.slice(jobs);
+    let bar = bar((mine.end - mine.start) as u64, "runs");
+    let work = || sw.run(shard, &|| bar.inc(1));
+    let runs = if a.threads == 0 {
+        work()
+    } else {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(a.threads)
+            .build()
+            .map_err(|e| ScenarioError::Plot(format!("thread pool: {e}")))?
+            .install(work)
+    };
+    bar.finish_and_clear();
+    let runs = runs?;
+    sw.write(&a.out, shard, &runs)?;
+    println!(
+        "{} points × {} filters × {} seeds = {jobs} runs; shard {}/{}: runs {}..{} ({} collisions); wrote {}",
+        sw.points.len(),
+        sw.filters.len(),
+        sw.spec.seeds,
+        shard.index,
+        shard.count,
+        mine.start,
+        mine.end,
+        runs.iter().filter(|r| r.metrics.collided).count(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn merge(
+    files: &[PathBuf],
+    out: Option<&std::path::Path>,
+    force: bool,
+) -> Result<(), ScenarioError> {
+    if let Some(path) = out {
+        check_file_target(path, overwrite(force))?;
+    }
+    let m = wmr_scenario::shard::merge(files)?;
+    let text = summary_text(
+        &m.manifest.scenario,
+        &m.manifest.filter,
+        m.manifest.first_seed,
+        m.manifest.runs,
+        m.collisions(),
+        &m.summaries(),
+    );
+    print!("{text}");
+    if let Some(path) = out {
+        check_file_target(path, overwrite(force))?;
+        write_atomic(
+            path,
+            format!("{TEXT_MARK}-scenario {}\n{text}", env!("CARGO_PKG_VERSION")).as_bytes(),
+        )?;
     }
     Ok(())
 }
@@ -630,6 +791,8 @@ fn main() -> ExitCode {
             first_seed,
             threads,
             json,
+            shard,
+            out,
             force,
             overrides,
         } => mc(
@@ -640,10 +803,26 @@ fn main() -> ExitCode {
                 first: first_seed,
                 threads,
                 json,
+                shard,
+                out,
                 force,
             },
             &overrides,
         ),
+        Command::Merge { files, out, force } => merge(&files, out.as_deref(), force),
+        Command::Sweep {
+            sweep: file,
+            out,
+            shard,
+            threads,
+            force,
+        } => sweep(SweepArgs {
+            sweep: file,
+            out,
+            shard,
+            threads,
+            force,
+        }),
         Command::Scenarios => {
             for (name, text) in BUILTINS {
                 match Scenario::from_toml(text) {

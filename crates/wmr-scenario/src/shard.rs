@@ -1,0 +1,391 @@
+//! Monte Carlo beyond one machine: a deterministic slice of the seeds per
+//! shard, one CSV row per run with a manifest beside it, and a merge that
+//! gives the whole run's summary bit for bit (`wmr mc --shard`, `wmr
+//! merge`; `docs/batch.md`).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::config::Scenario;
+use crate::error::ScenarioError;
+use crate::mc::{MonteCarlo, SUMMARISED, check_runs};
+use crate::metrics::Summary;
+use crate::output::{GENERATOR, stream_csv_atomic, write_json_atomic};
+
+/// Shard `index` of `count` (0-based): a contiguous slice of the seeds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// Which shard, `0 ≤ index < count`.
+    pub index: usize,
+    /// How many shards.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole run as one shard.
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    /// Parse `i/n`.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Invalid`] for anything but `i/n` with `0 ≤ i < n`.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use wmr_scenario::shard::Shard;
+    /// let s = Shard::parse("1/4")?;
+    /// assert_eq!(s.seeds(0, 10), 2..5);
+    /// assert!(Shard::parse("4/4").is_err());
+    /// // The shards cover every seed once.
+    /// let all: Vec<u64> = (0..4).flat_map(|i| Shard { index: i, count: 4 }.seeds(0, 10)).collect();
+    /// assert_eq!(all, (0..10).collect::<Vec<_>>());
+    /// # Ok::<(), wmr_scenario::ScenarioError>(())
+    /// ```
+    pub fn parse(text: &str) -> Result<Self, ScenarioError> {
+        let bad = || ScenarioError::Invalid {
+            field: "--shard".into(),
+            problem: format!("`{text}` is not i/n with 0 ≤ i < n (e.g. 0/4)"),
+        };
+        let (i, n) = text.split_once('/').ok_or_else(bad)?;
+        let index: usize = i.trim().parse().map_err(|_| bad())?;
+        let count: usize = n.trim().parse().map_err(|_| bad())?;
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+
+    /// This shard's seeds of `first..first + runs`:
+    /// `first + ⌊runs·i/n⌋ .. first + ⌊runs·(i+1)/n⌋`.
+    pub fn seeds(&self, first: u64, runs: usize) -> std::ops::Range<u64> {
+        let at = |k: usize| first + (runs as u128 * k as u128 / self.count as u128) as u64;
+        at(self.index)..at(self.index + 1)
+    }
+
+    /// This shard's slice of `len` jobs (the same rule as [`seeds`](Self::seeds)).
+    pub fn slice(&self, len: usize) -> std::ops::Range<usize> {
+        let r = self.seeds(0, len);
+        r.start as usize..r.end as usize
+    }
+}
+
+/// A hex SHA-256 of bytes (scenarios and sweeps are identified by it).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The fingerprint of a scenario: the SHA-256 of its canonical TOML (what
+/// `wmr run` writes as `scenario.toml`), so equal settings hash equal
+/// however the file was written.
+///
+/// # Errors
+///
+/// [`ScenarioError::Parse`] if it cannot be serialised.
+pub fn scenario_hash(sc: &Scenario) -> Result<String, ScenarioError> {
+    let text = toml::to_string(sc).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+    Ok(sha256_hex(text.as_bytes()))
+}
+
+/// The manifest written beside a shard's CSV (`FILE.csv.manifest.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// `wmr-scenario <version>`.
+    pub generator: String,
+    /// The scenario's name.
+    pub scenario: String,
+    /// [`scenario_hash`] of the scenario run (after any overrides).
+    pub scenario_hash: String,
+    /// The estimator.
+    pub filter: String,
+    /// The whole run's first seed.
+    pub first_seed: u64,
+    /// The whole run's number of seeds.
+    pub runs: usize,
+    /// This file's shard.
+    pub shard: Shard,
+    /// The columns of the CSV.
+    pub columns: Vec<String>,
+}
+
+/// Where the manifest of `csv` is.
+pub fn manifest_path(csv: &Path) -> PathBuf {
+    let mut name = csv.as_os_str().to_owned();
+    name.push(".manifest.json");
+    PathBuf::from(name)
+}
+
+/// The CSV columns of a shard: `seed`, `collided`, then [`SUMMARISED`].
+pub fn columns() -> Vec<String> {
+    ["seed", "collided"]
+        .into_iter()
+        .map(String::from)
+        .chain(SUMMARISED.iter().map(|(n, _)| (*n).to_string()))
+        .collect()
+}
+
+/// Check that a shard (or sweep) CSV may be written at `path`: new, or
+/// written by `wmr` before (its manifest says so), or anything with
+/// [`Overwrite::Force`](crate::output::Overwrite::Force); the same for its
+/// manifest.
+///
+/// # Errors
+///
+/// [`ScenarioError::WouldOverwrite`].
+pub fn check_csv_target(
+    path: &Path,
+    overwrite: crate::output::Overwrite,
+) -> Result<(), ScenarioError> {
+    let manifest = manifest_path(path);
+    crate::output::check_file_target(&manifest, overwrite)?;
+    let own = manifest.is_file() && path.is_file();
+    if own || overwrite == crate::output::Overwrite::Force {
+        return crate::output::check_file_target(path, crate::output::Overwrite::Force);
+    }
+    crate::output::check_file_target(path, overwrite)
+}
+
+/// Write a shard's runs as CSV (numbers in the shortest form that reads
+/// back to the same `f64`) with its manifest, both atomically.
+///
+/// # Errors
+///
+/// [`ScenarioError::Io`].
+pub fn write_shard(path: &Path, mc: &MonteCarlo, manifest: &Manifest) -> Result<(), ScenarioError> {
+    stream_csv_atomic(path, |c| {
+        c.write_record(columns())?;
+        for (seed, m) in mc.seeds.iter().zip(&mc.runs) {
+            let mut rec = vec![seed.to_string(), m.collided.to_string()];
+            rec.extend(SUMMARISED.iter().map(|(_, f)| f(m).to_string()));
+            c.write_record(&rec)?;
+        }
+        Ok(())
+    })?;
+    write_json_atomic(&manifest_path(path), manifest)
+}
+
+/// The runs of every shard of one Monte Carlo, in seed order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Merged {
+    /// The manifest they share (its `shard` is the first file's).
+    pub manifest: Manifest,
+    /// Seeds, in order: `first_seed..first_seed + runs`.
+    pub seeds: Vec<u64>,
+    /// Per run, whether it collided.
+    pub collided: Vec<bool>,
+    /// Per [`SUMMARISED`] scalar, its value in each run.
+    pub values: Vec<Vec<f64>>,
+}
+
+impl Merged {
+    /// Summaries of the [`SUMMARISED`] scalars, as
+    /// [`MonteCarlo::summaries`] gives them for the whole run.
+    pub fn summaries(&self) -> Vec<(&'static str, Summary)> {
+        SUMMARISED
+            .iter()
+            .zip(&self.values)
+            .map(|((name, _), v)| (*name, Summary::of(v)))
+            .collect()
+    }
+
+    /// Runs with a collision.
+    pub fn collisions(&self) -> usize {
+        self.collided.iter().filter(|c| **c).count()
+    }
+}
+
+fn merge_err(path: &Path, problem: impl Into<String>) -> ScenarioError {
+    ScenarioError::Merge {
+        path: path.display().to_string(),
+        problem: problem.into(),
+    }
+}
+
+/// Read and merge shard files.
+///
+/// # Errors
+///
+/// [`ScenarioError::Merge`] naming the file: a missing or unreadable
+/// manifest, manifests that disagree (scenario hash, filter, seeds, shard
+/// count, columns), a shard given twice or missing, rows that are not the
+/// shard's seeds, a field that does not parse.
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::shard::{Shard, merge, run_shard};
+/// use wmr_scenario::{FilterKind, Scenario, monte_carlo};
+/// let sc = Scenario::builtin("paper-line")?;
+/// let dir = std::env::temp_dir().join(format!("wmr-shard-doc-{}", std::process::id()));
+/// let files: Vec<_> = (0..2).map(|i| dir.join(format!("s{i}.csv"))).collect();
+/// for (i, f) in files.iter().enumerate() {
+///     run_shard(&sc, FilterKind::Ukf, 0, 4, Shard { index: i, count: 2 }, 0, f, &|| {})?;
+/// }
+/// let whole = monte_carlo(&sc, FilterKind::Ukf, 0, 4, 0, &|| {})?;
+/// assert_eq!(merge(&files)?.summaries(), whole.summaries());
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+pub fn merge(paths: &[PathBuf]) -> Result<Merged, ScenarioError> {
+    let first_path = paths
+        .first()
+        .ok_or_else(|| merge_err(Path::new("(none)"), "no shard files given"))?;
+    let mut manifests: Vec<(PathBuf, Manifest)> = Vec::with_capacity(paths.len());
+    for p in paths {
+        let mp = manifest_path(p);
+        let bytes = std::fs::read(&mp)
+            .map_err(|e| merge_err(p, format!("its manifest {}: {e}", mp.display())))?;
+        let m: Manifest = serde_json::from_slice(&bytes)
+            .map_err(|e| merge_err(&mp, format!("not a shard manifest: {e}")))?;
+        manifests.push((p.clone(), m));
+    }
+    let base = manifests[0].1.clone();
+    check_runs(base.runs, base.first_seed).map_err(|e| merge_err(first_path, e.to_string()))?;
+    if base.columns != columns() {
+        return Err(merge_err(
+            first_path,
+            "its columns are not this wmr's (written by another version?)",
+        ));
+    }
+    let mut seen = vec![false; base.shard.count];
+    for (p, m) in &manifests {
+        let same = |what: &str, ok: bool| {
+            if ok {
+                Ok(())
+            } else {
+                Err(merge_err(
+                    p,
+                    format!("its {what} differs from {}'s", first_path.display()),
+                ))
+            }
+        };
+        same("scenario (hash)", m.scenario_hash == base.scenario_hash)?;
+        same("filter", m.filter == base.filter)?;
+        same(
+            "seeds (first_seed, runs)",
+            (m.first_seed, m.runs) == (base.first_seed, base.runs),
+        )?;
+        same("shard count", m.shard.count == base.shard.count)?;
+        same("columns", m.columns == base.columns)?;
+        let i = m.shard.index;
+        if i >= seen.len() {
+            return Err(merge_err(
+                p,
+                format!("shard {i}/{} is out of range", m.shard.count),
+            ));
+        }
+        if seen[i] {
+            return Err(merge_err(
+                p,
+                format!("shard {i}/{} is given twice", m.shard.count),
+            ));
+        }
+        seen[i] = true;
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        return Err(merge_err(
+            first_path,
+            format!("shard {missing}/{} is missing", base.shard.count),
+        ));
+    }
+    let n = base.runs;
+    let mut merged = Merged {
+        manifest: base.clone(),
+        seeds: Vec::with_capacity(n),
+        collided: vec![false; n],
+        values: vec![vec![0.0; n]; SUMMARISED.len()],
+    };
+    manifests.sort_by_key(|(_, m)| m.shard.index);
+    for (p, m) in &manifests {
+        let mut r = csv::Reader::from_path(p).map_err(|e| merge_err(p, e.to_string()))?;
+        let want = m.shard.seeds(m.first_seed, m.runs);
+        let mut expect = want.clone();
+        for rec in r.records() {
+            let rec = rec.map_err(|e| merge_err(p, e.to_string()))?;
+            let line = rec.position().map_or(0, |q| q.line());
+            let at = |problem: String| merge_err(p, format!("line {line}: {problem}"));
+            if rec.len() != base.columns.len() {
+                return Err(at(format!(
+                    "{} fields, expected {}",
+                    rec.len(),
+                    base.columns.len()
+                )));
+            }
+            let seed: u64 = rec[0]
+                .parse()
+                .map_err(|_| at(format!("bad seed `{}`", &rec[0])))?;
+            if Some(seed) != expect.next() {
+                return Err(at(format!(
+                    "seed {seed} is not the next seed of shard {}/{} ({}..{})",
+                    m.shard.index, m.shard.count, want.start, want.end
+                )));
+            }
+            let j = (seed - base.first_seed) as usize;
+            merged.seeds.push(seed);
+            merged.collided[j] = rec[1]
+                .parse()
+                .map_err(|_| at(format!("bad `collided` `{}`", &rec[1])))?;
+            for (k, v) in merged.values.iter_mut().enumerate() {
+                v[j] = rec[k + 2]
+                    .parse()
+                    .map_err(|_| at(format!("bad `{}` `{}`", base.columns[k + 2], &rec[k + 2])))?;
+            }
+        }
+        if let Some(next) = expect.next() {
+            return Err(merge_err(
+                p,
+                format!("ends before seed {next} of its shard"),
+            ));
+        }
+    }
+    Ok(merged)
+}
+
+/// Run shard `shard` of the `runs` seeds from `first` and write it to
+/// `path` (CSV and manifest); returns the shard's Monte Carlo.
+///
+/// # Errors
+///
+/// As [`monte_carlo`](crate::monte_carlo), [`write_shard`].
+#[allow(clippy::too_many_arguments)]
+pub fn run_shard(
+    sc: &Scenario,
+    kind: crate::FilterKind,
+    first: u64,
+    runs: usize,
+    shard: Shard,
+    threads: usize,
+    path: &Path,
+    progress: &(dyn Fn() + Sync),
+) -> Result<MonteCarlo, ScenarioError> {
+    check_runs(runs, first)?;
+    let seeds = shard.seeds(first, runs);
+    let n = (seeds.end - seeds.start) as usize;
+    let mc = if n == 0 {
+        MonteCarlo {
+            filter: kind.name().to_string(),
+            seeds: Vec::new(),
+            runs: Vec::new(),
+        }
+    } else {
+        crate::monte_carlo(sc, kind, seeds.start, n, threads, progress)?
+    };
+    let manifest = Manifest {
+        generator: GENERATOR.to_string(),
+        scenario: sc.name.clone(),
+        scenario_hash: scenario_hash(sc)?,
+        filter: kind.name().to_string(),
+        first_seed: first,
+        runs,
+        shard,
+        columns: columns(),
+    };
+    write_shard(path, &mc, &manifest)?;
+    Ok(mc)
+}

@@ -1,0 +1,422 @@
+//! Tables 1–2 explained by a sweep: the settings the paper leaves open (the
+//! slip states' Q, the sensor noise, the slip noise) crossed with every
+//! reading of its "maximum absolute error" and "absolute mean error", to
+//! see which reproduce its magnitudes and its ordering of UKF against AUKF.
+//!
+//! The runs go through `wmr_scenario::sweep` (what `wmr sweep` runs). The
+//! computation gives typed rows; [`markdown`] only formats them.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use wmr_scenario::plots::{Series, chart, palette};
+use wmr_scenario::shard::Shard;
+use wmr_scenario::sweep::{Sweep, SweepRun, SweepSpec};
+use wmr_scenario::{FilterKind, Metrics};
+
+use crate::reproduce::PaperTable;
+
+/// The slip states' process noise swept (the diagonal of Q for i_R, i_L, δ;
+/// ours is 1e-4).
+pub const Q_SLIP: [f64; 4] = [1e-6, 1e-5, 1e-4, 1e-3];
+/// The sensor noise, as a factor on both sensors' std (ours: 1).
+pub const NOISE: [f64; 3] = [0.25, 1.0, 4.0];
+/// The slip's white noise std (ours: 1/30, R20).
+pub const SLIP_NOISE: [f64; 2] = [0.0, 1.0 / 30.0];
+
+/// A reading of an error statistic over a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reading {
+    /// mean |e| against the nominal slip (ours).
+    MeanAbsNominal,
+    /// |mean e| against the nominal slip.
+    AbsMeanNominal,
+    /// RMSE against the nominal slip.
+    RmseNominal,
+    /// mean |e| against the noisy slip.
+    MeanAbsTruth,
+    /// |mean e| against the noisy slip.
+    AbsMeanTruth,
+    /// RMSE against the noisy slip.
+    RmseTruth,
+    /// max |e| against the nominal slip (ours, for "max").
+    MaxNominal,
+    /// max |e| against the noisy slip.
+    MaxTruth,
+}
+
+impl Reading {
+    /// The readings of the paper's "absolute mean error".
+    pub const MEANS: [Reading; 6] = [
+        Reading::MeanAbsNominal,
+        Reading::AbsMeanNominal,
+        Reading::RmseNominal,
+        Reading::MeanAbsTruth,
+        Reading::AbsMeanTruth,
+        Reading::RmseTruth,
+    ];
+    /// The readings of its "maximum absolute error".
+    pub const MAXES: [Reading; 2] = [Reading::MaxNominal, Reading::MaxTruth];
+
+    /// The label in a Markdown table (pipes escaped).
+    pub fn cell(self) -> String {
+        self.label().replace('|', "\\|")
+    }
+
+    /// The label.
+    pub fn label(self) -> &'static str {
+        match self {
+            Reading::MeanAbsNominal => "mean |e|, nominal",
+            Reading::AbsMeanNominal => "|mean e|, nominal",
+            Reading::RmseNominal => "RMSE, nominal",
+            Reading::MeanAbsTruth => "mean |e|, noisy",
+            Reading::AbsMeanTruth => "|mean e|, noisy",
+            Reading::RmseTruth => "RMSE, noisy",
+            Reading::MaxNominal => "max |e|, nominal",
+            Reading::MaxTruth => "max |e|, noisy",
+        }
+    }
+
+    /// Its value for parameter `p` (`i_L`, `i_R`, `delta`) of a run.
+    pub fn of(self, m: &Metrics, p: &str) -> f64 {
+        let e = match p {
+            "i_L" => &m.i_l,
+            "i_R" => &m.i_r,
+            _ => &m.delta,
+        };
+        match self {
+            Reading::MeanAbsNominal => e.vs_nominal.mean_abs,
+            Reading::AbsMeanNominal => e.vs_nominal.signed_mean.abs(),
+            Reading::RmseNominal => e.vs_nominal.rmse,
+            Reading::MeanAbsTruth => e.vs_truth.mean_abs,
+            Reading::AbsMeanTruth => e.vs_truth.signed_mean.abs(),
+            Reading::RmseTruth => e.vs_truth.rmse,
+            Reading::MaxNominal => e.vs_nominal.max_abs,
+            Reading::MaxTruth => e.vs_truth.max_abs,
+        }
+    }
+}
+
+/// One setting of the open parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Setting {
+    /// Q of the slip states.
+    pub q_slip: f64,
+    /// Factor on the sensor noise.
+    pub noise: f64,
+    /// The slip's white-noise std.
+    pub slip_noise: f64,
+}
+
+/// A setting × reading, against one table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// The study (`paper-line`, `paper-circle`).
+    pub study: &'static str,
+    /// The setting.
+    pub setting: Setting,
+    /// The reading.
+    pub reading: Reading,
+    /// Ours over the paper's, per table entry (UKF i_L, i_R, δ; AUKF …),
+    /// each ours the mean over the seeds.
+    pub ratios: [f64; 6],
+    /// For how many of i_L, i_R, δ our AUKF's value is below our UKF's, as
+    /// the paper's is for all three.
+    pub ordering: usize,
+}
+
+impl Row {
+    /// The geometric mean of the ratios: 1 is the paper's magnitude.
+    pub fn geomean(&self) -> f64 {
+        (self.ratios.iter().map(|r| r.ln()).sum::<f64>() / 6.0).exp()
+    }
+    /// The largest factor between ours and the paper's, either way.
+    pub fn worst(&self) -> f64 {
+        self.ratios
+            .iter()
+            .map(|r| r.ln().abs().exp())
+            .fold(1.0, f64::max)
+    }
+}
+
+fn floats(v: &[f64]) -> toml::Value {
+    toml::Value::Array(v.iter().map(|x| toml::Value::Float(*x)).collect())
+}
+
+fn points() -> Vec<(Setting, toml::Table)> {
+    let mut out = Vec::new();
+    for &q in &Q_SLIP {
+        for &n in &NOISE {
+            for &s in &SLIP_NOISE {
+                let mut t = toml::Table::new();
+                let qv = [2e-6, 2e-6, 2e-6, q, q, q];
+                t.insert("estimator.q".into(), floats(&qv));
+                let pose = [0.02 * n, 0.02 * n, 0.01 * n];
+                let vel = [0.05 * n, 0.05 * n, 0.02 * n];
+                t.insert("sensors.pose_std".into(), floats(&pose));
+                t.insert("sensors.velocity_std".into(), floats(&vel));
+                t.insert("slip.noise.std".into(), toml::Value::Float(s));
+                out.push((
+                    Setting {
+                        q_slip: q,
+                        noise: n,
+                        slip_noise: s,
+                    },
+                    t,
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Sweep one study and read its runs against the paper's table.
+///
+/// # Errors
+///
+/// A run's error.
+pub fn compute(study: &'static str, paper: &PaperTable, seeds: usize) -> Result<Vec<Row>, String> {
+    let pts = points();
+    let spec = SweepSpec {
+        scenario: study.to_string(),
+        filters: vec!["ukf".into(), "aukf".into()],
+        seeds,
+        first_seed: 0,
+        grid: Vec::new(),
+        points: pts.iter().map(|(_, t)| t.clone()).collect(),
+    };
+    let sweep = Sweep::new(spec, Path::new(".")).map_err(|e| e.to_string())?;
+    let runs = sweep.run(Shard::WHOLE, &|| {}).map_err(|e| e.to_string())?;
+    let mean = |point: usize, filter: FilterKind, reading: Reading, p: &str| {
+        let v: Vec<f64> = runs
+            .iter()
+            .filter(|r: &&SweepRun| r.point == point && r.filter == filter)
+            .map(|r| reading.of(&r.metrics, p))
+            .collect();
+        v.iter().sum::<f64>() / v.len().max(1) as f64
+    };
+    let mut rows = Vec::new();
+    for (i, (setting, _)) in pts.iter().enumerate() {
+        for reading in Reading::MEANS.iter().chain(&Reading::MAXES) {
+            let is_max = Reading::MAXES.contains(reading);
+            let mut ratios = [0.0; 6];
+            for (k, (f, p, max, mean_)) in paper.iter().enumerate() {
+                let kind = if *f == "UKF" {
+                    FilterKind::Ukf
+                } else {
+                    FilterKind::Aukf
+                };
+                let ours = mean(i, kind, *reading, p);
+                ratios[k] = ours / if is_max { *max } else { *mean_ };
+            }
+            let ordering = ["i_L", "i_R", "delta"]
+                .iter()
+                .filter(|p| {
+                    mean(i, FilterKind::Aukf, *reading, p) < mean(i, FilterKind::Ukf, *reading, p)
+                })
+                .count();
+            rows.push(Row {
+                study,
+                setting: *setting,
+                reading: *reading,
+                ratios,
+                ordering,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+fn setting_text(s: &Setting) -> String {
+    format!(
+        "Q_slip {:.0e}, sensor noise ×{}, slip noise {:.3}",
+        s.q_slip, s.noise, s.slip_noise
+    )
+}
+
+fn is_default(s: &Setting) -> bool {
+    s.q_slip == 1e-4 && s.noise == 1.0 && s.slip_noise > 0.0
+}
+
+/// `docs/results/sensitivity.md`.
+pub fn markdown(rows: &[Row], seeds: usize) -> String {
+    let mut s = format!(
+        "# Tables 1–2 explained by a sweep\n\n\
+         Generated by `cargo xtask reproduce` ({seeds} seeds per setting and filter; `--check` fails when \
+         it is stale). The paper gives neither its Q, R and sensor noise (R21) nor what its \"maximum \
+         absolute error\" and \"absolute mean error\" are (R22). This sweeps what it leaves open — the \
+         slip states' Q ({}), the sensor noise (a factor {} on both sensors' std), the slip's white noise \
+         ({}) — with the UKF and the AUKF, and reads every run {} ways. Each cell compares our mean over \
+         the seeds with the paper's table entry: **ratio** is ours over the paper's (geometric mean over \
+         the six entries of a column: UKF and AUKF × i_L, i_R, δ), **worst** the largest factor either \
+         way, **order** for how many of i_L, i_R, δ our AUKF is below our UKF, as the paper's is for all \
+         three. Our default is Q_slip 1e-4, noise ×1, slip noise 0.033.\n",
+        Q_SLIP
+            .iter()
+            .map(|q| format!("{q:.0e}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        NOISE
+            .iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        SLIP_NOISE
+            .iter()
+            .map(|n| format!("{n:.3}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        Reading::MEANS.len() + Reading::MAXES.len()
+    );
+    for study in ["paper-line", "paper-circle"] {
+        let table = if study == "paper-line" {
+            "Table 1"
+        } else {
+            "Table 2"
+        };
+        let rs: Vec<&Row> = rows.iter().filter(|r| r.study == study).collect();
+        if rs.is_empty() {
+            continue;
+        }
+        for (what, readings) in [
+            ("absolute mean error", &Reading::MEANS[..]),
+            ("maximum absolute error", &Reading::MAXES[..]),
+        ] {
+            let _ = writeln!(s, "\n## {study} against the paper's {table}: \"{what}\"\n");
+            let mut best: Vec<&&Row> = rs
+                .iter()
+                .filter(|r| readings.contains(&r.reading))
+                .collect();
+            best.sort_by(|a, b| a.worst().total_cmp(&b.worst()));
+            let _ = writeln!(
+                s,
+                "Closest five (by worst factor), and our default setting under each reading:\n\n| setting | reading | ratio | worst | order |\n|---|---|---|---|---|"
+            );
+            for r in best.iter().take(5) {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:.2} | {:.2} | {}/3 |",
+                    setting_text(&r.setting),
+                    r.reading.cell(),
+                    r.geomean(),
+                    r.worst(),
+                    r.ordering
+                );
+            }
+            for r in rs
+                .iter()
+                .filter(|r| is_default(&r.setting) && readings.contains(&r.reading))
+            {
+                let _ = writeln!(
+                    s,
+                    "| **default** {} | {} | {:.2} | {:.2} | {}/3 |",
+                    setting_text(&r.setting),
+                    r.reading.cell(),
+                    r.geomean(),
+                    r.worst(),
+                    r.ordering
+                );
+            }
+            let within2 = best.iter().filter(|r| r.worst() <= 2.0).count();
+            let ordered = best.iter().filter(|r| r.ordering == 3).count();
+            let both = best
+                .iter()
+                .filter(|r| r.worst() <= 2.0 && r.ordering == 3)
+                .count();
+            let _ = writeln!(
+                s,
+                "\nOf {} setting × reading cells, {within2} are within a factor 2 of every entry, {ordered} have the paper's ordering (AUKF below UKF for all three), and {both} have both.",
+                best.len()
+            );
+        }
+    }
+    s
+}
+
+/// The figure: for each study, the geometric-mean ratio of the "mean"
+/// readings against Q_slip, at our sensor noise with the slip noise on.
+///
+/// # Errors
+///
+/// A drawing error.
+pub fn draw(dir: &Path, rows: &[Row]) -> Result<(), String> {
+    let colors = [
+        palette::UKF,
+        palette::AUKF,
+        palette::AVOID,
+        palette::FAIL,
+        palette::FAIL2,
+        palette::DETECT,
+    ];
+    for study in ["paper-line", "paper-circle"] {
+        let series: Vec<Series> = Reading::MEANS
+            .iter()
+            .zip(colors)
+            .map(|(reading, color)| Series {
+                label: reading.label().to_string(),
+                points: rows
+                    .iter()
+                    .filter(|r| {
+                        r.study == study
+                            && r.reading == *reading
+                            && r.setting.noise == 1.0
+                            && r.setting.slip_noise > 0.0
+                    })
+                    .map(|r| (r.setting.q_slip.log10(), r.geomean().log10()))
+                    .collect(),
+                color,
+                dashed: false,
+            })
+            .collect();
+        let line = [wmr_scenario::plots::HLine {
+            label: "the paper's magnitude".into(),
+            y: 0.0,
+            color: palette::TRUTH,
+        }];
+        chart(
+            &dir.join(format!(
+                "sensitivity_{}",
+                study.trim_start_matches("paper-")
+            )),
+            &format!("{study}: ours / the paper's \"mean\" (geometric mean, 6 entries)"),
+            "log10 Q of the slip states",
+            "log10 (ours / paper's)",
+            &series,
+            &line,
+            &[],
+            false,
+        )
+        .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ratios_and_cells() {
+        let r = Row {
+            study: "paper-line",
+            setting: Setting {
+                q_slip: 1e-4,
+                noise: 1.0,
+                slip_noise: 0.1,
+            },
+            reading: Reading::AbsMeanNominal,
+            ratios: [2.0, 0.5, 1.0, 1.0, 4.0, 0.25],
+            ordering: 3,
+        };
+        assert!((r.geomean() - 1.0).abs() < 1e-12);
+        assert!((r.worst() - 4.0).abs() < 1e-12);
+        assert!(is_default(&r.setting));
+        let md = markdown(&[r], 1);
+        // A pipe inside a label would split the table's cells.
+        assert!(md.contains("\\|mean e\\|, nominal"), "{md}");
+        assert!(
+            md.contains("0 are within a factor 2 of every entry, 1 have the paper's ordering"),
+            "{md}"
+        );
+    }
+}
