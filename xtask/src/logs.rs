@@ -90,7 +90,7 @@ impl Row {
             (Channel::Velocity, i - 3)
         };
         self.tuned
-            .r
+            .variances()
             .iter()
             .find(|(ch, _)| *ch == c)
             .map_or(f64::NAN, |(_, v)| v[j])
@@ -451,7 +451,7 @@ mod tests {
     use super::*;
 
     fn row(setting: Setting, hand: (f64, f64), pose: f64, vel: f64, gain: f64) -> Row {
-        let r = vec![
+        let r = [
             (Channel::Pose, vec![pose * 4e-4, pose * 4e-4, pose * 1e-4]),
             (
                 Channel::Velocity,
@@ -464,7 +464,6 @@ mod tests {
                 .iter()
                 .map(|(c, v)| (*c, v.iter().map(|x| x.sqrt()).collect()))
                 .collect(),
-            r,
             before: 10.0,
             after: 10.0 + gain,
             evaluations: 100,

@@ -379,11 +379,9 @@ pub fn log_likelihood(
 pub struct Tuned {
     /// The diagonal of `Q`, in the state's order.
     pub q: [f64; 6],
-    /// Each channel's measurement variances (`R`'s diagonal), own sensor
-    /// first.
-    pub r: Vec<(Channel, Vec<f64>)>,
-    /// The same as standard deviations, exactly as the fit's filter used
-    /// them (what [`apply`](Self::apply) installs).
+    /// Each channel's measurement standard deviations, own sensor first,
+    /// exactly as the fit's filter used them (what [`apply`](Self::apply)
+    /// installs); [`variances`](Self::variances) gives `R`'s diagonal.
     pub r_std: Vec<(Channel, Vec<f64>)>,
     /// The log-likelihood with the scenario's noise (of the fixed-noise
     /// filter without a gate, as the fit runs it).
@@ -418,6 +416,15 @@ impl Default for TuneOptions {
 }
 
 impl Tuned {
+    /// Each channel's measurement variances (`R`'s diagonal), own sensor
+    /// first.
+    pub fn variances(&self) -> Vec<(Channel, Vec<f64>)> {
+        self.r_std
+            .iter()
+            .map(|(c, s)| (*c, s.iter().map(|s| s * s).collect()))
+            .collect()
+    }
+
     /// `sc` with the fitted noise: `estimator.q`, `r_scale = 1`, the
     /// channels' noise (in `pose_std`/`velocity_std`, or the streams'
     /// `std` of a multi-rate scenario), no adaptation or gate changes.
@@ -487,7 +494,7 @@ impl Tuned {
                 }
             }
             _ => {
-                for (c, _) in &self.r {
+                for (c, _) in &self.r_std {
                     match c {
                         Channel::Pose => {
                             s.push_str(&format!("pose_std = [{}]\n", list(&tuned.sensors.pose_std)))
@@ -509,13 +516,6 @@ impl Tuned {
 /// filter and [`Tuned::apply`] install the same bits).
 fn std_of(log_variance: f64) -> f64 {
     (0.5 * log_variance).exp()
-}
-
-fn variances(r_std: &[(Channel, Vec<f64>)]) -> Vec<(Channel, Vec<f64>)> {
-    r_std
-        .iter()
-        .map(|(c, s)| (*c, s.iter().map(|s| s * s).collect()))
-        .collect()
 }
 
 /// The cost argmin minimises: the negative log-likelihood of the fixed-noise
@@ -671,7 +671,6 @@ pub fn tune(
             .collect();
         return Ok(Tuned {
             q: sc2.estimator.q,
-            r: variances(&r_std),
             r_std,
             before,
             after: before,
@@ -686,10 +685,8 @@ pub fn tune(
         r_std.push((c, std));
         at += c.dim();
     }
-    let r = variances(&r_std);
     Ok(Tuned {
         q: core::array::from_fn(|i| theta[i].exp()),
-        r,
         r_std,
         before,
         after,

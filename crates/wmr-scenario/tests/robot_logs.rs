@@ -137,7 +137,8 @@ fn round_trip_on_ten_paper_line_logs() {
         assert!(s < f, "seed {seed}: smoothed {s} vs filtered {f}");
         let t = tune(&sc, &log, TuneOptions::default(), &mut |_| {}).unwrap();
         assert!(t.after >= t.before, "seed {seed}");
-        let (c, fitted) = &t.r[0];
+        let r = t.variances();
+        let (c, fitted) = &r[0];
         assert_eq!(*c, Channel::Pose);
         for (a, b) in fitted.iter().zip(pose_var) {
             assert!(

@@ -505,7 +505,7 @@ fn tune(a: TuneArgs, overrides: &Overrides) -> Result<(), ScenarioError> {
         wmr_scenario::estimate::STATE_NAMES.join(", "),
         list(&tuned.q)
     );
-    for (c, var) in &tuned.r {
+    for (c, var) in &tuned.variances() {
         println!("R diagonal ({}): [{}]", c.columns().join(", "), list(var));
     }
     let fragment = format!(
