@@ -3,56 +3,143 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
+use plotters::chart::SeriesAnno;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::series::DashedLineSeries;
 
 use crate::config::ObstacleSpec;
 use crate::error::ScenarioError;
 
-/// Font files tried, in order, for chart text (`ab_glyph` needs the bytes).
-/// On Debian/Ubuntu they come from `fonts-dejavu-core`.
-pub const FONT_CANDIDATES: &[&str] = &[
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-    "/usr/share/fonts/truetype/freefont/FreeSans.ttf",
-];
+/// The chart font: DejaVu Sans 2.37, shipped inside the `dejavu` crate
+/// (Bitstream Vera licence, permissive), so figures need no system font.
+pub fn chart_font() -> &'static [u8] {
+    dejavu::sans::regular()
+}
 
-static FONT: OnceLock<Result<(), String>> = OnceLock::new();
+static FONT: OnceLock<bool> = OnceLock::new();
 
 fn plot_err(e: impl std::fmt::Display) -> ScenarioError {
     ScenarioError::Plot(e.to_string())
 }
 
-/// Register the chart font once (from `WMR_FONT` or [`FONT_CANDIDATES`]).
+/// Register the chart font ([`chart_font`]) with plotters, once.
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Plot`] naming the paths tried.
+/// [`ScenarioError::Plot`] if plotters rejects the font (it never has for
+/// the shipped file; the check keeps the error typed rather than a panic).
 pub fn ensure_font() -> Result<(), ScenarioError> {
-    FONT.get_or_init(|| {
-        let env = std::env::var("WMR_FONT").ok();
-        let paths: Vec<String> = env
-            .into_iter()
-            .chain(FONT_CANDIDATES.iter().map(|s| s.to_string()))
-            .collect();
-        for p in &paths {
-            if let Ok(bytes) = std::fs::read(p) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                    return Ok(());
+    let ok = *FONT.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, chart_font()).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(ScenarioError::Plot(
+            "plotters rejected the shipped DejaVu Sans font".to_string(),
+        ))
+    }
+}
+
+/// The parts of a polyline inside the rectangle `x.0..=x.1` × `y.0..=y.1`
+/// (Liang–Barsky clipping of each segment). A segment that leaves the
+/// rectangle is cut where it crosses the edge, and a non-finite point breaks
+/// the line, so every returned run lies inside the chart area.
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::plots::clip_polyline;
+/// let runs = clip_polyline(&[(0.0, 0.0), (2.0, 2.0)], (0.0, 1.0), (0.0, 1.0));
+/// assert_eq!(runs, vec![vec![(0.0, 0.0), (1.0, 1.0)]]);
+/// ```
+pub fn clip_polyline(points: &[(f64, f64)], x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    let finite = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    if points.len() == 1 && finite(&points[0]) {
+        let p = points[0];
+        if p.0 >= x.0 && p.0 <= x.1 && p.1 >= y.0 && p.1 <= y.1 {
+            runs.push(vec![p]);
+        }
+        return runs;
+    }
+    for w in points.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let clipped = if finite(&a) && finite(&b) {
+            clip_segment(a, b, x, y)
+        } else {
+            None
+        };
+        match clipped {
+            Some((p, q)) => {
+                if current.last() != Some(&p) {
+                    if !current.is_empty() {
+                        runs.push(std::mem::take(&mut current));
+                    }
+                    current.push(p);
+                }
+                current.push(q);
+            }
+            None => {
+                if !current.is_empty() {
+                    runs.push(std::mem::take(&mut current));
                 }
             }
         }
-        Err(format!(
-            "no usable TrueType font; tried {} (install fonts-dejavu-core or set WMR_FONT)",
-            paths.join(", ")
-        ))
-    })
-    .clone()
-    .map_err(ScenarioError::Plot)
+    }
+    if !current.is_empty() {
+        runs.push(current);
+    }
+    runs
+}
+
+/// Liang–Barsky: the part of segment `a`–`b` inside the rectangle, if any.
+fn clip_segment(
+    a: (f64, f64),
+    b: (f64, f64),
+    x: (f64, f64),
+    y: (f64, f64),
+) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for (p, q) in [
+        (-dx, a.0 - x.0),
+        (dx, x.1 - a.0),
+        (-dy, a.1 - y.0),
+        (dy, y.1 - a.1),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+            if t0 > t1 {
+                return None;
+            }
+        }
+    }
+    let at = |t: f64| {
+        if t == 0.0 {
+            a
+        } else if t == 1.0 {
+            b
+        } else {
+            (
+                (a.0 + t * dx).clamp(x.0, x.1),
+                (a.1 + t * dy).clamp(y.0, y.1),
+            )
+        }
+    };
+    Some((at(t0), at(t1)))
 }
 
 /// One line of a chart.
@@ -118,6 +205,12 @@ fn bounds(series: &[Series], extra: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
             ys = (ys.0.min(y), ys.1.max(y));
         }
     }
+    // A horizontal line (x = NaN) widens the y range only.
+    for &(x, y) in extra {
+        if x.is_nan() && y.is_finite() {
+            ys = (ys.0.min(y), ys.1.max(y));
+        }
+    }
     let pad = |(a, b): (f64, f64)| {
         if !a.is_finite() {
             return (0.0, 1.0);
@@ -126,6 +219,38 @@ fn bounds(series: &[Series], extra: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
         (a - 0.05 * span, b + 0.05 * span)
     };
     (pad(xs), pad(ys))
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draw `points` clipped to the chart ([`clip_polyline`]), solid or with
+/// `(dash, gap)` dashes, 2 px wide. The returned annotation (for the legend)
+/// belongs to the first visible run, or to an empty series if none is.
+fn line<'a, 'b, DB: DrawingBackend + 'a>(
+    chart: &'b mut Chart<'a, DB>,
+    points: &[(f64, f64)],
+    (xr, yr): ((f64, f64), (f64, f64)),
+    dash: Option<(u32, u32)>,
+    color: RGBColor,
+) -> Result<&'b mut SeriesAnno<'a, DB>, ScenarioError>
+where
+    DB::ErrorType: 'static,
+{
+    let mut runs = clip_polyline(points, xr, yr).into_iter();
+    let first = runs.next().unwrap_or_default();
+    let style = color.stroke_width(2);
+    for run in runs {
+        match dash {
+            Some((d, g)) => chart.draw_series(DashedLineSeries::new(run, d, g, style)),
+            None => chart.draw_series(LineSeries::new(run, style)),
+        }
+        .map_err(plot_err)?;
+    }
+    match dash {
+        Some((d, g)) => chart.draw_series(DashedLineSeries::new(first, d, g, style)),
+        None => chart.draw_series(LineSeries::new(first, style)),
+    }
+    .map_err(plot_err)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -196,9 +321,7 @@ where
                     )
                 })
                 .collect();
-            chart
-                .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                .map_err(plot_err)?
+            line(&mut chart, &pts, (xr, yr), None, color)?
                 .label(label)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
@@ -217,8 +340,15 @@ where
         let outline: Vec<(f64, f64)> = b
             .points
             .iter()
-            .map(|&(x, _, hi)| (x, hi))
-            .chain(b.points.iter().rev().map(|&(x, lo, _)| (x, lo)))
+            .filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite())
+            .map(|&(x, _, hi)| (x.clamp(xr.0, xr.1), hi.clamp(yr.0, yr.1)))
+            .chain(
+                b.points
+                    .iter()
+                    .rev()
+                    .filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite())
+                    .map(|&(x, lo, _)| (x.clamp(xr.0, xr.1), lo.clamp(yr.0, yr.1))),
+            )
             .collect();
         chart
             .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.22).filled())))
@@ -230,34 +360,21 @@ where
     }
     for h in hlines {
         let c = h.color;
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(xr.0, h.y), (xr.1, h.y)],
-                8,
-                6,
-                c.stroke_width(2),
-            ))
-            .map_err(plot_err)?
-            .label(h.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        line(
+            &mut chart,
+            &[(xr.0, h.y), (xr.1, h.y)],
+            (xr, yr),
+            Some((8, 6)),
+            c,
+        )?
+        .label(h.label.clone())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
     for s in series {
         let c = s.color;
-        let anno = if s.dashed {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    s.points.clone(),
-                    6,
-                    4,
-                    c.stroke_width(2),
-                ))
-                .map_err(plot_err)?
-        } else {
-            chart
-                .draw_series(LineSeries::new(s.points.clone(), c.stroke_width(2)))
-                .map_err(plot_err)?
-        };
-        anno.label(s.label.clone())
+        let dash = s.dashed.then_some((6, 4));
+        line(&mut chart, &s.points, (xr, yr), dash, c)?
+            .label(s.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
     chart
@@ -350,4 +467,109 @@ fn both(
         obstacles,
         equal_aspect,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const X: (f64, f64) = (0.0, 10.0);
+    const Y: (f64, f64) = (-1.0, 1.0);
+
+    fn inside(p: (f64, f64)) -> bool {
+        p.0 >= X.0 && p.0 <= X.1 && p.1 >= Y.0 && p.1 <= Y.1
+    }
+
+    #[test]
+    fn a_line_inside_the_chart_is_unchanged() {
+        let pts = vec![(0.0, 0.0), (1.0, 0.5), (2.0, -0.5), (10.0, 1.0)];
+        assert_eq!(clip_polyline(&pts, X, Y), vec![pts]);
+    }
+
+    #[test]
+    fn a_spike_is_cut_at_the_edge_and_the_line_resumes() {
+        // Up from 0 to 3 and back down: crosses y = 1 at x = 4/3 and x = 8/3.
+        let pts = [(1.0, 0.0), (2.0, 3.0), (3.0, 0.0)];
+        let runs = clip_polyline(&pts, X, Y);
+        assert_eq!(runs.len(), 2);
+        approx::assert_abs_diff_eq!(runs[0][1].0, 1.0 + 1.0 / 3.0, epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(runs[0][1].1, 1.0, epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(runs[1][0].0, 3.0 - 1.0 / 3.0, epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(runs[1][0].1, 1.0, epsilon = 1e-12);
+        assert_eq!(runs[0][0], (1.0, 0.0));
+        assert_eq!(runs[1][1], (3.0, 0.0));
+    }
+
+    #[test]
+    fn a_segment_that_passes_through_the_chart_is_kept_between_its_crossings() {
+        let runs = clip_polyline(&[(-1.0, -3.0), (11.0, 3.0)], X, Y);
+        assert_eq!(runs.len(), 1);
+        for p in &runs[0] {
+            assert!(inside(*p), "{p:?}");
+        }
+        approx::assert_abs_diff_eq!(runs[0][0].1, -1.0, epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(runs[0][1].1, 1.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn non_finite_points_break_the_line_and_outside_lines_vanish() {
+        let runs = clip_polyline(
+            &[
+                (1.0, 0.0),
+                (2.0, 0.1),
+                (3.0, f64::NAN),
+                (4.0, 0.0),
+                (5.0, 0.2),
+            ],
+            X,
+            Y,
+        );
+        assert_eq!(
+            runs,
+            vec![vec![(1.0, 0.0), (2.0, 0.1)], vec![(4.0, 0.0), (5.0, 0.2)]]
+        );
+        assert!(clip_polyline(&[(1.0, 5.0), (2.0, 6.0)], X, Y).is_empty());
+        assert!(clip_polyline(&[(20.0, 0.0)], X, Y).is_empty());
+    }
+
+    #[test]
+    fn horizontal_lines_widen_the_y_range_so_they_are_not_clipped_away() {
+        // Fig. 4 (e): the distance stays above 3 m but l = 2 m must show.
+        let s = Series {
+            label: "d".into(),
+            points: vec![(0.0, 3.0), (1.0, 15.0)],
+            color: palette::UKF,
+            dashed: false,
+        };
+        let (_, (y0, y1)) = bounds(&[s], &[(f64::NAN, 2.0)]);
+        assert!(y0 < 2.0 && y1 > 15.0, "{y0} {y1}");
+    }
+
+    proptest! {
+        /// Every clipped point is inside the chart and on the original
+        /// polyline, and a polyline wholly inside comes back unchanged.
+        #[test]
+        fn clipped_runs_stay_inside_and_on_the_line(
+            ys in proptest::collection::vec(-3.0f64..3.0, 2..40),
+        ) {
+            let pts: Vec<(f64, f64)> =
+                ys.iter().enumerate().map(|(i, &y)| (i as f64 * 0.25, y)).collect();
+            let runs = clip_polyline(&pts, X, Y);
+            for run in &runs {
+                prop_assert!(!run.is_empty());
+                for &p in run {
+                    prop_assert!(inside(p), "{p:?} outside");
+                    // On the original polyline: interpolate at p.0.
+                    let k = ((p.0 / 0.25).floor() as usize).min(pts.len() - 2);
+                    let (a, b) = (pts[k], pts[k + 1]);
+                    let t = (p.0 - a.0) / (b.0 - a.0);
+                    prop_assert!((a.1 + t * (b.1 - a.1) - p.1).abs() < 1e-9);
+                }
+            }
+            if pts.iter().all(|&p| inside(p)) {
+                prop_assert_eq!(runs, vec![pts]);
+            }
+        }
+    }
 }
