@@ -55,7 +55,7 @@ enum Command {
         /// Seed of the noise.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Output directory (default: out/<scenario>-<filter>-<seed>).
+        /// Output directory (default: out/SCENARIO-FILTER-SEED).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Also write what the robot's sensors gave as a robot log:
