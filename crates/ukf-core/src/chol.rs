@@ -254,7 +254,7 @@ pub(crate) fn lower_factor<const D: usize>(
 
 /// A square matrix the Cholesky policy can factorise and repair in place:
 /// the static filters' nalgebra matrices and the dynamic filter's faer
-/// workspace. [`apply_policy`] is the one implementation of every
+/// workspace. `repair` is the one implementation of every
 /// [`CholeskyPolicy`] over it.
 pub(crate) trait PolicyMatrix {
     /// The dimension.
@@ -271,6 +271,7 @@ pub(crate) trait PolicyMatrix {
 
 /// Factorise `a` under `policy`; when a repair is applied, `a` holds the
 /// repaired matrix (the one the factor belongs to).
+#[cfg(feature = "dynamic")]
 pub(crate) fn apply_policy<A: PolicyMatrix>(
     a: &mut A,
     policy: CholeskyPolicy,

@@ -263,7 +263,7 @@ impl ClosedLoop {
         let f = self.flow(pose, reference, obstacles)?;
         let c = &self.controller;
         let [e1, e2, e3] = f.e;
-        let rho = f.big_e[0].hypot(f.big_e[1]);
+        let rho = libm::hypot(f.big_e[0], f.big_e[1]);
         let heading = -e3.abs() * (c.gains.k2 * e3.abs() - eps);
         match c.law {
             Law::Printed => {
