@@ -13,6 +13,7 @@ mod controllers;
 mod experiments;
 mod fuzz;
 mod logs;
+mod python;
 mod reproduce;
 mod sensitivity;
 
@@ -33,6 +34,10 @@ Tasks:
   fuzz [--seconds N] [--target T]
             run the fuzz targets of fuzz/ (cargo fuzz; installs nightly and
             cargo-fuzz if missing), N seconds each (default 60)
+  python [PYTEST ARGS...]
+            pip install ./crates/wmr-py[test] into target/python-venv (made
+            with python3 -m venv) and run its pytest suite (FilterPy
+            agreement and timing included)
   ci        run what .ci/run runs: fmt --check, clippy -D warnings, tests
   help      print this message
 ";
@@ -45,6 +50,7 @@ fn main() -> ExitCode {
         Some("bench-plot") => bench_plot::run(&args[1..]),
         Some("callgrind") => callgrind::run(&args[1..]),
         Some("fuzz") => fuzz::run(&args[1..]),
+        Some("python") => python::run_task(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
             print!("{USAGE}");
             Ok(())

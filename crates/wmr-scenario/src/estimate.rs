@@ -10,8 +10,8 @@ use wmr_slip::filter::{SlipProcess, SlipStateSpace};
 
 use crate::config::{Scenario, SensorKind, SensorStream, StreamKind};
 use crate::error::{ScenarioError, StepFailure};
-use crate::robotlog::{Channel, MAX_LOG_ROWS, RobotLog};
-use crate::sim::{FilterKind, log_pass};
+use crate::robotlog::{Channel, MAX_LOG_ROWS, RobotLog, Sample};
+use crate::sim::{FilterKind, LogPass, log_pass};
 
 /// The state's names, in the filter's order (`wmr_slip::filter::idx`).
 pub const STATE_NAMES: [&str; 6] = ["x", "y", "theta", "i_r", "i_l", "delta"];
@@ -34,6 +34,32 @@ pub struct EstimateRow {
     pub fused: usize,
     /// Readings the innovation gate rejected at this row.
     pub gated: usize,
+}
+
+impl EstimateRow {
+    /// How many values a row has: the columns of [`Estimation::header`].
+    pub const WIDTH: usize = 27;
+
+    /// The row's values in the order of [`Estimation::header`] (the counts
+    /// as exact small floats).
+    pub fn values(&self) -> [f64; Self::WIDTH] {
+        let mut v = [0.0; Self::WIDTH];
+        v[0] = self.t;
+        for (k, block) in [
+            &self.filtered,
+            &self.filtered_sd,
+            &self.smoothed,
+            &self.smoothed_sd,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            v[1 + 6 * k..7 + 6 * k].copy_from_slice(block);
+        }
+        v[25] = self.fused as f64;
+        v[26] = self.gated as f64;
+        v
+    }
 }
 
 /// The result of [`estimate`].
@@ -68,15 +94,10 @@ impl Estimation {
     pub fn write_csv<W: std::io::Write>(&self, w: W) -> Result<(), csv::Error> {
         let mut c = csv::Writer::from_writer(w);
         c.write_record(Self::header())?;
-        let mut rec: Vec<String> = Vec::with_capacity(27);
+        let mut rec: Vec<String> = Vec::with_capacity(EstimateRow::WIDTH);
         for r in &self.rows {
             rec.clear();
-            rec.push(r.t.to_string());
-            for block in [&r.filtered, &r.filtered_sd, &r.smoothed, &r.smoothed_sd] {
-                rec.extend(block.iter().map(f64::to_string));
-            }
-            rec.push(r.fused.to_string());
-            rec.push(r.gated.to_string());
+            rec.extend(r.values().iter().map(f64::to_string));
             c.write_record(&rec)?;
         }
         c.flush()?;
@@ -213,46 +234,18 @@ fn forward(
             limit: MAX_LOG_ROWS as u128,
         });
     }
-    let mut pass = log_pass(kind, sc)?;
+    let mut online = Online::of_log_scenario(kind, sc, channels)?;
     let n = if keep { log.samples.len() } else { 0 };
     let mut out = Forward {
         steps: Vec::with_capacity(n),
         counts: Vec::with_capacity(n),
         log_likelihood: 0.0,
     };
-    let mut u = SVector::<f64, 2>::zeros();
-    let mut readings: Vec<(usize, [f64; 3])> = Vec::with_capacity(channels.len());
-    let mut prev_t = None;
     for (j, s) in log.samples.iter().enumerate() {
-        if let Some([l, r]) = s.wheels {
-            u = SVector::<f64, 2>::new(l, r);
-        }
-        readings.clear();
-        for (i, &c) in channels.iter().enumerate() {
-            if let Some(v) = s.reading(c) {
-                let mut z = [0.0; 3];
-                z[..v.len()].copy_from_slice(v);
-                readings.push((i, z));
-            }
-        }
-        let dt = prev_t.map(|p: f64| s.t - p);
-        prev_t = Some(s.t);
-        let step = pass
-            .step(dt, &readings, &u)
-            .map_err(|cause| ScenarioError::Estimation {
-                row: j,
-                time: s.t,
-                cause,
-            })?;
+        let step = online.step(s)?;
         out.log_likelihood += step.log_likelihood;
         if keep {
-            out.steps.push(RtsStep {
-                mean: step.x,
-                cov: step.p,
-                u,
-                dt: dt.unwrap_or(1.0),
-                q: step.q,
-            });
+            out.steps.push(step.rts);
             out.counts.push((step.fused, step.gated));
         }
         if j % 1024 == 0 {
@@ -261,6 +254,167 @@ fn forward(
     }
     progress(log.samples.len());
     Ok(out)
+}
+
+/// What [`Online::step`] returns for one row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OnlineStep {
+    /// The filtered mean, covariance, and the input, `dt` and `Q` of the
+    /// prediction into this row (`dt` is 1 and unused at the first row):
+    /// what the smoother needs.
+    pub rts: RtsStep<6, 2>,
+    /// Readings fused at this row.
+    pub fused: usize,
+    /// Readings the innovation gate rejected at this row.
+    pub gated: usize,
+    /// The innovation log-likelihood of this row's fused readings.
+    pub log_likelihood: f64,
+}
+
+/// The scenario's filter run on a robot's readings as they arrive, one
+/// [`Sample`] at a time: what [`estimate`] runs over a whole log, for a
+/// robot's own loop (and the Python `SlipFilter`).
+///
+/// Each row predicts over its own time step (none into the first row) with
+/// its wheel speeds (an empty wheel cell keeps the last), then fuses its
+/// readings in the scenario's order, with the scenario's gate and
+/// adaptation.
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::{FilterKind, Scenario, estimate::Online, robotlog::{Channel, Sample}};
+/// let sc = Scenario::builtin("paper-line")?;
+/// let mut f = Online::new(&sc, FilterKind::Aukf, &[Channel::Pose])?;
+/// let mut s = Sample { t: 0.0, wheels: Some([8.0, 8.0]), readings: [None; 4] };
+/// s.set_reading(Channel::Pose, [0.0, 0.0, 0.0]);
+/// assert_eq!(f.step(&s)?.fused, 1);
+/// s.t = 0.05;
+/// let step = f.step(&s)?;
+/// assert!(step.rts.mean[0].is_finite());
+/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// ```
+///
+/// # References
+///
+/// - Cui et al., eqs 10–20 (the filter and its adaptation).
+pub struct Online {
+    pass: Box<dyn LogPass>,
+    channels: Vec<Channel>,
+    readings: Vec<(usize, [f64; 3])>,
+    u: SVector<f64, 2>,
+    prev_t: Option<f64>,
+    row: usize,
+}
+
+impl std::fmt::Debug for Online {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Online")
+            .field("channels", &self.channels)
+            .field("row", &self.row)
+            .field("prev_t", &self.prev_t)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Online {
+    /// The filter `kind` of scenario `sc` for readings on `channels` (as
+    /// for a log with those columns: [`log_scenario`]).
+    ///
+    /// # Errors
+    ///
+    /// As [`log_scenario`]; [`ScenarioError::Invalid`] for the oracle and
+    /// slip-blind kinds, or an estimator the scenario cannot build.
+    pub fn new(
+        sc: &Scenario,
+        kind: FilterKind,
+        channels: &[Channel],
+    ) -> Result<Self, ScenarioError> {
+        check_kind(kind)?;
+        let header = RobotLog {
+            channels: Channel::ALL
+                .into_iter()
+                .filter(|c| channels.contains(c))
+                .collect(),
+            samples: Vec::new(),
+        };
+        let (sc2, channels) = log_scenario(sc, &header)?;
+        Self::of_log_scenario(kind, &sc2, &channels)
+    }
+
+    fn of_log_scenario(
+        kind: FilterKind,
+        sc: &Scenario,
+        channels: &[Channel],
+    ) -> Result<Self, ScenarioError> {
+        Ok(Self {
+            pass: log_pass(kind, sc)?,
+            channels: channels.to_vec(),
+            readings: Vec::with_capacity(channels.len()),
+            u: SVector::zeros(),
+            prev_t: None,
+            row: 0,
+        })
+    }
+
+    /// The channels fused, in fusion order (the filter's own sensor first).
+    pub fn channels(&self) -> &[Channel] {
+        &self.channels
+    }
+
+    /// Fuse one row.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Invalid`] for a time that is not finite or does not
+    /// increase; [`ScenarioError::Estimation`] (with the row and time) if
+    /// the filter fails, which leaves it as it was before the failing
+    /// operation.
+    pub fn step(&mut self, s: &Sample) -> Result<OnlineStep, ScenarioError> {
+        if !s.t.is_finite() || self.prev_t.is_some_and(|p| s.t <= p) {
+            return Err(ScenarioError::Invalid {
+                field: "t".into(),
+                problem: format!(
+                    "row {}: time {} must be finite and after the previous row's",
+                    self.row, s.t
+                ),
+            });
+        }
+        if let Some([l, r]) = s.wheels {
+            self.u = SVector::<f64, 2>::new(l, r);
+        }
+        self.readings.clear();
+        for (i, &c) in self.channels.iter().enumerate() {
+            if let Some(v) = s.reading(c) {
+                let mut z = [0.0; 3];
+                z[..v.len()].copy_from_slice(v);
+                self.readings.push((i, z));
+            }
+        }
+        let dt = self.prev_t.map(|p| s.t - p);
+        let step = self
+            .pass
+            .step(dt, &self.readings, &self.u)
+            .map_err(|cause| ScenarioError::Estimation {
+                row: self.row,
+                time: s.t,
+                cause,
+            })?;
+        self.prev_t = Some(s.t);
+        self.row += 1;
+        Ok(OnlineStep {
+            rts: RtsStep {
+                mean: step.x,
+                cov: step.p,
+                u: self.u,
+                dt: dt.unwrap_or(1.0),
+                q: step.q,
+            },
+            fused: step.fused,
+            gated: step.gated,
+            log_likelihood: step.log_likelihood,
+        })
+    }
 }
 
 fn sd(p: &nalgebra::SMatrix<f64, 6, 6>) -> [f64; 6] {

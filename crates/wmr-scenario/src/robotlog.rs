@@ -63,6 +63,43 @@ impl Channel {
         }
     }
 
+    /// The channel's name: `pose`, `odometry`, `heading` or `velocity`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::Pose => "pose",
+            Channel::Odometry => "odometry",
+            Channel::Heading => "heading",
+            Channel::Velocity => "velocity",
+        }
+    }
+
+    /// The channel of a [`name`](Self::name).
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use wmr_scenario::robotlog::Channel;
+    /// assert_eq!(Channel::parse("heading")?, Channel::Heading);
+    /// assert!(Channel::parse("gps").is_err());
+    /// # Ok::<(), wmr_scenario::ScenarioError>(())
+    /// ```
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Invalid`] naming the known channels.
+    pub fn parse(name: &str) -> Result<Self, ScenarioError> {
+        Channel::ALL
+            .into_iter()
+            .find(|c| c.name() == name)
+            .ok_or_else(|| ScenarioError::Invalid {
+                field: "channel".into(),
+                problem: format!(
+                    "unknown channel `{name}` (known: {})",
+                    Channel::ALL.map(Channel::name).join(", ")
+                ),
+            })
+    }
+
     /// How many quantities a reading has.
     pub fn dim(self) -> usize {
         self.columns().len()

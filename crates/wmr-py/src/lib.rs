@@ -1,0 +1,671 @@
+//! Python bindings of the workspace (`pip install ./crates/wmr-py`; the
+//! package `wmr`, whose `wmr._native` is this module).
+//!
+//! Everything here is a thin conversion layer: numbers go in and out as
+//! numpy arrays, and every computation, default and check is the Rust
+//! crates' own (`wmr_scenario`'s scenarios, `estimate::Online`, `estimate`,
+//! `tune`, `simulate` and `monte_carlo`). Errors are raised as
+//! `wmr.WmrError` (a `ValueError`) carrying the Rust error's message.
+//!
+//! # References
+//!
+//! - Cui et al., "An AUKF-based controller for simultaneous obstacle
+//!   avoidance and tracking of WMRs with unknown slipping parameters".
+
+#![deny(missing_docs)]
+
+use std::collections::BTreeMap;
+
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
+use wmr_scenario::estimate::{Estimation, Online, OnlineStep, TuneOptions};
+use wmr_scenario::robotlog::{Channel, RobotLog, Sample};
+use wmr_scenario::{FilterKind, Scenario, ScenarioError, sweep};
+
+create_exception!(
+    _native,
+    WmrError,
+    PyValueError,
+    "An error of the Rust library (bad scenario, bad log, a failed filter step), with its message."
+);
+
+fn err(e: ScenarioError) -> PyErr {
+    WmrError::new_err(e.to_string())
+}
+
+fn invalid(field: &str, problem: impl Into<String>) -> PyErr {
+    err(ScenarioError::Invalid {
+        field: field.into(),
+        problem: problem.into(),
+    })
+}
+
+/// A Python value as a TOML value (for `set={"dotted.path": value}`).
+fn toml_value(v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    if v.is_instance_of::<PyBool>() {
+        Ok(toml::Value::Boolean(v.extract()?))
+    } else if v.is_instance_of::<PyInt>() {
+        Ok(toml::Value::Integer(v.extract()?))
+    } else if v.is_instance_of::<PyFloat>() {
+        Ok(toml::Value::Float(v.extract()?))
+    } else if v.is_instance_of::<PyString>() {
+        Ok(toml::Value::String(v.extract()?))
+    } else if let Ok(d) = v.cast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, x) in d.iter() {
+            t.insert(k.extract::<String>()?, toml_value(&x)?);
+        }
+        Ok(toml::Value::Table(t))
+    } else if let Ok(list) = v.cast::<PyList>() {
+        list.iter()
+            .map(|x| toml_value(&x))
+            .collect::<PyResult<Vec<_>>>()
+            .map(toml::Value::Array)
+    } else {
+        Err(invalid(
+            "set",
+            format!("a value of type {} has no TOML form", v.get_type().name()?),
+        ))
+    }
+}
+
+/// A scenario: a built-in name, a file, or TOML text; then `set`'s dotted
+/// paths applied (as `wmr sweep` does).
+fn scenario(spec: &str, set: Option<&Bound<'_, PyDict>>) -> PyResult<Scenario> {
+    let sc = if spec.contains('\n') || spec.trim_start().starts_with('[') {
+        Scenario::from_toml(spec)
+    } else {
+        Scenario::load(spec)
+    }
+    .map_err(err)?;
+    let Some(set) = set else { return Ok(sc) };
+    let mut point = Vec::with_capacity(set.len());
+    for (k, v) in set.iter() {
+        point.push((k.extract::<String>()?, toml_value(&v)?));
+    }
+    sweep::apply(&sc, &point).map_err(err)
+}
+
+fn kind(name: &str) -> PyResult<FilterKind> {
+    FilterKind::parse(name).map_err(err)
+}
+
+/// One column being gathered from serialised rows.
+enum Column {
+    Float(Vec<f64>),
+    Int(Vec<i64>),
+    Bool(Vec<bool>),
+    Text(Vec<String>),
+}
+
+impl Column {
+    fn push(&mut self, v: &serde_json::Value) {
+        use serde_json::Value as V;
+        match (self, v) {
+            (Column::Int(c), V::Number(n)) if n.as_i64().is_some() => {
+                c.push(n.as_i64().unwrap_or_default());
+            }
+            (this @ Column::Int(_), _) => {
+                // A float (or null: serde_json writes NaN as null) in an
+                // integer column: the column becomes a float column.
+                let Column::Int(c) = this else { return };
+                let mut f: Vec<f64> = c.iter().map(|&i| i as f64).collect();
+                f.push(v.as_f64().unwrap_or(f64::NAN));
+                *this = Column::Float(f);
+            }
+            (Column::Float(c), _) => c.push(v.as_f64().unwrap_or(f64::NAN)),
+            (Column::Bool(c), _) => c.push(v.as_bool().unwrap_or(false)),
+            (Column::Text(c), _) => c.push(v.as_str().map(str::to_string).unwrap_or_default()),
+        }
+    }
+
+    fn of(v: &serde_json::Value) -> Self {
+        use serde_json::Value as V;
+        match v {
+            V::Bool(_) => Column::Bool(Vec::new()),
+            V::Number(n) if n.as_i64().is_some() => Column::Int(Vec::new()),
+            V::String(_) => Column::Text(Vec::new()),
+            _ => Column::Float(Vec::new()),
+        }
+    }
+
+    fn into_py<'py>(self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(match self {
+            Column::Float(v) => v.into_pyarray(py).into_any(),
+            Column::Int(v) => v.into_pyarray(py).into_any(),
+            Column::Bool(v) => v.into_pyarray(py).into_any(),
+            Column::Text(v) => PyList::new(py, v)?.into_any(),
+        })
+    }
+}
+
+/// Flatten a serialised row: nested objects become `outer.inner`, arrays
+/// `name_0`, `name_1`, …
+fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, serde_json::Value)>) {
+    let name = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                flatten(&name(k), x, out);
+            }
+        }
+        serde_json::Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                flatten(&format!("{prefix}_{i}"), x, out);
+            }
+        }
+        _ => out.push((prefix.to_string(), v.clone())),
+    }
+}
+
+/// Rows that serialise to objects, as a dict of numpy columns (in the
+/// first row's field order).
+fn columns<'py, T: serde::Serialize>(py: Python<'py>, rows: &[T]) -> PyResult<Bound<'py, PyDict>> {
+    let mut order: Vec<String> = Vec::new();
+    let mut cols: BTreeMap<String, Column> = BTreeMap::new();
+    let mut flat = Vec::new();
+    for row in rows {
+        let v = serde_json::to_value(row)
+            .map_err(|e| invalid("output", format!("a row does not serialise: {e}")))?;
+        flat.clear();
+        flatten("", &v, &mut flat);
+        for (k, x) in &flat {
+            let col = cols.entry(k.clone()).or_insert_with(|| {
+                order.push(k.clone());
+                Column::of(x)
+            });
+            col.push(x);
+        }
+    }
+    let d = PyDict::new(py);
+    for k in order {
+        if let Some(c) = cols.remove(&k) {
+            d.set_item(k, c.into_py(py)?)?;
+        }
+    }
+    Ok(d)
+}
+
+/// The names of the built-in scenarios.
+#[pyfunction]
+fn scenarios() -> Vec<&'static str> {
+    wmr_scenario::BUILTINS.iter().map(|(n, _)| *n).collect()
+}
+
+/// The TOML text of a built-in scenario (to edit and pass back as text).
+#[pyfunction]
+fn scenario_toml(name: &str) -> PyResult<&'static str> {
+    wmr_scenario::BUILTINS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, t)| *t)
+        .ok_or_else(|| {
+            err(Scenario::builtin(name)
+                .err()
+                .unwrap_or(ScenarioError::Plot(String::new())))
+        })
+}
+
+/// One closed-loop run: the per-step log as a dict of numpy columns (the
+/// columns of `wmr run`'s `log.csv`).
+#[pyfunction]
+#[pyo3(signature = (scenario = "paper-line", filter = "aukf", seed = 0, set = None))]
+fn run_scenario<'py>(
+    py: Python<'py>,
+    scenario: &str,
+    filter: &str,
+    seed: u64,
+    set: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sc = self::scenario(scenario, set)?;
+    let kind = kind(filter)?;
+    let log = py
+        .detach(|| wmr_scenario::simulate(&sc, kind, seed))
+        .map_err(err)?;
+    columns(py, &log.rows)
+}
+
+/// A Monte Carlo over seeds `first_seed..first_seed + runs`: one row of
+/// metrics per run (nested metrics as `outer.inner`), with its `seed`.
+#[pyfunction]
+#[pyo3(signature = (scenario = "paper-line", filter = "aukf", runs = 100, first_seed = 0, threads = 0, set = None))]
+fn monte_carlo<'py>(
+    py: Python<'py>,
+    scenario: &str,
+    filter: &str,
+    runs: usize,
+    first_seed: u64,
+    threads: usize,
+    set: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sc = self::scenario(scenario, set)?;
+    let kind = kind(filter)?;
+    let mc = py
+        .detach(|| wmr_scenario::monte_carlo(&sc, kind, first_seed, runs, threads, &|| {}))
+        .map_err(err)?;
+    let d = columns(py, &mc.runs)?;
+    d.set_item("seed", mc.seeds.into_pyarray(py))?;
+    Ok(d)
+}
+
+/// A robot log from numpy columns: `t`, `omega_l`, `omega_r` and any
+/// channel's columns; NaN marks "not measured" (a whole group), as an empty
+/// cell does in the CSV.
+fn log_from_columns(cols: &Bound<'_, PyDict>) -> PyResult<RobotLog> {
+    let get = |name: &str| -> PyResult<Option<Vec<f64>>> {
+        match cols.get_item(name)? {
+            Some(v) => Ok(Some(
+                v.extract::<PyReadonlyArray1<'_, f64>>()?
+                    .as_array()
+                    .to_vec(),
+            )),
+            None => Ok(None),
+        }
+    };
+    let t = get("t")?.ok_or_else(|| invalid("log", "no `t` column"))?;
+    let n = t.len();
+    if n > wmr_scenario::robotlog::MAX_LOG_ROWS {
+        return Err(err(ScenarioError::TooLarge {
+            what: "rows of the log".into(),
+            requested: n as u128,
+            limit: wmr_scenario::robotlog::MAX_LOG_ROWS as u128,
+        }));
+    }
+    let column = |name: &str| -> PyResult<Option<Vec<f64>>> {
+        match get(name)? {
+            Some(c) if c.len() != n => Err(invalid(
+                name,
+                format!("has {} rows, but `t` has {n}", c.len()),
+            )),
+            other => Ok(other),
+        }
+    };
+    let (wl, wr) = (column("omega_l")?, column("omega_r")?);
+    let (Some(wl), Some(wr)) = (wl, wr) else {
+        return Err(invalid("log", "needs the columns `omega_l` and `omega_r`"));
+    };
+    let mut groups: Vec<(Channel, Vec<Vec<f64>>)> = Vec::new();
+    for c in Channel::ALL {
+        let got: Vec<Option<Vec<f64>>> = c
+            .columns()
+            .iter()
+            .map(|k| column(k))
+            .collect::<PyResult<_>>()?;
+        if got.iter().all(Option::is_none) {
+            continue;
+        }
+        if got.iter().any(Option::is_none) {
+            return Err(invalid(
+                "log",
+                format!(
+                    "channel {} needs all of {}",
+                    c.name(),
+                    c.columns().join(", ")
+                ),
+            ));
+        }
+        groups.push((c, got.into_iter().flatten().collect()));
+    }
+    let mut samples = Vec::with_capacity(n);
+    for i in 0..n {
+        let wheels = match (wl[i].is_nan(), wr[i].is_nan()) {
+            (true, true) => None,
+            (false, false) => Some([wl[i], wr[i]]),
+            _ => {
+                return Err(invalid(
+                    "log",
+                    format!("row {i}: only one wheel speed is given"),
+                ));
+            }
+        };
+        let mut s = Sample {
+            t: t[i],
+            wheels,
+            readings: [None; 4],
+        };
+        for (c, vals) in &groups {
+            let nan = vals.iter().filter(|v| v[i].is_nan()).count();
+            if nan == vals.len() {
+                continue;
+            }
+            if nan > 0 {
+                return Err(invalid(
+                    "log",
+                    format!("row {i}: channel {} is partly NaN", c.name()),
+                ));
+            }
+            let mut z = [0.0; 3];
+            for (k, v) in vals.iter().enumerate() {
+                z[k] = v[i];
+            }
+            s.set_reading(*c, z);
+        }
+        samples.push(s);
+    }
+    Ok(RobotLog {
+        channels: groups.iter().map(|(c, _)| *c).collect(),
+        samples,
+    })
+}
+
+/// A log given as a path to a CSV file or as a dict of columns.
+fn robot_log(log: &Bound<'_, PyAny>) -> PyResult<RobotLog> {
+    if let Ok(d) = log.cast::<PyDict>() {
+        log_from_columns(d)
+    } else {
+        let path: std::path::PathBuf = log.extract()?;
+        RobotLog::read(&path).map_err(err)
+    }
+}
+
+fn estimation_columns<'py>(py: Python<'py>, e: &Estimation) -> PyResult<Bound<'py, PyDict>> {
+    let header = Estimation::header();
+    let mut data: Vec<Vec<f64>> = vec![Vec::with_capacity(e.rows.len()); header.len()];
+    for r in &e.rows {
+        for (col, v) in data.iter_mut().zip(r.values()) {
+            col.push(v);
+        }
+    }
+    let d = PyDict::new(py);
+    for (name, col) in header.into_iter().zip(data) {
+        d.set_item(name, col.into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
+/// The scenario's filter and the RTS smoother over a robot log (`wmr
+/// estimate`): a dict of numpy columns (those of `estimate.csv`), plus
+/// `log_likelihood` and `channels`.
+#[pyfunction]
+#[pyo3(signature = (log, scenario = "paper-line", filter = "ukf", set = None))]
+fn estimate<'py>(
+    py: Python<'py>,
+    log: &Bound<'py, PyAny>,
+    scenario: &str,
+    filter: &str,
+    set: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sc = self::scenario(scenario, set)?;
+    let kind = kind(filter)?;
+    let log = robot_log(log)?;
+    let e = py
+        .detach(|| wmr_scenario::estimate::estimate(&sc, kind, &log, &mut |_| {}))
+        .map_err(err)?;
+    let d = estimation_columns(py, &e)?;
+    d.set_item("log_likelihood", e.log_likelihood)?;
+    d.set_item(
+        "channels",
+        e.channels.iter().map(|c| c.name()).collect::<Vec<_>>(),
+    )?;
+    Ok(d)
+}
+
+/// Fit the diagonal of Q and of each channel's R by maximum likelihood
+/// (`wmr tune`): `q`, `r_std` (per channel), `before`, `after`,
+/// `evaluations` and `toml` (the fragment `wmr tune --out` writes).
+#[pyfunction]
+#[pyo3(signature = (log, scenario = "paper-line", max_iterations = None, set = None))]
+fn tune<'py>(
+    py: Python<'py>,
+    log: &Bound<'py, PyAny>,
+    scenario: &str,
+    max_iterations: Option<u64>,
+    set: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sc = self::scenario(scenario, set)?;
+    let log = robot_log(log)?;
+    let mut options = TuneOptions::default();
+    if let Some(m) = max_iterations {
+        options.max_iterations = m;
+    }
+    let t = py
+        .detach(|| wmr_scenario::estimate::tune(&sc, &log, options, &mut |_| {}))
+        .map_err(err)?;
+    let d = PyDict::new(py);
+    d.set_item("q", t.q.to_vec().into_pyarray(py))?;
+    let r = PyDict::new(py);
+    for (c, s) in &t.r_std {
+        r.set_item(c.name(), s.clone().into_pyarray(py))?;
+    }
+    d.set_item("r_std", r)?;
+    d.set_item("before", t.before)?;
+    d.set_item("after", t.after)?;
+    d.set_item("evaluations", t.evaluations)?;
+    d.set_item("toml", t.toml_fragment(&sc))?;
+    Ok(d)
+}
+
+/// The scenario's UKF or AUKF (any form and adaptive scheme it names, with
+/// its gate), fed one row of readings at a time or a batch of rows.
+///
+/// A row predicts over its own time step with its wheel speeds (none into
+/// the first row), then fuses its readings: the scenario's own sensor first.
+#[pyclass(unsendable, module = "wmr._native")]
+struct SlipFilter {
+    online: Online,
+    last: Option<OnlineStep>,
+}
+
+fn reading(v: Option<Vec<f64>>, c: Channel) -> PyResult<Option<[f64; 3]>> {
+    let Some(v) = v else { return Ok(None) };
+    if v.len() != c.dim() {
+        return Err(invalid(
+            c.name(),
+            format!("a reading has {} values, not {}", c.dim(), v.len()),
+        ));
+    }
+    let mut z = [0.0; 3];
+    z[..v.len()].copy_from_slice(&v);
+    Ok(Some(z))
+}
+
+fn step_dict<'py>(py: Python<'py>, s: &OnlineStep) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("x", s.rts.mean.as_slice().to_vec().into_pyarray(py))?;
+    let p = Array2::from_shape_fn((6, 6), |(i, j)| s.rts.cov[(i, j)]);
+    d.set_item("P", p.into_pyarray(py))?;
+    d.set_item("fused", s.fused)?;
+    d.set_item("gated", s.gated)?;
+    d.set_item("log_likelihood", s.log_likelihood)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl SlipFilter {
+    /// `SlipFilter(scenario="paper-line", filter="ukf", channels=("pose",), set=None)`.
+    #[new]
+    #[pyo3(signature = (scenario = "paper-line", filter = "ukf", channels = None, set = None))]
+    fn new(
+        scenario: &str,
+        filter: &str,
+        channels: Option<Vec<String>>,
+        set: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let sc = self::scenario(scenario, set)?;
+        let names = channels.unwrap_or_else(|| vec!["pose".to_string()]);
+        let channels = names
+            .iter()
+            .map(|n| Channel::parse(n))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(err)?;
+        let online = Online::new(&sc, kind(filter)?, &channels).map_err(err)?;
+        Ok(Self { online, last: None })
+    }
+
+    /// The channels, in fusion order.
+    #[getter]
+    fn channels(&self) -> Vec<&'static str> {
+        self.online.channels().iter().map(|c| c.name()).collect()
+    }
+
+    /// The state `[x, y, θ, i_R, i_L, δ]` after the last row (None before).
+    #[getter]
+    fn x<'py>(&self, py: Python<'py>) -> Option<Bound<'py, numpy::PyArray1<f64>>> {
+        self.last
+            .map(|s| s.rts.mean.as_slice().to_vec().into_pyarray(py))
+    }
+
+    /// The covariance after the last row (None before).
+    #[getter(P)]
+    fn p<'py>(&self, py: Python<'py>) -> Option<Bound<'py, numpy::PyArray2<f64>>> {
+        self.last
+            .map(|s| Array2::from_shape_fn((6, 6), |(i, j)| s.rts.cov[(i, j)]).into_pyarray(py))
+    }
+
+    /// Fuse one row: returns `x`, `P`, `fused`, `gated`, `log_likelihood`.
+    #[pyo3(signature = (t, omega_l = None, omega_r = None, pose = None, odometry = None, heading = None, velocity = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: f64,
+        omega_l: Option<f64>,
+        omega_r: Option<f64>,
+        pose: Option<Vec<f64>>,
+        odometry: Option<Vec<f64>>,
+        heading: Option<f64>,
+        velocity: Option<Vec<f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let wheels = match (omega_l, omega_r) {
+            (Some(l), Some(r)) => Some([l, r]),
+            (None, None) => None,
+            _ => return Err(invalid("omega", "give both wheel speeds or neither")),
+        };
+        let mut s = Sample {
+            t,
+            wheels,
+            readings: [None; 4],
+        };
+        for (c, v) in [
+            (Channel::Pose, pose),
+            (Channel::Odometry, odometry),
+            (Channel::Heading, heading.map(|h| vec![h])),
+            (Channel::Velocity, velocity),
+        ] {
+            if let Some(z) = reading(v, c)? {
+                s.set_reading(c, z);
+            }
+        }
+        let out = self.online.step(&s).map_err(err)?;
+        self.last = Some(out);
+        step_dict(py, &out)
+    }
+
+    /// Fuse many rows: `t`, `omega_l`, `omega_r` of length T and any of
+    /// `pose` (T×3), `odometry` (T×3), `heading` (T), `velocity` (T×3), with
+    /// NaN rows for "not measured". Returns `x` (T×6), `P` (T×6×6),
+    /// `fused`, `gated` and `log_likelihood` (T each).
+    #[pyo3(signature = (t, omega_l, omega_r, pose = None, odometry = None, heading = None, velocity = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn batch<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: PyReadonlyArray1<'py, f64>,
+        omega_l: PyReadonlyArray1<'py, f64>,
+        omega_r: PyReadonlyArray1<'py, f64>,
+        pose: Option<PyReadonlyArray2<'py, f64>>,
+        odometry: Option<PyReadonlyArray2<'py, f64>>,
+        heading: Option<PyReadonlyArray1<'py, f64>>,
+        velocity: Option<PyReadonlyArray2<'py, f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let t = t.as_array();
+        let n = t.len();
+        if n > wmr_scenario::robotlog::MAX_LOG_ROWS {
+            return Err(err(ScenarioError::TooLarge {
+                what: "rows of a batch".into(),
+                requested: n as u128,
+                limit: wmr_scenario::robotlog::MAX_LOG_ROWS as u128,
+            }));
+        }
+        let (wl, wr) = (omega_l.as_array(), omega_r.as_array());
+        let mut groups: Vec<(Channel, Array2<f64>)> = Vec::new();
+        for (c, a) in [
+            (Channel::Pose, pose.map(|a| a.as_array().to_owned())),
+            (Channel::Odometry, odometry.map(|a| a.as_array().to_owned())),
+            (
+                Channel::Heading,
+                heading.map(|a| a.as_array().to_owned().insert_axis(numpy::ndarray::Axis(1))),
+            ),
+            (Channel::Velocity, velocity.map(|a| a.as_array().to_owned())),
+        ] {
+            if let Some(a) = a {
+                if a.dim() != (n, c.dim()) {
+                    return Err(invalid(
+                        c.name(),
+                        format!("has shape {:?}, not ({n}, {})", a.dim(), c.dim()),
+                    ));
+                }
+                groups.push((c, a));
+            }
+        }
+        if wl.len() != n || wr.len() != n {
+            return Err(invalid(
+                "omega",
+                format!("the wheel speeds need {n} rows, as `t` has"),
+            ));
+        }
+        let mut x = Array2::<f64>::zeros((n, 6));
+        let mut p = Array3::<f64>::zeros((n, 6, 6));
+        let (mut fused, mut gated, mut ll) = (vec![0usize; n], vec![0usize; n], vec![0.0; n]);
+        for i in 0..n {
+            let mut s = Sample {
+                t: t[i],
+                wheels: (!wl[i].is_nan() || !wr[i].is_nan()).then_some([wl[i], wr[i]]),
+                readings: [None; 4],
+            };
+            for (c, a) in &groups {
+                let row = a.row(i);
+                if row.iter().all(|v| v.is_nan()) {
+                    continue;
+                }
+                let mut z = [0.0; 3];
+                for (k, v) in row.iter().enumerate() {
+                    z[k] = *v;
+                }
+                s.set_reading(*c, z);
+            }
+            let out = self.online.step(&s).map_err(err)?;
+            for j in 0..6 {
+                x[(i, j)] = out.rts.mean[j];
+                for k in 0..6 {
+                    p[(i, j, k)] = out.rts.cov[(j, k)];
+                }
+            }
+            (fused[i], gated[i], ll[i]) = (out.fused, out.gated, out.log_likelihood);
+            self.last = Some(out);
+        }
+        let d = PyDict::new(py);
+        d.set_item("x", x.into_pyarray(py))?;
+        d.set_item("P", p.into_pyarray(py))?;
+        d.set_item("fused", fused.into_pyarray(py))?;
+        d.set_item("gated", gated.into_pyarray(py))?;
+        d.set_item("log_likelihood", ll.into_pyarray(py))?;
+        Ok(d)
+    }
+}
+
+/// The native module `wmr._native`.
+#[pymodule]
+#[pyo3(name = "_native")]
+fn wmr_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("WmrError", m.py().get_type::<WmrError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(scenarios, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
+    m.add_function(wrap_pyfunction!(estimate, m)?)?;
+    m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_class::<SlipFilter>()?;
+    Ok(())
+}

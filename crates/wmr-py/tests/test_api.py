@@ -1,0 +1,163 @@
+"""The Python API against independent computations and the Rust CLI's
+formats: scenario runs, Monte Carlo, the step and batch filter, robot-log
+estimation and tuning, and the errors."""
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+import wmr
+from conftest import SETTINGS, simulated_log
+
+
+def test_builtin_scenarios_are_listed_with_their_toml():
+    names = wmr.scenarios()
+    assert {"paper-line", "paper-circle", "exp-line", "exp-circle"} <= set(names)
+    text = wmr.scenario_toml("paper-line")
+    assert tomllib.loads(text)["robot"]["r"] == 0.125
+    # TOML text is a scenario too.
+    a = wmr.run_scenario(text, "ukf", seed=3)
+    b = wmr.run_scenario("paper-line", "ukf", seed=3)
+    assert np.array_equal(a["est_x"], b["est_x"])
+
+
+def test_a_run_has_one_row_per_step_and_its_distance_is_the_obstacles():
+    sc = tomllib.loads(wmr.scenario_toml("paper-line"))
+    run = wmr.run_scenario("paper-line", "aukf", seed=0)
+    steps = round(sc["duration"] / sc["ts"])
+    assert all(len(c) == steps for c in run.values())
+    assert run["saturated"].dtype == np.bool_
+    # d_ro recomputed from the obstacle's ellipse (eq 21) and the true pose.
+    ob = sc["obstacles"][0]
+    ac, bc = ob.get("alpha_c", 1.0), ob.get("beta_c", 1.0)
+    d = np.sqrt(((run["x"] - ob["x"]) / ac) ** 2 + ((run["y"] - ob["y"]) / bc) ** 2)
+    assert np.abs(d - run["d_ro"]).max() < 1e-9
+    # e1, e2: the tracking error in the world frame (eq 25's E).
+    assert np.abs(run["e1"] - (run["x"] - run["ref_x"])).max() < 1e-12
+
+
+def test_monte_carlo_metrics_are_those_of_the_single_runs():
+    mc = wmr.monte_carlo("paper-line", "ukf", runs=3, first_seed=5)
+    assert list(mc["seed"]) == [5, 6, 7]
+    for k, seed in enumerate(mc["seed"]):
+        run = wmr.run_scenario("paper-line", "ukf", seed=int(seed))
+        err = run["est_i_l"] - run["i_l"]
+        assert math.isclose(mc["i_l.vs_truth.rmse"][k], np.sqrt(np.mean(err ** 2)), rel_tol=1e-12)
+        assert math.isclose(mc["final_position_error"][k],
+                            math.hypot(run["e1"][-1], run["e2"][-1]), rel_tol=1e-12)
+
+
+def test_set_changes_fields_by_dotted_path_and_bad_paths_are_errors():
+    a = wmr.run_scenario("paper-line", "ukf", seed=0, set={"controller.k1": 0.5})
+    b = wmr.run_scenario("paper-line", "ukf", seed=0)
+    assert not np.array_equal(a["x"], b["x"])
+    with pytest.raises(wmr.WmrError, match="controller.k9"):
+        wmr.run_scenario("paper-line", "ukf", set={"controller.k9": 1.0})
+
+
+def test_step_by_step_equals_the_batch(log):
+    data, _, _ = log
+    pose = np.column_stack([data["x"], data["y"], data["theta"]])
+    batch = wmr.SlipFilter("paper-line", "aukf", set=SETTINGS).batch(
+        data["t"], data["omega_l"], data["omega_r"], pose=pose)
+    f = wmr.SlipFilter("paper-line", "aukf", set=SETTINGS)
+    for k in range(len(data["t"])):
+        z = None if np.isnan(pose[k]).any() else list(pose[k])
+        out = f.step(data["t"][k], data["omega_l"][k], data["omega_r"][k], pose=z)
+        assert np.array_equal(out["x"], batch["x"][k])
+        assert np.array_equal(out["P"], batch["P"][k])
+    assert np.array_equal(f.x, batch["x"][-1])
+
+
+def test_the_filter_tracks_the_simulated_slip(log):
+    data, truth, _ = log
+    pose = np.column_stack([data["x"], data["y"], data["theta"]])
+    out = wmr.SlipFilter("paper-line", "aukf", set=SETTINGS).batch(
+        data["t"], data["omega_l"], data["omega_r"], pose=pose)
+    tail = slice(300, None)
+    pos = np.hypot(*(out["x"][tail, :2] - truth[tail, :2]).T)
+    assert pos.mean() < 0.03  # the camera's noise is 0.03 m per axis
+    # i_R, i_L, δ within 0.05 of the truth (0.05, 0.1, 0.02) at the end.
+    assert np.abs(out["x"][-1, 3:] - truth[-1, 3:]).max() < 0.05
+
+
+def test_estimate_from_columns_equals_estimate_from_the_csv(log, tmp_path):
+    data, _, _ = log
+    path = tmp_path / "log.csv"
+    cols = list(data)
+    with open(path, "w") as fh:
+        fh.write(",".join(cols) + "\n")
+        for k in range(len(data["t"])):
+            fh.write(",".join("" if np.isnan(data[c][k]) else repr(float(data[c][k]))
+                              for c in cols) + "\n")
+    a = wmr.estimate(data, "paper-line", set=SETTINGS)
+    b = wmr.estimate(str(path), "paper-line", set=SETTINGS)
+    for c in a:
+        if isinstance(a[c], np.ndarray):
+            assert np.array_equal(a[c], b[c]), c
+    assert a["channels"] == ["pose"]
+    # The filtered columns are the batch filter's state.
+    pose = np.column_stack([data["x"], data["y"], data["theta"]])
+    batch = wmr.SlipFilter("paper-line", "ukf", set=SETTINGS).batch(
+        data["t"], data["omega_l"], data["omega_r"], pose=pose)
+    assert np.abs(a["filtered_x"] - batch["x"][:, 0]).max() < 1e-12
+    # The smoother's σ is at most the filter's (it uses the future too).
+    assert (a["smoothed_sd_i_l"] <= a["filtered_sd_i_l"] + 1e-15).all()
+
+
+def test_tune_raises_the_likelihood_and_gives_a_scenario_fragment(log):
+    data, _, std = log
+    fit = wmr.tune(data, "paper-line", max_iterations=300, set=SETTINGS)
+    assert fit["after"] >= fit["before"]
+    assert fit["evaluations"] > 10
+    assert set(fit["r_std"]) == {"pose"}
+    assert np.all(np.abs(np.log(fit["r_std"]["pose"] / std)) < np.log(1.5))
+    frag = tomllib.loads(fit["toml"])
+    assert len(frag["estimator"]["q"]) == 6
+
+
+@pytest.mark.parametrize("bad, match", [
+    (lambda: wmr.run_scenario("no-such-scenario"), "no-such-scenario"),
+    (lambda: wmr.run_scenario(filter="kalman"), "kalman"),
+    (lambda: wmr.SlipFilter(channels=["gps"]), "gps"),
+    (lambda: wmr.SlipFilter(channels=["heading"]), "three-quantity"),
+    (lambda: wmr.monte_carlo(runs=10 ** 9), "limit"),
+])
+def test_bad_input_is_a_typed_error(bad, match):
+    with pytest.raises(wmr.WmrError, match=match):
+        bad()
+
+
+def test_bad_rows_are_errors_that_name_the_row(log):
+    data, _, _ = log
+    f = wmr.SlipFilter("paper-line", "ukf", set=SETTINGS)
+    f.step(0.0, 8.0, 8.0)
+    with pytest.raises(wmr.WmrError, match="row 1"):
+        f.step(0.0, 8.0, 8.0)
+    with pytest.raises(wmr.WmrError, match="3 values"):
+        f.step(1.0, 8.0, 8.0, pose=[0.0, 0.0])
+    bad = dict(data)
+    bad["x"] = data["x"].copy()
+    bad["x"][5] = np.nan  # y and theta still given
+    with pytest.raises(wmr.WmrError, match="row 5"):
+        wmr.estimate(bad, "paper-line", set=SETTINGS)
+    with pytest.raises(wmr.WmrError, match="shape"):
+        wmr.SlipFilter().batch(data["t"], data["omega_l"], data["omega_r"],
+                               pose=np.zeros((3, 3)))
+    with pytest.raises(wmr.WmrError, match="unknown columns"):
+        wmr.estimate(dict(data, gps=data["t"]), "paper-line")
+
+
+def test_a_filter_failure_leaves_the_filter_as_it_was():
+    f = wmr.SlipFilter("paper-line", "ukf")
+    g = wmr.SlipFilter("paper-line", "ukf")
+    for h in (f, g):
+        h.step(0.0, 8.0, 8.0, pose=[-2.0, -2.0, 0.78])
+    with pytest.raises(wmr.WmrError, match="row 1"):
+        f.step(0.05, float("nan"), 8.0, pose=[-2.0, -2.0, 0.78])
+    # f continues exactly as g, which never saw the failing row.
+    a = f.step(0.1, 8.0, 8.0, pose=[-1.95, -1.95, 0.78])
+    b = g.step(0.1, 8.0, 8.0, pose=[-1.95, -1.95, 0.78])
+    assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["P"], b["P"])

@@ -1,0 +1,55 @@
+//! `cargo xtask python [PYTEST ARGS…]`: build the Python package
+//! `crates/wmr-py` into a virtual environment under `target/python-venv`
+//! (made with the machine's `python3 -m venv` if missing), with its test
+//! extras (pytest and FilterPy, from PyPI), and run its pytest suite.
+//!
+//! The install is exactly the README's `pip install ./crates/wmr-py`
+//! (maturin as the PEP 517 backend, fetched by pip), so CI checks that a
+//! fresh machine can install it. Later runs rebuild incrementally (the wheel
+//! shares the workspace's `target/`).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use crate::project_root;
+
+/// The interpreter to make the environment with: `$PYTHON` or `python3`.
+fn host_python() -> String {
+    std::env::var("PYTHON").unwrap_or_else(|_| "python3".to_string())
+}
+
+fn run(cmd: &mut Command) -> Result<(), String> {
+    let status = cmd
+        .status()
+        .map_err(|e| format!("could not run {cmd:?}: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("{cmd:?} failed ({status})"))
+    }
+}
+
+/// The environment's interpreter.
+fn venv_python(venv: &Path) -> PathBuf {
+    venv.join("bin").join("python")
+}
+
+pub fn run_task(args: &[String]) -> Result<(), String> {
+    let root = project_root();
+    let venv = root.join("target").join("python-venv");
+    let py = venv_python(&venv);
+    if !py.exists() {
+        run(Command::new(host_python()).arg("-m").arg("venv").arg(&venv))?;
+    }
+    // pip builds a local directory every time (incrementally) and
+    // reinstalls it; the test extras and numpy come from PyPI once.
+    run(Command::new(&py)
+        .args(["-m", "pip", "install", "--quiet"])
+        .arg(format!("{}[test]", root.join("crates/wmr-py").display()))
+        .current_dir(&root))?;
+    run(Command::new(&py)
+        .args(["-m", "pytest", "-q"])
+        .arg(root.join("crates/wmr-py/tests"))
+        .args(args)
+        .current_dir(&root))
+}
