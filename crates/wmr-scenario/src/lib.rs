@@ -38,6 +38,8 @@ mod error;
 pub mod estimate;
 #[cfg(feature = "plots")]
 pub mod figures;
+#[cfg(feature = "mcap")]
+pub mod foxglove;
 mod mc;
 mod metrics;
 pub mod output;

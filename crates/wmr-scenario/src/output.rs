@@ -45,9 +45,19 @@ pub enum Overwrite {
 /// The first line of a text file (a TOML fragment) that `wmr` wrote.
 pub const TEXT_MARK: &str = "# generator: wmr";
 
+/// The magic bytes that open an MCAP file.
+const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
 fn generated_by_wmr(bytes: &[u8]) -> bool {
     if bytes.starts_with(TEXT_MARK.as_bytes()) {
         return true;
+    }
+    if bytes.starts_with(MCAP_MAGIC) {
+        // The header record names the library that wrote the file.
+        let head = &bytes[..bytes.len().min(256)];
+        return head
+            .windows(GENERATOR.len())
+            .any(|w| w == GENERATOR.as_bytes());
     }
     serde_json::from_slice::<serde_json::Value>(bytes).is_ok_and(|v| {
         v.get("generator")
@@ -156,6 +166,20 @@ where
         return Err(e);
     }
     Ok(())
+}
+
+/// Stream any file to `path` atomically: `write` fills a buffered (and
+/// seekable) temporary file in the same directory, which is synced and
+/// renamed over `path`; on failure `path` is untouched.
+///
+/// # Errors
+///
+/// [`ScenarioError::Io`], or `write`'s error.
+pub fn stream_file_atomic<W>(path: &Path, write: W) -> Result<(), ScenarioError>
+where
+    W: FnOnce(&mut std::io::BufWriter<fs::File>) -> Result<(), ScenarioError>,
+{
+    stream_atomic(path, |w, _| write(w))
 }
 
 /// Write a log as CSV to `path` atomically, streaming the rows to a

@@ -124,7 +124,7 @@ fn the_toml_fragment_reproduces_the_fitted_likelihood_exactly() {
 
 /// The checks on 10 exported paper-line logs.
 #[test]
-#[ignore = "statistical: 10 seeds of tune (about a minute in release); CI runs it in release"]
+#[ignore = "statistical: 10 seeds of tune (about a minute in release); CI runs it optimised (--profile optimized)"]
 fn round_trip_on_ten_paper_line_logs() {
     let sc = Scenario::builtin("paper-line").unwrap();
     let pose_var = sc.sensors.pose_std.map(|s| s * s);

@@ -1,7 +1,7 @@
 //! `wmr`: run the closed-loop scenarios of Cui et al. from the command line.
 //!
 //! ```text
-//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--export-log DIR] [--no-plots] [--force] [OVERRIDES]
+//! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--export-log DIR] [--mcap FILE] [--no-plots] [--force] [OVERRIDES]
 //! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE] [--force] [OVERRIDES]
 //!   OVERRIDES: [--law L] [--form additive|square_root|augmented|dynamic]
 //!              [--sigma paper|julier|simplex|cubature] [--cholesky fail|jitter|nearest_spd]
@@ -63,6 +63,11 @@ enum Command {
         /// DIR/scenario.toml.
         #[arg(long, value_name = "DIR")]
         export_log: Option<PathBuf>,
+        /// Also write the run as an MCAP file for Foxglove: true, estimated
+        /// and reference poses, the obstacle regions and the slip estimates
+        /// with ±3σ bounds, JSON-encoded on Foxglove's schemas.
+        #[arg(long, value_name = "FILE")]
+        mcap: Option<PathBuf>,
         /// Skip the SVG/PNG plots.
         #[arg(long)]
         no_plots: bool,
@@ -278,6 +283,7 @@ struct RunArgs<'a> {
     seed: u64,
     out: Option<PathBuf>,
     export_log: Option<PathBuf>,
+    mcap: Option<PathBuf>,
     no_plots: bool,
     force: bool,
 }
@@ -289,6 +295,7 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         seed,
         out,
         export_log,
+        mcap,
         no_plots,
         force,
     } = a;
@@ -300,6 +307,9 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
     check_dir_target(&out, overwrite(force))?;
     if let Some(dir) = &export_log {
         check_dir_target(dir, overwrite(force))?;
+    }
+    if let Some(file) = &mcap {
+        check_file_target(file, overwrite(force))?;
     }
     let (log, robot_log) = match &export_log {
         Some(_) => {
@@ -340,6 +350,15 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
             robot.samples.len(),
             channel_names(&robot.channels),
             dir.display()
+        );
+    }
+    if let Some(file) = &mcap {
+        wmr_scenario::foxglove::write_mcap(file, &sc, &log)?;
+        println!(
+            "wrote the run for Foxglove ({} topics, {} rows) to {}",
+            wmr_scenario::foxglove::TOPICS.len(),
+            log.rows.len(),
+            file.display()
         );
     }
     println!(
@@ -731,6 +750,7 @@ fn main() -> ExitCode {
             seed,
             out,
             export_log,
+            mcap,
             no_plots,
             force,
             overrides,
@@ -741,6 +761,7 @@ fn main() -> ExitCode {
                 seed,
                 out,
                 export_log,
+                mcap,
                 no_plots,
                 force,
             },

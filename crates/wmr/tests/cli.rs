@@ -365,7 +365,7 @@ fn peak_kb(args: &[&std::ffi::OsStr]) -> u64 {
 }
 
 #[test]
-#[ignore = "memory bound: a one-hour run; CI runs it in release"]
+#[ignore = "memory bound: a one-hour run; CI runs it optimised (--profile optimized)"]
 fn a_one_hour_run_stays_within_200_mb() {
     let d = scratch("hour");
     let f = d.join("hour.toml");
@@ -392,7 +392,7 @@ fn a_one_hour_run_stays_within_200_mb() {
 }
 
 #[test]
-#[ignore = "memory bound: 100 000 runs (minutes); CI runs it in release"]
+#[ignore = "memory bound: 100 000 runs (minutes); CI runs it optimised (--profile optimized)"]
 fn a_100000_run_monte_carlo_stays_within_200_mb() {
     let kb = peak_kb(&[
         "mc".as_ref(),
@@ -405,7 +405,7 @@ fn a_100000_run_monte_carlo_stays_within_200_mb() {
 }
 
 #[test]
-#[ignore = "memory bound: a log of the largest size (360 000 rows); CI runs it in release"]
+#[ignore = "memory bound: a log of the largest size (360 000 rows); CI runs it optimised (--profile optimized)"]
 fn estimating_the_largest_log_stays_within_400_mb() {
     let d = scratch("biglog");
     let f = d.join("long.toml");
@@ -598,4 +598,195 @@ fn a_bad_log_is_refused_with_its_line_and_nothing_is_written() {
     let left: Vec<_> = std::fs::read_dir(&d).unwrap().collect();
     assert_eq!(left.len(), 1, "{left:?}");
     std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// The columns of a `log.csv`, by name.
+fn log_columns(path: &std::path::Path) -> std::collections::HashMap<String, Vec<f64>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let names: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
+    let mut cols: std::collections::HashMap<String, Vec<f64>> =
+        names.iter().map(|n| (n.clone(), Vec::new())).collect();
+    for rec in r.records() {
+        for (n, v) in names.iter().zip(rec.unwrap().iter()) {
+            let x = match v {
+                "true" => 1.0,
+                "false" => 0.0,
+                _ => v.parse().unwrap_or(f64::NAN),
+            };
+            cols.get_mut(n).unwrap().push(x);
+        }
+    }
+    cols
+}
+
+#[test]
+fn run_writes_an_mcap_that_reads_back_as_the_run() {
+    let dir = scratch("mcap");
+    let file = dir.join("run.mcap");
+    let out = dir.join("out");
+    succeed(&[
+        "run".as_ref(),
+        "paper-line".as_ref(),
+        "--no-plots".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--mcap".as_ref(),
+        file.as_os_str(),
+    ]);
+    let log = log_columns(&out.join("log.csv"));
+    let rows = log["t"].len();
+    let bytes = std::fs::read(&file).unwrap();
+
+    // Channels, schemas and encodings as Foxglove expects them.
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    let mut topics: Vec<(String, String, String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().unwrap();
+            (
+                c.topic.clone(),
+                s.name.clone(),
+                s.encoding.clone(),
+                c.message_encoding.clone(),
+            )
+        })
+        .collect();
+    topics.sort();
+    let mut want: Vec<(String, String, String, String)> = [
+        ("/obstacles", "foxglove.SceneUpdate"),
+        ("/reference/pose", "foxglove.PoseInFrame"),
+        ("/robot/estimate", "foxglove.PoseInFrame"),
+        ("/robot/pose", "foxglove.PoseInFrame"),
+        ("/slip", "wmr.SlipEstimate"),
+    ]
+    .iter()
+    .map(|(t, s)| {
+        (
+            t.to_string(),
+            s.to_string(),
+            "jsonschema".into(),
+            "json".into(),
+        )
+    })
+    .collect();
+    want.sort();
+    assert_eq!(topics, want);
+    for s in summary.schemas.values() {
+        let schema: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
+        assert_eq!(schema["title"], s.name.as_str());
+    }
+
+    // Every message against the run's log.
+    let mut count = std::collections::HashMap::<String, usize>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let topic = m.channel.topic.as_str();
+        let k = *count.get(topic).unwrap_or(&0);
+        *count.entry(topic.to_string()).or_default() += 1;
+        if topic == "/obstacles" {
+            assert_eq!(m.log_time, 0);
+            let lines = v["entities"][0]["lines"].as_array().unwrap();
+            assert_eq!(lines.len(), 2, "the avoidance and detection regions");
+            // paper-line: a circle of l = 2 m about (8, 10), L = 4 m.
+            for (line, rho) in lines.iter().zip([2.0, 4.0]) {
+                assert_eq!(line["type"], 1, "a closed loop");
+                for p in line["points"].as_array().unwrap() {
+                    let (x, y) = (p["x"].as_f64().unwrap(), p["y"].as_f64().unwrap());
+                    assert!(((x - 8.0).hypot(y - 10.0) - rho).abs() < 1e-9);
+                }
+            }
+            continue;
+        }
+        let t = log["t"][k];
+        assert_eq!(m.log_time, (t * 1e9).round() as u64, "{topic} row {k}");
+        let ns = v["timestamp"]["sec"].as_u64().unwrap() * 1_000_000_000
+            + v["timestamp"]["nsec"].as_u64().unwrap();
+        assert_eq!(ns, m.log_time);
+        let num = |p: &str| v.pointer(p).and_then(serde_json::Value::as_f64).unwrap();
+        let close = |a: f64, b: f64| {
+            assert!(
+                (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                "{topic} row {k}: {a} vs {b}"
+            )
+        };
+        let yaw = |v: &serde_json::Value| {
+            2.0 * v
+                .pointer("/pose/orientation/z")
+                .unwrap()
+                .as_f64()
+                .unwrap()
+                .atan2(v.pointer("/pose/orientation/w").unwrap().as_f64().unwrap())
+        };
+        match topic {
+            "/robot/pose" => {
+                close(num("/pose/position/x"), log["x"][k]);
+                close(num("/pose/position/y"), log["y"][k]);
+                let d = yaw(&v) - log["theta"][k];
+                assert!(d.sin().abs() < 1e-12 && d.cos() > 0.0);
+                assert_eq!(v["frame_id"], "world");
+            }
+            "/robot/estimate" => {
+                close(num("/pose/position/x"), log["est_x"][k]);
+                close(num("/pose/position/y"), log["est_y"][k]);
+            }
+            "/reference/pose" => {
+                close(num("/pose/position/x"), log["ref_x"][k]);
+                close(num("/pose/position/y"), log["ref_y"][k]);
+            }
+            "/slip" => {
+                for (name, est, var, truth) in [
+                    ("i_l", "est_i_l", "var_i_l", "i_l"),
+                    ("i_r", "est_i_r", "var_i_r", "i_r"),
+                    ("delta", "est_delta", "var_delta", "delta"),
+                ] {
+                    let e = log[est][k];
+                    let s3 = 3.0 * log[var][k].sqrt();
+                    close(num(&format!("/{name}")), e);
+                    close(
+                        num(&format!("/{name}_upper")) - num(&format!("/{name}_lower")),
+                        2.0 * s3,
+                    );
+                    close(num(&format!("/{name}_true")), log[truth][k]);
+                }
+            }
+            other => panic!("unexpected topic {other}"),
+        }
+    }
+    for t in ["/robot/pose", "/robot/estimate", "/reference/pose", "/slip"] {
+        assert_eq!(count[t], rows, "{t}");
+    }
+    assert_eq!(count["/obstacles"], 1);
+
+    // wmr may replace its own MCAP file; a user's file is refused, untouched.
+    succeed(&[
+        "run".as_ref(),
+        "paper-line".as_ref(),
+        "--no-plots".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--mcap".as_ref(),
+        file.as_os_str(),
+    ]);
+    let user = dir.join("user.mcap");
+    std::fs::write(&user, b"\x89MCAP0\r\nsomeone else's recording").unwrap();
+    fails_with(
+        &[
+            "run".as_ref(),
+            "paper-line".as_ref(),
+            "--no-plots".as_ref(),
+            "--out".as_ref(),
+            dir.join("out2").as_os_str(),
+            "--mcap".as_ref(),
+            user.as_os_str(),
+        ],
+        "did not write",
+    );
+    assert_eq!(
+        std::fs::read(&user).unwrap(),
+        b"\x89MCAP0\r\nsomeone else's recording"
+    );
+    assert!(!dir.join("out2").exists(), "refused before the run");
+    std::fs::remove_dir_all(&dir).unwrap();
 }
