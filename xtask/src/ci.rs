@@ -1,4 +1,7 @@
-//! `cargo xtask ci`: the checks of `.ci/run`, for running locally.
+//! `cargo xtask ci`: the checks of `.ci/run`, for running locally: fmt,
+//! clippy, the tests, the Python tests, `cargo doc` with warnings as
+//! errors, the `no_std` builds and `cargo package` (not the reproduction,
+//! the ignored statistical tests or the fuzzing).
 
 use std::process::Command;
 
@@ -32,5 +35,39 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "-D",
         "warnings",
     ])?;
-    cargo(&["test", "--workspace"])
+    cargo(&["test", "--workspace"])?;
+    crate::python::run_task(&[])?;
+    let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string()))
+        .args(["doc", "--workspace", "--no-deps"])
+        .env("RUSTDOCFLAGS", "-D warnings")
+        .current_dir(project_root())
+        .status()
+        .map_err(|e| format!("could not run cargo doc: {e}"))?;
+    if !status.success() {
+        return Err(format!(
+            "`cargo doc --workspace --no-deps` failed ({status})"
+        ));
+    }
+    for c in NO_STD {
+        cargo(&["check", "-q", "-p", c, "--no-default-features"])?;
+    }
+    cargo(&[
+        "package",
+        "--workspace",
+        "--exclude",
+        "wmr-py",
+        "--exclude",
+        "xtask",
+        "--exclude",
+        "integration-tests",
+    ])
 }
+
+/// The crates that build without `std` (`--no-default-features`).
+pub const NO_STD: [&str; 5] = [
+    "ukf-core",
+    "ukf-adaptive",
+    "wmr-slip",
+    "avoidance-potential",
+    "unified-control",
+];

@@ -38,7 +38,8 @@ Tasks:
             pip install ./crates/wmr-py[test] into target/python-venv (made
             with python3 -m venv) and run its pytest suite (FilterPy
             agreement and timing included)
-  ci        run what .ci/run runs: fmt --check, clippy -D warnings, tests
+  ci        run the core of .ci/run: fmt --check, clippy -D warnings, tests,
+            the Python tests, cargo doc -D warnings, no_std builds, cargo package
   help      print this message
 ";
 

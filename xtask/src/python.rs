@@ -1,7 +1,7 @@
 //! `cargo xtask python [PYTEST ARGS…]`: build the Python package
 //! `crates/wmr-py` into a virtual environment under `target/python-venv`
 //! (made with the machine's `python3 -m venv` if missing), with its test
-//! extras (pytest and FilterPy, from PyPI), and run its pytest suite.
+//! extras (pytest, FilterPy and pandas, from PyPI), and run its pytest suite.
 //!
 //! The install is exactly the README's `pip install ./crates/wmr-py`
 //! (maturin as the PEP 517 backend, fetched by pip), so CI checks that a

@@ -161,3 +161,16 @@ def test_a_filter_failure_leaves_the_filter_as_it_was():
     a = f.step(0.1, 8.0, 8.0, pose=[-1.95, -1.95, 0.78])
     b = g.step(0.1, 8.0, 8.0, pose=[-1.95, -1.95, 0.78])
     assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["P"], b["P"])
+
+
+def test_pandas_takes_the_columns_and_gives_a_log_back(log):
+    pd = pytest.importorskip("pandas")
+    run = pd.DataFrame(wmr.run_scenario("paper-line", "ukf", seed=0))
+    assert len(run) == 1000 and "est_i_l" in run
+    mc = pd.DataFrame(wmr.monte_carlo("paper-line", "ukf", runs=2))
+    assert list(mc["seed"]) == [0, 1]
+    data, _, _ = log
+    frame = pd.DataFrame(data)
+    a = wmr.estimate(frame, "paper-line", set=SETTINGS)
+    b = wmr.estimate(data, "paper-line", set=SETTINGS)
+    assert np.array_equal(a["smoothed_i_l"], b["smoothed_i_l"])

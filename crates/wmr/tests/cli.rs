@@ -392,15 +392,38 @@ fn a_one_hour_run_stays_within_200_mb() {
 }
 
 #[test]
-#[ignore = "memory bound: 100 000 runs (minutes); CI runs it optimised (--profile optimized)"]
+#[ignore = "memory bound: 100 000 runs (a minute); CI runs it optimised (--profile optimized)"]
 fn a_100000_run_monte_carlo_stays_within_200_mb() {
+    // paper-line cut to 2 s: what a Monte Carlo keeps per run (its metrics
+    // and seed) does not depend on the run's length, and 100 000 runs of
+    // 100 steps take a tenth of the time of 1000 steps.
+    let dir = scratch("mc100k");
+    let text = wmr_scenario_text();
+    let short: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("duration =") {
+                "duration = 2.0"
+            } else {
+                l
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(
+        text.lines().any(|l| l.starts_with("duration =")),
+        "the scenario has a duration line"
+    );
+    let sc = dir.join("short.toml");
+    std::fs::write(&sc, short).unwrap();
     let kb = peak_kb(&[
         "mc".as_ref(),
-        "paper-line".as_ref(),
+        sc.as_os_str(),
         "--runs".as_ref(),
         "100000".as_ref(),
     ]);
-    println!("100 000-run Monte Carlo: peak RSS {kb} kB");
+    println!("100 000-run Monte Carlo (2 s runs): peak RSS {kb} kB");
+    std::fs::remove_dir_all(&dir).unwrap();
     assert!(kb < 200 * 1024, "{kb} kB");
 }
 
