@@ -2,7 +2,7 @@
 //! fuzz targets of `fuzz/` (cargo fuzz, libFuzzer) for N seconds each
 //! (default 60), from their committed corpora. Installs what it needs: the
 //! nightly toolchain (minimal profile) and cargo-fuzz, if missing. CI runs
-//! it with `--seconds 10`.
+//! it with `--seconds 5`, in the background while the other checks build.
 
 use std::process::Command;
 

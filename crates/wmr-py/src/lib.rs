@@ -210,9 +210,13 @@ fn scenario_toml(name: &str) -> PyResult<&'static str> {
         .find(|(n, _)| *n == name)
         .map(|(_, t)| *t)
         .ok_or_else(|| {
-            err(Scenario::builtin(name)
-                .err()
-                .unwrap_or(ScenarioError::Plot(String::new())))
+            invalid(
+                "scenario",
+                format!(
+                    "no built-in scenario `{name}` (built in: {})",
+                    scenarios().join(", ")
+                ),
+            )
         })
 }
 

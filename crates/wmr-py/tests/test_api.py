@@ -120,6 +120,7 @@ def test_tune_raises_the_likelihood_and_gives_a_scenario_fragment(log):
 
 @pytest.mark.parametrize("bad, match", [
     (lambda: wmr.run_scenario("no-such-scenario"), "no-such-scenario"),
+    (lambda: wmr.scenario_toml("no-such-scenario"), "built in: paper-line"),
     (lambda: wmr.run_scenario(filter="kalman"), "kalman"),
     (lambda: wmr.SlipFilter(channels=["gps"]), "gps"),
     (lambda: wmr.SlipFilter(channels=["heading"]), "three-quantity"),
