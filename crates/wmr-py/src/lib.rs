@@ -262,6 +262,47 @@ fn monte_carlo<'py>(
     Ok(d)
 }
 
+/// Row `i` as a [`Sample`], with the NaN rules of a log's empty cells:
+/// both wheel speeds NaN is "keep the last", one alone is an error; a
+/// channel whose values are all NaN is not measured, partly NaN is an
+/// error.
+fn sample(
+    i: usize,
+    t: f64,
+    [l, r]: [f64; 2],
+    readings: impl Iterator<Item = (Channel, [f64; 3])>,
+) -> PyResult<Sample> {
+    let wheels = match (l.is_nan(), r.is_nan()) {
+        (true, true) => None,
+        (false, false) => Some([l, r]),
+        _ => {
+            return Err(invalid(
+                "log",
+                format!("row {i}: only one wheel speed is given"),
+            ));
+        }
+    };
+    let mut s = Sample {
+        t,
+        wheels,
+        readings: [None; 4],
+    };
+    for (c, z) in readings {
+        let nan = z[..c.dim()].iter().filter(|v| v.is_nan()).count();
+        if nan == c.dim() {
+            continue;
+        }
+        if nan > 0 {
+            return Err(invalid(
+                "log",
+                format!("row {i}: channel {} is partly NaN", c.name()),
+            ));
+        }
+        s.set_reading(c, z);
+    }
+    Ok(s)
+}
+
 /// A robot log from numpy columns: `t`, `omega_l`, `omega_r` and any
 /// channel's columns; NaN marks "not measured" (a whole group), as an empty
 /// cell does in the CSV.
@@ -322,39 +363,14 @@ fn log_from_columns(cols: &Bound<'_, PyDict>) -> PyResult<RobotLog> {
     }
     let mut samples = Vec::with_capacity(n);
     for i in 0..n {
-        let wheels = match (wl[i].is_nan(), wr[i].is_nan()) {
-            (true, true) => None,
-            (false, false) => Some([wl[i], wr[i]]),
-            _ => {
-                return Err(invalid(
-                    "log",
-                    format!("row {i}: only one wheel speed is given"),
-                ));
-            }
-        };
-        let mut s = Sample {
-            t: t[i],
-            wheels,
-            readings: [None; 4],
-        };
-        for (c, vals) in &groups {
-            let nan = vals.iter().filter(|v| v[i].is_nan()).count();
-            if nan == vals.len() {
-                continue;
-            }
-            if nan > 0 {
-                return Err(invalid(
-                    "log",
-                    format!("row {i}: channel {} is partly NaN", c.name()),
-                ));
-            }
-            let mut z = [0.0; 3];
+        let readings = groups.iter().map(|(c, vals)| {
+            let mut z = [f64::NAN; 3];
             for (k, v) in vals.iter().enumerate() {
                 z[k] = v[i];
             }
-            s.set_reading(*c, z);
-        }
-        samples.push(s);
+            (*c, z)
+        });
+        samples.push(sample(i, t[i], [wl[i], wr[i]], readings)?);
     }
     Ok(RobotLog {
         channels: groups.iter().map(|(c, _)| *c).collect(),
@@ -622,22 +638,14 @@ impl SlipFilter {
         let mut p = Array3::<f64>::zeros((n, 6, 6));
         let (mut fused, mut gated, mut ll) = (vec![0usize; n], vec![0usize; n], vec![0.0; n]);
         for i in 0..n {
-            let mut s = Sample {
-                t: t[i],
-                wheels: (!wl[i].is_nan() || !wr[i].is_nan()).then_some([wl[i], wr[i]]),
-                readings: [None; 4],
-            };
-            for (c, a) in &groups {
-                let row = a.row(i);
-                if row.iter().all(|v| v.is_nan()) {
-                    continue;
-                }
-                let mut z = [0.0; 3];
-                for (k, v) in row.iter().enumerate() {
+            let readings = groups.iter().map(|(c, a)| {
+                let mut z = [f64::NAN; 3];
+                for (k, v) in a.row(i).iter().enumerate() {
                     z[k] = *v;
                 }
-                s.set_reading(*c, z);
-            }
+                (*c, z)
+            });
+            let s = sample(i, t[i], [wl[i], wr[i]], readings)?;
             let out = self.online.step(&s).map_err(err)?;
             for j in 0..6 {
                 x[(i, j)] = out.rts.mean[j];

@@ -144,6 +144,11 @@ def test_bad_rows_are_errors_that_name_the_row(log):
     bad["x"][5] = np.nan  # y and theta still given
     with pytest.raises(wmr.WmrError, match="row 5"):
         wmr.estimate(bad, "paper-line", set=SETTINGS)
+    # The batch applies the same NaN rules as a log.
+    part = np.column_stack([bad["x"], data["y"], data["theta"]])
+    with pytest.raises(wmr.WmrError, match="row 5"):
+        wmr.SlipFilter("paper-line", "ukf", set=SETTINGS).batch(
+            data["t"], data["omega_l"], data["omega_r"], pose=part)
     with pytest.raises(wmr.WmrError, match="shape"):
         wmr.SlipFilter().batch(data["t"], data["omega_l"], data["omega_r"],
                                pose=np.zeros((3, 3)))

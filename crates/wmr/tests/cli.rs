@@ -647,15 +647,19 @@ fn run_writes_an_mcap_that_reads_back_as_the_run() {
     let dir = scratch("mcap");
     let file = dir.join("run.mcap");
     let out = dir.join("out");
-    succeed(&[
-        "run".as_ref(),
-        "paper-line".as_ref(),
-        "--no-plots".as_ref(),
-        "--out".as_ref(),
-        out.as_os_str(),
-        "--mcap".as_ref(),
-        file.as_os_str(),
-    ]);
+    let run_args = |out: &std::path::Path, file: &std::path::Path| -> Vec<std::ffi::OsString> {
+        ["run", "paper-line", "--no-plots", "--out"]
+            .iter()
+            .map(|a| a.into())
+            .chain([
+                out.as_os_str().to_owned(),
+                "--mcap".into(),
+                file.as_os_str().to_owned(),
+            ])
+            .collect()
+    };
+    let args = run_args(&out, &file);
+    succeed(&args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>());
     let log = log_columns(&out.join("log.csv"));
     let rows = log["t"].len();
     let bytes = std::fs::read(&file).unwrap();
@@ -783,27 +787,12 @@ fn run_writes_an_mcap_that_reads_back_as_the_run() {
     assert_eq!(count["/obstacles"], 1);
 
     // wmr may replace its own MCAP file; a user's file is refused, untouched.
-    succeed(&[
-        "run".as_ref(),
-        "paper-line".as_ref(),
-        "--no-plots".as_ref(),
-        "--out".as_ref(),
-        out.as_os_str(),
-        "--mcap".as_ref(),
-        file.as_os_str(),
-    ]);
+    succeed(&args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>());
     let user = dir.join("user.mcap");
     std::fs::write(&user, b"\x89MCAP0\r\nsomeone else's recording").unwrap();
+    let refused = run_args(&dir.join("out2"), &user);
     fails_with(
-        &[
-            "run".as_ref(),
-            "paper-line".as_ref(),
-            "--no-plots".as_ref(),
-            "--out".as_ref(),
-            dir.join("out2").as_os_str(),
-            "--mcap".as_ref(),
-            user.as_os_str(),
-        ],
+        &refused.iter().map(|a| a.as_os_str()).collect::<Vec<_>>(),
         "did not write",
     );
     assert_eq!(
