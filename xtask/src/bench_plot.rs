@@ -8,7 +8,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::project_root;
+use crate::paths::project_root;
 
 const SIZES: [usize; 6] = [6, 12, 30, 60, 120, 240];
 const BACKENDS: [(&str, &str, RGBColor); 3] = [
@@ -59,10 +59,7 @@ pub fn flops(n: usize) -> f64 {
         + n * (n + 1.0) * m
 }
 
-pub fn run(args: &[String]) -> Result<(), String> {
-    if let Some(a) = args.first() {
-        return Err(format!("`bench-plot` takes no arguments, got `{a}`"));
-    }
+pub fn run() -> Result<(), String> {
     let root = project_root();
     let mut table = String::new();
     let _ = writeln!(
@@ -118,7 +115,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let dir = root.join("docs/perf");
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     std::fs::write(dir.join("scaling.md"), &table).map_err(|e| e.to_string())?;
-    wmr_scenario::plots::ensure_font().map_err(|e| e.to_string())?;
+    wmr_viz::plots::ensure_font().map_err(|e| e.to_string())?;
     draw(
         &series,
         SVGBackend::new(&dir.join("scaling.svg"), (900, 600)).into_drawing_area(),

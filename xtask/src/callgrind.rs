@@ -8,7 +8,7 @@
 
 use std::process::Command;
 
-use crate::project_root;
+use crate::paths::project_root;
 
 /// The filter forms the example runs.
 const FORMS: [&str; 4] = ["additive", "reuse", "square_root", "augmented"];
@@ -129,7 +129,7 @@ fn counts(exe: &std::path::Path, cases: &[&'static str]) -> Result<Vec<Count>, S
         .collect()
 }
 
-pub fn run(_args: &[String]) -> Result<(), String> {
+pub fn run() -> Result<(), String> {
     let steps = build("ukf-core", "step_loop")?;
     print!("{}", markdown(&counts(&steps, &FORMS)?));
     println!();

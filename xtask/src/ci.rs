@@ -5,7 +5,7 @@
 
 use std::process::Command;
 
-use crate::project_root;
+use crate::paths::project_root;
 
 /// Run `cargo <args>` in the workspace root, failing on a non-zero exit.
 pub fn cargo(args: &[&str]) -> Result<(), String> {
@@ -22,10 +22,7 @@ pub fn cargo(args: &[&str]) -> Result<(), String> {
     }
 }
 
-pub fn run(args: &[String]) -> Result<(), String> {
-    if let Some(a) = args.first() {
-        return Err(format!("`ci` takes no arguments, got `{a}`"));
-    }
+pub fn run() -> Result<(), String> {
     cargo(&["fmt", "--all", "--", "--check"])?;
     cargo(&[
         "clippy",

@@ -12,9 +12,11 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use unified_control::{Gains, Law, ThetaRate};
-use wmr_scenario::plots::{HLine, Series, chart, palette};
 use wmr_scenario::{FilterKind, Metrics, RunLog, Scenario, Summary, monte_carlo, simulate};
 use wmr_slip::Actuator;
+use wmr_viz::plots::{HLine, Series, chart, palette};
+
+use crate::verdict::{Verdict, held};
 
 /// The realistic actuator (ours; the paper gives none): a 50 ms lag and
 /// 100 rad/s² (12.5 m/s² at the wheel's 12.5 cm radius, 0 to ω_max =
@@ -249,20 +251,20 @@ pub fn compute(study: &'static str, seeds: usize) -> Result<(Vec<Row>, Traces), 
     ))
 }
 
-/// One target of the controller issue, checked on one row.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Check {
+/// What one target of the controller issue is checked on: a study's
+/// row with a drive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Checked {
     /// The study.
     pub study: &'static str,
     /// The actuator.
     pub drive: Drive,
     /// What is checked.
     pub target: Target,
-    /// The measured value.
-    pub value: f64,
-    /// Whether it holds.
-    pub holds: bool,
 }
+
+/// One target checked on one row; the evidence is the measured value.
+pub type Check = Verdict<Checked, f64>;
 
 /// The targets for the repaired default.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -315,13 +317,16 @@ pub fn verdicts(rows: &[Row]) -> Vec<Check> {
         .flat_map(|r| {
             Target::ALL.into_iter().map(move |target| {
                 let (value, holds) = target.check(r);
-                Check {
-                    study: r.study,
-                    drive: r.drive,
-                    target,
-                    value,
+                let (study, drive) = (r.study, r.drive);
+                Check::new(
+                    Checked {
+                        study,
+                        drive,
+                        target,
+                    },
                     holds,
-                }
+                    value,
+                )
             })
         })
         .collect()
@@ -363,8 +368,8 @@ pub fn markdown(rows: &[Row], checks: &[Check], seeds: usize) -> String {
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in rows {
-        let paper = crate::experiments::paper_settling(r.study)
-            .map_or("—".to_string(), |t| format!("{t}"));
+        let paper =
+            crate::paper::paper_settling(r.study).map_or("—".to_string(), |t| format!("{t}"));
         let _ = writeln!(
             s,
             "| {} | {} | {} | {:.3} | {:.2} | {:.0} | {:.1} % | {:.0} | {:.4} | {:.4} | {:.4} | {} | {paper} | {} of {} | {:.3} | {:.4} / {:.4} / {:.4} |",
@@ -396,22 +401,23 @@ pub fn markdown(rows: &[Row], checks: &[Check], seeds: usize) -> String {
     let _ = writeln!(s, "| study | actuator | target | value | holds |");
     let _ = writeln!(s, "|---|---|---|---|---|");
     for c in checks {
-        let value = match c.target {
-            Target::MeanStep => format!("{:.3} rad/s", c.value),
-            Target::Saturation => format!("{:.2} %", 100.0 * c.value),
-            Target::NoCollision => format!("{} collisions", c.value),
-            Target::Last2s => format!("{:.2} cm", 100.0 * c.value),
+        let (k, v) = (&c.claim, c.evidence);
+        let value = match k.target {
+            Target::MeanStep => format!("{v:.3} rad/s"),
+            Target::Saturation => format!("{:.2} %", 100.0 * v),
+            Target::NoCollision => format!("{v} collisions"),
+            Target::Last2s => format!("{:.2} cm", 100.0 * v),
         };
         let _ = writeln!(
             s,
             "| {} | {} | {} | {value} | {} |",
-            c.study,
-            c.drive.label(),
-            c.target.label().replace('|', "\\|"),
+            k.study,
+            k.drive.label(),
+            k.target.label().replace('|', "\\|"),
             if c.holds { "yes" } else { "**no**" }
         );
     }
-    let held = checks.iter().filter(|c| c.holds).count();
+    let held = held(checks);
     let _ = writeln!(s, "\n{held} of {} target checks hold.\n", checks.len());
     s
 }
@@ -558,14 +564,14 @@ mod tests {
         ];
         let v = verdicts(&rows);
         assert_eq!(v.len(), Target::ALL.len());
-        let holds = |t: Target| v.iter().find(|c| c.target == t).unwrap().holds;
+        let holds = |t: Target| v.iter().find(|c| c.claim.target == t).unwrap().holds;
         assert!(holds(Target::MeanStep) && holds(Target::Saturation) && holds(Target::NoCollision));
         assert!(!holds(Target::Last2s), "1.2 cm > 1 cm");
         let bad = verdicts(&[row(Arm::FeedForward, 1.01, 0.021, 1, 0.01)]);
         assert!(bad.iter().filter(|c| !c.holds).count() == 3, "{bad:?}");
         assert!(
             bad.iter()
-                .find(|c| c.target == Target::Last2s)
+                .find(|c| c.claim.target == Target::Last2s)
                 .unwrap()
                 .holds,
             "the limits are inclusive"

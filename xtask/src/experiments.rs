@@ -11,28 +11,14 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use unified_control::Trajectory;
-use wmr_scenario::plots::{HLine, Series, chart, palette};
 use wmr_scenario::{
     FilterKind, Metrics, RunLog, Scenario, SensorStream, StreamKind, Summary, monte_carlo, simulate,
 };
+use wmr_viz::plots::{HLine, Series, chart, palette};
 
 use crate::controllers::Arm;
-
-/// The paper's settling claims of section 5.2 (s), for comparison only:
-/// `(experiment, simulation study it is compared with, seconds)`.
-pub const PAPER_SETTLING: [(&str, &str, f64); 2] = [
-    ("exp-line", "paper-line", 3.5),
-    ("exp-circle", "paper-circle", 4.2),
-];
-
-/// The paper's settling time for a study (an experiment or the simulation
-/// study compared with it).
-pub fn paper_settling(study: &str) -> Option<f64> {
-    PAPER_SETTLING
-        .iter()
-        .find(|(e, s, _)| *e == study || *s == study)
-        .map(|(_, _, t)| *t)
-}
+use crate::paper::paper_settling;
+use crate::verdict::{Verdict, held};
 
 /// An experiment and its figure.
 pub struct Experiment {
@@ -237,9 +223,9 @@ pub fn compute(study: &'static str, seeds: usize) -> Result<(Vec<Row>, Traces), 
     Ok((rows, traces))
 }
 
-/// A claim of section 5.2.
+/// What a claim of section 5.2 says.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Claim {
+pub enum ClaimKind {
     /// Settling to the 0.5 % band within the paper's time.
     Settling {
         /// The paper's time (s).
@@ -249,37 +235,32 @@ pub enum Claim {
     NoCollision,
 }
 
-/// A claim checked on the default row (repaired law, AUKF on the camera).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Verdict {
+/// A claim of section 5.2 on one experiment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Claim {
     /// The experiment.
     pub study: &'static str,
-    /// The claim.
-    pub claim: Claim,
-    /// Whether it holds: every run settles and the mean settling time is at
-    /// most the paper's; or no run collides.
-    pub holds: bool,
+    /// What it claims.
+    pub kind: ClaimKind,
 }
 
-/// The verdicts of both claims on every experiment's default row.
-pub fn verdicts(rows: &[Row]) -> Vec<Verdict> {
+/// The verdicts of both claims on every experiment's default row
+/// (repaired law, AUKF on the camera): every run settles and the mean
+/// settling time is at most the paper's; no run collides.
+pub fn verdicts(rows: &[Row]) -> Vec<Verdict<Claim>> {
     let mut out = Vec::new();
     for r in rows
         .iter()
         .filter(|r| r.arm == Arm::FeedForward && r.sensing == Sensing::Camera)
     {
-        if let Some(paper) = paper_settling(r.study) {
-            out.push(Verdict {
-                study: r.study,
-                claim: Claim::Settling { paper },
-                holds: r.settled == r.runs && r.settling.is_some_and(|s| s.mean <= paper),
-            });
+        let study = r.study;
+        if let Some(paper) = paper_settling(study) {
+            let kind = ClaimKind::Settling { paper };
+            let holds = r.settled == r.runs && r.settling.is_some_and(|s| s.mean <= paper);
+            out.push(Verdict::new(Claim { study, kind }, holds, ()));
         }
-        out.push(Verdict {
-            study: r.study,
-            claim: Claim::NoCollision,
-            holds: r.collisions == 0,
-        });
+        let kind = ClaimKind::NoCollision;
+        out.push(Verdict::new(Claim { study, kind }, r.collisions == 0, ()));
     }
     out
 }
@@ -297,7 +278,7 @@ fn settled_text(s: &Option<Summary>, n: usize, runs: usize) -> String {
 }
 
 /// The experiments' section of `docs/results/README.md`.
-pub fn markdown(rows: &[Row], verdicts: &[Verdict], seeds: usize) -> String {
+pub fn markdown(rows: &[Row], verdicts: &[Verdict<Claim>], seeds: usize) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -346,20 +327,20 @@ pub fn markdown(rows: &[Row], verdicts: &[Verdict], seeds: usize) -> String {
     let _ = writeln!(s, "| experiment | claim | holds |");
     let _ = writeln!(s, "|---|---|---|");
     for v in verdicts {
-        let claim = match v.claim {
-            Claim::Settling { paper } => {
+        let claim = match v.claim.kind {
+            ClaimKind::Settling { paper } => {
                 format!("settles to the 0.5 % band within {paper} s (every run, on average)")
             }
-            Claim::NoCollision => "no collision (Figs 8 (a), 9 (a))".to_string(),
+            ClaimKind::NoCollision => "no collision (Figs 8 (a), 9 (a))".to_string(),
         };
         let _ = writeln!(
             s,
             "| {} | {claim} | {} |",
-            v.study,
+            v.claim.study,
             if v.holds { "yes" } else { "**no**" }
         );
     }
-    let held = verdicts.iter().filter(|v| v.holds).count();
+    let held = held(verdicts);
     let _ = writeln!(s, "\n{held} of {} claims hold.\n", verdicts.len());
     let _ = writeln!(s, "Settling times to the 0.5 % band:\n");
     for r in rows {
@@ -535,15 +516,13 @@ mod tests {
         let v = verdicts(&rows);
         assert_eq!(v.len(), 4);
         // 3.4 s ≤ 3.5 s on the line; 4.3 s > 4.2 s on the circle.
-        assert_eq!(
-            v[0],
-            Verdict {
-                study: "exp-line",
-                claim: Claim::Settling { paper: 3.5 },
-                holds: true
-            }
-        );
-        assert!(v[1].holds && v[1].claim == Claim::NoCollision);
+        let settling = ClaimKind::Settling { paper: 3.5 };
+        let line = |kind| Claim {
+            study: "exp-line",
+            kind,
+        };
+        assert_eq!(v[0], Verdict::new(line(settling), true, ()));
+        assert!(v[1].holds && v[1].claim == line(ClaimKind::NoCollision));
         assert!(!v[2].holds);
         // The oracle row's collision is not the default's.
         assert!(v[3].holds);
@@ -551,13 +530,6 @@ mod tests {
         let mut r = row("exp-line", Arm::FeedForward, Sensing::Camera, 9, 1.0);
         r.runs = 10;
         assert!(!verdicts(&[r])[0].holds);
-    }
-
-    #[test]
-    fn the_papers_times_are_found_by_experiment_and_by_study() {
-        assert_eq!(paper_settling("exp-line"), Some(3.5));
-        assert_eq!(paper_settling("paper-circle"), Some(4.2));
-        assert_eq!(paper_settling("other"), None);
     }
 
     #[test]

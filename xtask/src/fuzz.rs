@@ -6,7 +6,7 @@
 
 use std::process::Command;
 
-use crate::project_root;
+use crate::paths::project_root;
 
 /// The targets, in `fuzz/Cargo.toml`.
 pub const TARGETS: [&str; 3] = ["scenario_toml", "filter_steps", "robot_log"];
@@ -43,40 +43,29 @@ fn ensure_tools() -> Result<(), String> {
     Ok(())
 }
 
-/// Parse `--seconds N` and `--target T`.
-fn parse(args: &[String]) -> Result<(u64, Vec<&'static str>), String> {
-    let mut seconds = 60;
-    let mut targets: Vec<&'static str> = TARGETS.to_vec();
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--seconds" => {
-                let v = it.next().ok_or("--seconds needs a number")?;
-                seconds = v
-                    .parse::<u64>()
-                    .ok()
-                    .filter(|s| *s > 0)
-                    .ok_or_else(|| format!("--seconds {v}: expected a whole number > 0"))?;
-            }
-            "--target" => {
-                let v = it.next().ok_or("--target needs a name")?;
-                let t = TARGETS.iter().find(|t| **t == v.as_str()).ok_or_else(|| {
-                    format!("unknown target `{v}` (one of {})", TARGETS.join(", "))
-                })?;
-                targets = vec![t];
-            }
-            other => {
-                return Err(format!(
-                    "unknown argument `{other}` (expected --seconds N, --target T)"
-                ));
-            }
-        }
-    }
-    Ok((seconds, targets))
+/// `cargo xtask fuzz` flags.
+#[derive(clap::Args, Debug, Clone, PartialEq, Eq)]
+pub struct Args {
+    /// Seconds per target.
+    #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(1..))]
+    pub seconds: u64,
+    /// Run only this target (default: every target).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(TARGETS))]
+    pub target: Option<String>,
 }
 
-pub fn run(args: &[String]) -> Result<(), String> {
-    let (seconds, targets) = parse(args)?;
+impl Args {
+    /// The targets to run.
+    pub fn targets(&self) -> Vec<&'static str> {
+        match &self.target {
+            Some(t) => TARGETS.iter().copied().filter(|x| x == t).collect(),
+            None => TARGETS.to_vec(),
+        }
+    }
+}
+
+pub fn run(args: &Args) -> Result<(), String> {
+    let (seconds, targets) = (args.seconds, args.targets());
     ensure_tools()?;
     let dir = project_root().join("fuzz");
     for t in targets {
@@ -102,17 +91,26 @@ pub fn run(args: &[String]) -> Result<(), String> {
 mod tests {
     use super::*;
 
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    fn parse(v: &[&str]) -> Result<Args, clap::Error> {
+        use clap::Parser;
+        Cli::try_parse_from(std::iter::once("fuzz").chain(v.iter().copied())).map(|c| c.args)
+    }
+
     #[test]
     fn arguments_parse_and_bad_ones_are_refused() {
-        let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
-        assert_eq!(parse(&[]).unwrap(), (60, TARGETS.to_vec()));
-        assert_eq!(
-            parse(&s(&["--seconds", "30", "--target", "filter_steps"])).unwrap(),
-            (30, vec!["filter_steps"])
-        );
-        assert!(parse(&s(&["--seconds", "0"])).is_err());
-        assert!(parse(&s(&["--target", "nope"])).is_err());
-        assert!(parse(&s(&["--fast"])).is_err());
+        let all = parse(&[]).unwrap();
+        assert_eq!((all.seconds, all.targets()), (60, TARGETS.to_vec()));
+        let one = parse(&["--seconds", "30", "--target", "filter_steps"]).unwrap();
+        assert_eq!((one.seconds, one.targets()), (30, vec!["filter_steps"]));
+        assert!(parse(&["--seconds", "0"]).is_err());
+        assert!(parse(&["--target", "nope"]).is_err());
+        assert!(parse(&["--fast"]).is_err());
     }
 
     #[test]

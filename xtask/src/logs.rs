@@ -10,10 +10,13 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use rayon::prelude::*;
-use wmr_scenario::estimate::{Estimation, TuneOptions, Tuned, estimate, log_likelihood, tune};
-use wmr_scenario::robotlog::{Channel, TruthRow};
-use wmr_scenario::{FilterKind, RunLog, Scenario, simulate_with_log};
+use wmr_logs::estimate::{Estimation, TuneOptions, Tuned, estimate, log_likelihood, tune};
+use wmr_logs::robotlog::{Channel, TruthRow};
+use wmr_logs::simulate_with_log;
+use wmr_scenario::{FilterKind, RunLog, Scenario};
 use wmr_slip::{Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate};
+
+use crate::verdict::Verdict;
 
 /// The study: `paper-line` as built in, and with its slip noise off.
 pub const SETTINGS: [Setting; 2] = [Setting::PaperLine, Setting::NoSlipNoise];
@@ -229,23 +232,16 @@ pub fn compute(seeds: u64) -> Result<(Vec<Row>, Option<Trace>), String> {
 /// The tolerance on fitted variances (the issue's 25 %).
 pub const TOLERANCE: f64 = 0.25;
 
-/// A claim and whether every seed of its setting meets it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Verdict {
-    /// The claim.
-    pub claim: String,
-    /// Whether it holds on every seed.
-    pub holds: bool,
-    /// The evidence, in numbers.
-    pub evidence: String,
-}
+/// A claim (its wording) and whether every seed of its setting meets it,
+/// with the evidence in numbers.
+pub type LogVerdict = Verdict<String, String>;
 
 fn within(x: f64) -> bool {
     (x - 1.0).abs() <= TOLERANCE
 }
 
 /// The checks of the robot-logs issue, per setting.
-pub fn verdicts(rows: &[Row]) -> Vec<Verdict> {
+pub fn verdicts(rows: &[Row]) -> Vec<LogVerdict> {
     let mut out = Vec::new();
     for setting in SETTINGS {
         let rs: Vec<&Row> = rows.iter().filter(|r| r.setting == setting).collect();
@@ -255,7 +251,7 @@ pub fn verdicts(rows: &[Row]) -> Vec<Verdict> {
         let l = setting.label();
         let factors: Vec<f64> = rs.iter().map(|r| r.rmse_hand.0 / r.rmse_hand.1).collect();
         let (lo, hi) = range(&factors);
-        out.push(Verdict {
+        out.push(LogVerdict {
             claim: format!(
                 "{l}: the smoothed slip RMSE is below the filtered one (scenario noise)"
             ),
@@ -267,7 +263,7 @@ pub fn verdicts(rows: &[Row]) -> Vec<Verdict> {
         });
         let factors: Vec<f64> = rs.iter().map(|r| r.rmse_tuned.0 / r.rmse_tuned.1).collect();
         let (lo, hi) = range(&factors);
-        out.push(Verdict {
+        out.push(LogVerdict {
             claim: format!("{l}: the smoothed slip RMSE is below the filtered one (fitted noise)"),
             holds: factors.iter().all(|&f| f > 1.0),
             evidence: format!("filtered / smoothed RMSE {lo:.3}–{hi:.3}"),
@@ -278,7 +274,7 @@ pub fn verdicts(rows: &[Row]) -> Vec<Verdict> {
                 .flat_map(|r| idx.clone().map(move |i| r.ratio(i)))
                 .collect();
             let (lo, hi) = range(&ratios);
-            out.push(Verdict {
+            out.push(LogVerdict {
                 claim: format!("{l}: tune recovers the simulated {group} variances within 25 %"),
                 holds: ratios.iter().copied().all(within),
                 evidence: format!("fitted / simulated {lo:.3}–{hi:.3}"),
@@ -290,7 +286,7 @@ pub fn verdicts(rows: &[Row]) -> Vec<Verdict> {
                 .flat_map(|r| (0..3).map(move |i| r.fitted(3 + i) / r.effective_velocity[i]))
                 .collect();
             let (lo, hi) = range(&ratios);
-            out.push(Verdict {
+            out.push(LogVerdict {
                 claim: format!(
                     "{l}: tune recovers the velocity variance the model sees (sensor + slip noise) within 25 %"
                 ),
@@ -301,7 +297,7 @@ pub fn verdicts(rows: &[Row]) -> Vec<Verdict> {
         let gains: Vec<f64> = rs.iter().map(|r| r.tuned.after - r.tuned.before).collect();
         let (lo, hi) = range(&gains);
         let exact = rs.iter().all(|r| r.rerun == r.tuned.after);
-        out.push(Verdict {
+        out.push(LogVerdict {
             claim: format!(
                 "{l}: the likelihood with the fitted noise is at least the hand-set one's, and re-runs exactly from the TOML's values"
             ),
@@ -324,7 +320,7 @@ fn yes(b: bool) -> &'static str {
 }
 
 /// `docs/results/robot-logs.md`.
-pub fn markdown(rows: &[Row], verdicts: &[Verdict], seeds: u64) -> String {
+pub fn markdown(rows: &[Row], verdicts: &[LogVerdict], seeds: u64) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -437,7 +433,7 @@ pub fn csv(rows: &[Row]) -> String {
 ///
 /// A drawing error.
 pub fn draw(dir: &Path, t: &Trace) -> Result<(), String> {
-    wmr_scenario::figures::draw_slip_estimates(
+    wmr_viz::figures::draw_slip_estimates(
         dir,
         "paper-line, seed 0, fitted noise",
         &t.estimation,
@@ -480,7 +476,7 @@ mod tests {
         }
     }
 
-    fn holds(v: &[Verdict], needle: &str) -> bool {
+    fn holds(v: &[LogVerdict], needle: &str) -> bool {
         v.iter()
             .find(|x| x.claim.contains(needle))
             .expect(needle)

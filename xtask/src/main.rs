@@ -1,62 +1,70 @@
-//! Workspace automation: `cargo xtask <task>`.
-//!
-//! Each task is a module; `main` dispatches on `env::args`.
+//! Workspace automation: `cargo xtask <task>`, one module per task, with
+//! typed flags (clap derive, as rust-analyzer's xtask).
 
-use std::env;
-use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
 
 mod bench_plot;
 mod callgrind;
 mod ci;
+mod claims;
 mod controllers;
 mod experiments;
 mod fuzz;
 mod logs;
+mod paper;
+mod paths;
 mod python;
 mod reproduce;
 mod sensitivity;
+mod structure;
+mod verdict;
 
-const USAGE: &str = "\
-cargo xtask <task>
+/// Workspace automation.
+#[derive(Parser, Debug)]
+#[command(name = "cargo xtask", bin_name = "cargo xtask")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
 
-Tasks:
-  reproduce [--quick] [--check] [--runs N]
-            the paper's Figs 4-5 and Tables 1-2, the experiments' Figs 8-9
-            and their settling table, the robot-log study (smoother and
-            tune on 10 exported logs) and the sensitivity sweep against
-            Tables 1-2 into docs/results/
-            (--quick: 8 seeds into target/reproduce-quick/;
-             --check: fail if the committed tables/README are stale)
-  bench-plot
-            after `cargo bench -p ukf-core --bench scaling`: docs/perf/scaling.{md,svg,png}
-  callgrind instructions per ukf-core predict+update (valgrind), per filter form
-  fuzz [--seconds N] [--target T]
-            run the fuzz targets of fuzz/ (cargo fuzz; installs nightly and
-            cargo-fuzz if missing), N seconds each (default 60)
-  python [PYTEST ARGS...]
-            pip install ./crates/wmr-py[test] into target/python-venv (made
-            with python3 -m venv) and run its pytest suite (FilterPy
-            agreement and timing included)
-  ci        run the core of .ci/run: fmt --check, clippy -D warnings, tests,
-            the Python tests, cargo doc -D warnings, no_std builds, cargo package
-  help      print this message
-";
+#[derive(Subcommand, Debug)]
+enum Task {
+    /// The paper's Figs 4-5 and Tables 1-2, the experiments' Figs 8-9 and
+    /// their settling table, the robot-log study and the sensitivity sweep
+    /// against Tables 1-2, into docs/results/.
+    Reproduce(reproduce::Args),
+    /// After `cargo bench -p ukf-core --bench scaling`: docs/perf/scaling.{md,svg,png}.
+    BenchPlot,
+    /// Instructions per ukf-core predict+update (valgrind), per filter form.
+    Callgrind,
+    /// Run the fuzz targets of fuzz/ (cargo fuzz; installs nightly and
+    /// cargo-fuzz if missing).
+    Fuzz(fuzz::Args),
+    /// pip install ./crates/wmr-py[test] into target/python-venv and run its
+    /// pytest suite (FilterPy agreement and timing included).
+    Python {
+        /// Arguments passed on to pytest.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        pytest: Vec<String>,
+    },
+    /// The core of .ci/run: fmt --check, clippy -D warnings, tests, the
+    /// Python tests, cargo doc -D warnings, no_std builds, cargo package.
+    Ci,
+    /// The shape rules: no function over 80 lines, no import circle.
+    Structure,
+}
 
 fn main() -> ExitCode {
-    let args: Vec<String> = env::args().skip(1).collect();
-    let result = match args.first().map(String::as_str) {
-        Some("ci") => ci::run(&args[1..]),
-        Some("reproduce") => reproduce::run(&args[1..]),
-        Some("bench-plot") => bench_plot::run(&args[1..]),
-        Some("callgrind") => callgrind::run(&args[1..]),
-        Some("fuzz") => fuzz::run(&args[1..]),
-        Some("python") => python::run_task(&args[1..]),
-        Some("help" | "--help" | "-h") | None => {
-            print!("{USAGE}");
-            Ok(())
-        }
-        Some(other) => Err(format!("unknown task `{other}`\n\n{USAGE}")),
+    let result = match Cli::parse().task {
+        Task::Reproduce(a) => reproduce::run(&a),
+        Task::BenchPlot => bench_plot::run(),
+        Task::Callgrind => callgrind::run(),
+        Task::Fuzz(a) => fuzz::run(&a),
+        Task::Python { pytest } => python::run_task(&pytest),
+        Task::Ci => ci::run(),
+        Task::Structure => structure::run(&paths::project_root()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -67,23 +75,34 @@ fn main() -> ExitCode {
     }
 }
 
-/// The workspace root (the parent of this crate's manifest directory).
-pub fn project_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .nth(1)
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."))
-}
-
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     /// The committed `docs/results/` tables and README must match what the
     /// code produces now (rust-analyzer's `ensure_file_contents` pattern).
     #[test]
     fn committed_results_are_fresh() {
-        if let Err(e) = crate::reproduce::run(&["--check".to_string()]) {
+        let check = reproduce::Args {
+            check: true,
+            ..reproduce::Args::default()
+        };
+        if let Err(e) = reproduce::run(&check) {
             panic!("{e}");
         }
+    }
+
+    #[test]
+    fn the_flags_parse_and_bad_ones_are_refused() {
+        <Cli as clap::CommandFactory>::command().debug_assert();
+        let cli = Cli::try_parse_from(["xtask", "reproduce", "--quick", "--runs", "4"]).unwrap();
+        match cli.task {
+            Task::Reproduce(a) => assert_eq!((a.quick, a.check, a.runs), (true, false, Some(4))),
+            other => panic!("{other:?}"),
+        }
+        assert!(Cli::try_parse_from(["xtask", "reproduce", "--runs", "1"]).is_err());
+        assert!(Cli::try_parse_from(["xtask", "bench-plot", "extra"]).is_err());
+        let py = Cli::try_parse_from(["xtask", "python", "-k", "filterpy"]).unwrap();
+        assert!(matches!(py.task, Task::Python { pytest } if pytest == ["-k", "filterpy"]));
     }
 }

@@ -11,7 +11,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::project_root;
+use crate::paths::project_root;
 
 /// The interpreter to make the environment with: `$PYTHON` or `python3`.
 fn host_python() -> String {
@@ -34,7 +34,7 @@ fn venv_python(venv: &Path) -> PathBuf {
     venv.join("bin").join("python")
 }
 
-pub fn run_task(args: &[String]) -> Result<(), String> {
+pub fn run_task(pytest_args: &[String]) -> Result<(), String> {
     let root = project_root();
     let venv = root.join("target").join("python-venv");
     let py = venv_python(&venv);
@@ -50,6 +50,6 @@ pub fn run_task(args: &[String]) -> Result<(), String> {
     run(Command::new(&py)
         .args(["-m", "pytest", "-q"])
         .arg(root.join("crates/wmr-py/tests"))
-        .args(args)
+        .args(pytest_args)
         .current_dir(&root))
 }

@@ -19,39 +19,17 @@ use std::time::Instant;
 
 use ukf_adaptive::AdaptTarget;
 use unified_control::DetectionPolicy;
-use wmr_scenario::figures::{Drawn, draw_panels};
 use wmr_scenario::output::{log_csv, write_atomic};
-use wmr_scenario::plots::{HLine, Series, chart, palette};
 use wmr_scenario::{
     FilterKind, Metrics, MonteCarlo, RunLog, Scenario, Summary, monte_carlo, simulate,
 };
+use wmr_viz::figures::{Drawn, draw_panels};
+use wmr_viz::plots::{HLine, Series, chart, palette};
 
-use crate::{controllers, experiments};
-use crate::{logs, project_root, sensitivity};
-
-/// `(filter, parameter, max, mean)` as printed in the paper.
-pub type PaperTable = [(&'static str, &'static str, f64, f64); 6];
-
-/// Cui et al., Table 1 (straight line): the paper's numbers, shown only in
-/// the columns labelled as the paper's.
-pub const PAPER_TABLE1: PaperTable = [
-    ("UKF", "i_L", 0.2273, 0.0032),
-    ("UKF", "i_R", 0.0682, 0.0033),
-    ("UKF", "delta", 0.0205, 0.0042),
-    ("AUKF", "i_L", 0.1774, 0.0018),
-    ("AUKF", "i_R", 0.0465, 0.0017),
-    ("AUKF", "delta", 0.0052, 0.0012),
-];
-
-/// Cui et al., Table 2 (circle): the paper's numbers.
-pub const PAPER_TABLE2: PaperTable = [
-    ("UKF", "i_L", 0.3997, 0.0033),
-    ("UKF", "i_R", 0.1398, 0.0023),
-    ("UKF", "delta", 0.4897, 0.0048),
-    ("AUKF", "i_L", 0.3245, 0.0023),
-    ("AUKF", "i_R", 0.1138, 0.0012),
-    ("AUKF", "delta", 0.2686, 0.0037),
-];
+use crate::paper::{PAPER_TABLE1, PAPER_TABLE2, PaperTable};
+use crate::paths::project_root;
+use crate::verdict::Verdict;
+use crate::{claims, controllers, experiments, logs, sensitivity};
 
 struct Study {
     builtin: &'static str,
@@ -262,7 +240,35 @@ fn fmt_opt(v: Option<f64>) -> String {
     v.map_or_else(|| "never".to_string(), |t| format!("{t:.2} s"))
 }
 
-fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
+type Results<'a> = [(&'a Study, StudyResult, Vec<Row>)];
+
+/// `docs/results/README.md`'s section 5.1 part: the three claims, decided
+/// in [`claims`], and the failing paper settings.
+fn readme(results: &Results<'_>, seeds: usize) -> String {
+    let mut s = readme_header(seeds);
+    let arms = outcomes(results);
+    let c1 = claims::no_collision(&arms);
+    let c2 = claims::bounded_tracking(&arms);
+    let entries = entries(results);
+    let plain: Vec<claims::Entry> = entries.iter().map(|e| e.3).collect();
+    let c3 = claims::aukf_beats_ukf(&plain);
+    s += &claim1_section(results, &c1);
+    s += &claim2_section(results, &c2);
+    s += &claim3_section(&entries, &c3);
+    let held = usize::from(c1.holds) + usize::from(c2.holds) + usize::from(c3.holds);
+    let _ = writeln!(s, "## Summary\n");
+    let _ = writeln!(
+        s,
+        "{held} of 3 claims hold as stated (claim 2 only as a bounded error, see above).\n"
+    );
+    s + &failures_section(results)
+}
+
+fn holds_word(holds: bool) -> &'static str {
+    if holds { "Holds" } else { "Does not hold" }
+}
+
+fn readme_header(seeds: usize) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -298,14 +304,38 @@ fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
         "\"AUKF\" is the paper's covariance matching (eqs 19–20, window 100, mean over the window, residual signal) adapting **R**; \
          \"AUKF as printed\" also adapts **Q** by `Q = K C Kᵀ`, which diverges (R18 in `docs/reproduction.md`).\n"
     );
-    // Claim 1: no collision.
+    s
+}
+
+/// Every Monte-Carlo arm of every study, as the claims read it.
+fn outcomes<'a>(results: &'a Results<'_>) -> Vec<claims::ArmOutcome<'a>> {
+    let mut out = Vec::new();
+    for (_, r, _) in results {
+        for arm in &r.arms {
+            let runs = &arm.mc.runs;
+            out.push(claims::ArmOutcome {
+                label: arm.label,
+                runs: runs.len(),
+                collisions: arm.mc.collisions(),
+                final_error: summary(&arm.mc, |m| m.final_position_error).mean,
+                settled: runs
+                    .iter()
+                    .filter(|m| m.settling_time_abs.is_some())
+                    .count(),
+            });
+        }
+    }
+    out
+}
+
+fn claim1_section(results: &Results<'_>, v: &Verdict<claims::Claim>) -> String {
+    let mut s = String::new();
     let _ = writeln!(s, "## Claim 1 — no collision, in every run\n");
     let _ = writeln!(
         s,
         "| study | filter | runs with a collision | min d_ro over all runs (m) | l (m) |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|");
-    let mut claim1 = true;
     for (study, r, _) in results {
         let l = r.scenario.obstacles.first().map_or(f64::NAN, |o| o.l);
         for arm in &r.arms {
@@ -316,9 +346,6 @@ fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
                 .iter()
                 .map(|m| m.min_distance)
                 .fold(f64::INFINITY, f64::min);
-            if arm.label == "UKF" || arm.label == "AUKF" {
-                claim1 &= c == 0;
-            }
             let _ = writeln!(
                 s,
                 "| {} | {} | {c} of {} | {dmin:.3} | {l} |",
@@ -331,9 +358,13 @@ fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
     let _ = writeln!(
         s,
         "\n**{}** for the UKF and the AUKF (the defaults).\n",
-        if claim1 { "Holds" } else { "Does not hold" }
+        holds_word(v.holds)
     );
-    // Claim 2: tracking converges outside the detection region.
+    s
+}
+
+fn claim2_section(results: &Results<'_>, v: &Verdict<claims::Claim>) -> String {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "## Claim 2 — the tracking errors converge outside the detection region\n"
@@ -352,45 +383,9 @@ fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
         "| study | filter | final error, MC mean ± 95% CI (m) | RMSE outside detection, MC mean (m) | settled to 0.1 m (runs) | settled to 0.5 % (runs) | seed 0: settling to 0.1 m |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    let mut claim2 = true;
     for (study, r, _) in results {
         for arm in &r.arms {
-            let fin = summary(&arm.mc, |m| m.final_position_error);
-            let rmse = summary(&arm.mc, |m| m.tracking_rmse_outside);
-            let s_abs = arm
-                .mc
-                .runs
-                .iter()
-                .filter(|m| m.settling_time_abs.is_some())
-                .count();
-            let s_frac = arm
-                .mc
-                .runs
-                .iter()
-                .filter(|m| m.settling_time_fraction.is_some())
-                .count();
-            let log0 = if arm.label == "UKF" {
-                &r.ukf0
-            } else if arm.label == "AUKF" {
-                &r.aukf0
-            } else {
-                &r.printed0
-            };
-            let m0 = Metrics::of(&r.scenario, log0);
-            if arm.label == "UKF" || arm.label == "AUKF" {
-                claim2 &= fin.mean < 0.1 && s_abs == arm.mc.runs.len();
-            }
-            let _ = writeln!(
-                s,
-                "| {} | {} | {:.4} ± {:.4} | {:.4} | {s_abs} of {n} | {s_frac} of {n} | {} |",
-                study.builtin,
-                arm.label,
-                fin.mean,
-                fin.ci95,
-                rmse.mean,
-                fmt_opt(m0.settling_time_abs),
-                n = arm.mc.runs.len()
-            );
+            s += &claim2_row(study, r, arm);
         }
     }
     let _ = writeln!(
@@ -398,9 +393,67 @@ fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
         "\n**{}** as a bounded error (within 0.1 m at the end of every UKF and AUKF run, mean over the runs); how close to \
          zero is in the control-quality table (the last-2-s error), and the 0.5 % band is reached late or not at all because \
          the band (1.4 cm on the line) is of the order of the estimation error.\n",
-        if claim2 { "Holds" } else { "Does not hold" }
+        holds_word(v.holds)
     );
-    // Claim 3: AUKF beats UKF.
+    s
+}
+
+fn claim2_row(study: &Study, r: &StudyResult, arm: &Arm) -> String {
+    let fin = summary(&arm.mc, |m| m.final_position_error);
+    let rmse = summary(&arm.mc, |m| m.tracking_rmse_outside);
+    let runs = &arm.mc.runs;
+    let s_abs = runs
+        .iter()
+        .filter(|m| m.settling_time_abs.is_some())
+        .count();
+    let s_frac = runs
+        .iter()
+        .filter(|m| m.settling_time_fraction.is_some())
+        .count();
+    let log0 = match arm.label {
+        "UKF" => &r.ukf0,
+        "AUKF" => &r.aukf0,
+        _ => &r.printed0,
+    };
+    let m0 = Metrics::of(&r.scenario, log0);
+    format!(
+        "| {} | {} | {:.4} ± {:.4} | {:.4} | {s_abs} of {n} | {s_frac} of {n} | {} |\n",
+        study.builtin,
+        arm.label,
+        fin.mean,
+        fin.ci95,
+        rmse.mean,
+        fmt_opt(m0.settling_time_abs),
+        n = runs.len()
+    )
+}
+
+/// Every entry of Tables 1–2: the study, the parameter, max or mean, and
+/// both filters' Monte-Carlo summaries.
+fn entries<'a>(
+    results: &'a Results<'_>,
+) -> Vec<(&'a str, &'static str, &'static str, claims::Entry)> {
+    let mut out = Vec::new();
+    for (study, _, rows) in results {
+        for p in ["i_L", "i_R", "delta"] {
+            let u = rows.iter().find(|r| r.filter == "UKF" && r.param == p);
+            let a = rows.iter().find(|r| r.filter == "AUKF" && r.param == p);
+            if let (Some(u), Some(a)) = (u, a) {
+                for (entry, ukf, aukf) in
+                    [("max", u.mc_max, a.mc_max), ("mean", u.mc_mean, a.mc_mean)]
+                {
+                    out.push((study.builtin, p, entry, claims::Entry { ukf, aukf }));
+                }
+            }
+        }
+    }
+    out
+}
+
+type Entries<'a> = [(&'a str, &'static str, &'static str, claims::Entry)];
+
+fn claim3_section(entries: &Entries<'_>, v: &Verdict<claims::Claim, claims::Wins>) -> String {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "## Claim 3 — the AUKF beats the UKF on every max and mean entry of both tables\n"
@@ -414,46 +467,28 @@ fn readme(results: &[(&Study, StudyResult, Vec<Row>)], seeds: usize) -> String {
         "| study | parameter | entry | UKF | AUKF | AUKF smaller | CIs separate |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    let (mut wins, mut total) = (0, 0);
-    for (study, _, rows) in results {
-        for p in ["i_L", "i_R", "delta"] {
-            let u = rows.iter().find(|r| r.filter == "UKF" && r.param == p);
-            let a = rows.iter().find(|r| r.filter == "AUKF" && r.param == p);
-            if let (Some(u), Some(a)) = (u, a) {
-                for (entry, su, sa) in [("max", u.mc_max, a.mc_max), ("mean", u.mc_mean, a.mc_mean)]
-                {
-                    total += 1;
-                    let better = sa.mean < su.mean;
-                    wins += usize::from(better);
-                    let separate = (sa.mean - su.mean).abs() > sa.ci95 + su.ci95;
-                    let _ = writeln!(
-                        s,
-                        "| {} | {p} | {entry} | {:.4} | {:.4} | {} | {} |",
-                        study.builtin,
-                        su.mean,
-                        sa.mean,
-                        if better { "yes" } else { "no" },
-                        if separate { "yes" } else { "no" }
-                    );
-                }
-            }
-        }
+    let yes = |b: bool| if b { "yes" } else { "no" };
+    for (study, p, entry, e) in entries {
+        let _ = writeln!(
+            s,
+            "| {study} | {p} | {entry} | {:.4} | {:.4} | {} | {} |",
+            e.ukf.mean,
+            e.aukf.mean,
+            yes(e.aukf_smaller()),
+            yes(e.separate())
+        );
     }
+    let claims::Wins { wins, total } = v.evidence;
     let _ = writeln!(
         s,
         "\n**{}**: the AUKF is smaller on {wins} of {total} entries.\n",
-        if wins == total {
-            "Holds"
-        } else {
-            "Does not hold"
-        }
+        holds_word(v.holds)
     );
-    let held = usize::from(claim1) + usize::from(claim2) + usize::from(wins == total);
-    let _ = writeln!(s, "## Summary\n");
-    let _ = writeln!(
-        s,
-        "{held} of 3 claims hold as stated (claim 2 only as a bounded error, see above).\n"
-    );
+    s
+}
+
+fn failures_section(results: &Results<'_>) -> String {
+    let mut s = String::new();
     // Failures.
     let _ = writeln!(s, "## Paper settings that make the loop fail (seed 0)\n");
     let _ = writeln!(
@@ -589,7 +624,7 @@ fn draw_failures(dir: &Path, study: &Study, r: &StudyResult) -> Result<(), Strin
 
 /// The results README's section on robot logs: the verdicts, and where the
 /// tables are.
-fn logs_section(verdicts: &[logs::Verdict], seeds: u64) -> String {
+fn logs_section(verdicts: &[logs::LogVerdict], seeds: u64) -> String {
     let mut s = format!(
         "\n## Robot logs: `wmr estimate` and `wmr tune` on simulated logs\n\n\
          {seeds} exported `paper-line` logs per setting; every seed and the fitted variances are in \
@@ -603,30 +638,28 @@ fn logs_section(verdicts: &[logs::Verdict], seeds: u64) -> String {
     s
 }
 
-pub fn run(args: &[String]) -> Result<(), String> {
-    let mut quick = false;
-    let mut check = false;
-    let mut seeds = None;
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--quick" => quick = true,
-            "--check" => check = true,
-            "--runs" => {
-                let v = it.next().ok_or("--runs needs a number")?;
-                seeds = Some(v.parse::<usize>().map_err(|e| format!("--runs {v}: {e}"))?);
-            }
-            other => {
-                return Err(format!(
-                    "unknown argument `{other}` (expected --quick, --check, --runs N)"
-                ));
-            }
-        }
-    }
-    let seeds = seeds.unwrap_or(if quick { 8 } else { 100 });
-    if seeds < 2 {
-        return Err("--runs must be at least 2 (a confidence interval needs two runs)".into());
-    }
+/// `cargo xtask reproduce` flags.
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
+pub struct Args {
+    /// 8 seeds (2 robot logs and sweep seeds per setting) into
+    /// `target/reproduce-quick/`; the committed results are not touched.
+    #[arg(long)]
+    pub quick: bool,
+    /// Recompute the tables and READMEs in memory and fail if the committed
+    /// ones differ (no figures are drawn).
+    #[arg(long)]
+    pub check: bool,
+    /// Monte-Carlo seeds (default 100, or 8 with `--quick`); at least 2,
+    /// for a confidence interval.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(2..))]
+    pub runs: Option<u64>,
+}
+
+pub fn run(args: &Args) -> Result<(), String> {
+    let (quick, check) = (args.quick, args.check);
+    let seeds = args
+        .runs
+        .map_or(if quick { 8 } else { 100 }, |n| n as usize);
     let root = project_root();
     let out: PathBuf = if quick {
         root.join("target/reproduce-quick")

@@ -3,18 +3,18 @@
 //! reading of its "maximum absolute error" and "absolute mean error", to
 //! see which reproduce its magnitudes and its ordering of UKF against AUKF.
 //!
-//! The runs go through `wmr_scenario::sweep` (what `wmr sweep` runs). The
+//! The runs go through `wmr_batch::sweep` (what `wmr sweep` runs). The
 //! computation gives typed rows; [`markdown`] only formats them.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
-use wmr_scenario::plots::{Series, chart, palette};
-use wmr_scenario::shard::Shard;
-use wmr_scenario::sweep::{Sweep, SweepRun, SweepSpec};
+use wmr_batch::shard::Shard;
+use wmr_batch::sweep::{Sweep, SweepRun, SweepSpec};
 use wmr_scenario::{FilterKind, Metrics};
+use wmr_viz::plots::{Series, chart, palette};
 
-use crate::reproduce::PaperTable;
+use crate::paper::PaperTable;
 
 /// The slip states' process noise swept (the diagonal of Q for i_R, i_L, δ;
 /// ours is 1e-4).
@@ -368,7 +368,7 @@ pub fn draw(dir: &Path, rows: &[Row]) -> Result<(), String> {
                 dashed: false,
             })
             .collect();
-        let line = [wmr_scenario::plots::HLine {
+        let line = [wmr_viz::plots::HLine {
             label: "the paper's magnitude".into(),
             y: 0.0,
             color: palette::TRUTH,

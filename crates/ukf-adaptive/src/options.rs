@@ -2,7 +2,7 @@
 
 use nalgebra::SMatrix;
 
-use crate::Noise;
+use crate::adapter::Noise;
 use crate::error::AdaptError;
 use crate::guard::{Bounds, PsdGuard, guard_psd};
 

@@ -3,10 +3,10 @@
 use nalgebra::{SMatrix, SVector};
 use ukf_core::StepRecord;
 
+use crate::adapter::{Noise, NoiseAdapter, Observation};
 use crate::error::AdaptError;
 use crate::options::{AdaptOptions, Core, MatchSignal, Normalisation};
 use crate::window::Window;
-use crate::{Noise, NoiseAdapter, Observation};
 
 /// Default warm-up of the recursive schemes.
 const RECURSIVE_WARMUP: usize = 10;

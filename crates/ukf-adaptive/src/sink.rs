@@ -4,8 +4,8 @@
 use nalgebra::SMatrix;
 use ukf_core::SigmaFilter;
 
+use crate::adapter::{NoiseAdapter, Observation};
 use crate::error::AdaptError;
-use crate::{NoiseAdapter, Observation};
 
 /// Observe a step with `adapter` and install the resulting `Q`, `R` in
 /// `filter` for its next step. Works with every filter of `ukf-core`

@@ -3,16 +3,19 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{Repair, check_spd, lower_factor, psd_with_sqrt, symmetrize};
+use crate::correct::correct;
 use crate::error::{Quantity, UkfError};
 use crate::filter::{
     Base, Prior, Update, additive_update, check_predict, check_update, commit_prior,
     impl_sigma_filter, pick_noise,
 };
+use crate::finite::{check_finite, check_finite_mat};
 use crate::model::{
     AdditiveNoise, Manifold, MeasurementModel, NoisyMeasurementModel, NoisyProcessModel,
     ProcessModel,
 };
-use crate::record::{FilterOptions, Records, StepRecord, check_finite, check_finite_mat, correct};
+use crate::options::FilterOptions;
+use crate::record::{Records, StepRecord};
 use crate::transform::{Euclidean, map_points, moments};
 
 /// `m` as a `B × B` matrix where the sizes coincide (noise and state, or

@@ -420,7 +420,28 @@ pub(crate) fn llt_solve<const D: usize, const C: usize>(
 /// `ln det(L Lᵀ) = 2 Σ ln Lᵢᵢ`.
 #[inline]
 pub(crate) fn llt_ln_det<const D: usize>(l: &SMatrix<f64, D, D>) -> f64 {
-    crate::record::ln_det_of(l, D)
+    ln_det_of(l, D)
+}
+
+/// `ln det(L Lᵀ) = 2 ln Π Lᵢᵢ` for a lower factor with a positive diagonal:
+/// one logarithm of the product when it is a normal number, the sum of
+/// logarithms only when the product under- or overflows.
+pub(crate) fn ln_det_of<L>(l: &L, m: usize) -> f64
+where
+    L: core::ops::Index<(usize, usize), Output = f64> + ?Sized,
+{
+    let mut prod = 1.0;
+    for i in 0..m {
+        prod *= l[(i, i)];
+    }
+    if prod.is_normal() {
+        return 2.0 * math::ln(prod);
+    }
+    let mut s = 0.0;
+    for i in 0..m {
+        s += math::ln(l[(i, i)]);
+    }
+    2.0 * s
 }
 
 /// `(A + Aᵀ) / 2`.

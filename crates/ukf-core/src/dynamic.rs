@@ -18,7 +18,8 @@ use crate::chol::{CholeskyPolicy, PolicyMatrix, Repair, apply_policy};
 use crate::error::{Quantity, UkfError};
 use crate::filter::{Sensor, SigmaFilter};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
-use crate::record::{FilterOptions, Records, SigmaRedraw, StepRecord};
+use crate::options::{FilterOptions, SigmaRedraw};
+use crate::record::{Records, StepRecord};
 use crate::sigma::{Offset, SigmaFamily};
 
 /// A process model on slices: write `f(x, u, dt)` into `out`.
@@ -731,7 +732,7 @@ impl<X: DynManifold> DynState<X> {
         // P⁺ = P⁻ − P_xy Kᵀ.
         c.pp.copy_from(self.p.as_ref());
         lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.kt.as_ref(), -1.0);
-        let (nis, ll) = crate::record::nis_and_loglik_of(&c.ly, &c.nu, &mut c.zp);
+        let (nis, ll) = crate::likelihood::nis_and_loglik_of(&c.ly, &c.nu, &mut c.zp);
         h.measure(&c.xp, u, &mut c.zp);
         finite(&c.xp, Quantity::State)?;
         finite_mat(c.pp.as_ref(), Quantity::StateCovariance)?;
@@ -991,7 +992,7 @@ impl<X: DynManifold> DynUkf<X> {
         u: &[f64],
         dt: f64,
     ) -> Result<&DynStepRecord, UkfError> {
-        crate::record::check_dt(dt)?;
+        crate::finite::check_dt(dt)?;
         let st = &mut self.st;
         length(u, st.u_dim)?;
         finite(u, Quantity::Input)?;
@@ -1377,12 +1378,12 @@ impl<const N: usize, const M: usize, const U: usize, X: DynManifold> SigmaFilter
         self.inner.set_state(x.as_slice(), as_faer(&p))
     }
     fn nees(&self, truth: &SVector<f64, N>) -> Result<f64, UkfError> {
-        crate::record::check_finite(truth, Quantity::State)?;
+        crate::finite::check_finite(truth, Quantity::State)?;
         let mut e = SVector::<f64, N>::zeros();
         self.inner
             .space()
             .residual(self.inner.state(), truth.as_slice(), e.as_mut_slice());
-        crate::record::nees(&e, &self.covariance())
+        crate::likelihood::nees(&e, &self.covariance())
     }
 }
 

@@ -6,10 +6,11 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{Repair, check_spd};
 use crate::error::{Quantity, UkfError};
+use crate::finite::{check_dt, check_finite};
+use crate::likelihood::nees;
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
-use crate::record::{
-    FilterOptions, Records, SigmaRedraw, StepRecord, check_dt, check_finite, nees,
-};
+use crate::options::{FilterOptions, SigmaRedraw};
+use crate::record::{Records, StepRecord};
 use crate::sigma::SigmaWeights;
 
 /// A sigma-point filter on an `N`-dimensional state with a `U`-dimensional
@@ -322,7 +323,7 @@ impl<const N: usize, const S: usize, X: Manifold<N>> Base<N, S, X> {
 
 /// The additive-noise correction of eq 18 on the points `pts` (drawn from
 /// `(x, p)` or propagated): `h` at every point, then the shared
-/// [`correct`](crate::record::correct) with the sensor's `R` added to
+/// [`correct`](crate::correct::correct) with the sensor's `R` added to
 /// `P_yy`; fills `up.rec` on success.
 pub(crate) fn additive_update<
     const N: usize,
@@ -345,7 +346,7 @@ where
 {
     let (h, u) = (up.h, up.u);
     let ys = crate::transform::measure_points(pts, &base.weights, h, u)?;
-    crate::record::correct(
+    crate::correct::correct(
         &base.space,
         h,
         &base.x,
@@ -599,7 +600,7 @@ macro_rules! impl_sigma_filter {
                 h: &H,
                 u: &nalgebra::SVector<f64, U>,
             ) -> Result<nalgebra::SMatrix<f64, K, K>, $crate::UkfError> {
-                $crate::record::check_finite(u, $crate::Quantity::Input)?;
+                $crate::finite::check_finite(u, $crate::Quantity::Input)?;
                 let pts = self.k.current_points()?;
                 $crate::transform::spread_of(&pts, &self.k.base.weights, h, u)
             }
@@ -638,7 +639,7 @@ macro_rules! impl_sigma_filter {
                 x: nalgebra::SVector<f64, N>,
                 p: nalgebra::SMatrix<f64, N, N>,
             ) -> Result<(), $crate::UkfError> {
-                $crate::record::check_finite(&x, $crate::Quantity::State)?;
+                $crate::finite::check_finite(&x, $crate::Quantity::State)?;
                 let l = $crate::chol::check_spd(&p, $crate::Quantity::StateCovariance)?;
                 self.k.set_cov(p, l);
                 self.k.base.x = x;

@@ -98,12 +98,16 @@
 
 mod augmented;
 mod chol;
+mod correct;
 #[cfg(feature = "dynamic")]
 pub mod dynamic;
 mod error;
 mod filter;
+mod finite;
+mod likelihood;
 mod math;
 mod model;
+mod options;
 mod record;
 mod sigma;
 mod smoother;
@@ -118,11 +122,14 @@ pub use chol::{
 };
 pub use error::{Quantity, UkfError};
 pub use filter::{Sensor, SigmaFilter};
+pub use finite::all_finite;
+pub use likelihood::nees;
 pub use model::{
     AdditiveNoise, Manifold, MeasurementModel, NoisyMeasurementModel, NoisyProcessModel,
     ProcessModel, linear_mean, mean_with_angles, residual_with_angles, wrap_angle,
 };
-pub use record::{FilterOptions, SigmaRedraw, StepRecord, all_finite, nees};
+pub use options::{FilterOptions, SigmaRedraw};
+pub use record::StepRecord;
 pub use sigma::{SigmaFamily, SigmaWeights, sigma_count};
 pub use smoother::{RtsStep, UnscentedRts};
 pub use srukf::SquareRootUkf;

@@ -5,8 +5,9 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{CholeskyPolicy, cholesky, symmetrize};
 use crate::error::{Quantity, UkfError};
+use crate::finite::{check_dt, check_finite};
 use crate::model::{Manifold, ProcessModel};
-use crate::record::{FilterOptions, check_dt, check_finite};
+use crate::options::FilterOptions;
 use crate::sigma::SigmaWeights;
 use crate::transform::unscented_transform_on;
 

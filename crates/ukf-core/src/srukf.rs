@@ -8,9 +8,12 @@ use crate::chol::{
 };
 use crate::error::{Quantity, UkfError};
 use crate::filter::{Base, Prior, Update, impl_constructors, impl_sigma_filter};
+use crate::finite::{check_finite, check_finite_mat};
+use crate::likelihood::nis_and_loglik;
 use crate::math;
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
-use crate::record::{FilterOptions, Records, check_finite, check_finite_mat, nis_and_loglik};
+use crate::options::FilterOptions;
+use crate::record::Records;
 use crate::sigma::SigmaWeights;
 use crate::transform::{
     Euclidean, cross_covariance, deviations, map_points, measure_points, moments,

@@ -149,7 +149,7 @@ pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
     for i in 0..count {
         out.set_column(i, &g(&pts.column(i).into_owned()));
     }
-    if crate::record::all_finite(&out.as_slice()[..E * count]) {
+    if crate::finite::all_finite(&out.as_slice()[..E * count]) {
         Ok(())
     } else {
         Err(UkfError::NonFinite(what))

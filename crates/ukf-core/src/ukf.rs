@@ -5,8 +5,10 @@ use nalgebra::{SMatrix, SVector};
 use crate::chol::{Repair, check_psd, check_spd, lower_factor, symmetrize};
 use crate::error::{Quantity, UkfError};
 use crate::filter::{Base, Prior, Update, additive_update, impl_constructors, impl_sigma_filter};
+use crate::finite::{check_finite, check_finite_mat};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
-use crate::record::{FilterOptions, Records, check_finite, check_finite_mat};
+use crate::options::FilterOptions;
+use crate::record::Records;
 use crate::transform::{Euclidean, map_points, moments};
 
 /// The additive-noise Unscented Kalman Filter of eqs 12–18:

@@ -18,8 +18,9 @@ use avoidance_potential::{Hessian, Obstacle, Obstacles, Region};
 use wmr_slip::Pose;
 
 use crate::error::ControlError;
-use crate::law::{Gains, KanayamaGains, Reference, SignConvention};
-use crate::wrap;
+use wmr_slip::wrap_angle as wrap;
+
+use crate::config::{Gains, KanayamaGains, Reference, SignConvention};
 
 /// The error terms of eq 26 at one pose.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -43,17 +43,17 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+mod config;
 pub mod equations;
 mod error;
 mod law;
 pub mod lyapunov;
 mod reference;
 
-pub use error::ControlError;
-pub use law::{
+pub use config::{
     ControlOutput, ControllerConfig, DiscreteBarrier, Gains, KanayamaGains, Law, Reference,
-    SignConvention, ThetaRate, UnifiedController,
+    SignConvention, ThetaRate,
 };
+pub use error::ControlError;
+pub use law::UnifiedController;
 pub use reference::{DetectionPolicy, RefSample, ReferenceGovernor, Trajectory, UnicycleReference};
-
-pub(crate) use wmr_slip::wrap_angle as wrap;

@@ -8,9 +8,9 @@
 use avoidance_potential::{Obstacle, Obstacles};
 use wmr_slip::{BodyVelocity, Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate, t_inverse};
 
+use crate::config::{ControllerConfig, Law, Reference};
 use crate::equations::{eq28_big_e_rate, eq31_e3, eq40_lyapunov, r23_feedback};
 use crate::error::ControlError;
-use crate::law::{ControllerConfig, Law, Reference};
 
 /// The continuous closed loop of eqs 31–34 for the configured law, with
 /// wheel speeds through the *estimated* `T̂⁻¹` (eq 34) acting on the *true*

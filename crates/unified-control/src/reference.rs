@@ -3,7 +3,7 @@
 
 use avoidance_potential::{Obstacle, Obstacles, Region};
 
-use crate::law::Reference;
+use crate::config::Reference;
 
 /// A sample of the reference robot of eq 25.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -22,9 +22,10 @@ use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
-use wmr_scenario::estimate::{Estimation, Online, OnlineStep, TuneOptions};
-use wmr_scenario::robotlog::{Channel, RobotLog, Sample};
-use wmr_scenario::{FilterKind, Scenario, ScenarioError, sweep};
+use wmr_batch::sweep;
+use wmr_logs::estimate::{Estimation, Online, OnlineStep, TuneOptions};
+use wmr_logs::robotlog::{Channel, RobotLog, Sample};
+use wmr_scenario::{FilterKind, Quantity, Scenario, ScenarioError};
 
 create_exception!(
     _native,
@@ -33,15 +34,14 @@ create_exception!(
     "An error of the Rust library (bad scenario, bad log, a failed filter step), with its message."
 );
 
-fn err(e: ScenarioError) -> PyErr {
+fn err(e: impl std::fmt::Display) -> PyErr {
     WmrError::new_err(e.to_string())
 }
 
-fn invalid(field: &str, problem: impl Into<String>) -> PyErr {
-    err(ScenarioError::Invalid {
-        field: field.into(),
-        problem: problem.into(),
-    })
+/// A bad argument from Python, worded as the library words a scenario
+/// field's problem.
+fn invalid(field: &str, problem: impl std::fmt::Display) -> PyErr {
+    WmrError::new_err(format!("scenario field `{field}`: {problem}"))
 }
 
 /// A Python value as a TOML value (for `set={"dotted.path": value}`).
@@ -91,7 +91,13 @@ fn scenario(spec: &str, set: Option<&Bound<'_, PyDict>>) -> PyResult<Scenario> {
 }
 
 fn kind(name: &str) -> PyResult<FilterKind> {
-    FilterKind::parse(name).map_err(err)
+    FilterKind::parse(name).map_err(|_| {
+        let names = FilterKind::NAMES;
+        invalid(
+            "filter",
+            format!("unknown filter `{name}`; one of: {names}"),
+        )
+    })
 }
 
 /// One column being gathered from serialised rows.
@@ -319,11 +325,11 @@ fn log_from_columns(cols: &Bound<'_, PyDict>) -> PyResult<RobotLog> {
     };
     let t = get("t")?.ok_or_else(|| invalid("log", "no `t` column"))?;
     let n = t.len();
-    if n > wmr_scenario::robotlog::MAX_LOG_ROWS {
+    if n > wmr_logs::robotlog::MAX_LOG_ROWS {
         return Err(err(ScenarioError::TooLarge {
-            what: "rows of the log".into(),
+            what: Quantity::LogRows,
             requested: n as u128,
-            limit: wmr_scenario::robotlog::MAX_LOG_ROWS as u128,
+            limit: wmr_logs::robotlog::MAX_LOG_ROWS as u128,
         }));
     }
     let column = |name: &str| -> PyResult<Option<Vec<f64>>> {
@@ -419,7 +425,7 @@ fn estimate<'py>(
     let kind = kind(filter)?;
     let log = robot_log(log)?;
     let e = py
-        .detach(|| wmr_scenario::estimate::estimate(&sc, kind, &log, &mut |_| {}))
+        .detach(|| wmr_logs::estimate::estimate(&sc, kind, &log, &mut |_| {}))
         .map_err(err)?;
     let d = estimation_columns(py, &e)?;
     d.set_item("log_likelihood", e.log_likelihood)?;
@@ -449,7 +455,7 @@ fn tune<'py>(
         options.max_iterations = m;
     }
     let t = py
-        .detach(|| wmr_scenario::estimate::tune(&sc, &log, options, &mut |_| {}))
+        .detach(|| wmr_logs::estimate::tune(&sc, &log, options, &mut |_| {}))
         .map_err(err)?;
     let d = PyDict::new(py);
     d.set_item("q", t.q.to_vec().into_pyarray(py))?;
@@ -600,11 +606,11 @@ impl SlipFilter {
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = t.as_array();
         let n = t.len();
-        if n > wmr_scenario::robotlog::MAX_LOG_ROWS {
+        if n > wmr_logs::robotlog::MAX_LOG_ROWS {
             return Err(err(ScenarioError::TooLarge {
-                what: "rows of a batch".into(),
+                what: Quantity::LogRows,
                 requested: n as u128,
-                limit: wmr_scenario::robotlog::MAX_LOG_ROWS as u128,
+                limit: wmr_logs::robotlog::MAX_LOG_ROWS as u128,
             }));
         }
         let (wl, wr) = (omega_l.as_array(), omega_r.as_array());

@@ -30,21 +30,6 @@ fn bench(c: &mut Criterion) {
             )
         })
     });
-    // A robot log of the line (1000 rows, pose and velocity): the forward
-    // pass and smoother of `wmr estimate`, and one likelihood evaluation of
-    // `wmr tune` (the fit is a few thousand of them).
-    let (_, log) = wmr_scenario::simulate_with_log(&line, FilterKind::Ukf, 0).unwrap();
-    g.bench_function("estimate_paper_line_log_1000_rows", |b| {
-        b.iter(|| {
-            let e = wmr_scenario::estimate::estimate(&line, FilterKind::Ukf, &log, &mut |_| {});
-            black_box(e.unwrap().rows.len())
-        })
-    });
-    g.bench_function("log_likelihood_paper_line_log_1000_rows", |b| {
-        b.iter(|| {
-            black_box(wmr_scenario::estimate::log_likelihood(&line, FilterKind::Ukf, &log).unwrap())
-        })
-    });
     g.bench_function("paper_circle_40s_aukf", |b| {
         b.iter(|| black_box(simulate(&circle, FilterKind::Aukf, 0).unwrap().rows.len()))
     });

@@ -14,7 +14,7 @@ use wmr_slip::{
     Terrain, WheelLimits,
 };
 
-use crate::error::ScenarioError;
+use crate::error::{Problem, Quantity, ScenarioError};
 
 /// One obstacle as written in a scenario file (`alpha_c`, `beta_c` default
 /// to 1, a circle; the radii are required).
@@ -154,6 +154,10 @@ pub enum Fault {
 
 /// The most steps a reading may be late (the filter's replay buffer).
 pub const MAX_LATENCY_STEPS: usize = 100;
+
+/// The largest adaptive window the runner supports (the window's const
+/// capacity).
+pub const MAX_WINDOW: usize = 200;
 
 /// The most steps a run may have (2 h at T_s = 0.02 s; the log of one step
 /// is about 350 bytes, so 126 MB).
@@ -393,12 +397,15 @@ impl FilterForm {
     ///
     /// [`ScenarioError::Invalid`] naming `estimator.filter`.
     pub fn parse(s: &str) -> Result<Self, ScenarioError> {
-        Self::ALL.into_iter().find(|f| f.name() == s).ok_or_else(|| {
-            invalid(
-                "estimator.filter",
-                format!("unknown filter form `{s}`; one of: additive, square_root, augmented, dynamic"),
-            )
-        })
+        Self::ALL
+            .into_iter()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| {
+                ScenarioError::invalid(
+                    "estimator.filter",
+                    Problem::UnknownName("additive, square_root, augmented, dynamic"),
+                )
+            })
     }
 }
 
@@ -600,13 +607,6 @@ pub const BUILTINS: &[(&str, &str)] = &[
     ("exp-circle", EXP_CIRCLE),
 ];
 
-fn invalid(field: &str, problem: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid {
-        field: field.to_string(),
-        problem: problem.into(),
-    }
-}
-
 impl Scenario {
     /// Parse and validate TOML.
     ///
@@ -627,7 +627,7 @@ impl Scenario {
     /// # Ok::<(), wmr_scenario::ScenarioError>(())
     /// ```
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
-        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        let s: Scenario = toml::from_str(text).map_err(ScenarioError::Parse)?;
         s.validate()?;
         Ok(s)
     }
@@ -636,12 +636,13 @@ impl Scenario {
     ///
     /// # Errors
     ///
-    /// [`ScenarioError::UnknownBuiltin`].
+    /// [`ScenarioError::UnknownScenario`].
     pub fn builtin(name: &str) -> Result<Self, ScenarioError> {
-        let (_, text) = BUILTINS
-            .iter()
-            .find(|(n, _)| *n == name)
-            .ok_or_else(|| ScenarioError::UnknownBuiltin(name.to_string()))?;
+        let (_, text) = BUILTINS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+            ScenarioError::UnknownScenario {
+                path: name.to_string(),
+            }
+        })?;
         Self::from_toml(text)
     }
 
@@ -654,14 +655,11 @@ impl Scenario {
         if BUILTINS.iter().any(|(n, _)| *n == name_or_path) {
             return Self::builtin(name_or_path);
         }
-        let io = |e: std::io::Error| ScenarioError::Io {
-            path: name_or_path.to_string(),
-            message: e.to_string(),
-        };
+        let io = |e: std::io::Error| ScenarioError::io(std::path::Path::new(name_or_path), e);
         let len = std::fs::metadata(name_or_path).map_err(io)?.len();
         if len > MAX_FILE_BYTES {
             return Err(ScenarioError::TooLarge {
-                what: format!("the size of `{name_or_path}` in bytes"),
+                what: Quantity::FileBytes,
                 requested: u128::from(len),
                 limit: u128::from(MAX_FILE_BYTES),
             });
@@ -686,7 +684,9 @@ impl Scenario {
             .enumerate()
             .map(|(i, o)| {
                 avoidance_potential::Obstacle::new(o.x, o.y, o.l, o.big_l, o.alpha_c, o.beta_c)
-                    .map_err(|e| invalid(&format!("obstacles[{i}]"), e.to_string()))
+                    .map_err(|e| {
+                        ScenarioError::invalid(format!("obstacles[{i}]"), Problem::Potential(e))
+                    })
             })
             .collect()
     }
@@ -725,463 +725,5 @@ impl Scenario {
             lyapunov_guard: c.lyapunov_guard,
             ..ControllerConfig::default()
         }
-    }
-
-    /// The start's sanity (part of [`validate`](Self::validate)): neither
-    /// the robot nor the reference may start inside an avoidance region,
-    /// and the avoidance regions may not enclose the robot's start.
-    fn check_start(&self) -> Result<(), ScenarioError> {
-        use avoidance_potential::{Obstacles, Region};
-        let obstacles = self.obstacles()?;
-        let field = Obstacles(&obstacles);
-        let r0 = unified_control::Trajectory::sample(&self.reference, 0.0);
-        for (name, x, y) in [
-            ("initial", self.initial.x, self.initial.y),
-            ("reference", r0.x, r0.y),
-        ] {
-            if let Some(i) = obstacles
-                .iter()
-                .position(|o| o.region(x, y) == Region::Avoidance)
-            {
-                return Err(invalid(
-                    name,
-                    format!(
-                        "starts at ({x}, {y}), inside the avoidance region of obstacles[{i}] \
-                         (distance {:.3} m < l = {} m)",
-                        obstacles[i].distance(x, y),
-                        obstacles[i].l
-                    ),
-                ));
-            }
-        }
-        if obstacles.len() < 2 {
-            return Ok(()); // one disc cannot enclose a point outside it
-        }
-        // Flood-fill the free space from the start on a grid that covers
-        // every avoidance region with a margin; enclosed if the fill never
-        // reaches the grid's edge.
-        let (x0, y0) = (self.initial.x, self.initial.y);
-        let reach = obstacles
-            .iter()
-            .map(|o| (o.x - x0).abs().max((o.y - y0).abs()) + o.l * o.alpha_c.max(o.beta_c))
-            .fold(0.0, f64::max)
-            + 1.0;
-        const CELLS: usize = 401;
-        let l_min = obstacles.iter().map(|o| o.l).fold(f64::INFINITY, f64::min);
-        let h = (2.0 * reach / (CELLS - 1) as f64).max(l_min / 8.0);
-        let n = ((2.0 * reach / h).ceil() as usize + 1).min(CELLS);
-        let c = n / 2;
-        let at = |i: usize, j: usize| {
-            (
-                x0 + (i as f64 - c as f64) * h,
-                y0 + (j as f64 - c as f64) * h,
-            )
-        };
-        let mut seen = vec![false; n * n];
-        let mut stack = vec![(c, c)];
-        seen[c * n + c] = true;
-        while let Some((i, j)) = stack.pop() {
-            if i == 0 || j == 0 || i + 1 == n || j + 1 == n {
-                return Ok(()); // out
-            }
-            for (a, b) in [(i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)] {
-                let k = a * n + b;
-                if !seen[k] {
-                    seen[k] = true;
-                    let (x, y) = at(a, b);
-                    if field.region(x, y) != Region::Avoidance {
-                        stack.push((a, b));
-                    }
-                }
-            }
-        }
-        Err(invalid(
-            "obstacles",
-            format!(
-                "their avoidance regions overlap around the robot's start ({x0}, {y0}): \
-                 no path leads out (checked on a {h:.3} m grid)"
-            ),
-        ))
-    }
-
-    /// The faults' checks (part of [`validate`](Self::validate)).
-    fn validate_faults(&self) -> Result<(), ScenarioError> {
-        let streams = self.sensors.stream.len();
-        for (i, f) in self.faults.iter().enumerate() {
-            let field = |name: &str| format!("faults[{i}].{name}");
-            let (stream, window) = match *f {
-                Fault::Outage { stream, from, to } => (Some(stream), Some((from, to))),
-                Fault::Outliers {
-                    stream,
-                    fraction,
-                    magnitude,
-                } => {
-                    let twice = self.faults[..i]
-                        .iter()
-                        .any(|g| matches!(g, Fault::Outliers { stream: s, .. } if *s == stream));
-                    if twice {
-                        return Err(invalid(
-                            &field("stream"),
-                            "one outliers fault per stream (merge them)",
-                        ));
-                    }
-                    if !(0.0..=1.0).contains(&fraction) {
-                        return Err(invalid(&field("fraction"), "must be in [0, 1]"));
-                    }
-                    if !(magnitude.is_finite() && magnitude >= 0.0) {
-                        return Err(invalid(&field("magnitude"), "must be finite and >= 0"));
-                    }
-                    (Some(stream), None)
-                }
-                Fault::StuckEncoder { from, to, .. } => (None, Some((from, to))),
-            };
-            if let Some(stream) = stream
-                && stream >= streams
-            {
-                return Err(invalid(
-                    &field("stream"),
-                    format!(
-                        "no sensors.stream[{stream}] ({streams} streams; faults of a stream need \
-                         sensors.kind = \"multi_rate\")"
-                    ),
-                ));
-            }
-            if let Some((from, to)) = window
-                && !(from.is_finite() && to.is_finite() && from < to)
-            {
-                return Err(invalid(
-                    &field("to"),
-                    format!("need finite from < to, got from = {from}, to = {to}"),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// The sensor streams' checks (part of [`validate`](Self::validate)).
-    fn validate_sensors(&self) -> Result<(), ScenarioError> {
-        let s = &self.sensors;
-        if s.kind != SensorKind::MultiRate {
-            if !s.stream.is_empty() {
-                return Err(invalid(
-                    "sensors.stream",
-                    "streams need sensors.kind = \"multi_rate\"",
-                ));
-            }
-            return Ok(());
-        }
-        if s.stream.is_empty() {
-            return Err(invalid(
-                "sensors.stream",
-                "kind = \"multi_rate\" needs at least one [[sensors.stream]]",
-            ));
-        }
-        if !s.stream.iter().any(|st| st.kind.dim() == 3) {
-            return Err(invalid(
-                "sensors.stream",
-                "at least one stream must measure three quantities (odometry, camera_pose or \
-                 velocity); the first such stream is the filter's own sensor, whose R the \
-                 adaptive schemes adapt",
-            ));
-        }
-        let max_rate = 1.0 / self.ts;
-        for (i, st) in s.stream.iter().enumerate() {
-            let f = |name: &str| format!("sensors.stream[{i}].{name}");
-            if st.std.len() != st.kind.dim() {
-                return Err(invalid(
-                    &f("std"),
-                    format!(
-                        "a {:?} reading has {} quantities, got {} standard deviations",
-                        st.kind,
-                        st.kind.dim(),
-                        st.std.len()
-                    ),
-                ));
-            }
-            if let Some(v) = st.std.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
-                return Err(invalid(
-                    &f("std"),
-                    format!("standard deviations must be > 0, got {v}"),
-                ));
-            }
-            if let Some(rate) = st.rate {
-                if !(rate.is_finite() && rate > 0.0) {
-                    return Err(invalid(
-                        &f("rate"),
-                        format!("must be finite and > 0 (Hz), got {rate}"),
-                    ));
-                }
-                if rate > max_rate * (1.0 + 1e-9) {
-                    return Err(invalid(
-                        &f("rate"),
-                        format!(
-                            "{rate} Hz is above one reading per control step (1 / ts = {max_rate} Hz)"
-                        ),
-                    ));
-                }
-            }
-            if !(st.latency.is_finite() && st.latency >= 0.0) {
-                return Err(invalid(
-                    &f("latency"),
-                    format!("must be finite and >= 0 (s), got {}", st.latency),
-                ));
-            }
-            if (st.latency / self.ts).round() as usize > MAX_LATENCY_STEPS {
-                return Err(invalid(
-                    &f("latency"),
-                    format!(
-                        "at most {MAX_LATENCY_STEPS} control steps ({} s), got {} s",
-                        MAX_LATENCY_STEPS as f64 * self.ts,
-                        st.latency
-                    ),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// Check every field; errors name the field.
-    ///
-    /// # Errors
-    ///
-    /// [`ScenarioError::Invalid`].
-    pub fn validate(&self) -> Result<(), ScenarioError> {
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        if !pos(self.ts) {
-            return Err(invalid(
-                "ts",
-                format!("sampling period must be > 0, got {}", self.ts),
-            ));
-        }
-        if !pos(self.duration) {
-            return Err(invalid(
-                "duration",
-                format!("must be > 0, got {}", self.duration),
-            ));
-        }
-        let steps = (self.duration / self.ts).round();
-        if steps < 1.0 {
-            return Err(invalid("duration", "shorter than one sampling period"));
-        }
-        if steps > MAX_STEPS as f64 {
-            return Err(ScenarioError::TooLarge {
-                what: "duration / ts (steps)".into(),
-                requested: steps.min(u128::MAX as f64) as u128,
-                limit: MAX_STEPS as u128,
-            });
-        }
-        for (what, n) in [
-            ("obstacles", self.obstacles.len()),
-            ("terrain", self.terrain.len()),
-            ("sensors.stream", self.sensors.stream.len()),
-            ("faults", self.faults.len()),
-        ] {
-            if n > MAX_ITEMS {
-                return Err(ScenarioError::TooLarge {
-                    what: format!("the number of {what}"),
-                    requested: n as u128,
-                    limit: MAX_ITEMS as u128,
-                });
-            }
-        }
-        for (i, p) in self.terrain.iter().enumerate() {
-            if let wmr_slip::Shape::Polygon { points } = &p.shape
-                && points.len() > MAX_VERTICES
-            {
-                return Err(ScenarioError::TooLarge {
-                    what: format!("the vertices of terrain[{i}].shape"),
-                    requested: points.len() as u128,
-                    limit: MAX_VERTICES as u128,
-                });
-            }
-        }
-        self.robot
-            .validate()
-            .map_err(|e| invalid("robot", e.to_string()))?;
-        self.actuator
-            .validate()
-            .map_err(|e| invalid("actuator", e.to_string()))?;
-        if self.controller.feedback_limit.is_nan() {
-            return Err(invalid(
-                "controller.feedback_limit",
-                "must be > 0 (or inf for none)",
-            ));
-        }
-        for (f, v) in [
-            ("initial.x", self.initial.x),
-            ("initial.y", self.initial.y),
-            ("initial.theta", self.initial.theta),
-        ] {
-            if !v.is_finite() {
-                return Err(invalid(f, "must be finite"));
-            }
-        }
-        let r = &self.reference;
-        for (f, v) in [
-            ("reference.x0", r.x0),
-            ("reference.y0", r.y0),
-            ("reference.theta0", r.theta0),
-            ("reference.v", r.v),
-            ("reference.omega", r.omega),
-        ] {
-            if !v.is_finite() {
-                return Err(invalid(f, "must be finite"));
-            }
-        }
-        self.check_start()?;
-        self.slip
-            .validate()
-            .map_err(|e| invalid("slip", e.to_string()))?;
-        for (i, p) in self.terrain.iter().enumerate() {
-            p.shape
-                .validate()
-                .map_err(|e| invalid(&format!("terrain[{i}].shape"), e.to_string()))?;
-            p.slip
-                .validate()
-                .map_err(|e| invalid(&format!("terrain[{i}].slip"), e.to_string()))?;
-        }
-        // Assumptions 1–2 on the nominal slip along the whole run, outside
-        // and inside every patch.
-        let profiles = core::iter::once(("slip".to_string(), &self.slip)).chain(
-            self.terrain
-                .iter()
-                .enumerate()
-                .map(|(i, p)| (format!("terrain[{i}].slip"), &p.slip)),
-        );
-        for (field, profile) in profiles {
-            for k in 0..=self.steps() {
-                let t = k as f64 * self.ts;
-                profile
-                    .nominal(t)
-                    .validate(0.05, 0.05)
-                    .map_err(|e| invalid(&field, format!("at t = {t:.2} s: {e}")))?;
-            }
-        }
-        self.validate_sensors()?;
-        self.validate_faults()?;
-        if let Some(p) = self.estimator.gate
-            && !(p > 0.0 && p < 1.0)
-        {
-            return Err(invalid(
-                "estimator.gate",
-                format!("a probability in (0, 1), got {p}"),
-            ));
-        }
-        if let Some(u) = &self.ultrasonic {
-            if let Some(range) = u.range
-                && !pos(range)
-            {
-                return Err(invalid(
-                    "ultrasonic.range",
-                    format!("must be finite and > 0, got {range}"),
-                ));
-            }
-            if !(u.range_std.is_finite() && u.range_std >= 0.0) {
-                return Err(invalid(
-                    "ultrasonic.range_std",
-                    format!("must be finite and >= 0, got {}", u.range_std),
-                ));
-            }
-        }
-        if let Some(d) = &self.drive {
-            let limit = d
-                .wheel_speed_limit()
-                .map_err(|e| invalid("drive", e.to_string()))?;
-            if self.controller.omega_max > limit {
-                return Err(invalid(
-                    "controller.omega_max",
-                    format!(
-                        "{} rad/s exceeds the drive's wheel-speed limit {limit:.4} rad/s \
-                         ({} rpm through {}:1)",
-                        self.controller.omega_max, d.max_motor_rpm, d.gear_ratio
-                    ),
-                ));
-            }
-        }
-        for (i, v) in self
-            .sensors
-            .pose_std
-            .iter()
-            .chain(&self.sensors.velocity_std)
-            .enumerate()
-        {
-            if !(v.is_finite() && *v > 0.0) {
-                let f = if i < 3 {
-                    "sensors.pose_std"
-                } else {
-                    "sensors.velocity_std"
-                };
-                return Err(invalid(
-                    f,
-                    format!("standard deviations must be > 0, got {v}"),
-                ));
-            }
-        }
-        let cs = self.controller_config();
-        cs.validate()
-            .map_err(|e| invalid("controller", e.to_string()))?;
-        let e = &self.estimator;
-        for (f, arr) in [("estimator.p0", &e.p0), ("estimator.q", &e.q)] {
-            if arr.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-                return Err(invalid(f, "variances must be finite and >= 0"));
-            }
-        }
-        if e.p0.iter().any(|v| *v <= 0.0) {
-            return Err(invalid(
-                "estimator.p0",
-                "variances must be > 0 (P0 must be positive definite)",
-            ));
-        }
-        if !pos(e.r_scale) {
-            return Err(invalid("estimator.r_scale", "must be > 0"));
-        }
-        e.initial_slip
-            .validate(0.05, 0.05)
-            .map_err(|err| invalid("estimator.initial_slip", err.to_string()))?;
-        let a = &e.adaptive;
-        if a.window == 0 || a.window > crate::sim::MAX_WINDOW {
-            return Err(invalid(
-                "estimator.adaptive.window",
-                format!(
-                    "must be in 1..={}, got {}",
-                    crate::sim::MAX_WINDOW,
-                    a.window
-                ),
-            ));
-        }
-        if !(a.forgetting > 0.0 && a.forgetting < 1.0) {
-            return Err(invalid(
-                "estimator.adaptive.forgetting",
-                "must be in (0, 1)",
-            ));
-        }
-        if !(a.fading > 0.0 && a.fading < 1.0) {
-            return Err(invalid("estimator.adaptive.fading", "must be in (0, 1)"));
-        }
-        if !(a.q_floor.is_finite() && a.q_floor >= 0.0) {
-            return Err(invalid("estimator.adaptive.q_floor", "must be >= 0"));
-        }
-        if !pos(a.r_floor) {
-            return Err(invalid("estimator.adaptive.r_floor", "must be > 0"));
-        }
-        for (f, floor, ceiling) in [
-            ("estimator.adaptive.q_ceiling", a.q_floor, a.q_ceiling),
-            ("estimator.adaptive.r_ceiling", a.r_floor, a.r_ceiling),
-        ] {
-            if !(ceiling.is_finite() && ceiling > floor) {
-                return Err(invalid(f, "must be finite and above the floor"));
-            }
-        }
-        e.filter_options()
-            .cholesky
-            .validate()
-            .map_err(|err| invalid("estimator.cholesky", err.to_string()))?;
-        e.sigma
-            .weights::<13>(6)
-            .map_err(|err| invalid("estimator.sigma", err.to_string()))?;
-        if !(self.metrics.settle_fraction > 0.0 && self.metrics.settle_abs > 0.0) {
-            return Err(invalid("metrics", "settling bands must be > 0"));
-        }
-        Ok(())
     }
 }

@@ -35,28 +35,27 @@
 
 mod config;
 mod error;
-pub mod estimate;
-#[cfg(feature = "plots")]
-pub mod figures;
-#[cfg(feature = "mcap")]
-pub mod foxglove;
+mod estimator;
+mod kind;
 mod mc;
 mod metrics;
 pub mod output;
-#[cfg(feature = "plots")]
-pub mod plots;
-pub mod robotlog;
-pub mod shard;
+mod runlog;
+mod sensing;
 mod sim;
-pub mod sweep;
+mod validate;
 
 pub use config::{
     AdaptiveSpec, BUILTINS, BarrierSpec, ControllerSpec, EXP_CIRCLE, EXP_LINE, EstimatorSpec,
     Fault, FilterForm, MAX_FILE_BYTES, MAX_ITEMS, MAX_LATENCY_STEPS, MAX_STEPS, MAX_VERTICES,
-    MetricsSpec, NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE, Scenario, SensorKind,
-    SensorStream, Sensors, SettleReference, StreamKind, UltrasonicSpec, Wheel,
+    MAX_WINDOW, MetricsSpec, NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE, Scenario,
+    SensorKind, SensorStream, Sensors, SettleReference, StreamKind, UltrasonicSpec, Wheel,
 };
-pub use error::{ScenarioError, StepFailure};
+pub use error::{IoCause, Problem, Quantity, ScenarioError, StepFailure};
+pub use estimator::{LogPass, PassStep, log_pass};
+pub use kind::FilterKind;
 pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo, summary_text};
 pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
-pub use sim::{FilterKind, LogRow, MAX_WINDOW, RunLog, simulate, simulate_with_log};
+pub use runlog::{LogRow, Region, RunLog};
+pub use sensing::Arrival;
+pub use sim::{Observer, StepView, simulate, simulate_observed};

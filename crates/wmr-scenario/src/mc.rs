@@ -5,9 +5,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::Scenario;
-use crate::error::ScenarioError;
+use crate::error::{Problem, Quantity, ScenarioError};
+use crate::kind::FilterKind;
 use crate::metrics::{Metrics, Summary};
-use crate::sim::{FilterKind, simulate};
+use crate::sim::simulate;
 
 /// The per-seed metrics of a Monte-Carlo study and their summaries.
 #[derive(Clone, Debug, Serialize)]
@@ -65,23 +66,20 @@ pub const MAX_RUNS: usize = 200_000;
 /// ```
 pub fn check_runs(runs: usize, first: u64) -> Result<(), ScenarioError> {
     if runs == 0 {
-        return Err(ScenarioError::Invalid {
-            field: "--runs".into(),
-            problem: "must be at least 1".into(),
-        });
+        return Err(ScenarioError::invalid("--runs", Problem::Zero));
     }
     if runs > MAX_RUNS {
         return Err(ScenarioError::TooLarge {
-            what: "--runs".into(),
+            what: Quantity::Runs,
             requested: runs as u128,
             limit: MAX_RUNS as u128,
         });
     }
     if first.checked_add(runs as u64).is_none() {
-        return Err(ScenarioError::Invalid {
-            field: "--first-seed".into(),
-            problem: format!("{first} + {runs} runs overflows the seed range"),
-        });
+        return Err(ScenarioError::invalid(
+            "--first-seed",
+            Problem::SeedOverflow { first, runs },
+        ));
     }
     Ok(())
 }
@@ -130,7 +128,7 @@ pub fn monte_carlo(
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .map_err(|e| ScenarioError::Plot(format!("thread pool: {e}")))?
+            .map_err(|_| ScenarioError::ThreadPool { threads })?
             .install(work)?
     };
     Ok(MonteCarlo {

@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use crate::config::{Scenario, SettleReference};
-use crate::sim::{LogRow, RunLog};
+use crate::runlog::{LogRow, Region, RunLog};
 
 /// Error statistics of one estimated slip parameter against one truth.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -150,7 +150,7 @@ pub struct Metrics {
 fn settling(rows: &[LogRow], band: f64) -> Option<f64> {
     let mut last_bad = None;
     for (k, r) in rows.iter().enumerate() {
-        if r.region == 0 && r.e1.hypot(r.e2) > band {
+        if r.region == Region::Outside && r.e1.hypot(r.e2) > band {
             last_bad = Some(k);
         }
     }
@@ -173,7 +173,7 @@ impl Metrics {
         };
         let outside: Vec<f64> = rows
             .iter()
-            .filter(|r| r.region == 0)
+            .filter(|r| r.region == Region::Outside)
             .map(|r| r.e1 * r.e1 + r.e2 * r.e2)
             .collect();
         let e0 = rows.first().map_or(0.0, |r| r.e1.hypot(r.e2));
@@ -182,7 +182,7 @@ impl Metrics {
             SettleReference::BeforeObstacle => {
                 let end = rows
                     .iter()
-                    .position(|r| r.region != 0)
+                    .position(|r| r.region != Region::Outside)
                     .unwrap_or(rows.len());
                 let w = &rows[..end];
                 (w, w.iter().map(|r| r.e1.hypot(r.e2)).fold(0.0, f64::max))
@@ -210,8 +210,12 @@ impl Metrics {
             i_r: param(|r| r.est_i_r, |r| r.nominal_i_r, |r| r.i_r),
             delta: param(|r| r.est_delta, |r| r.nominal_delta, |r| r.delta),
             min_distance: rows.iter().map(|r| r.d_ro).fold(f64::INFINITY, f64::min),
-            collided: rows.iter().any(|r| r.region == 2),
-            time_in_detection: rows.iter().filter(|r| r.region == 1).count() as f64 * sc.ts,
+            collided: rows.iter().any(|r| r.region == Region::Avoidance),
+            time_in_detection: rows
+                .iter()
+                .filter(|r| r.region == Region::Detection)
+                .count() as f64
+                * sc.ts,
             tracking_rmse_outside: if outside.is_empty() {
                 0.0
             } else {

@@ -4,14 +4,11 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use crate::error::ScenarioError;
-use crate::sim::LogRow;
+use crate::error::{IoCause, ScenarioError};
+use crate::runlog::LogRow;
 
-fn io(path: &Path, e: impl std::fmt::Display) -> ScenarioError {
-    ScenarioError::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
+fn io(path: &Path, e: impl Into<IoCause>) -> ScenarioError {
+    ScenarioError::io(path, e)
 }
 
 fn unique_suffix() -> String {
@@ -175,11 +172,23 @@ where
 /// # Errors
 ///
 /// [`ScenarioError::Io`], or `write`'s error.
-pub fn stream_file_atomic<W>(path: &Path, write: W) -> Result<(), ScenarioError>
+pub fn stream_file_atomic<W, E>(path: &Path, write: W) -> Result<(), E>
 where
-    W: FnOnce(&mut std::io::BufWriter<fs::File>) -> Result<(), ScenarioError>,
+    W: FnOnce(&mut std::io::BufWriter<fs::File>) -> Result<(), E>,
+    E: From<ScenarioError>,
 {
-    stream_atomic(path, |w, _| write(w))
+    let mut failed: Option<E> = None;
+    let r = stream_atomic(path, |w, tmp| {
+        write(w).map_err(|e| {
+            failed = Some(e);
+            io(tmp, std::io::ErrorKind::Other)
+        })
+    });
+    match (r, failed) {
+        (Ok(()), _) => Ok(()),
+        (Err(_), Some(e)) => Err(e),
+        (Err(e), None) => Err(e.into()),
+    }
 }
 
 /// Write a log as CSV to `path` atomically, streaming the rows to a
@@ -214,45 +223,6 @@ where
     })
 }
 
-/// Write a robot log ([`RobotLog`](crate::robotlog::RobotLog)) as CSV to
-/// `path` atomically.
-///
-/// # Errors
-///
-/// [`ScenarioError::Io`].
-pub fn write_robot_log(path: &Path, log: &crate::robotlog::RobotLog) -> Result<(), ScenarioError> {
-    stream_atomic(path, |w, tmp| log.write(w).map_err(|e| io(tmp, e)))
-}
-
-/// Write the truth of a run (`truth.csv`: pose, noisy and nominal slip)
-/// to `path` atomically.
-///
-/// # Errors
-///
-/// [`ScenarioError::Io`].
-pub fn write_truth_csv(path: &Path, rows: &[LogRow]) -> Result<(), ScenarioError> {
-    stream_atomic(path, |w, tmp| {
-        let mut c = csv::Writer::from_writer(w);
-        for r in rows {
-            c.serialize(crate::robotlog::TruthRow::of(r))
-                .map_err(|e| io(tmp, e))?;
-        }
-        c.flush().map_err(|e| io(tmp, e))
-    })
-}
-
-/// Write `estimate.csv` to `path` atomically.
-///
-/// # Errors
-///
-/// [`ScenarioError::Io`].
-pub fn write_estimate_csv(
-    path: &Path,
-    est: &crate::estimate::Estimation,
-) -> Result<(), ScenarioError> {
-    stream_atomic(path, |w, tmp| est.write_csv(w).map_err(|e| io(tmp, e)))
-}
-
 /// Write `value` as pretty JSON to `path` atomically, streamed to a
 /// temporary file.
 ///
@@ -275,7 +245,8 @@ pub fn log_csv(rows: &[LogRow]) -> Result<Vec<u8>, ScenarioError> {
     for r in rows {
         w.serialize(r).map_err(|e| io(Path::new("log.csv"), e))?;
     }
-    w.into_inner().map_err(|e| io(Path::new("log.csv"), e))
+    w.into_inner()
+        .map_err(|e| io(Path::new("log.csv"), e.error()))
 }
 
 /// Build an output directory atomically: `fill` writes into a fresh
@@ -309,13 +280,10 @@ pub fn log_csv(rows: &[LogRow]) -> Result<Vec<u8>, ScenarioError> {
 /// # std::fs::remove_dir_all(&base).unwrap();
 /// # Ok::<(), wmr_scenario::ScenarioError>(())
 /// ```
-pub fn build_dir_atomically<F>(
-    out: &Path,
-    overwrite: Overwrite,
-    fill: F,
-) -> Result<(), ScenarioError>
+pub fn build_dir_atomically<F, E>(out: &Path, overwrite: Overwrite, fill: F) -> Result<(), E>
 where
-    F: FnOnce(&Path) -> Result<(), ScenarioError>,
+    F: FnOnce(&Path) -> Result<(), E>,
+    E: From<ScenarioError>,
 {
     check_dir_target(out, overwrite)?;
     let parent = out
@@ -334,7 +302,7 @@ where
     });
     let filled = fill(&tmp).and_then(|()| {
         let bytes = serde_json::to_vec_pretty(&manifest).map_err(|e| io(&tmp.join(MANIFEST), e))?;
-        write_atomic(&tmp.join(MANIFEST), &bytes)
+        Ok(write_atomic(&tmp.join(MANIFEST), &bytes)?)
     });
     if let Err(e) = filled {
         let _ = fs::remove_dir_all(&tmp);
@@ -343,17 +311,17 @@ where
     let old = parent.join(format!(".{name}.old-{}", unique_suffix()));
     let had_old = out.exists();
     if had_old {
-        fs::rename(out, &old).map_err(|e| {
+        if let Err(e) = fs::rename(out, &old) {
             let _ = fs::remove_dir_all(&tmp);
-            io(out, e)
-        })?;
+            return Err(io(out, e).into());
+        }
     }
     if let Err(e) = fs::rename(&tmp, out) {
         if had_old {
             let _ = fs::rename(&old, out);
         }
         let _ = fs::remove_dir_all(&tmp);
-        return Err(io(out, e));
+        return Err(io(out, e).into());
     }
     if had_old {
         let _ = fs::remove_dir_all(&old);

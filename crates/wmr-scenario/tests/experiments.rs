@@ -2,10 +2,10 @@
 //! rates, ultrasonic obstacle sensing, the gear-motor limit, and the errors
 //! of their configuration sections.
 
-use wmr_scenario::{EXP_LINE, FilterKind, Scenario, ScenarioError, simulate};
+use wmr_scenario::{EXP_LINE, FilterKind, Problem, Region, Scenario, ScenarioError, simulate};
 use wmr_slip::{Gearmotor, SlipParams};
 
-fn field_error(text: &str) -> (String, String) {
+fn field_error(text: &str) -> (String, Problem) {
     match Scenario::from_toml(text) {
         Err(ScenarioError::Invalid { field, problem }) => (field, problem),
         other => panic!("expected an Invalid error, got {other:?}"),
@@ -21,7 +21,10 @@ fn both_experiments_are_built_in_and_run() {
         let sc = Scenario::builtin(name).unwrap();
         let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
         assert_eq!(log.rows.len(), sc.steps());
-        assert!(log.rows.iter().all(|r| r.region != 2), "{name} collided");
+        assert!(
+            log.rows.iter().all(|r| r.region != Region::Avoidance),
+            "{name} collided"
+        );
     }
 }
 
@@ -142,12 +145,12 @@ fn bad_experiment_sections_name_the_field() {
     for rate in ["0.0", "-20.0", "nan"] {
         let (f, p) = field_error(&EXP_LINE.replace("rate = 20.0", &format!("rate = {rate}")));
         assert_eq!(f, "sensors.stream[0].rate", "{rate}");
-        assert!(p.contains("> 0"), "{p}");
+        assert!(matches!(p, Problem::NotPositive(_)), "{p:?}");
     }
     // A rate above one reading per step.
     let (f, p) = field_error(&EXP_LINE.replace("rate = 20.0", "rate = 100.0"));
     assert_eq!(f, "sensors.stream[0].rate");
-    assert!(p.contains("one reading per control step"), "{p}");
+    assert_eq!(p, Problem::RateAboveControl(50.0));
     // The wrong number of standard deviations, and a zero one.
     let (f, _) = field_error(&EXP_LINE.replace("std = [0.02, 0.02, 0.01]", "std = [0.02]"));
     assert_eq!(f, "sensors.stream[0].std");
@@ -159,7 +162,10 @@ fn bad_experiment_sections_name_the_field() {
     assert_eq!(f, "sensors.stream[0].latency");
     let (f, p) = field_error(&EXP_LINE.replace("rate = 20.0", "rate = 20.0\nlatency = 3.0"));
     assert_eq!(f, "sensors.stream[0].latency");
-    assert!(p.contains("at most 100 control steps"), "{p}");
+    assert!(
+        matches!(p, Problem::LatencyAboveBuffer { steps: 100, .. }),
+        "{p:?}"
+    );
     // Streams without kind = "multi_rate", and multi_rate without streams.
     let (f, _) = field_error(&EXP_LINE.replace("kind = \"multi_rate\"", "kind = \"pose\""));
     assert_eq!(f, "sensors.stream");
@@ -171,17 +177,19 @@ fn bad_experiment_sections_name_the_field() {
         "kind = \"camera_heading\"\nstd = [0.01]",
     ));
     assert_eq!(f, "sensors.stream");
-    assert!(p.contains("three quantities"), "{p}");
+    assert_eq!(p, Problem::NoThreeQuantityStream);
     // A patch with no area: a zero radius, and a degenerate polygon.
     let (f, p) = field_error(&EXP_LINE.replace("radius = 1.0", "radius = 0.0"));
     assert_eq!(f, "terrain[0].shape");
-    assert!(p.contains("area"), "{p}");
+    assert!(matches!(p, Problem::Slip(_)), "{p:?}");
+    assert!(p.to_string().contains("area"), "{p}");
     let (f, p) = field_error(&EXP_LINE.replace(
         "shape = { kind = \"circle\", x = 2.5, y = 2.5, radius = 1.0 }",
         "shape = { kind = \"polygon\", points = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]] }",
     ));
     assert_eq!(f, "terrain[0].shape");
-    assert!(p.contains("no area"), "{p}");
+    assert!(matches!(p, Problem::Slip(_)), "{p:?}");
+    assert!(p.to_string().contains("no area"), "{p}");
     // A patch slip that breaks Assumption 1.
     let (f, _) = field_error(&EXP_LINE.replace(
         "i_l = { kind = \"constant\", value = 0.15 }",
@@ -195,17 +203,23 @@ fn bad_experiment_sections_name_the_field() {
             &format!("range = {range}\nrange_std = 0.02"),
         ));
         assert_eq!(f, "ultrasonic.range", "{range}");
-        assert!(p.contains("> 0"), "{p}");
+        assert!(matches!(p, Problem::NotPositive(_)), "{p:?}");
     }
     let (f, _) = field_error(&EXP_LINE.replace("range_std = 0.02", "range_std = -0.02"));
     assert_eq!(f, "ultrasonic.range_std");
     // A wheel limit above what the gear-motor gives, and a bad gear.
     let (f, p) = field_error(&EXP_LINE.replace("omega_max = 40.0", "omega_max = 41.0"));
     assert_eq!(f, "controller.omega_max");
-    assert!(p.contains("40.8407"), "{p}");
+    match p {
+        Problem::AboveDriveLimit(limit) => {
+            approx::assert_abs_diff_eq!(limit, 40.8407, epsilon = 1e-4);
+        }
+        other => panic!("{other:?}"),
+    }
     let (f, p) = field_error(&EXP_LINE.replace("gear_ratio = 10.0", "gear_ratio = 0.0"));
     assert_eq!(f, "drive");
-    assert!(p.contains("gear_ratio"), "{p}");
+    assert!(matches!(p, Problem::Slip(_)), "{p:?}");
+    assert!(p.to_string().contains("gear_ratio"), "{p}");
 }
 
 fn variant(file: &str) -> Scenario {
@@ -223,8 +237,20 @@ fn the_printed_circle_obstacle_contains_the_robots_start() {
     match Scenario::load(&path) {
         Err(ScenarioError::Invalid { field, problem }) => {
             assert_eq!(field, "initial");
+            match problem {
+                Problem::StartsInAvoidance {
+                    obstacle,
+                    distance,
+                    l,
+                    ..
+                } => {
+                    assert_eq!((obstacle, l), (0, 1.5));
+                    approx::assert_abs_diff_eq!(distance, 1.3, epsilon = 1e-12);
+                }
+                other => panic!("{other:?}"),
+            }
             assert!(
-                problem.contains("distance 1.300 m < l = 1.5 m"),
+                problem.to_string().contains("distance 1.300 m < l = 1.5 m"),
                 "{problem}"
             );
         }
@@ -237,7 +263,7 @@ fn the_printed_circle_obstacle_contains_the_robots_start() {
         0,
     )
     .unwrap();
-    assert_eq!(ours.rows[0].region, 0);
+    assert_eq!(ours.rows[0].region, Region::Outside);
 }
 
 #[test]
@@ -248,7 +274,12 @@ fn reading_the_line_obstacle_as_3_4_3_7_keeps_the_robot_off_the_sand() {
     let sc = variant("exp-line-obstacle-3.4-3.7.toml");
     let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
     assert!(log.rows.iter().all(|r| !r.on_patch));
-    let detected = log.rows.iter().find(|r| r.region != 0).unwrap().t;
+    let detected = log
+        .rows
+        .iter()
+        .find(|r| r.region != Region::Outside)
+        .unwrap()
+        .t;
     assert!(detected < 1.0, "{detected}");
     let m = wmr_scenario::Metrics::of(&sc, &log);
     assert!(!m.collided);
@@ -283,7 +314,12 @@ fn the_reference_paths_pass_the_obstacles_inside_l_and_outside_l() {
     }
     let sc = Scenario::builtin("exp-line").unwrap();
     let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
-    let t = log.rows.iter().find(|r| r.region != 0).unwrap().t;
+    let t = log
+        .rows
+        .iter()
+        .find(|r| r.region != Region::Outside)
+        .unwrap()
+        .t;
     assert!((23.0..24.0).contains(&t), "{t}");
 }
 

@@ -2,7 +2,9 @@
 //! outliers with and without innovation gating. Run with `--nocapture` to
 //! see the numbers quoted in `docs/reliability.md`.
 
-use wmr_scenario::{Fault, FilterKind, LogRow, Scenario, Wheel, simulate};
+use wmr_scenario::{
+    Fault, FilterKind, LogRow, Problem, Region, Scenario, ScenarioError, Wheel, simulate,
+};
 
 /// The straight-line experiment with its camera at 50 Hz, seed 0, UKF.
 fn base() -> Scenario {
@@ -54,7 +56,7 @@ fn the_filter_coasts_through_a_one_second_camera_outage() {
         rms(&after),
         rms(&clean)
     );
-    assert!(rows.iter().all(|r| r.region != 2));
+    assert!(rows.iter().all(|r| r.region != Region::Avoidance));
 }
 
 #[test]
@@ -87,7 +89,7 @@ fn a_stuck_encoder_misleads_the_filter_input_and_the_camera_pulls_it_back() {
     );
     assert!(slip_stuck > slip_clean);
     assert!(rms(&during) < 0.2);
-    assert!(rows.iter().all(|r| r.region != 2));
+    assert!(rows.iter().all(|r| r.region != Region::Avoidance));
 }
 
 #[test]
@@ -148,33 +150,34 @@ fn gating_rejects_outliers_and_keeps_the_pose_error_within_twice_the_clean_run()
 
 #[test]
 fn fault_sections_name_the_field() {
+    let invalid = |f: &str, p| Err(ScenarioError::invalid(f, p));
     let mut sc = base();
     sc.faults.push(Fault::Outage {
         stream: 3,
         from: 1.0,
         to: 2.0,
     });
-    let e = sc.validate().unwrap_err().to_string();
-    assert!(e.contains("faults[0].stream"), "{e}");
+    let streams = sc.sensors.stream.len();
+    assert_eq!(
+        sc.validate(),
+        invalid("faults[0].stream", Problem::NoSuchStream(streams))
+    );
     let mut sc = base();
     sc.faults.push(Fault::StuckEncoder {
         wheel: Wheel::Right,
         from: 2.0,
         to: 1.0,
     });
-    let e = sc.validate().unwrap_err().to_string();
-    assert!(e.contains("faults[0].to"), "{e}");
+    assert_eq!(sc.validate(), invalid("faults[0].to", Problem::EmptyWindow));
     let mut sc = base();
     sc.faults.push(Fault::Outliers {
         stream: 0,
         fraction: 1.5,
         magnitude: 1.0,
     });
-    assert!(
-        sc.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("faults[0].fraction")
+    assert_eq!(
+        sc.validate(),
+        invalid("faults[0].fraction", Problem::NotInUnit(1.5))
     );
     let mut sc = base();
     for _ in 0..2 {
@@ -184,17 +187,14 @@ fn fault_sections_name_the_field() {
             magnitude: 1.0,
         });
     }
-    let e = sc.validate().unwrap_err().to_string();
-    assert!(
-        e.contains("faults[1].stream") && e.contains("one outliers fault"),
-        "{e}"
+    assert_eq!(
+        sc.validate(),
+        invalid("faults[1].stream", Problem::TwoOutlierFaults)
     );
     let mut sc = base();
     sc.estimator.gate = Some(1.0);
-    assert!(
-        sc.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("estimator.gate")
+    assert_eq!(
+        sc.validate(),
+        invalid("estimator.gate", Problem::NotInOpenUnit(1.0))
     );
 }

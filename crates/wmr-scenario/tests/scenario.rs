@@ -3,10 +3,11 @@
 use approx::assert_relative_eq;
 use wmr_scenario::output::{Overwrite, build_dir_atomically, log_csv};
 use wmr_scenario::{
-    FilterKind, Metrics, PAPER_LINE, Scenario, ScenarioError, Summary, monte_carlo, simulate,
+    FilterKind, Metrics, PAPER_LINE, Problem, Scenario, ScenarioError, Summary, monte_carlo,
+    simulate,
 };
 
-fn field_error(text: &str) -> (String, String) {
+fn field_error(text: &str) -> (String, Problem) {
     match Scenario::from_toml(text) {
         Err(ScenarioError::Invalid { field, problem }) => (field, problem),
         other => panic!("expected an Invalid error, got {other:?}"),
@@ -33,14 +34,19 @@ fn bad_files_name_the_field_and_the_problem() {
     // l ≥ L.
     let (f, p) = field_error(&PAPER_LINE.replace("l = 2.0\nbig_l = 4.0", "l = 4.0\nbig_l = 4.0"));
     assert_eq!(f, "obstacles[0]");
-    assert!(p.contains("L > l"), "{p}");
+    assert!(matches!(p, Problem::Potential(_)), "{p:?}");
+    assert!(p.to_string().contains("L > l"), "{p}");
     // A slip of 1.
     let (f, p) = field_error(&PAPER_LINE.replace(
         "after = { kind = \"constant\", value = 0.15 }",
         "after = { kind = \"constant\", value = 1.0 }",
     ));
     assert_eq!(f, "slip");
-    assert!(p.contains("t = 8.00") && p.contains("i_l"), "{p}");
+    match p {
+        Problem::SlipAt(t, _) => approx::assert_abs_diff_eq!(t, 8.0, epsilon = 1e-9),
+        other => panic!("{other:?}"),
+    }
+    assert!(p.to_string().contains("i_l"), "{p}");
     // Ts ≤ 0.
     let (f, _) = field_error(&PAPER_LINE.replace("ts = 0.02", "ts = 0.0"));
     assert_eq!(f, "ts");
@@ -87,7 +93,10 @@ fn bad_files_name_the_field_and_the_problem() {
     ));
     assert!(matches!(
         FilterKind::parse("kalman"),
-        Err(ScenarioError::UnknownFilter(_))
+        Err(ScenarioError::Invalid {
+            problem: Problem::UnknownName(FilterKind::NAMES),
+            ..
+        })
     ));
 }
 
@@ -192,8 +201,7 @@ fn failed_output_leaves_nothing_behind() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
     build_dir_atomically(&out, Overwrite::Force, |d| {
-        std::fs::write(d.join("metrics.json"), "new")
-            .map_err(|e| ScenarioError::Plot(e.to_string()))
+        std::fs::write(d.join("metrics.json"), "new").map_err(|e| ScenarioError::io(d, e))
     })
     .unwrap();
     assert_eq!(
@@ -456,7 +464,7 @@ fn obstacles_that_enclose_the_start_are_rejected_and_a_gap_is_not() {
     };
     let (f, p) = field_error(&ring(None));
     assert_eq!(f, "obstacles");
-    assert!(p.contains("no path leads out"), "{p}");
+    assert!(matches!(p, Problem::StartEnclosed(_)), "{p:?}");
     // With one disc taken away its neighbours, 5.2 m apart, leave a 1.2 m
     // gap: the check lets it through.
     let open = Scenario::from_toml(&ring(Some(0)));
@@ -470,7 +478,7 @@ fn a_reference_that_starts_inside_an_avoidance_region_is_rejected() {
     let (f, p) = field_error(&PAPER_LINE.replace("x = 8.0\ny = 10.0", "x = 1.0\ny = 1.0"));
     assert_eq!(f, "reference");
     assert!(
-        p.contains("inside the avoidance region of obstacles[0]"),
-        "{p}"
+        matches!(p, Problem::StartsInAvoidance { obstacle: 0, .. }),
+        "{p:?}"
     );
 }

@@ -17,18 +17,19 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use wmr_scenario::estimate::TuneOptions;
+use wmr_batch::shard::{Shard, check_csv_target, manifest_path, run_shard};
+use wmr_batch::sweep::{Sweep, SweepSpec};
+use wmr_logs::estimate::TuneOptions;
+use wmr_logs::robotlog::{Channel, RobotLog, TruthRow};
+use wmr_logs::simulate_with_log;
+use wmr_logs::write::{write_estimate_csv, write_robot_log, write_truth_csv};
 use wmr_scenario::output::{
     GENERATOR, Overwrite, TEXT_MARK, build_dir_atomically, check_dir_target, check_file_target,
-    write_atomic, write_estimate_csv, write_json_atomic, write_log_csv, write_robot_log,
-    write_truth_csv,
+    write_atomic, write_json_atomic, write_log_csv,
 };
-use wmr_scenario::robotlog::{Channel, RobotLog, TruthRow};
-use wmr_scenario::shard::{Shard, check_csv_target, manifest_path, run_shard};
-use wmr_scenario::sweep::{Sweep, SweepSpec};
 use wmr_scenario::{
     BUILTINS, FilterForm, FilterKind, Metrics, Scenario, ScenarioError, monte_carlo, simulate,
-    simulate_with_log, summary_text,
+    summary_text,
 };
 
 #[derive(Parser, Debug)]
@@ -196,11 +197,11 @@ enum Command {
     Scenarios,
 }
 
-fn io_err(path: &std::path::Path, e: impl std::fmt::Display) -> ScenarioError {
-    ScenarioError::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
+/// Any library crate's error, as the command reports it.
+type Error = Box<dyn std::error::Error>;
+
+fn io_err(path: &std::path::Path, e: impl Into<wmr_scenario::IoCause>) -> ScenarioError {
+    ScenarioError::io(path, e)
 }
 
 /// Settings that override the scenario file's.
@@ -221,15 +222,41 @@ struct Overrides {
     cholesky: Option<String>,
 }
 
-fn unknown(flag: &str, value: &str, expected: &str) -> ScenarioError {
-    ScenarioError::Invalid {
-        field: flag.into(),
-        problem: format!("unknown value `{value}` (expected {expected})"),
+/// A flag's value that names nothing: the flag, the value and the names.
+#[derive(Debug)]
+struct Unknown {
+    flag: &'static str,
+    value: String,
+    expected: &'static str,
+}
+
+impl std::fmt::Display for Unknown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let Unknown {
+            flag,
+            value,
+            expected,
+        } = self;
+        write!(f, "unknown {flag} `{value}`; one of: {expected}")
     }
 }
 
+impl std::error::Error for Unknown {}
+
+fn unknown(flag: &'static str, value: &str, expected: &'static str) -> Error {
+    Box::new(Unknown {
+        flag,
+        value: value.to_string(),
+        expected,
+    })
+}
+
+fn parse_filter(name: &str) -> Result<FilterKind, Error> {
+    FilterKind::parse(name).map_err(|_| unknown("filter", name, FilterKind::NAMES))
+}
+
 /// Load a scenario, apply the overrides and validate the result.
-fn load(scenario: &str, o: &Overrides) -> Result<Scenario, ScenarioError> {
+fn load(scenario: &str, o: &Overrides) -> Result<Scenario, Error> {
     let mut sc = Scenario::load(scenario)?;
     if let Some(name) = &o.form {
         sc.estimator.filter = FilterForm::parse(name)?;
@@ -288,7 +315,7 @@ struct RunArgs<'a> {
     force: bool,
 }
 
-fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
+fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
     let RunArgs {
         scenario,
         filter,
@@ -300,7 +327,7 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         force,
     } = a;
     let sc = load(scenario, overrides)?;
-    let kind = FilterKind::parse(filter)?;
+    let kind = parse_filter(filter)?;
     let out =
         out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-{seed}", sc.name, kind.name())));
     // Refuse a target we may not write before spending the simulation.
@@ -319,31 +346,31 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         None => (simulate(&sc, kind, seed)?, None),
     };
     let metrics = Metrics::of(&sc, &log);
-    build_dir_atomically(&out, overwrite(force), |dir| {
+    build_dir_atomically(&out, overwrite(force), |dir| -> Result<(), Error> {
         write_log_csv(&dir.join("log.csv"), &log.rows)?;
         let json = serde_json::to_vec_pretty(&metrics)
             .map_err(|e| io_err(&dir.join("metrics.json"), e))?;
         write_atomic(&dir.join("metrics.json"), &json)?;
-        let toml = toml::to_string(&sc).map_err(|e| io_err(&dir.join("scenario.toml"), e))?;
+        let toml = toml::to_string(&sc).map_err(ScenarioError::Serialize)?;
         write_atomic(&dir.join("scenario.toml"), toml.as_bytes())?;
         if !no_plots {
             let plots = dir.join("plots");
             std::fs::create_dir_all(&plots).map_err(|e| io_err(&plots, e))?;
-            let drawn = [wmr_scenario::figures::Drawn {
+            let drawn = [wmr_viz::figures::Drawn {
                 label: kind.name(),
                 log: &log,
-                color: wmr_scenario::plots::palette::AUKF,
+                color: wmr_viz::plots::palette::AUKF,
             }];
-            wmr_scenario::figures::draw_panels(&plots, &sc.name, &sc, &drawn)?;
+            wmr_viz::figures::draw_panels(&plots, &sc.name, &sc, &drawn)?;
         }
         Ok(())
     })?;
     if let (Some(dir), Some(robot)) = (&export_log, &robot_log) {
-        build_dir_atomically(dir, overwrite(force), |d| {
+        build_dir_atomically(dir, overwrite(force), |d| -> Result<(), Error> {
             write_robot_log(&d.join("log.csv"), robot)?;
             write_truth_csv(&d.join("truth.csv"), &log.rows)?;
-            let toml = toml::to_string(&sc).map_err(|e| io_err(&d.join("scenario.toml"), e))?;
-            write_atomic(&d.join("scenario.toml"), toml.as_bytes())
+            let toml = toml::to_string(&sc).map_err(ScenarioError::Serialize)?;
+            Ok(write_atomic(&d.join("scenario.toml"), toml.as_bytes())?)
         })?;
         println!(
             "exported the robot log ({} rows; {}) to {}",
@@ -353,10 +380,10 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
         );
     }
     if let Some(file) = &mcap {
-        wmr_scenario::foxglove::write_mcap(file, &sc, &log)?;
+        wmr_viz::foxglove::write_mcap(file, &sc, &log)?;
         println!(
             "wrote the run for Foxglove ({} topics, {} rows) to {}",
-            wmr_scenario::foxglove::TOPICS.len(),
+            wmr_viz::foxglove::TOPICS.len(),
             log.rows.len(),
             file.display()
         );
@@ -423,16 +450,15 @@ struct EstimateSummary<'a> {
     log_likelihood: f64,
 }
 
-fn estimate(a: EstimateArgs, overrides: &Overrides) -> Result<(), ScenarioError> {
+fn estimate(a: EstimateArgs, overrides: &Overrides) -> Result<(), Error> {
     // Everything that can be refused is refused before anything is written.
     check_dir_target(&a.out, overwrite(a.force))?;
     let sc = load(&a.scenario, overrides)?;
-    let kind = FilterKind::parse(&a.filter)?;
+    let kind = parse_filter(&a.filter)?;
     let log = RobotLog::read(&a.log)?;
     let truth = a.truth.as_deref().map(TruthRow::read).transpose()?;
     let bar = bar(log.samples.len() as u64, "rows");
-    let est =
-        wmr_scenario::estimate::estimate(&sc, kind, &log, &mut |n| bar.set_position(n as u64));
+    let est = wmr_logs::estimate::estimate(&sc, kind, &log, &mut |n| bar.set_position(n as u64));
     bar.finish_and_clear();
     let est = est?;
     let summary = EstimateSummary {
@@ -447,13 +473,13 @@ fn estimate(a: EstimateArgs, overrides: &Overrides) -> Result<(), ScenarioError>
         readings_gated: est.rows.iter().map(|r| r.gated).sum(),
         log_likelihood: est.log_likelihood,
     };
-    build_dir_atomically(&a.out, overwrite(a.force), |dir| {
+    build_dir_atomically(&a.out, overwrite(a.force), |dir| -> Result<(), Error> {
         write_estimate_csv(&dir.join("estimate.csv"), &est)?;
         write_json_atomic(&dir.join("summary.json"), &summary)?;
         if !a.no_plots {
             let plots = dir.join("plots");
             std::fs::create_dir_all(&plots).map_err(|e| io_err(&plots, e))?;
-            wmr_scenario::figures::draw_slip_estimates(&plots, &sc.name, &est, truth.as_deref())?;
+            wmr_viz::figures::draw_slip_estimates(&plots, &sc.name, &est, truth.as_deref())?;
         }
         Ok(())
     })?;
@@ -489,7 +515,7 @@ struct TuneArgs {
     force: bool,
 }
 
-fn tune(a: TuneArgs, overrides: &Overrides) -> Result<(), ScenarioError> {
+fn tune(a: TuneArgs, overrides: &Overrides) -> Result<(), Error> {
     if let Some(path) = &a.out {
         check_file_target(path, overwrite(a.force))?;
     }
@@ -504,7 +530,7 @@ fn tune(a: TuneArgs, overrides: &Overrides) -> Result<(), ScenarioError> {
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {pos} filter passes")
             .unwrap_or_else(|_| ProgressStyle::default_spinner()),
     );
-    let tuned = wmr_scenario::estimate::tune(&sc, &log, options, &mut |n| {
+    let tuned = wmr_logs::estimate::tune(&sc, &log, options, &mut |n| {
         spinner.set_position(n as u64);
     });
     spinner.finish_and_clear();
@@ -521,7 +547,7 @@ fn tune(a: TuneArgs, overrides: &Overrides) -> Result<(), ScenarioError> {
     };
     println!(
         "Q diagonal ({}): [{}]",
-        wmr_scenario::estimate::STATE_NAMES.join(", "),
+        wmr_logs::estimate::STATE_NAMES.join(", "),
         list(&tuned.q)
     );
     for (c, var) in &tuned.variances() {
@@ -561,7 +587,7 @@ struct McJson<'a> {
     result: &'a wmr_scenario::MonteCarlo,
 }
 
-fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
+fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
     let McArgs {
         scenario,
         runs,
@@ -579,16 +605,15 @@ fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), ScenarioError> {
     }
     let shard = shard.as_deref().map(Shard::parse).transpose()?;
     if shard.is_some() && out.is_none() {
-        return Err(ScenarioError::Invalid {
-            field: "--shard".into(),
-            problem: "needs --out FILE.csv (the shard's runs, for wmr merge)".into(),
-        });
+        let needs =
+            wmr_scenario::Problem::Needs("--out FILE.csv (the shard's runs, for wmr merge)");
+        return Err(ScenarioError::invalid("--shard", needs).into());
     }
     if let Some(path) = &out {
         check_csv_target(path, overwrite(force))?;
     }
     let sc = load(scenario, overrides)?;
-    let kind = FilterKind::parse(filter)?;
+    let kind = parse_filter(filter)?;
     let result = if let Some(path) = &out {
         let shard = shard.unwrap_or(Shard::WHOLE);
         let seeds = shard.seeds(first, runs);
@@ -646,7 +671,7 @@ struct SweepArgs {
     force: bool,
 }
 
-fn sweep(a: SweepArgs) -> Result<(), ScenarioError> {
+fn sweep(a: SweepArgs) -> Result<(), Error> {
     let shard = a
         .shard
         .as_deref()
@@ -659,10 +684,11 @@ fn sweep(a: SweepArgs) -> Result<(), ScenarioError> {
         .len();
     if len > wmr_scenario::MAX_FILE_BYTES {
         return Err(ScenarioError::TooLarge {
-            what: format!("the size of `{}` in bytes", a.sweep.display()),
+            what: wmr_scenario::Quantity::FileBytes,
             requested: u128::from(len),
             limit: u128::from(wmr_scenario::MAX_FILE_BYTES),
-        });
+        }
+        .into());
     }
     let text = std::fs::read_to_string(&a.sweep).map_err(|e| io_err(&a.sweep, e))?;
     let spec = SweepSpec::from_toml(&text)?;
@@ -678,7 +704,7 @@ fn sweep(a: SweepArgs) -> Result<(), ScenarioError> {
         rayon::ThreadPoolBuilder::new()
             .num_threads(a.threads)
             .build()
-            .map_err(|e| ScenarioError::Plot(format!("thread pool: {e}")))?
+            .map_err(|_| ScenarioError::ThreadPool { threads: a.threads })?
             .install(work)
     };
     bar.finish_and_clear();
@@ -699,15 +725,11 @@ fn sweep(a: SweepArgs) -> Result<(), ScenarioError> {
     Ok(())
 }
 
-fn merge(
-    files: &[PathBuf],
-    out: Option<&std::path::Path>,
-    force: bool,
-) -> Result<(), ScenarioError> {
+fn merge(files: &[PathBuf], out: Option<&std::path::Path>, force: bool) -> Result<(), Error> {
     if let Some(path) = out {
         check_file_target(path, overwrite(force))?;
     }
-    let m = wmr_scenario::shard::merge(files)?;
+    let m = wmr_batch::shard::merge(files)?;
     let text = summary_text(
         &m.manifest.scenario,
         &m.manifest.filter,

@@ -1,9 +1,10 @@
 //! Robot logs: the exported format, the log-driven filter against the
 //! closed loop's, the smoother and the tuner on simulated logs.
 
-use wmr_scenario::estimate::{TuneOptions, estimate, log_likelihood, tune};
-use wmr_scenario::robotlog::{Channel, RobotLog};
-use wmr_scenario::{FilterKind, RunLog, Scenario, simulate_with_log};
+use wmr_logs::estimate::{TuneOptions, estimate, log_likelihood, tune};
+use wmr_logs::robotlog::{Channel, RobotLog};
+use wmr_logs::{LogError, simulate_with_log};
+use wmr_scenario::{FilterKind, RunLog, Scenario};
 
 fn pose_only() -> Scenario {
     let text = wmr_scenario::PAPER_LINE.replace("kind = \"pose_velocity\"", "kind = \"pose\"");
@@ -179,10 +180,10 @@ fn what_a_log_cannot_be_estimated_with_is_named() {
     let text = wmr_scenario::EXP_LINE.to_string()
         + "\n[[sensors.stream]]\nkind = \"camera_pose\"\nstd = [0.1, 0.1, 0.1]\n";
     let two = Scenario::from_toml(&text).unwrap();
-    let e = simulate_with_log(&two, FilterKind::Ukf, 0)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("two streams of kind CameraPose"), "{e}");
+    let e = simulate_with_log(&two, FilterKind::Ukf, 0).unwrap_err();
+    let p = wmr_scenario::Problem::TwoStreamsOfOneKind;
+    let want = wmr_scenario::ScenarioError::invalid("sensors.stream", p);
+    assert_eq!(e, LogError::Scenario(want));
 }
 
 #[test]
@@ -194,7 +195,7 @@ fn a_filter_that_fails_on_a_log_names_the_row() {
     let mut bad = sc.clone();
     bad.estimator.r_scale = 1e-150;
     match estimate(&bad, FilterKind::Ukf, &log, &mut |_| {}) {
-        Err(wmr_scenario::ScenarioError::Estimation { row, time, cause }) => {
+        Err(LogError::Estimation { row, time, cause }) => {
             assert!(row < log.samples.len());
             assert_eq!(time, log.samples[row].t);
             let text = cause.to_string();

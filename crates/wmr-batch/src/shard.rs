@@ -8,11 +8,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::config::Scenario;
-use crate::error::ScenarioError;
-use crate::mc::{MonteCarlo, SUMMARISED, check_runs};
-use crate::metrics::Summary;
-use crate::output::{GENERATOR, stream_csv_atomic, write_json_atomic};
+use wmr_scenario::output::{GENERATOR, stream_csv_atomic, write_json_atomic};
+use wmr_scenario::{FilterKind, MonteCarlo, SUMMARISED, Scenario, Summary, check_runs};
+
+use crate::error::BatchError;
 
 /// Shard `index` of `count` (0-based): a contiguous slice of the seeds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -43,10 +42,10 @@ impl Shard {
     /// // The shards cover every seed once.
     /// let all: Vec<u64> = (0..4).flat_map(|i| Shard { index: i, count: 4 }.seeds(0, 10)).collect();
     /// assert_eq!(all, (0..10).collect::<Vec<_>>());
-    /// # Ok::<(), wmr_scenario::ScenarioError>(())
+    /// # Ok::<(), wmr_batch::BatchError>(())
     /// ```
-    pub fn parse(text: &str) -> Result<Self, ScenarioError> {
-        let bad = || ScenarioError::Invalid {
+    pub fn parse(text: &str) -> Result<Self, BatchError> {
+        let bad = || BatchError::Invalid {
             field: "--shard".into(),
             problem: format!("`{text}` is not i/n with 0 ≤ i < n (e.g. 0/4)"),
         };
@@ -88,8 +87,8 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// # Errors
 ///
 /// [`ScenarioError::Parse`] if it cannot be serialised.
-pub fn scenario_hash(sc: &Scenario) -> Result<String, ScenarioError> {
-    let text = toml::to_string(sc).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+pub fn scenario_hash(sc: &Scenario) -> Result<String, BatchError> {
+    let text = toml::to_string(sc).map_err(BatchError::Serialize)?;
     Ok(sha256_hex(text.as_bytes()))
 }
 
@@ -132,7 +131,7 @@ pub fn columns() -> Vec<String> {
 
 /// Check that a shard (or sweep) CSV may be written at `path`: new, or
 /// written by `wmr` before (its manifest says so), or anything with
-/// [`Overwrite::Force`](crate::output::Overwrite::Force); the same for its
+/// [`Overwrite::Force`](wmr_scenario::output::Overwrite::Force); the same for its
 /// manifest.
 ///
 /// # Errors
@@ -140,15 +139,16 @@ pub fn columns() -> Vec<String> {
 /// [`ScenarioError::WouldOverwrite`].
 pub fn check_csv_target(
     path: &Path,
-    overwrite: crate::output::Overwrite,
-) -> Result<(), ScenarioError> {
+    overwrite: wmr_scenario::output::Overwrite,
+) -> Result<(), BatchError> {
     let manifest = manifest_path(path);
-    crate::output::check_file_target(&manifest, overwrite)?;
+    wmr_scenario::output::check_file_target(&manifest, overwrite)?;
     let own = manifest.is_file() && path.is_file();
-    if own || overwrite == crate::output::Overwrite::Force {
-        return crate::output::check_file_target(path, crate::output::Overwrite::Force);
+    if own || overwrite == wmr_scenario::output::Overwrite::Force {
+        let force = wmr_scenario::output::Overwrite::Force;
+        return Ok(wmr_scenario::output::check_file_target(path, force)?);
     }
-    crate::output::check_file_target(path, overwrite)
+    Ok(wmr_scenario::output::check_file_target(path, overwrite)?)
 }
 
 /// Write a shard's runs as CSV (numbers in the shortest form that reads
@@ -157,7 +157,7 @@ pub fn check_csv_target(
 /// # Errors
 ///
 /// [`ScenarioError::Io`].
-pub fn write_shard(path: &Path, mc: &MonteCarlo, manifest: &Manifest) -> Result<(), ScenarioError> {
+pub fn write_shard(path: &Path, mc: &MonteCarlo, manifest: &Manifest) -> Result<(), BatchError> {
     stream_csv_atomic(path, |c| {
         c.write_record(columns())?;
         for (seed, m) in mc.seeds.iter().zip(&mc.runs) {
@@ -167,7 +167,7 @@ pub fn write_shard(path: &Path, mc: &MonteCarlo, manifest: &Manifest) -> Result<
         }
         Ok(())
     })?;
-    write_json_atomic(&manifest_path(path), manifest)
+    Ok(write_json_atomic(&manifest_path(path), manifest)?)
 }
 
 /// The runs of every shard of one Monte Carlo, in seed order.
@@ -200,8 +200,8 @@ impl Merged {
     }
 }
 
-fn merge_err(path: &Path, problem: impl Into<String>) -> ScenarioError {
-    ScenarioError::Merge {
+fn merge_err(path: &Path, problem: impl Into<String>) -> BatchError {
+    BatchError::Merge {
         path: path.display().to_string(),
         problem: problem.into(),
     }
@@ -230,9 +230,9 @@ fn merge_err(path: &Path, problem: impl Into<String>) -> ScenarioError {
 /// let whole = monte_carlo(&sc, FilterKind::Ukf, 0, 4, 0, &|| {})?;
 /// assert_eq!(merge(&files)?.summaries(), whole.summaries());
 /// # std::fs::remove_dir_all(&dir).unwrap();
-/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// # Ok::<(), wmr_batch::BatchError>(())
 /// ```
-pub fn merge(paths: &[PathBuf]) -> Result<Merged, ScenarioError> {
+pub fn merge(paths: &[PathBuf]) -> Result<Merged, BatchError> {
     let first_path = paths
         .first()
         .ok_or_else(|| merge_err(Path::new("(none)"), "no shard files given"))?;
@@ -352,18 +352,18 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, ScenarioError> {
 ///
 /// # Errors
 ///
-/// As [`monte_carlo`](crate::monte_carlo), [`write_shard`].
+/// As [`monte_carlo`](wmr_scenario::monte_carlo), [`write_shard`].
 #[allow(clippy::too_many_arguments)]
 pub fn run_shard(
     sc: &Scenario,
-    kind: crate::FilterKind,
+    kind: FilterKind,
     first: u64,
     runs: usize,
     shard: Shard,
     threads: usize,
     path: &Path,
     progress: &(dyn Fn() + Sync),
-) -> Result<MonteCarlo, ScenarioError> {
+) -> Result<MonteCarlo, BatchError> {
     check_runs(runs, first)?;
     let seeds = shard.seeds(first, runs);
     let n = (seeds.end - seeds.start) as usize;
@@ -374,7 +374,7 @@ pub fn run_shard(
             runs: Vec::new(),
         }
     } else {
-        crate::monte_carlo(sc, kind, seeds.start, n, threads, progress)?
+        wmr_scenario::monte_carlo(sc, kind, seeds.start, n, threads, progress)?
     };
     let manifest = Manifest {
         generator: GENERATOR.to_string(),

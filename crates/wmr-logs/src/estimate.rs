@@ -8,10 +8,13 @@ use nalgebra::SVector;
 use ukf_core::{RtsStep, UnscentedRts};
 use wmr_slip::filter::{SlipProcess, SlipStateSpace};
 
-use crate::config::{Scenario, SensorKind, SensorStream, StreamKind};
-use crate::error::{ScenarioError, StepFailure};
+use wmr_scenario::{
+    FilterKind, LogPass, Quantity, Scenario, ScenarioError, SensorKind, SensorStream, StepFailure,
+    StreamKind, log_pass,
+};
+
+use crate::error::LogError;
 use crate::robotlog::{Channel, MAX_LOG_ROWS, RobotLog, Sample};
-use crate::sim::{FilterKind, LogPass, log_pass};
 
 /// The state's names, in the filter's order (`wmr_slip::filter::idx`).
 pub const STATE_NAMES: [&str; 6] = ["x", "y", "theta", "i_r", "i_l", "delta"];
@@ -152,23 +155,20 @@ fn preference(sc: &Scenario) -> Vec<Channel> {
 /// [`ScenarioError::Invalid`] if the log has a channel the scenario gives
 /// no noise for, or no channel of three quantities (the filter's own
 /// sensor).
-pub fn log_scenario(
-    sc: &Scenario,
-    log: &RobotLog,
-) -> Result<(Scenario, Vec<Channel>), ScenarioError> {
+pub fn log_scenario(sc: &Scenario, log: &RobotLog) -> Result<(Scenario, Vec<Channel>), LogError> {
     let channels: Vec<Channel> = preference(sc)
         .into_iter()
         .filter(|c| log.channels.contains(c))
         .collect();
     if !channels.iter().any(|c| c.dim() == 3) {
-        return Err(ScenarioError::Invalid {
+        return Err(LogError::Invalid {
             field: "log".into(),
             problem: "the log has no pose, odometry or velocity columns: the filter needs one three-quantity sensor".into(),
         });
     }
     let mut stream = Vec::with_capacity(channels.len());
     for &c in &channels {
-        let std = channel_std(sc, c).ok_or_else(|| ScenarioError::Invalid {
+        let std = channel_std(sc, c).ok_or_else(|| LogError::Invalid {
             field: "sensors".into(),
             problem: format!(
                 "the log has the columns {}, but the scenario gives no noise for them: add a [[sensors.stream]] of kind \"{}\" (sensors.kind = \"multi_rate\")",
@@ -198,9 +198,9 @@ fn stream_kind_name(k: StreamKind) -> &'static str {
     }
 }
 
-fn check_kind(kind: FilterKind) -> Result<(), ScenarioError> {
+fn check_kind(kind: FilterKind) -> Result<(), LogError> {
     match kind {
-        FilterKind::Oracle | FilterKind::SlipBlind => Err(ScenarioError::Invalid {
+        FilterKind::Oracle | FilterKind::SlipBlind => Err(LogError::Invalid {
             field: "filter".into(),
             problem: format!(
                 "`{}` is not an estimator of a log (the oracle needs the truth; slip-blind is a controller on the ukf)",
@@ -226,13 +226,13 @@ fn forward(
     channels: &[Channel],
     keep: bool,
     progress: &mut dyn FnMut(usize),
-) -> Result<Forward, ScenarioError> {
+) -> Result<Forward, LogError> {
     if log.samples.len() > MAX_LOG_ROWS {
-        return Err(ScenarioError::TooLarge {
-            what: "rows of the log".into(),
+        return Err(LogError::from(ScenarioError::TooLarge {
+            what: Quantity::LogRows,
             requested: log.samples.len() as u128,
             limit: MAX_LOG_ROWS as u128,
-        });
+        }));
     }
     let mut online = Online::of_log_scenario(kind, sc, channels)?;
     let n = if keep { log.samples.len() } else { 0 };
@@ -292,7 +292,7 @@ pub struct OnlineStep {
 /// s.t = 0.05;
 /// let step = f.step(&s)?;
 /// assert!(step.rts.mean[0].is_finite());
-/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// # Ok::<(), wmr_logs::LogError>(())
 /// ```
 ///
 /// # References
@@ -325,11 +325,7 @@ impl Online {
     ///
     /// As [`log_scenario`]; [`ScenarioError::Invalid`] for the oracle and
     /// slip-blind kinds, or an estimator the scenario cannot build.
-    pub fn new(
-        sc: &Scenario,
-        kind: FilterKind,
-        channels: &[Channel],
-    ) -> Result<Self, ScenarioError> {
+    pub fn new(sc: &Scenario, kind: FilterKind, channels: &[Channel]) -> Result<Self, LogError> {
         check_kind(kind)?;
         let header = RobotLog {
             channels: Channel::ALL
@@ -346,7 +342,7 @@ impl Online {
         kind: FilterKind,
         sc: &Scenario,
         channels: &[Channel],
-    ) -> Result<Self, ScenarioError> {
+    ) -> Result<Self, LogError> {
         Ok(Self {
             pass: log_pass(kind, sc)?,
             channels: channels.to_vec(),
@@ -367,12 +363,12 @@ impl Online {
     /// # Errors
     ///
     /// [`ScenarioError::Invalid`] for a time that is not finite or does not
-    /// increase; [`ScenarioError::Estimation`] (with the row and time) if
+    /// increase; [`LogError::Estimation`] (with the row and time) if
     /// the filter fails, which leaves it as it was before the failing
     /// operation.
-    pub fn step(&mut self, s: &Sample) -> Result<OnlineStep, ScenarioError> {
+    pub fn step(&mut self, s: &Sample) -> Result<OnlineStep, LogError> {
         if !s.t.is_finite() || self.prev_t.is_some_and(|p| s.t <= p) {
-            return Err(ScenarioError::Invalid {
+            return Err(LogError::Invalid {
                 field: "t".into(),
                 problem: format!(
                     "row {}: time {} must be finite and after the previous row's",
@@ -395,7 +391,7 @@ impl Online {
         let step = self
             .pass
             .step(dt, &self.readings, &self.u)
-            .map_err(|cause| ScenarioError::Estimation {
+            .map_err(|cause| LogError::Estimation {
                 row: self.row,
                 time: s.t,
                 cause,
@@ -435,7 +431,7 @@ fn sd(p: &nalgebra::SMatrix<f64, 6, 6>) -> [f64; 6] {
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Estimation`] naming the row and time where the filter
+/// [`LogError::Estimation`] naming the row and time where the filter
 /// or the smoother failed; [`ScenarioError::Invalid`] as [`log_scenario`].
 ///
 /// # Example
@@ -448,7 +444,7 @@ fn sd(p: &nalgebra::SMatrix<f64, 6, 6>) -> [f64; 6] {
 /// assert_eq!(e.rows.len(), log.samples.len());
 /// // The smoother is at least as certain as the filter.
 /// assert!(e.rows[500].smoothed_sd[4] <= e.rows[500].filtered_sd[4]);
-/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// # Ok::<(), wmr_logs::LogError>(())
 /// ```
 ///
 /// # References
@@ -459,7 +455,7 @@ pub fn estimate(
     kind: FilterKind,
     log: &RobotLog,
     progress: &mut dyn FnMut(usize),
-) -> Result<Estimation, ScenarioError> {
+) -> Result<Estimation, LogError> {
     check_kind(kind)?;
     let (sc2, channels) = log_scenario(sc, log)?;
     let fwd = forward(kind, &sc2, log, &channels, true, progress)?;
@@ -484,7 +480,7 @@ pub fn estimate(
         integrator: sc.integrator,
     };
     let rts = UnscentedRts::<6, 13, _>::new(SlipStateSpace, sc.estimator.filter_options())
-        .map_err(|e| ScenarioError::Invalid {
+        .map_err(|e| LogError::Invalid {
             field: "estimator.sigma".into(),
             problem: e.to_string(),
         })?;
@@ -493,7 +489,7 @@ pub fn estimate(
             ukf_core::UkfError::Smoothing { step, .. } => step,
             _ => 0,
         };
-        ScenarioError::Estimation {
+        LogError::Estimation {
             row,
             time: log.samples.get(row).map_or(0.0, |s| s.t),
             cause: StepFailure::Smoother(e),
@@ -518,11 +514,7 @@ pub fn estimate(
 /// # Errors
 ///
 /// As [`estimate`].
-pub fn log_likelihood(
-    sc: &Scenario,
-    kind: FilterKind,
-    log: &RobotLog,
-) -> Result<f64, ScenarioError> {
+pub fn log_likelihood(sc: &Scenario, kind: FilterKind, log: &RobotLog) -> Result<f64, LogError> {
     check_kind(kind)?;
     let (sc2, channels) = log_scenario(sc, log)?;
     Ok(forward(kind, &sc2, log, &channels, false, &mut |_| {})?.log_likelihood)
@@ -751,7 +743,7 @@ impl argmin::core::CostFunction for Cost<'_, '_> {
 /// // The fitted noise, installed in the scenario, gives the fitted likelihood.
 /// assert_eq!(log_likelihood(&t.apply(&sc), FilterKind::Ukf, &log)?, t.after);
 /// assert!(t.toml_fragment(&sc).contains("pose_std = ["));
-/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// # Ok::<(), wmr_logs::LogError>(())
 /// ```
 ///
 /// # References
@@ -765,7 +757,7 @@ pub fn tune(
     log: &RobotLog,
     options: TuneOptions,
     progress: &mut dyn FnMut(usize),
-) -> Result<Tuned, ScenarioError> {
+) -> Result<Tuned, LogError> {
     let (mut sc2, channels) = log_scenario(sc, log)?;
     sc2.estimator.gate = None;
     // The scenario's own noise, as log-variances.
@@ -795,7 +787,7 @@ pub fn tune(
         v[i] += options.step;
         simplex.push(v);
     }
-    let bad = |e: argmin::core::Error| ScenarioError::Invalid {
+    let bad = |e: argmin::core::Error| LogError::Invalid {
         field: "tune".into(),
         problem: e.to_string(),
     };

@@ -24,10 +24,10 @@ use std::path::Path;
 
 use serde_json::{Value, json};
 
-use crate::config::{ObstacleSpec, Scenario};
-use crate::error::ScenarioError;
-use crate::output;
-use crate::sim::{LogRow, RunLog};
+use wmr_scenario::output;
+use wmr_scenario::{LogRow, ObstacleSpec, RunLog, Scenario};
+
+use crate::error::VizError;
 
 /// The frame every message is in.
 pub const FRAME: &str = "world";
@@ -253,10 +253,10 @@ fn reference_heading(rows: &[LogRow], k: usize) -> f64 {
     (b.ref_y - a.ref_y).atan2(b.ref_x - a.ref_x)
 }
 
-fn mcap_err(path: &Path, e: impl std::fmt::Display) -> ScenarioError {
-    ScenarioError::Io {
+fn mcap_err(path: &Path, e: impl std::fmt::Display) -> VizError {
+    VizError::Mcap {
         path: path.display().to_string(),
-        message: format!("MCAP: {e}"),
+        message: e.to_string(),
     }
 }
 
@@ -271,7 +271,7 @@ pub fn write_mcap_to<W: Write + Seek>(
     path: &Path,
     sc: &Scenario,
     log: &RunLog,
-) -> Result<(), ScenarioError> {
+) -> Result<(), VizError> {
     let e = |x: mcap::McapError| mcap_err(path, x);
     let mut out = mcap::WriteOptions::new()
         .compression(None)
@@ -340,12 +340,12 @@ pub fn write_mcap_to<W: Write + Seek>(
 /// sc.duration = 1.0;
 /// let log = simulate(&sc, FilterKind::Aukf, 0)?;
 /// let path = std::env::temp_dir().join(format!("wmr-doc-{}.mcap", std::process::id()));
-/// wmr_scenario::foxglove::write_mcap(&path, &sc, &log)?;
+/// wmr_viz::foxglove::write_mcap(&path, &sc, &log)?;
 /// let bytes = std::fs::read(&path).unwrap();
 /// assert!(bytes.starts_with(b"\x89MCAP0\r\n"));
 /// # std::fs::remove_file(&path).ok();
-/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// # Ok::<(), wmr_viz::VizError>(())
 /// ```
-pub fn write_mcap(path: &Path, sc: &Scenario, log: &RunLog) -> Result<(), ScenarioError> {
+pub fn write_mcap(path: &Path, sc: &Scenario, log: &RunLog) -> Result<(), VizError> {
     output::stream_file_atomic(path, |w| write_mcap_to(w, path, sc, log))
 }

@@ -5,10 +5,12 @@ use std::path::Path;
 use plotters::style::RGBColor;
 use unified_control::Trajectory;
 
-use crate::config::Scenario;
-use crate::error::ScenarioError;
+use wmr_logs::estimate::{EstimateRow, Estimation};
+use wmr_logs::robotlog::TruthRow;
+use wmr_scenario::{LogRow, RunLog, Scenario};
+
+use crate::error::VizError;
 use crate::plots::{HLine, Series, chart, palette};
-use crate::sim::{LogRow, RunLog};
 
 /// One run to draw, with its legend label and colour.
 #[derive(Clone, Copy, Debug)]
@@ -50,7 +52,7 @@ pub fn draw_panels(
     figure: &str,
     sc: &Scenario,
     runs: &[Drawn<'_>],
-) -> Result<(), ScenarioError> {
+) -> Result<(), VizError> {
     let Some(first) = runs.first() else {
         return Ok(());
     };
@@ -241,13 +243,13 @@ pub const SLIP_PANELS: [&str; 3] = ["slip_i_l", "slip_i_r", "slip_delta"];
 pub fn draw_slip_estimates(
     dir: &Path,
     title: &str,
-    est: &crate::estimate::Estimation,
-    truth: Option<&[crate::robotlog::TruthRow]>,
-) -> Result<(), ScenarioError> {
+    est: &Estimation,
+    truth: Option<&[TruthRow]>,
+) -> Result<(), VizError> {
     use crate::plots::{Band, band_chart};
     let stride = est.rows.len().div_ceil(4000).max(1);
     // (panel, name, state index, the truth's nominal value)
-    type Pick = fn(&crate::robotlog::TruthRow) -> f64;
+    type Pick = fn(&TruthRow) -> f64;
     let panels: [(&str, &str, usize, Pick); 3] = [
         (SLIP_PANELS[0], "i_L", 4, |r| r.nominal_i_l),
         (SLIP_PANELS[1], "i_R", 3, |r| r.nominal_i_r),
@@ -255,28 +257,22 @@ pub fn draw_slip_estimates(
     ];
     for (stem, name, i, pick) in panels {
         let rows = || est.rows.iter().step_by(stride);
-        let band =
-            |label: &str,
-             color,
-             mean: fn(&crate::estimate::EstimateRow) -> ([f64; 6], [f64; 6])| Band {
-                label: label.to_string(),
-                points: rows()
-                    .map(|r| {
-                        let (m, s) = mean(r);
-                        (r.t, m[i] - 3.0 * s[i], m[i] + 3.0 * s[i])
-                    })
-                    .collect(),
-                color,
-            };
-        let line =
-            |label: &str, color, dashed, mean: fn(&crate::estimate::EstimateRow) -> [f64; 6]| {
-                Series {
-                    label: label.to_string(),
-                    points: rows().map(|r| (r.t, mean(r)[i])).collect(),
-                    color,
-                    dashed,
-                }
-            };
+        let band = |label: &str, color, mean: fn(&EstimateRow) -> ([f64; 6], [f64; 6])| Band {
+            label: label.to_string(),
+            points: rows()
+                .map(|r| {
+                    let (m, s) = mean(r);
+                    (r.t, m[i] - 3.0 * s[i], m[i] + 3.0 * s[i])
+                })
+                .collect(),
+            color,
+        };
+        let line = |label: &str, color, dashed, mean: fn(&EstimateRow) -> [f64; 6]| Series {
+            label: label.to_string(),
+            points: rows().map(|r| (r.t, mean(r)[i])).collect(),
+            color,
+            dashed,
+        };
         let bands = [
             band("filtered ± 3σ", palette::UKF, |r| {
                 (r.filtered, r.filtered_sd)

@@ -22,8 +22,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::config::StreamKind;
-use crate::error::ScenarioError;
+use wmr_scenario::{LogRow, Quantity, ScenarioError, StreamKind};
+
+use crate::error::LogError;
 
 /// The most rows a log may have (two hours at 50 Hz): the pass keeps a
 /// record per row for the smoother.
@@ -81,17 +82,17 @@ impl Channel {
     /// use wmr_scenario::robotlog::Channel;
     /// assert_eq!(Channel::parse("heading")?, Channel::Heading);
     /// assert!(Channel::parse("gps").is_err());
-    /// # Ok::<(), wmr_scenario::ScenarioError>(())
+    /// # Ok::<(), wmr_logs::LogError>(())
     /// ```
     ///
     /// # Errors
     ///
     /// [`ScenarioError::Invalid`] naming the known channels.
-    pub fn parse(name: &str) -> Result<Self, ScenarioError> {
+    pub fn parse(name: &str) -> Result<Self, LogError> {
         Channel::ALL
             .into_iter()
             .find(|c| c.name() == name)
-            .ok_or_else(|| ScenarioError::Invalid {
+            .ok_or_else(|| LogError::Invalid {
                 field: "channel".into(),
                 problem: format!(
                     "unknown channel `{name}` (known: {})",
@@ -169,7 +170,7 @@ impl Sample {
 /// let bad = "t,omega_l,omega_r\n0,0,0\n0.02,0,0\n0.02,0,0\n";
 /// let e = RobotLog::parse(bad.as_bytes(), "log.csv").unwrap_err().to_string();
 /// assert!(e.starts_with("log.csv:4:"), "{e}");
-/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// # Ok::<(), wmr_logs::LogError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct RobotLog {
@@ -216,10 +217,12 @@ impl RobotLog {
     ///
     /// [`ScenarioError::Io`] if it cannot be read; otherwise as
     /// [`parse`](Self::parse).
-    pub fn read(path: &Path) -> Result<Self, ScenarioError> {
-        let file = std::fs::File::open(path).map_err(|e| ScenarioError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
+    pub fn read(path: &Path) -> Result<Self, LogError> {
+        let file = std::fs::File::open(path).map_err(|e| {
+            LogError::from(ScenarioError::Io {
+                path: path.display().to_string(),
+                cause: e.into(),
+            })
         })?;
         Self::parse(std::io::BufReader::new(file), &path.display().to_string())
     }
@@ -228,14 +231,14 @@ impl RobotLog {
     ///
     /// # Errors
     ///
-    /// [`ScenarioError::BadLog`] with the line number: an unknown,
+    /// [`LogError::BadLog`] with the line number: an unknown,
     /// repeated or missing column, a partial group in the header or in a
     /// row, a field that is not a finite number, a `t` that does not
     /// increase, a row with the wrong number of fields, a prediction
     /// before any wheel speeds, no rows; [`ScenarioError::TooLarge`] above
     /// [`MAX_LOG_ROWS`] rows.
-    pub fn parse<R: Read>(input: R, name: &str) -> Result<Self, ScenarioError> {
-        let bad = |line: u64, problem: String| ScenarioError::BadLog {
+    pub fn parse<R: Read>(input: R, name: &str) -> Result<Self, LogError> {
+        let bad = |line: u64, problem: String| LogError::BadLog {
             path: name.to_string(),
             line,
             problem,
@@ -310,11 +313,11 @@ impl RobotLog {
                 ));
             }
             if samples.len() == MAX_LOG_ROWS {
-                return Err(ScenarioError::TooLarge {
-                    what: format!("rows of {name}"),
+                return Err(LogError::from(ScenarioError::TooLarge {
+                    what: Quantity::LogRows,
                     requested: MAX_LOG_ROWS as u128 + 1,
                     limit: MAX_LOG_ROWS as u128,
-                });
+                }));
             }
             let mut t = None;
             let mut wheel = [None; 2];
@@ -469,7 +472,7 @@ pub struct TruthRow {
 
 impl TruthRow {
     /// The truth of a closed loop's step.
-    pub fn of(r: &crate::sim::LogRow) -> Self {
+    pub fn of(r: &LogRow) -> Self {
         Self {
             t: r.t,
             x: r.x,
@@ -488,27 +491,25 @@ impl TruthRow {
     ///
     /// # Errors
     ///
-    /// [`ScenarioError::Io`] if it cannot be read; [`ScenarioError::BadLog`]
+    /// [`ScenarioError::Io`] if it cannot be read; [`LogError::BadLog`]
     /// with the line of a row that does not parse.
-    pub fn read(path: &Path) -> Result<Vec<Self>, ScenarioError> {
+    pub fn read(path: &Path) -> Result<Vec<Self>, LogError> {
         let name = path.display().to_string();
-        let mut r = csv::Reader::from_path(path).map_err(|e| ScenarioError::Io {
-            path: name.clone(),
-            message: e.to_string(),
-        })?;
+        let mut r = csv::Reader::from_path(path)
+            .map_err(|e| LogError::from(ScenarioError::io(Path::new(&name), e)))?;
         let mut out = Vec::new();
         for row in r.deserialize() {
-            let row: Self = row.map_err(|e| ScenarioError::BadLog {
+            let row: Self = row.map_err(|e| LogError::BadLog {
                 path: name.clone(),
                 line: csv_line(&e),
                 problem: e.to_string(),
             })?;
             if out.len() == MAX_LOG_ROWS {
-                return Err(ScenarioError::TooLarge {
-                    what: format!("rows of {name}"),
+                return Err(LogError::from(ScenarioError::TooLarge {
+                    what: Quantity::LogRows,
                     requested: MAX_LOG_ROWS as u128 + 1,
                     limit: MAX_LOG_ROWS as u128,
-                });
+                }));
             }
             out.push(row);
         }

@@ -8,12 +8,12 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::Scenario;
-use crate::error::ScenarioError;
-use crate::mc::{MAX_RUNS, MetricFn};
-use crate::metrics::Metrics;
+use wmr_scenario::{
+    FilterKind, MAX_RUNS, MetricFn, Metrics, Quantity, Scenario, ScenarioError, simulate,
+};
+
+use crate::error::BatchError;
 use crate::shard::Shard;
-use crate::sim::{FilterKind, simulate};
 
 /// A sweep file (TOML).
 ///
@@ -68,8 +68,8 @@ pub struct Param {
 /// One point: each path and the value it gets.
 pub type Point = Vec<(String, toml::Value)>;
 
-fn invalid(field: impl Into<String>, problem: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid {
+fn invalid(field: impl Into<String>, problem: impl Into<String>) -> BatchError {
+    BatchError::Invalid {
         field: field.into(),
         problem: problem.into(),
     }
@@ -156,10 +156,10 @@ fn set_path(root: &mut toml::Value, path: &str, value: toml::Value) -> Result<()
 /// assert_eq!((s.estimator.q[3], s.controller.k1), (1e-3, 5.0));
 /// let bad = vec![("controller.k9".to_string(), toml::Value::Float(1.0))];
 /// assert!(apply(&sc, &bad).unwrap_err().to_string().contains("controller.k9"));
-/// # Ok::<(), wmr_scenario::ScenarioError>(())
+/// # Ok::<(), wmr_batch::BatchError>(())
 /// ```
-pub fn apply(base: &Scenario, point: &[(String, toml::Value)]) -> Result<Scenario, ScenarioError> {
-    let mut doc = toml::Value::try_from(base).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+pub fn apply(base: &Scenario, point: &[(String, toml::Value)]) -> Result<Scenario, BatchError> {
+    let mut doc = toml::Value::try_from(base).map_err(BatchError::Serialize)?;
     for (path, value) in point {
         set_path(&mut doc, path, value.clone()).map_err(|p| invalid(path.clone(), p))?;
     }
@@ -178,8 +178,8 @@ impl SweepSpec {
     /// # Errors
     ///
     /// [`ScenarioError::Parse`] naming the key.
-    pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))
+    pub fn from_toml(text: &str) -> Result<Self, BatchError> {
+        toml::from_str(text).map_err(|e| ScenarioError::Parse(e).into())
     }
 
     /// The points: the grid's combinations (the first parameter varies
@@ -189,7 +189,7 @@ impl SweepSpec {
     ///
     /// [`ScenarioError::Invalid`]: both a grid and points, a parameter
     /// without values, more points than [`MAX_RUNS`].
-    pub fn points(&self) -> Result<Vec<Point>, ScenarioError> {
+    pub fn points(&self) -> Result<Vec<Point>, BatchError> {
         if !self.grid.is_empty() && !self.points.is_empty() {
             return Err(invalid(
                 "grid, points",
@@ -198,11 +198,11 @@ impl SweepSpec {
         }
         if !self.points.is_empty() {
             if self.points.len() > MAX_RUNS {
-                return Err(ScenarioError::TooLarge {
-                    what: "points".into(),
+                return Err(BatchError::from(ScenarioError::TooLarge {
+                    what: Quantity::SweepPoints,
                     requested: self.points.len() as u128,
                     limit: MAX_RUNS as u128,
-                });
+                }));
             }
             return Ok(self
                 .points
@@ -218,11 +218,11 @@ impl SweepSpec {
             total = total.saturating_mul(p.values.len() as u128);
         }
         if total > MAX_RUNS as u128 {
-            return Err(ScenarioError::TooLarge {
-                what: "grid points".into(),
+            return Err(BatchError::from(ScenarioError::TooLarge {
+                what: Quantity::SweepPoints,
                 requested: total,
                 limit: MAX_RUNS as u128,
-            });
+            }));
         }
         let mut points: Vec<Point> = vec![Vec::new()];
         for p in &self.grid {
@@ -327,8 +327,11 @@ impl Sweep {
     ///
     /// As [`SweepSpec::points`] and [`apply`]; an unknown filter; no
     /// filters or no seeds; more runs than [`MAX_RUNS`].
-    pub fn new(spec: SweepSpec, dir: &Path) -> Result<Self, ScenarioError> {
-        let base = if crate::BUILTINS.iter().any(|(n, _)| *n == spec.scenario) {
+    pub fn new(spec: SweepSpec, dir: &Path) -> Result<Self, BatchError> {
+        let base = if wmr_scenario::BUILTINS
+            .iter()
+            .any(|(n, _)| *n == spec.scenario)
+        {
             Scenario::builtin(&spec.scenario)?
         } else {
             Scenario::load(&dir.join(&spec.scenario).display().to_string())?
@@ -339,7 +342,12 @@ impl Sweep {
         let filters = spec
             .filters
             .iter()
-            .map(|f| FilterKind::parse(f))
+            .map(|f| {
+                FilterKind::parse(f).map_err(|_| {
+                    let names = FilterKind::NAMES;
+                    invalid("filters", format!("unknown filter `{f}`; one of: {names}"))
+                })
+            })
             .collect::<Result<Vec<_>, _>>()?;
         if spec.seeds == 0 {
             return Err(invalid("seeds", "must be at least 1"));
@@ -347,13 +355,13 @@ impl Sweep {
         let points = spec.points()?;
         let runs = (points.len() as u128) * (filters.len() as u128) * (spec.seeds as u128);
         if runs > MAX_RUNS as u128 {
-            return Err(ScenarioError::TooLarge {
-                what: "points × filters × seeds".into(),
+            return Err(BatchError::from(ScenarioError::TooLarge {
+                what: Quantity::SweepRuns,
                 requested: runs,
                 limit: MAX_RUNS as u128,
-            });
+            }));
         }
-        crate::check_runs(spec.seeds, spec.first_seed)?;
+        wmr_scenario::check_runs(spec.seeds, spec.first_seed)?;
         let scenarios = points
             .iter()
             .map(|p| apply(&base, p))
@@ -391,7 +399,7 @@ impl Sweep {
         &self,
         shard: Shard,
         progress: &(dyn Fn() + Sync),
-    ) -> Result<Vec<SweepRun>, ScenarioError> {
+    ) -> Result<Vec<SweepRun>, BatchError> {
         let jobs = self.jobs();
         jobs[shard.slice(jobs.len())]
             .par_iter()
@@ -444,17 +452,17 @@ impl Sweep {
     /// # Errors
     ///
     /// [`ScenarioError::Io`].
-    pub fn write(&self, path: &Path, shard: Shard, runs: &[SweepRun]) -> Result<(), ScenarioError> {
-        crate::output::stream_csv_atomic(path, |c| {
+    pub fn write(&self, path: &Path, shard: Shard, runs: &[SweepRun]) -> Result<(), BatchError> {
+        wmr_scenario::output::stream_csv_atomic(path, |c| {
             c.write_record(self.header())?;
             for r in runs {
                 c.write_record(self.record(r))?;
             }
             Ok(())
         })?;
-        let spec = toml::to_string(&self.spec).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        let spec = toml::to_string(&self.spec).map_err(BatchError::Serialize)?;
         let manifest = serde_json::json!({
-            "generator": crate::output::GENERATOR,
+            "generator": wmr_scenario::output::GENERATOR,
             "sweep_hash": crate::shard::sha256_hex(spec.as_bytes()),
             "scenario_hashes": self
                 .scenarios
@@ -465,6 +473,10 @@ impl Sweep {
             "shard": shard,
             "columns": self.header(),
         });
-        crate::output::write_json_atomic(&crate::shard::manifest_path(path), &manifest)
+        let manifest_file = crate::shard::manifest_path(path);
+        Ok(wmr_scenario::output::write_json_atomic(
+            &manifest_file,
+            &manifest,
+        )?)
     }
 }

@@ -9,8 +9,9 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::series::DashedLineSeries;
 
-use crate::config::ObstacleSpec;
-use crate::error::ScenarioError;
+use wmr_scenario::ObstacleSpec;
+
+use crate::error::VizError;
 
 /// The chart font: DejaVu Sans 2.37, shipped inside the `dejavu` crate
 /// (Bitstream Vera licence, permissive), so figures need no system font.
@@ -20,8 +21,8 @@ pub fn chart_font() -> &'static [u8] {
 
 static FONT: OnceLock<bool> = OnceLock::new();
 
-fn plot_err(e: impl std::fmt::Display) -> ScenarioError {
-    ScenarioError::Plot(e.to_string())
+fn plot_err(e: impl std::fmt::Display) -> VizError {
+    VizError::Plot(e.to_string())
 }
 
 /// Register the chart font ([`chart_font`]) with plotters, once.
@@ -30,14 +31,14 @@ fn plot_err(e: impl std::fmt::Display) -> ScenarioError {
 ///
 /// [`ScenarioError::Plot`] if plotters rejects the font (it never has for
 /// the shipped file; the check keeps the error typed rather than a panic).
-pub fn ensure_font() -> Result<(), ScenarioError> {
+pub fn ensure_font() -> Result<(), VizError> {
     let ok = *FONT.get_or_init(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, chart_font()).is_ok()
     });
     if ok {
         Ok(())
     } else {
-        Err(ScenarioError::Plot(
+        Err(VizError::Plot(
             "plotters rejected the shipped DejaVu Sans font".to_string(),
         ))
     }
@@ -51,7 +52,7 @@ pub fn ensure_font() -> Result<(), ScenarioError> {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::plots::clip_polyline;
+/// use wmr_viz::plots::clip_polyline;
 /// let runs = clip_polyline(&[(0.0, 0.0), (2.0, 2.0)], (0.0, 1.0), (0.0, 1.0));
 /// assert_eq!(runs, vec![vec![(0.0, 0.0), (1.0, 1.0)]]);
 /// ```
@@ -232,7 +233,7 @@ fn line<'a, 'b, DB: DrawingBackend + 'a>(
     (xr, yr): ((f64, f64), (f64, f64)),
     dash: Option<(u32, u32)>,
     color: RGBColor,
-) -> Result<&'b mut SeriesAnno<'a, DB>, ScenarioError>
+) -> Result<&'b mut SeriesAnno<'a, DB>, VizError>
 where
     DB::ErrorType: 'static,
 {
@@ -263,7 +264,7 @@ fn draw<DB: DrawingBackend>(
     hlines: &[HLine],
     obstacles: &[ObstacleSpec],
     equal_aspect: bool,
-) -> Result<(), ScenarioError>
+) -> Result<(), VizError>
 where
     DB::ErrorType: 'static,
 {
@@ -404,7 +405,7 @@ pub fn chart(
     hlines: &[HLine],
     obstacles: &[ObstacleSpec],
     equal_aspect: bool,
-) -> Result<(), ScenarioError> {
+) -> Result<(), VizError> {
     both(
         base,
         title,
@@ -428,7 +429,7 @@ pub fn band_chart(
     labels: (&str, &str),
     series: &[Series],
     bands: &[Band],
-) -> Result<(), ScenarioError> {
+) -> Result<(), VizError> {
     both(base, title, labels, series, bands, &[], &[], false)
 }
 
@@ -442,7 +443,7 @@ fn both(
     hlines: &[HLine],
     obstacles: &[ObstacleSpec],
     equal_aspect: bool,
-) -> Result<(), ScenarioError> {
+) -> Result<(), VizError> {
     ensure_font()?;
     let size = (900, 560);
     let svg = base.with_extension("svg");

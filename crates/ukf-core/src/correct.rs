@@ -1,0 +1,74 @@
+//! The sigma-point measurement correction shared by the additive and
+//! augmented filters (eqs 16–18).
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::chol::{CholeskyPolicy, factor_repairing, llt_solve, symmetrize};
+use crate::error::{Quantity, UkfError};
+use crate::finite::{check_finite, check_finite_mat};
+use crate::likelihood::nis_and_loglik;
+use crate::model::Manifold;
+use crate::record::StepRecord;
+use crate::sigma::SigmaWeights;
+use crate::transform::{cross_covariance, deviations, moments, sym_update};
+
+/// Sigma-point correction shared by the additive and augmented filters,
+/// written into `rec` (the pending record):
+/// `P_yy = Σ Wᶜ dz dzᵀ + add_noise`, `P_xy = Σ Wᶜ dx dzᵀ`, `K = P_xy P_yy⁻¹`,
+/// `x⁺ = x⁻ ⊕ K (z ⊖ ŷ)`, `P⁺ = P⁻ − K P_yy Kᵀ`; `h_at` evaluates `h` at the
+/// posterior mean for the residual. Prior fields and the noise fields are
+/// the caller's.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
+    space: &X,
+    zspace: &Z,
+    x: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+    pts: &SMatrix<f64, N, S>,
+    ys: &SMatrix<f64, M, S>,
+    w: &SigmaWeights<S>,
+    z: &SVector<f64, M>,
+    add_noise: &SMatrix<f64, M, M>,
+    policy: CholeskyPolicy,
+    h_at: impl FnOnce(&SVector<f64, N>) -> SVector<f64, M>,
+    rec: &mut StepRecord<N, M>,
+) -> Result<(), UkfError>
+where
+    X: Manifold<N> + ?Sized,
+    Z: Manifold<M> + ?Sized,
+{
+    let mut dy = SMatrix::<f64, M, S>::zeros();
+    let (ym, spread) = moments(ys, w, zspace, &mut dy);
+    let mut dx = SMatrix::<f64, N, S>::zeros();
+    deviations(pts, x, w.count, space, &mut dx);
+    let pxy = cross_covariance(&dx, &dy, w);
+    // The spread is exactly symmetric; R is symmetric to 1e-9 (validated).
+    let mut pyy = symmetrize(&(spread + add_noise));
+    let (ly, repair) = factor_repairing(&mut pyy, policy, Quantity::InnovationCovariance)?;
+    let gain = llt_solve(&ly, &pxy.transpose()).transpose();
+    let nu = zspace.residual(z, &ym);
+    let xp = space.add(x, &(gain * nu));
+    // P⁺ = P⁻ − K P_yy Kᵀ = P⁻ − P_xy Kᵀ, symmetric by construction.
+    let pp = sym_update(p, &pxy, &gain);
+    check_finite(&xp, Quantity::State)?;
+    check_finite_mat(&pp, Quantity::StateCovariance)?;
+    let zp = h_at(&xp);
+    check_finite(&zp, Quantity::MeasurementModelOutput)?;
+    let (nis, ll) = nis_and_loglik(&nu, &ly);
+    rec.prior_mean = *x;
+    rec.prior_cov = *p;
+    rec.posterior_mean = xp;
+    rec.posterior_cov = pp;
+    rec.predicted_measurement = ym;
+    rec.innovation = nu;
+    rec.residual = zspace.residual(z, &zp);
+    rec.measurement_spread = spread;
+    rec.innovation_cov = pyy;
+    rec.cross_cov = pxy;
+    rec.gain = gain;
+    rec.nis = nis;
+    rec.log_likelihood = ll;
+    rec.measured = true;
+    rec.update_repair = repair;
+    Ok(())
+}

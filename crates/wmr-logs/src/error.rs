@@ -1,0 +1,73 @@
+//! The crate's error type.
+
+use core::fmt;
+
+use wmr_scenario::{ScenarioError, StepFailure};
+
+/// Errors of `wmr-logs`.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum LogError {
+    /// The scenario, a file or a size (`wmr-scenario`'s error).
+    Scenario(ScenarioError),
+    /// A robot log that does not follow the format (`docs/robot-logs.md`):
+    /// the file, the line (1-based, as an editor counts it) and the problem.
+    BadLog {
+        /// The file.
+        path: String,
+        /// The line.
+        line: u64,
+        /// What is wrong there, as the reader says it.
+        problem: String,
+    },
+    /// A log that the scenario's filter cannot take: which setting and why.
+    Invalid {
+        /// The setting (`log`, `sensors`, `filter`, `t`, `tune`).
+        field: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// Estimation from a robot log failed at a row (nothing is written).
+    Estimation {
+        /// The row's index among the log's rows (0-based).
+        row: usize,
+        /// Its time (s).
+        time: f64,
+        /// What failed.
+        cause: StepFailure,
+    },
+}
+
+impl From<ScenarioError> for LogError {
+    fn from(e: ScenarioError) -> Self {
+        LogError::Scenario(e)
+    }
+}
+
+impl fmt::Display for LogError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LogError::Scenario(e) => write!(f, "{e}"),
+            LogError::BadLog {
+                path,
+                line,
+                problem,
+            } => write!(f, "{path}:{line}: {problem}"),
+            LogError::Invalid { field, problem } => write!(f, "`{field}`: {problem}"),
+            LogError::Estimation { row, time, cause } => write!(
+                f,
+                "estimation failed at log row {row} (t = {time} s): {cause}"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for LogError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            LogError::Scenario(e) => Some(e),
+            LogError::Estimation { cause, .. } => Some(cause),
+            _ => None,
+        }
+    }
+}
