@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use wmr_scenario::{FilterKind, Scenario, simulate};
+use wmr_scenario::{Estimator, Scenario, simulate};
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
@@ -20,6 +20,6 @@ fuzz_target!(|data: &[u8]| {
     let mut short = sc.clone();
     short.duration = short.duration.min(25.0 * short.ts);
     if short.validate().is_ok() {
-        let _ = simulate(&short, FilterKind::Aukf, 0);
+        let _ = simulate(&short, Estimator::Aukf, 0);
     }
 });

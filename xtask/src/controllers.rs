@@ -12,7 +12,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use unified_control::{Gains, Law, ThetaRate};
-use wmr_scenario::{FilterKind, Metrics, RunLog, Scenario, Summary, monte_carlo, simulate};
+use wmr_scenario::{Estimator, Metrics, RunLog, Scenario, Summary, monte_carlo, simulate};
 use wmr_slip::Actuator;
 use wmr_viz::plots::{HLine, Series, chart, palette};
 
@@ -229,7 +229,7 @@ pub fn compute(study: &'static str, seeds: usize) -> Result<(Vec<Row>, Traces), 
         for drive in Drive::ALL {
             let mut sc = arm.apply(&base);
             drive.apply(&mut sc);
-            let mc = monte_carlo(&sc, FilterKind::Aukf, 0, seeds, 0, &|| {}).map_err(err)?;
+            let mc = monte_carlo(&sc, Estimator::Aukf, 0, seeds, 0, &|| {}).map_err(err)?;
             rows.push(Row::of(study, arm, drive, &sc, &mc.runs));
         }
     }
@@ -238,7 +238,7 @@ pub fn compute(study: &'static str, seeds: usize) -> Result<(Vec<Row>, Traces), 
         .map(|arm| {
             Ok((
                 arm,
-                simulate(&arm.apply(&base), FilterKind::Aukf, 0).map_err(err)?,
+                simulate(&arm.apply(&base), Estimator::Aukf, 0).map_err(err)?,
             ))
         })
         .collect::<Result<Vec<_>, String>>()?;
@@ -393,6 +393,12 @@ pub fn markdown(rows: &[Row], checks: &[Check], seeds: usize) -> String {
             r.slip_mean_abs[2],
         );
     }
+    s + &targets_markdown(checks)
+}
+
+/// The targets' table and count.
+fn targets_markdown(checks: &[Check]) -> String {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "\nTargets for the repaired default (ideal and realistic actuator; the sluggish one is beyond what the default gains \

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use unified_control::Trajectory;
 use wmr_scenario::{
-    FilterKind, Metrics, RunLog, Scenario, SensorStream, StreamKind, Summary, monte_carlo, simulate,
+    Estimator, Metrics, RunLog, Scenario, SensorStream, StreamKind, Summary, monte_carlo, simulate,
 };
 use wmr_viz::plots::{HLine, Series, chart, palette};
 
@@ -72,10 +72,10 @@ impl Sensing {
         }
     }
 
-    fn filter(self) -> FilterKind {
+    fn filter(self) -> Estimator {
         match self {
-            Sensing::Camera | Sensing::PreciseCamera | Sensing::OdometryFused => FilterKind::Aukf,
-            Sensing::Oracle => FilterKind::Oracle,
+            Sensing::Camera | Sensing::PreciseCamera | Sensing::OdometryFused => Estimator::Aukf,
+            Sensing::Oracle => Estimator::Oracle,
         }
     }
 
@@ -214,7 +214,7 @@ pub fn compute(study: &'static str, seeds: usize) -> Result<(Vec<Row>, Traces), 
         let mc = monte_carlo(&sc, sensing.filter(), 0, seeds, 0, &|| {}).map_err(err)?;
         rows.push(Row::of(study, arm, sensing, &sc, &mc.runs));
     }
-    let run = |arm: Arm| simulate(&arm.apply(&base), FilterKind::Aukf, 0).map_err(err);
+    let run = |arm: Arm| simulate(&arm.apply(&base), Estimator::Aukf, 0).map_err(err);
     let traces = Traces {
         repaired: run(Arm::FeedForward)?,
         printed: run(Arm::Printed)?,
@@ -320,6 +320,12 @@ pub fn markdown(rows: &[Row], verdicts: &[Verdict<Claim>], seeds: usize) -> Stri
             100.0 * r.saturation.mean,
         );
     }
+    s + &claims_markdown(verdicts) + &settling_markdown(rows)
+}
+
+/// The claims' table and count.
+fn claims_markdown(verdicts: &[Verdict<Claim>]) -> String {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "\nClaims, on the default (repaired law, AUKF on the camera):\n"
@@ -342,6 +348,12 @@ pub fn markdown(rows: &[Row], verdicts: &[Verdict<Claim>], seeds: usize) -> Stri
     }
     let held = held(verdicts);
     let _ = writeln!(s, "\n{held} of {} claims hold.\n", verdicts.len());
+    s
+}
+
+/// The default's and the oracle's settling times, in words.
+fn settling_markdown(rows: &[Row]) -> String {
+    let mut s = String::new();
     let _ = writeln!(s, "Settling times to the 0.5 % band:\n");
     for r in rows {
         let default = r.arm == Arm::FeedForward && r.sensing == Sensing::Camera;

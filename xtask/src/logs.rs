@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use wmr_logs::estimate::{Estimation, TuneOptions, Tuned, estimate, log_likelihood, tune};
 use wmr_logs::robotlog::{Channel, TruthRow};
 use wmr_logs::simulate_with_log;
-use wmr_scenario::{FilterKind, RunLog, Scenario};
+use wmr_scenario::{Estimator, RunLog, Scenario};
 use wmr_slip::{Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate};
 
 use crate::verdict::Verdict;
@@ -163,12 +163,12 @@ fn effective_velocity(sc: &Scenario, run: &RunLog) -> [f64; 3] {
 
 fn one(setting: Setting, seed: u64) -> Result<(Row, Option<Trace>), String> {
     let sc = setting.scenario()?;
-    let (run, log) = simulate_with_log(&sc, FilterKind::Ukf, seed).map_err(err)?;
-    let hand = estimate(&sc, FilterKind::Ukf, &log, &mut |_| {}).map_err(err)?;
+    let (run, log) = simulate_with_log(&sc, Estimator::Ukf, seed).map_err(err)?;
+    let hand = estimate(&sc, Estimator::Ukf, &log, &mut |_| {}).map_err(err)?;
     let tuned = tune(&sc, &log, TuneOptions::default(), &mut |_| {}).map_err(err)?;
     let tsc = tuned.apply(&sc);
-    let fitted = estimate(&tsc, FilterKind::Ukf, &log, &mut |_| {}).map_err(err)?;
-    let rerun = log_likelihood(&tsc, FilterKind::Ukf, &log).map_err(err)?;
+    let fitted = estimate(&tsc, Estimator::Ukf, &log, &mut |_| {}).map_err(err)?;
+    let rerun = log_likelihood(&tsc, Estimator::Ukf, &log).map_err(err)?;
     let s = &sc.sensors;
     let simulated = [
         s.pose_std[0].powi(2),

@@ -21,7 +21,7 @@ use ukf_adaptive::AdaptTarget;
 use unified_control::DetectionPolicy;
 use wmr_scenario::output::{log_csv, write_atomic};
 use wmr_scenario::{
-    FilterKind, Metrics, MonteCarlo, RunLog, Scenario, Summary, monte_carlo, simulate,
+    Estimator, Metrics, MonteCarlo, RunLog, Scenario, Summary, monte_carlo, simulate,
 };
 use wmr_viz::figures::{Drawn, draw_panels};
 use wmr_viz::plots::{HLine, Series, chart, palette};
@@ -94,23 +94,23 @@ fn compute(study: &Study, seeds: usize) -> Result<StudyResult, String> {
     let sc = Scenario::builtin(study.builtin).map_err(err)?;
     let printed = as_printed(&sc);
     let freeze = paper_freeze(&sc);
-    let ukf0 = simulate(&sc, FilterKind::Ukf, 0).map_err(err)?;
-    let aukf0 = simulate(&sc, FilterKind::Aukf, 0).map_err(err)?;
-    let printed0 = simulate(&printed, FilterKind::Aukf, 0).map_err(err)?;
-    let freeze0 = simulate(&freeze, FilterKind::Aukf, 0).map_err(err)?;
+    let ukf0 = simulate(&sc, Estimator::Ukf, 0).map_err(err)?;
+    let aukf0 = simulate(&sc, Estimator::Aukf, 0).map_err(err)?;
+    let printed0 = simulate(&printed, Estimator::Aukf, 0).map_err(err)?;
+    let freeze0 = simulate(&freeze, Estimator::Aukf, 0).map_err(err)?;
     let none = || {};
     let arms = vec![
         Arm {
             label: "UKF",
-            mc: monte_carlo(&sc, FilterKind::Ukf, 0, seeds, 0, &none).map_err(err)?,
+            mc: monte_carlo(&sc, Estimator::Ukf, 0, seeds, 0, &none).map_err(err)?,
         },
         Arm {
             label: "AUKF",
-            mc: monte_carlo(&sc, FilterKind::Aukf, 0, seeds, 0, &none).map_err(err)?,
+            mc: monte_carlo(&sc, Estimator::Aukf, 0, seeds, 0, &none).map_err(err)?,
         },
         Arm {
             label: "AUKF as printed (Q and R adapted)",
-            mc: monte_carlo(&printed, FilterKind::Aukf, 0, seeds, 0, &none).map_err(err)?,
+            mc: monte_carlo(&printed, Estimator::Aukf, 0, seeds, 0, &none).map_err(err)?,
         },
     ];
     Ok(StudyResult {
@@ -582,6 +582,11 @@ fn draw_failures(dir: &Path, study: &Study, r: &StudyResult) -> Result<(), Strin
         true,
     )
     .map_err(err)?;
+    draw_estimation_errors(dir, study, r)
+}
+
+/// The position estimation error of the default AUKF and the printed one.
+fn draw_estimation_errors(dir: &Path, study: &Study, r: &StudyResult) -> Result<(), String> {
     let est_err = |log: &RunLog| {
         log.rows
             .iter()
@@ -656,7 +661,7 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<(), String> {
-    let (quick, check) = (args.quick, args.check);
+    let quick = args.quick;
     let seeds = args
         .runs
         .map_or(if quick { 8 } else { 100 }, |n| n as usize);
@@ -667,6 +672,60 @@ pub fn run(args: &Args) -> Result<(), String> {
         root.join("docs/results")
     };
     let start = Instant::now();
+    let c = compute_all(quick, seeds)?;
+    let computed = start.elapsed();
+    let files = c.files(&out);
+    if args.check {
+        let stale: Vec<String> = files
+            .iter()
+            .filter(|(p, text)| std::fs::read_to_string(p).map_or(true, |old| old != *text))
+            .map(|(p, _)| p.display().to_string())
+            .collect();
+        if !stale.is_empty() {
+            return Err(format!(
+                "stale results (run `cargo xtask reproduce` and commit): {}",
+                stale.join(", ")
+            ));
+        }
+        println!(
+            "docs/results is up to date ({seeds} seeds, computed in {:.1} s)",
+            computed.as_secs_f64()
+        );
+        return Ok(());
+    }
+    for (path, text) in &files {
+        write_atomic(path, text.as_bytes()).map_err(err)?;
+    }
+    c.draw(&out, quick)?;
+    println!(
+        "wrote {} ({} seeds): simulations {:.1} s, total {:.1} s",
+        out.display(),
+        seeds,
+        computed.as_secs_f64(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Everything `reproduce` computes before it writes anything.
+struct Computed {
+    seeds: usize,
+    results: Vec<(&'static Study, StudyResult, Vec<Row>)>,
+    control_rows: Vec<controllers::Row>,
+    traces: Vec<(&'static Study, controllers::Traces)>,
+    checks: Vec<controllers::Check>,
+    exp_rows: Vec<experiments::Row>,
+    exp_traces: Vec<(&'static experiments::Experiment, experiments::Traces)>,
+    exp_verdicts: Vec<Verdict<experiments::Claim>>,
+    log_seeds: u64,
+    log_rows: Vec<logs::Row>,
+    log_trace: Option<logs::Trace>,
+    log_verdicts: Vec<logs::LogVerdict>,
+    sens_seeds: usize,
+    sens_rows: Vec<sensitivity::Row>,
+}
+
+fn compute_all(quick: bool, seeds: usize) -> Result<Computed, String> {
     let mut results = Vec::new();
     for study in &STUDIES {
         let r = compute(study, seeds)?;
@@ -699,112 +758,107 @@ pub fn run(args: &Args) -> Result<(), String> {
         &PAPER_TABLE2,
         sens_seeds,
     )?);
-    let computed = start.elapsed();
-    let mut files: Vec<(PathBuf, String)> = Vec::new();
-    for (study, _, rows) in &results {
-        files.push((
-            out.join(format!("{}.md", study.table)),
-            table_md(study, rows, seeds),
-        ));
-        files.push((
-            out.join(format!("{}.csv", study.table)),
-            table_csv(rows, seeds),
-        ));
-    }
-    files.push((
-        out.join("README.md"),
-        readme(&results, seeds)
-            + &controllers::markdown(&control_rows, &checks, seeds)
-            + &experiments::markdown(&exp_rows, &exp_verdicts, seeds)
-            + &logs_section(&log_verdicts, log_seeds)
-            + "\n## Tables 1–2 explained by a sweep\n\n\
-               The settings the paper leaves open (the slip states' Q, the sensor noise, the slip \
-               noise) crossed with eight readings of its \"max\" and \"mean\" errors, against Tables \
-               1–2: [sensitivity.md](sensitivity.md); figures in `sensitivity/`.\n",
-    ));
-    files.push((
-        out.join("robot-logs.md"),
-        logs::markdown(&log_rows, &log_verdicts, log_seeds),
-    ));
-    files.push((out.join("robot-logs.csv"), logs::csv(&log_rows)));
-    files.push((
-        out.join("sensitivity.md"),
-        sensitivity::markdown(&sens_rows, sens_seeds),
-    ));
-    files.push((out.join("controllers.csv"), controllers::csv(&control_rows)));
-    files.push((out.join("experiments.csv"), experiments::csv(&exp_rows)));
-    if check {
-        let stale: Vec<String> = files
-            .iter()
-            .filter(|(p, text)| std::fs::read_to_string(p).map_or(true, |old| old != *text))
-            .map(|(p, _)| p.display().to_string())
-            .collect();
-        if !stale.is_empty() {
-            return Err(format!(
-                "stale results (run `cargo xtask reproduce` and commit): {}",
-                stale.join(", ")
-            ));
-        }
-        println!(
-            "docs/results is up to date ({seeds} seeds, computed in {:.1} s)",
-            computed.as_secs_f64()
-        );
-        return Ok(());
-    }
-    for (path, text) in &files {
-        write_atomic(path, text.as_bytes()).map_err(err)?;
-    }
-    for (study, r, _) in &results {
-        let dir = out.join(study.fig_dir);
-        std::fs::create_dir_all(&dir).map_err(err)?;
-        let drawn = [
-            Drawn {
-                label: "UKF",
-                log: &r.ukf0,
-                color: palette::UKF,
-            },
-            Drawn {
-                label: "AUKF",
-                log: &r.aukf0,
-                color: palette::AUKF,
-            },
-        ];
-        draw_panels(&dir, &format!("{} ", study.figure), &r.scenario, &drawn).map_err(err)?;
-        let fails = out.join("failures");
-        std::fs::create_dir_all(&fails).map_err(err)?;
-        draw_failures(&fails, study, r)?;
-        if quick {
-            write_atomic(
-                &dir.join("aukf_seed0.csv"),
-                &log_csv(&r.aukf0.rows).map_err(err)?,
-            )
-            .map_err(err)?;
-        }
-    }
-    let dir = out.join("controllers");
-    std::fs::create_dir_all(&dir).map_err(err)?;
-    for (study, t) in &traces {
-        controllers::draw(&dir, study.figure, study.fig_dir, t)?;
-    }
-    for (e, t) in &exp_traces {
-        let dir = out.join(e.fig_dir);
-        std::fs::create_dir_all(&dir).map_err(err)?;
-        experiments::draw(&dir, e.figure, t)?;
-    }
-    let dir = out.join("sensitivity");
-    std::fs::create_dir_all(&dir).map_err(err)?;
-    sensitivity::draw(&dir, &sens_rows)?;
-    if let Some(t) = &log_trace {
-        let dir = out.join("logs");
-        std::fs::create_dir_all(&dir).map_err(err)?;
-        logs::draw(&dir, t)?;
-    }
-    println!(
-        "wrote {} ({} seeds): simulations {:.1} s, total {:.1} s",
-        out.display(),
+    Ok(Computed {
         seeds,
-        computed.as_secs_f64(),
-        start.elapsed().as_secs_f64()
-    );
-    Ok(())
+        results,
+        control_rows,
+        traces,
+        checks,
+        exp_rows,
+        exp_traces,
+        exp_verdicts,
+        log_seeds,
+        log_rows,
+        log_trace,
+        log_verdicts,
+        sens_seeds,
+        sens_rows,
+    })
+}
+
+impl Computed {
+    /// Every table and README, with its path under `out`.
+    fn files(&self, out: &Path) -> Vec<(PathBuf, String)> {
+        let seeds = self.seeds;
+        let mut files: Vec<(PathBuf, String)> = Vec::new();
+        for (study, _, rows) in &self.results {
+            let md = table_md(study, rows, seeds);
+            files.push((out.join(format!("{}.md", study.table)), md));
+            let csv = table_csv(rows, seeds);
+            files.push((out.join(format!("{}.csv", study.table)), csv));
+        }
+        files.push((
+            out.join("README.md"),
+            readme(&self.results, seeds)
+                + &controllers::markdown(&self.control_rows, &self.checks, seeds)
+                + &experiments::markdown(&self.exp_rows, &self.exp_verdicts, seeds)
+                + &logs_section(&self.log_verdicts, self.log_seeds)
+                + "\n## Tables 1–2 explained by a sweep\n\n\
+                   The settings the paper leaves open (the slip states' Q, the sensor noise, the slip \
+                   noise) crossed with eight readings of its \"max\" and \"mean\" errors, against Tables \
+                   1–2: [sensitivity.md](sensitivity.md); figures in `sensitivity/`.\n",
+        ));
+        let robot_logs = logs::markdown(&self.log_rows, &self.log_verdicts, self.log_seeds);
+        files.push((out.join("robot-logs.md"), robot_logs));
+        files.push((out.join("robot-logs.csv"), logs::csv(&self.log_rows)));
+        let sensitivity = sensitivity::markdown(&self.sens_rows, self.sens_seeds);
+        files.push((out.join("sensitivity.md"), sensitivity));
+        let control = controllers::csv(&self.control_rows);
+        files.push((out.join("controllers.csv"), control));
+        files.push((
+            out.join("experiments.csv"),
+            experiments::csv(&self.exp_rows),
+        ));
+        files
+    }
+
+    /// Every figure under `out` (and, with `quick`, seed 0's AUKF log).
+    fn draw(&self, out: &Path, quick: bool) -> Result<(), String> {
+        for (study, r, _) in &self.results {
+            let dir = out.join(study.fig_dir);
+            std::fs::create_dir_all(&dir).map_err(err)?;
+            let drawn = [
+                Drawn {
+                    label: "UKF",
+                    log: &r.ukf0,
+                    color: palette::UKF,
+                },
+                Drawn {
+                    label: "AUKF",
+                    log: &r.aukf0,
+                    color: palette::AUKF,
+                },
+            ];
+            draw_panels(&dir, &format!("{} ", study.figure), &r.scenario, &drawn).map_err(err)?;
+            let fails = out.join("failures");
+            std::fs::create_dir_all(&fails).map_err(err)?;
+            draw_failures(&fails, study, r)?;
+            if quick {
+                write_atomic(
+                    &dir.join("aukf_seed0.csv"),
+                    &log_csv(&r.aukf0.rows).map_err(err)?,
+                )
+                .map_err(err)?;
+            }
+        }
+        let dir = out.join("controllers");
+        std::fs::create_dir_all(&dir).map_err(err)?;
+        for (study, t) in &self.traces {
+            controllers::draw(&dir, study.figure, study.fig_dir, t)?;
+        }
+        for (e, t) in &self.exp_traces {
+            let dir = out.join(e.fig_dir);
+            std::fs::create_dir_all(&dir).map_err(err)?;
+            experiments::draw(&dir, e.figure, t)?;
+        }
+        let dir = out.join("sensitivity");
+        std::fs::create_dir_all(&dir).map_err(err)?;
+        sensitivity::draw(&dir, &self.sens_rows)?;
+        if let Some(t) = &self.log_trace {
+            let dir = out.join("logs");
+            std::fs::create_dir_all(&dir).map_err(err)?;
+            logs::draw(&dir, t)?;
+        }
+        Ok(())
+    }
 }

@@ -11,7 +11,7 @@ use std::path::Path;
 
 use wmr_batch::shard::Shard;
 use wmr_batch::sweep::{Sweep, SweepRun, SweepSpec};
-use wmr_scenario::{FilterKind, Metrics};
+use wmr_scenario::{Estimator, Metrics};
 use wmr_viz::plots::{Series, chart, palette};
 
 use crate::paper::PaperTable;
@@ -187,7 +187,7 @@ pub fn compute(study: &'static str, paper: &PaperTable, seeds: usize) -> Result<
     };
     let sweep = Sweep::new(spec, Path::new(".")).map_err(|e| e.to_string())?;
     let runs = sweep.run(Shard::WHOLE, &|| {}).map_err(|e| e.to_string())?;
-    let mean = |point: usize, filter: FilterKind, reading: Reading, p: &str| {
+    let mean = |point: usize, filter: Estimator, reading: Reading, p: &str| {
         let v: Vec<f64> = runs
             .iter()
             .filter(|r: &&SweepRun| r.point == point && r.filter == filter)
@@ -202,9 +202,9 @@ pub fn compute(study: &'static str, paper: &PaperTable, seeds: usize) -> Result<
             let mut ratios = [0.0; 6];
             for (k, (f, p, max, mean_)) in paper.iter().enumerate() {
                 let kind = if *f == "UKF" {
-                    FilterKind::Ukf
+                    Estimator::Ukf
                 } else {
-                    FilterKind::Aukf
+                    Estimator::Aukf
                 };
                 let ours = mean(i, kind, *reading, p);
                 ratios[k] = ours / if is_max { *max } else { *mean_ };
@@ -212,7 +212,7 @@ pub fn compute(study: &'static str, paper: &PaperTable, seeds: usize) -> Result<
             let ordering = ["i_L", "i_R", "delta"]
                 .iter()
                 .filter(|p| {
-                    mean(i, FilterKind::Aukf, *reading, p) < mean(i, FilterKind::Ukf, *reading, p)
+                    mean(i, Estimator::Aukf, *reading, p) < mean(i, Estimator::Ukf, *reading, p)
                 })
                 .count();
             rows.push(Row {
@@ -283,53 +283,80 @@ pub fn markdown(rows: &[Row], seeds: usize) -> String {
             ("maximum absolute error", &Reading::MAXES[..]),
         ] {
             let _ = writeln!(s, "\n## {study} against the paper's {table}: \"{what}\"\n");
-            let mut best: Vec<&&Row> = rs
+            let cells: Vec<&Row> = rs
                 .iter()
+                .copied()
                 .filter(|r| readings.contains(&r.reading))
                 .collect();
-            best.sort_by(|a, b| a.worst().total_cmp(&b.worst()));
-            let _ = writeln!(
-                s,
-                "Closest five (by worst factor), and our default setting under each reading:\n\n| setting | reading | ratio | worst | order |\n|---|---|---|---|---|"
-            );
-            for r in best.iter().take(5) {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {:.2} | {:.2} | {}/3 |",
-                    setting_text(&r.setting),
-                    r.reading.cell(),
-                    r.geomean(),
-                    r.worst(),
-                    r.ordering
-                );
-            }
-            for r in rs
-                .iter()
-                .filter(|r| is_default(&r.setting) && readings.contains(&r.reading))
-            {
-                let _ = writeln!(
-                    s,
-                    "| **default** {} | {} | {:.2} | {:.2} | {}/3 |",
-                    setting_text(&r.setting),
-                    r.reading.cell(),
-                    r.geomean(),
-                    r.worst(),
-                    r.ordering
-                );
-            }
-            let within2 = best.iter().filter(|r| r.worst() <= 2.0).count();
-            let ordered = best.iter().filter(|r| r.ordering == 3).count();
-            let both = best
-                .iter()
-                .filter(|r| r.worst() <= 2.0 && r.ordering == 3)
-                .count();
-            let _ = writeln!(
-                s,
-                "\nOf {} setting × reading cells, {within2} are within a factor 2 of every entry, {ordered} have the paper's ordering (AUKF below UKF for all three), and {both} have both.",
-                best.len()
-            );
+            s += &cells_markdown(&cells);
         }
     }
+    s
+}
+
+/// How close a set of setting × reading cells comes to a table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Closeness {
+    /// The cells.
+    pub cells: usize,
+    /// Cells within a factor 2 of every entry.
+    pub within2: usize,
+    /// Cells with the paper's ordering (AUKF below UKF for all three).
+    pub ordered: usize,
+    /// Cells with both.
+    pub both: usize,
+}
+
+/// The closeness of `cells` (decided here, formatted in
+/// [`cells_markdown`]).
+pub fn closeness(cells: &[&Row]) -> Closeness {
+    let near = |r: &&&Row| r.worst() <= 2.0;
+    let ordered = |r: &&&Row| r.ordering == 3;
+    Closeness {
+        cells: cells.len(),
+        within2: cells.iter().filter(near).count(),
+        ordered: cells.iter().filter(ordered).count(),
+        both: cells.iter().filter(|r| near(r) && ordered(r)).count(),
+    }
+}
+
+/// One study × kind of reading: the closest five cells, the default's, and
+/// the closeness counts.
+fn cells_markdown(cells: &[&Row]) -> String {
+    let mut s = String::new();
+    let mut best: Vec<&Row> = cells.to_vec();
+    best.sort_by(|a, b| a.worst().total_cmp(&b.worst()));
+    let _ = writeln!(
+        s,
+        "Closest five (by worst factor), and our default setting under each reading:\n\n| setting | reading | ratio | worst | order |\n|---|---|---|---|---|"
+    );
+    let row = |s: &mut String, prefix: &str, r: &Row| {
+        let _ = writeln!(
+            s,
+            "| {prefix}{} | {} | {:.2} | {:.2} | {}/3 |",
+            setting_text(&r.setting),
+            r.reading.cell(),
+            r.geomean(),
+            r.worst(),
+            r.ordering
+        );
+    };
+    for r in best.iter().take(5) {
+        row(&mut s, "", r);
+    }
+    for r in cells.iter().filter(|r| is_default(&r.setting)) {
+        row(&mut s, "**default** ", r);
+    }
+    let Closeness {
+        cells,
+        within2,
+        ordered,
+        both,
+    } = closeness(&best);
+    let _ = writeln!(
+        s,
+        "\nOf {cells} setting × reading cells, {within2} are within a factor 2 of every entry, {ordered} have the paper's ordering (AUKF below UKF for all three), and {both} have both."
+    );
     s
 }
 
@@ -409,6 +436,19 @@ mod tests {
             ordering: 3,
         };
         assert!((r.geomean() - 1.0).abs() < 1e-12);
+        let mut near = r.clone();
+        near.ratios = [1.5; 6];
+        near.ordering = 2;
+        let c = closeness(&[&r, &near]);
+        assert_eq!(
+            c,
+            Closeness {
+                cells: 2,
+                within2: 1,
+                ordered: 1,
+                both: 0
+            }
+        );
         assert!((r.worst() - 4.0).abs() < 1e-12);
         assert!(is_default(&r.setting));
         let md = markdown(&[r], 1);

@@ -340,10 +340,10 @@ fn root_reexports(
             refs.out.clear();
             refs.use_tree(&mut Vec::new(), &u.tree);
             for p in &refs.out {
-                if let (Some(m), Some(last)) = (owner(p, modules), p.last()) {
-                    if !m.is_empty() {
-                        map.insert(last.clone(), m);
-                    }
+                if let (Some(m), Some(last)) = (owner(p, modules), p.last())
+                    && !m.is_empty()
+                {
+                    map.insert(last.clone(), m);
                 }
             }
         }
@@ -377,7 +377,7 @@ fn circles(krate: &str, parsed: &[(Vec<String>, syn::File)]) -> Vec<Finding> {
         for p in refs.out {
             let target = match owner(&p, &modules) {
                 // `crate::Name` where the root re-exports Name.
-                Some(t) if t.is_empty() => match p.get(0).and_then(|n| reexports.get(n)) {
+                Some(t) if t.is_empty() => match p.first().and_then(|n| reexports.get(n)) {
                     Some(src) => src.clone(),
                     None if p.is_empty() => continue,
                     None => t,
@@ -385,9 +385,7 @@ fn circles(krate: &str, parsed: &[(Vec<String>, syn::File)]) -> Vec<Finding> {
                 Some(t) => t,
                 None => continue,
             };
-            // A relative path that names no child resolves to `here` or
-            // above it: not an edge unless it named `crate::`/`super::`.
-            if &target != m && !(m.starts_with(&target) && target.len() == m.len()) {
+            if &target != m {
                 edges.insert(target);
             }
         }

@@ -212,26 +212,7 @@ impl UnifiedController {
         reference: &Reference,
         obstacles: &[Obstacle],
     ) -> Result<ControlOutput, ControlError> {
-        let vals = [
-            pose.x,
-            pose.y,
-            pose.theta,
-            slip.i_l,
-            slip.i_r,
-            slip.delta,
-            reference.x,
-            reference.y,
-            reference.xdot,
-            reference.ydot,
-            reference.xddot,
-            reference.yddot,
-        ];
-        if vals.iter().any(|v| !v.is_finite()) {
-            return Err(ControlError::NonFinite("pose, slip or reference"));
-        }
-        for o in obstacles {
-            o.validate()?;
-        }
+        check_inputs(pose, slip, reference, obstacles)?;
         let c = &self.config;
         let point = c.law_point(pose, slip, reference, obstacles)?;
         let singular = point.theta_r.is_none();
@@ -244,105 +225,32 @@ impl UnifiedController {
         };
         let theta_r = wrap(unwrapped);
         let e3 = eq31_e3(pose.theta, theta_r);
-        let mut v = c.law_v(pose, slip, &point, e3);
+        let v = c.law_v(pose, slip, &point, e3);
         let dir = c.direction_vector(&point);
         let rate = if singular || c.law == Law::Kanayama {
             0.0
         } else {
-            match (c.theta_rate, self.prev_theta_r, self.prev_dir) {
-                (ThetaRate::BackwardDifference, Some(p), _) => (unwrapped - p) / c.ts,
-                (ThetaRate::ErrorDifference, _, Some(pd)) => {
-                    eq27_direction_rate(dir, [(dir[0] - pd[0]) / c.ts, (dir[1] - pd[1]) / c.ts])
-                }
-                (ThetaRate::Model, _, _) => {
-                    let zdot = pose_rate(pose, slip, &BodyVelocity { v, omega: 0.0 });
-                    let hessian = Obstacles(obstacles).hessian(pose.x, pose.y)?;
-                    let edot = eq28_big_e_rate([zdot.x, zdot.y], reference, &hessian);
-                    c.law_rate(reference, &point, edot)
-                }
-                _ => 0.0,
-            }
+            self.theta_rate(unwrapped, dir, pose, slip, v, &point, reference, obstacles)?
         };
         let omega = c.law_omega(pose, slip, &point, e3, rate);
         let command = BodyVelocity { v, omega };
-        // Wheel speeds through T̂⁻¹ with î kept away from 1 (Remark 6).
-        let guarded = SlipParams {
-            i_l: keep_from_one(slip.i_l, c.slip_margin),
-            i_r: keep_from_one(slip.i_r, c.slip_margin),
-            delta: slip.delta,
-        };
-        let ti = t_inverse(&c.robot, &guarded, 0.5 * c.slip_margin)
-            .map_err(|_| ControlError::NonFinite("slip estimate"))?;
-        let step_limit = c.wheel_accel_limit.map(|a| a * c.ts);
-        let prev_wheels = self.prev_wheels;
-        let realise = |v: f64, w: f64| {
-            let raw = WheelSpeeds {
-                left: ti[(0, 0)] * v + ti[(0, 1)] * w,
-                right: ti[(1, 0)] * v + ti[(1, 1)] * w,
-            };
-            let (mut wheels, sat) = saturate(&raw, &c.limits, c.saturation);
-            let mut limited = false;
-            if let (Some(d), Some(p)) = (step_limit, prev_wheels) {
-                let clamp = |x: f64, p: f64| (x - p).clamp(-d, d) + p;
-                let l = WheelSpeeds {
-                    left: clamp(wheels.left, p.left),
-                    right: clamp(wheels.right, p.right),
-                };
-                limited = l != wheels;
-                wheels = l;
-            }
-            (
-                wheels,
-                sat,
-                limited,
-                body_velocity(&c.robot, &guarded, &wheels),
-            )
-        };
+        let realiser = Realiser::new(c, slip, self.prev_wheels)?;
         let v0 = eq40_lyapunov(point.terms.e, e3, point.terms.v_ob);
-        let frozen = reference.is_frozen();
-        // Discrete-time guards: the largest v-scale in {1, 1/2, ..., 0} whose
-        // (saturated) Euler prediction keeps the clearance (barrier) and, with
-        // a frozen reference, does not increase V (Lyapunov step guard).
-        let admissible = |scale: f64, w: f64| {
-            let (_, _, _, body) = realise(v * scale, w);
-            let Ok(next) = Integrator::Euler.step(pose, &guarded, &body, c.ts) else {
-                return false;
-            };
-            let keeps_clearance = |b: DiscreteBarrier| {
-                obstacles.iter().all(|o| {
-                    o.segment_distance(pose.x, pose.y, next.x, next.y) - o.l
-                        >= (1.0 - b.gamma) * (o.distance(pose.x, pose.y) - o.l)
-                })
-            };
-            if c.barrier.is_some_and(|b| !keeps_clearance(b)) {
-                return false;
-            }
-            !(c.lyapunov_guard && frozen) || {
-                let vn = crate::lyapunov::lyapunov(&next, slip, reference, obstacles, c);
-                vn <= v0 + 1e-12 * v0.max(1.0)
-            }
+        let step = Step {
+            c,
+            realiser: &realiser,
+            pose,
+            slip,
+            reference,
+            obstacles,
+            v0,
         };
-        let mut barrier_scale = 1.0;
-        let mut omega = omega;
-        let guards_on =
-            (c.barrier.is_some() && !obstacles.is_empty()) || (c.lyapunov_guard && frozen);
-        if guards_on && !singular && !admissible(1.0, omega) {
-            barrier_scale = 0.0;
-            let mut sc = 0.5;
-            for _ in 0..20 {
-                if admissible(sc, omega) {
-                    barrier_scale = sc;
-                    break;
-                }
-                sc *= 0.5;
-            }
-            if barrier_scale == 0.0 && !admissible(0.0, omega) {
-                // Turning alone raised V: drop the θ̂̇_r feed-forward.
-                omega = c.law_omega(pose, slip, &point, e3, 0.0);
-            }
-        }
-        v *= barrier_scale;
-        let (wheels, saturated, rate_limited, applied) = realise(v, omega);
+        let (barrier_scale, omega) = if singular {
+            (1.0, omega)
+        } else {
+            step.guard(v, omega, || c.law_omega(pose, slip, &point, e3, 0.0))
+        };
+        let (wheels, saturated, rate_limited, applied) = realiser.realise(v * barrier_scale, omega);
         // Commit history.
         self.prev_theta_r = Some(unwrapped);
         self.prev_dir = Some(dir);
@@ -363,6 +271,191 @@ impl UnifiedController {
             v_ob: point.terms.v_ob,
             lyapunov: v0,
         })
+    }
+
+    /// `θ̂̇_r` by the configured [`ThetaRate`].
+    #[allow(clippy::too_many_arguments)]
+    fn theta_rate(
+        &self,
+        unwrapped: f64,
+        dir: [f64; 2],
+        pose: &Pose,
+        slip: &SlipParams,
+        v: f64,
+        point: &LawPoint,
+        reference: &Reference,
+        obstacles: &[Obstacle],
+    ) -> Result<f64, ControlError> {
+        let c = &self.config;
+        Ok(match (c.theta_rate, self.prev_theta_r, self.prev_dir) {
+            (ThetaRate::BackwardDifference, Some(p), _) => (unwrapped - p) / c.ts,
+            (ThetaRate::ErrorDifference, _, Some(pd)) => {
+                eq27_direction_rate(dir, [(dir[0] - pd[0]) / c.ts, (dir[1] - pd[1]) / c.ts])
+            }
+            (ThetaRate::Model, _, _) => {
+                let zdot = pose_rate(pose, slip, &BodyVelocity { v, omega: 0.0 });
+                let hessian = Obstacles(obstacles).hessian(pose.x, pose.y)?;
+                let edot = eq28_big_e_rate([zdot.x, zdot.y], reference, &hessian);
+                c.law_rate(reference, point, edot)
+            }
+            _ => 0.0,
+        })
+    }
+}
+
+/// Reject non-finite inputs and invalid obstacles.
+fn check_inputs(
+    pose: &Pose,
+    slip: &SlipParams,
+    reference: &Reference,
+    obstacles: &[Obstacle],
+) -> Result<(), ControlError> {
+    let vals = [
+        pose.x,
+        pose.y,
+        pose.theta,
+        slip.i_l,
+        slip.i_r,
+        slip.delta,
+        reference.x,
+        reference.y,
+        reference.xdot,
+        reference.ydot,
+        reference.xddot,
+        reference.yddot,
+    ];
+    if vals.iter().any(|v| !v.is_finite()) {
+        return Err(ControlError::NonFinite("pose, slip or reference"));
+    }
+    for o in obstacles {
+        o.validate()?;
+    }
+    Ok(())
+}
+
+/// How a body command becomes wheel speeds: through `T̂⁻¹` with `î` kept
+/// away from 1 (Remark 6), saturated, and within the wheels' rate limit.
+struct Realiser<'a> {
+    c: &'a ControllerConfig,
+    /// `T̂⁻¹` of the guarded slip, row-major.
+    ti: [[f64; 2]; 2],
+    guarded: SlipParams,
+    step_limit: Option<f64>,
+    prev_wheels: Option<WheelSpeeds>,
+}
+
+impl<'a> Realiser<'a> {
+    fn new(
+        c: &'a ControllerConfig,
+        slip: &SlipParams,
+        prev_wheels: Option<WheelSpeeds>,
+    ) -> Result<Self, ControlError> {
+        let guarded = SlipParams {
+            i_l: keep_from_one(slip.i_l, c.slip_margin),
+            i_r: keep_from_one(slip.i_r, c.slip_margin),
+            delta: slip.delta,
+        };
+        let ti = t_inverse(&c.robot, &guarded, 0.5 * c.slip_margin)
+            .map_err(|_| ControlError::NonFinite("slip estimate"))?;
+        Ok(Self {
+            c,
+            ti: [[ti[(0, 0)], ti[(0, 1)]], [ti[(1, 0)], ti[(1, 1)]]],
+            guarded,
+            step_limit: c.wheel_accel_limit.map(|a| a * c.ts),
+            prev_wheels,
+        })
+    }
+
+    /// The wheels, whether they saturated, whether the rate limit acted,
+    /// and the body velocity they give.
+    fn realise(&self, v: f64, w: f64) -> (WheelSpeeds, bool, bool, BodyVelocity) {
+        let (c, ti) = (self.c, &self.ti);
+        let raw = WheelSpeeds {
+            left: ti[0][0] * v + ti[0][1] * w,
+            right: ti[1][0] * v + ti[1][1] * w,
+        };
+        let (mut wheels, sat) = saturate(&raw, &c.limits, c.saturation);
+        let mut limited = false;
+        if let (Some(d), Some(p)) = (self.step_limit, self.prev_wheels) {
+            let clamp = |x: f64, p: f64| (x - p).clamp(-d, d) + p;
+            let l = WheelSpeeds {
+                left: clamp(wheels.left, p.left),
+                right: clamp(wheels.right, p.right),
+            };
+            limited = l != wheels;
+            wheels = l;
+        }
+        (
+            wheels,
+            sat,
+            limited,
+            body_velocity(&c.robot, &self.guarded, &wheels),
+        )
+    }
+}
+
+/// One step's state for the discrete-time guards.
+struct Step<'a> {
+    c: &'a ControllerConfig,
+    realiser: &'a Realiser<'a>,
+    pose: &'a Pose,
+    slip: &'a SlipParams,
+    reference: &'a Reference,
+    obstacles: &'a [Obstacle],
+    /// `V` now (eq 40).
+    v0: f64,
+}
+
+impl Step<'_> {
+    /// Whether `v · scale` with `w` keeps the clearance (barrier) and, with
+    /// a frozen reference, does not increase `V` (Lyapunov step guard), on
+    /// the (saturated) Euler prediction.
+    fn admissible(&self, v: f64, scale: f64, w: f64) -> bool {
+        let (c, pose, obstacles) = (self.c, self.pose, self.obstacles);
+        let (_, _, _, body) = self.realiser.realise(v * scale, w);
+        let guarded = &self.realiser.guarded;
+        let Ok(next) = Integrator::Euler.step(pose, guarded, &body, c.ts) else {
+            return false;
+        };
+        let keeps_clearance = |b: DiscreteBarrier| {
+            obstacles.iter().all(|o| {
+                o.segment_distance(pose.x, pose.y, next.x, next.y) - o.l
+                    >= (1.0 - b.gamma) * (o.distance(pose.x, pose.y) - o.l)
+            })
+        };
+        if c.barrier.is_some_and(|b| !keeps_clearance(b)) {
+            return false;
+        }
+        let v0 = self.v0;
+        !(c.lyapunov_guard && self.reference.is_frozen()) || {
+            let vn = crate::lyapunov::lyapunov(&next, self.slip, self.reference, obstacles, c);
+            vn <= v0 + 1e-12 * v0.max(1.0)
+        }
+    }
+
+    /// The largest v-scale in {1, 1/2, ..., 0} that is admissible, and the
+    /// turn rate (without the `θ̂̇_r` feed-forward, `no_ff`, when turning
+    /// alone raised `V`).
+    fn guard(&self, v: f64, omega: f64, no_ff: impl FnOnce() -> f64) -> (f64, f64) {
+        let c = self.c;
+        let frozen = self.reference.is_frozen();
+        let guards_on =
+            (c.barrier.is_some() && !self.obstacles.is_empty()) || (c.lyapunov_guard && frozen);
+        if !guards_on || self.admissible(v, 1.0, omega) {
+            return (1.0, omega);
+        }
+        let mut sc = 0.5;
+        for _ in 0..20 {
+            if self.admissible(v, sc, omega) {
+                return (sc, omega);
+            }
+            sc *= 0.5;
+        }
+        if self.admissible(v, 0.0, omega) {
+            (0.0, omega)
+        } else {
+            (0.0, no_ff())
+        }
     }
 }
 

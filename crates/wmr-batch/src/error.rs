@@ -39,7 +39,9 @@ impl fmt::Display for BatchError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             BatchError::Scenario(e) => write!(f, "{e}"),
-            BatchError::Invalid { field, problem } => write!(f, "`{field}`: {problem}"),
+            BatchError::Invalid { field, problem } => {
+                write!(f, "scenario field `{field}`: {problem}")
+            }
             BatchError::Merge { path, problem } => write!(f, "merge: {path}: {problem}"),
             BatchError::Serialize(e) => write!(f, "TOML: {e}"),
         }

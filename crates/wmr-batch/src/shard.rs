@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use wmr_scenario::output::{GENERATOR, stream_csv_atomic, write_json_atomic};
-use wmr_scenario::{FilterKind, MonteCarlo, SUMMARISED, Scenario, Summary, check_runs};
+use wmr_scenario::{Estimator, MonteCarlo, SUMMARISED, Scenario, Summary, check_runs};
 
 use crate::error::BatchError;
 
@@ -220,14 +220,14 @@ fn merge_err(path: &Path, problem: impl Into<String>) -> BatchError {
 ///
 /// ```
 /// use wmr_scenario::shard::{Shard, merge, run_shard};
-/// use wmr_scenario::{FilterKind, Scenario, monte_carlo};
+/// use wmr_scenario::{Estimator, Scenario, monte_carlo};
 /// let sc = Scenario::builtin("paper-line")?;
 /// let dir = std::env::temp_dir().join(format!("wmr-shard-doc-{}", std::process::id()));
 /// let files: Vec<_> = (0..2).map(|i| dir.join(format!("s{i}.csv"))).collect();
 /// for (i, f) in files.iter().enumerate() {
-///     run_shard(&sc, FilterKind::Ukf, 0, 4, Shard { index: i, count: 2 }, 0, f, &|| {})?;
+///     run_shard(&sc, Estimator::Ukf, 0, 4, Shard { index: i, count: 2 }, 0, f, &|| {})?;
 /// }
-/// let whole = monte_carlo(&sc, FilterKind::Ukf, 0, 4, 0, &|| {})?;
+/// let whole = monte_carlo(&sc, Estimator::Ukf, 0, 4, 0, &|| {})?;
 /// assert_eq!(merge(&files)?.summaries(), whole.summaries());
 /// # std::fs::remove_dir_all(&dir).unwrap();
 /// # Ok::<(), wmr_batch::BatchError>(())
@@ -236,6 +236,31 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, BatchError> {
     let first_path = paths
         .first()
         .ok_or_else(|| merge_err(Path::new("(none)"), "no shard files given"))?;
+    let mut manifests = read_manifests(paths)?;
+    let base = manifests[0].1.clone();
+    check_runs(base.runs, base.first_seed).map_err(|e| merge_err(first_path, e.to_string()))?;
+    if base.columns != columns() {
+        return Err(merge_err(
+            first_path,
+            "its columns are not this wmr's (written by another version?)",
+        ));
+    }
+    check_shards(first_path, &base, &manifests)?;
+    let n = base.runs;
+    let mut merged = Merged {
+        manifest: base.clone(),
+        seeds: Vec::with_capacity(n),
+        collided: vec![false; n],
+        values: vec![vec![0.0; n]; SUMMARISED.len()],
+    };
+    manifests.sort_by_key(|(_, m)| m.shard.index);
+    for (p, m) in &manifests {
+        read_shard(p, m, &mut merged)?;
+    }
+    Ok(merged)
+}
+
+fn read_manifests(paths: &[PathBuf]) -> Result<Vec<(PathBuf, Manifest)>, BatchError> {
     let mut manifests: Vec<(PathBuf, Manifest)> = Vec::with_capacity(paths.len());
     for p in paths {
         let mp = manifest_path(p);
@@ -245,16 +270,17 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, BatchError> {
             .map_err(|e| merge_err(&mp, format!("not a shard manifest: {e}")))?;
         manifests.push((p.clone(), m));
     }
-    let base = manifests[0].1.clone();
-    check_runs(base.runs, base.first_seed).map_err(|e| merge_err(first_path, e.to_string()))?;
-    if base.columns != columns() {
-        return Err(merge_err(
-            first_path,
-            "its columns are not this wmr's (written by another version?)",
-        ));
-    }
+    Ok(manifests)
+}
+
+/// The manifests agree with the first one, and give every shard once.
+fn check_shards(
+    first_path: &Path,
+    base: &Manifest,
+    manifests: &[(PathBuf, Manifest)],
+) -> Result<(), BatchError> {
     let mut seen = vec![false; base.shard.count];
-    for (p, m) in &manifests {
+    for (p, m) in manifests {
         let same = |what: &str, ok: bool| {
             if ok {
                 Ok(())
@@ -294,57 +320,54 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, BatchError> {
             format!("shard {missing}/{} is missing", base.shard.count),
         ));
     }
-    let n = base.runs;
-    let mut merged = Merged {
-        manifest: base.clone(),
-        seeds: Vec::with_capacity(n),
-        collided: vec![false; n],
-        values: vec![vec![0.0; n]; SUMMARISED.len()],
-    };
-    manifests.sort_by_key(|(_, m)| m.shard.index);
-    for (p, m) in &manifests {
-        let mut r = csv::Reader::from_path(p).map_err(|e| merge_err(p, e.to_string()))?;
-        let want = m.shard.seeds(m.first_seed, m.runs);
-        let mut expect = want.clone();
-        for rec in r.records() {
-            let rec = rec.map_err(|e| merge_err(p, e.to_string()))?;
-            let line = rec.position().map_or(0, |q| q.line());
-            let at = |problem: String| merge_err(p, format!("line {line}: {problem}"));
-            if rec.len() != base.columns.len() {
-                return Err(at(format!(
-                    "{} fields, expected {}",
-                    rec.len(),
-                    base.columns.len()
-                )));
-            }
-            let seed: u64 = rec[0]
-                .parse()
-                .map_err(|_| at(format!("bad seed `{}`", &rec[0])))?;
-            if Some(seed) != expect.next() {
-                return Err(at(format!(
-                    "seed {seed} is not the next seed of shard {}/{} ({}..{})",
-                    m.shard.index, m.shard.count, want.start, want.end
-                )));
-            }
-            let j = (seed - base.first_seed) as usize;
-            merged.seeds.push(seed);
-            merged.collided[j] = rec[1]
-                .parse()
-                .map_err(|_| at(format!("bad `collided` `{}`", &rec[1])))?;
-            for (k, v) in merged.values.iter_mut().enumerate() {
-                v[j] = rec[k + 2]
-                    .parse()
-                    .map_err(|_| at(format!("bad `{}` `{}`", base.columns[k + 2], &rec[k + 2])))?;
-            }
+    Ok(())
+}
+
+/// One shard's CSV into `merged`, its seeds checked against its manifest.
+fn read_shard(p: &Path, m: &Manifest, merged: &mut Merged) -> Result<(), BatchError> {
+    let columns = &merged.manifest.columns;
+    let first_seed = merged.manifest.first_seed;
+    let mut r = csv::Reader::from_path(p).map_err(|e| merge_err(p, e.to_string()))?;
+    let want = m.shard.seeds(m.first_seed, m.runs);
+    let mut expect = want.clone();
+    for rec in r.records() {
+        let rec = rec.map_err(|e| merge_err(p, e.to_string()))?;
+        let line = rec.position().map_or(0, |q| q.line());
+        let at = |problem: String| merge_err(p, format!("line {line}: {problem}"));
+        if rec.len() != columns.len() {
+            return Err(at(format!(
+                "{} fields, expected {}",
+                rec.len(),
+                columns.len()
+            )));
         }
-        if let Some(next) = expect.next() {
-            return Err(merge_err(
-                p,
-                format!("ends before seed {next} of its shard"),
-            ));
+        let seed: u64 = rec[0]
+            .parse()
+            .map_err(|_| at(format!("bad seed `{}`", &rec[0])))?;
+        if Some(seed) != expect.next() {
+            return Err(at(format!(
+                "seed {seed} is not the next seed of shard {}/{} ({}..{})",
+                m.shard.index, m.shard.count, want.start, want.end
+            )));
+        }
+        let j = (seed - first_seed) as usize;
+        merged.seeds.push(seed);
+        merged.collided[j] = rec[1]
+            .parse()
+            .map_err(|_| at(format!("bad `collided` `{}`", &rec[1])))?;
+        for (k, v) in merged.values.iter_mut().enumerate() {
+            v[j] = rec[k + 2]
+                .parse()
+                .map_err(|_| at(format!("bad `{}` `{}`", columns[k + 2], &rec[k + 2])))?;
         }
     }
-    Ok(merged)
+    if let Some(next) = expect.next() {
+        return Err(merge_err(
+            p,
+            format!("ends before seed {next} of its shard"),
+        ));
+    }
+    Ok(())
 }
 
 /// Run shard `shard` of the `runs` seeds from `first` and write it to
@@ -356,7 +379,7 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, BatchError> {
 #[allow(clippy::too_many_arguments)]
 pub fn run_shard(
     sc: &Scenario,
-    kind: FilterKind,
+    kind: Estimator,
     first: u64,
     runs: usize,
     shard: Shard,

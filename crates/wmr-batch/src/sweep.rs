@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use wmr_scenario::{
-    FilterKind, MAX_RUNS, MetricFn, Metrics, Quantity, Scenario, ScenarioError, simulate,
+    Estimator, MAX_RUNS, MetricFn, Metrics, Quantity, Scenario, ScenarioError, simulate,
 };
 
 use crate::error::BatchError;
@@ -296,7 +296,7 @@ pub struct SweepRun {
     /// The point's index.
     pub point: usize,
     /// The estimator.
-    pub filter: FilterKind,
+    pub filter: Estimator,
     /// The seed.
     pub seed: u64,
     /// The run's metrics.
@@ -315,7 +315,7 @@ pub struct Sweep {
     /// Each point's scenario.
     pub scenarios: Vec<Scenario>,
     /// The filters.
-    pub filters: Vec<FilterKind>,
+    pub filters: Vec<Estimator>,
 }
 
 impl Sweep {
@@ -343,8 +343,8 @@ impl Sweep {
             .filters
             .iter()
             .map(|f| {
-                FilterKind::parse(f).map_err(|_| {
-                    let names = FilterKind::NAMES;
+                Estimator::parse(f).map_err(|_| {
+                    let names = Estimator::NAMES;
                     invalid("filters", format!("unknown filter `{f}`; one of: {names}"))
                 })
             })
@@ -376,7 +376,7 @@ impl Sweep {
     }
 
     /// Every run's `(point, filter, seed)`, points slowest, seeds fastest.
-    pub fn jobs(&self) -> Vec<(usize, FilterKind, u64)> {
+    pub fn jobs(&self) -> Vec<(usize, Estimator, u64)> {
         let mut out = Vec::with_capacity(self.points.len() * self.filters.len() * self.spec.seeds);
         for p in 0..self.points.len() {
             for &f in &self.filters {

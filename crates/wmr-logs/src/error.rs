@@ -53,7 +53,9 @@ impl fmt::Display for LogError {
                 line,
                 problem,
             } => write!(f, "{path}:{line}: {problem}"),
-            LogError::Invalid { field, problem } => write!(f, "`{field}`: {problem}"),
+            LogError::Invalid { field, problem } => {
+                write!(f, "scenario field `{field}`: {problem}")
+            }
             LogError::Estimation { row, time, cause } => write!(
                 f,
                 "estimation failed at log row {row} (t = {time} s): {cause}"

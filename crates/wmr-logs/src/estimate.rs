@@ -9,7 +9,7 @@ use ukf_core::{RtsStep, UnscentedRts};
 use wmr_slip::filter::{SlipProcess, SlipStateSpace};
 
 use wmr_scenario::{
-    FilterKind, LogPass, Quantity, Scenario, ScenarioError, SensorKind, SensorStream, StepFailure,
+    Estimator, LogPass, Quantity, Scenario, ScenarioError, SensorKind, SensorStream, StepFailure,
     StreamKind, log_pass,
 };
 
@@ -198,9 +198,9 @@ fn stream_kind_name(k: StreamKind) -> &'static str {
     }
 }
 
-fn check_kind(kind: FilterKind) -> Result<(), LogError> {
+fn check_kind(kind: Estimator) -> Result<(), LogError> {
     match kind {
-        FilterKind::Oracle | FilterKind::SlipBlind => Err(LogError::Invalid {
+        Estimator::Oracle | Estimator::SlipBlind => Err(LogError::Invalid {
             field: "filter".into(),
             problem: format!(
                 "`{}` is not an estimator of a log (the oracle needs the truth; slip-blind is a controller on the ukf)",
@@ -220,7 +220,7 @@ struct Forward {
 }
 
 fn forward(
-    kind: FilterKind,
+    kind: Estimator,
     sc: &Scenario,
     log: &RobotLog,
     channels: &[Channel],
@@ -283,9 +283,9 @@ pub struct OnlineStep {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{FilterKind, Scenario, estimate::Online, robotlog::{Channel, Sample}};
+/// use wmr_scenario::{Estimator, Scenario, estimate::Online, robotlog::{Channel, Sample}};
 /// let sc = Scenario::builtin("paper-line")?;
-/// let mut f = Online::new(&sc, FilterKind::Aukf, &[Channel::Pose])?;
+/// let mut f = Online::new(&sc, Estimator::Aukf, &[Channel::Pose])?;
 /// let mut s = Sample { t: 0.0, wheels: Some([8.0, 8.0]), readings: [None; 4] };
 /// s.set_reading(Channel::Pose, [0.0, 0.0, 0.0]);
 /// assert_eq!(f.step(&s)?.fused, 1);
@@ -325,7 +325,7 @@ impl Online {
     ///
     /// As [`log_scenario`]; [`ScenarioError::Invalid`] for the oracle and
     /// slip-blind kinds, or an estimator the scenario cannot build.
-    pub fn new(sc: &Scenario, kind: FilterKind, channels: &[Channel]) -> Result<Self, LogError> {
+    pub fn new(sc: &Scenario, kind: Estimator, channels: &[Channel]) -> Result<Self, LogError> {
         check_kind(kind)?;
         let header = RobotLog {
             channels: Channel::ALL
@@ -339,7 +339,7 @@ impl Online {
     }
 
     fn of_log_scenario(
-        kind: FilterKind,
+        kind: Estimator,
         sc: &Scenario,
         channels: &[Channel],
     ) -> Result<Self, LogError> {
@@ -437,10 +437,10 @@ fn sd(p: &nalgebra::SMatrix<f64, 6, 6>) -> [f64; 6] {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{estimate::estimate, simulate_with_log, FilterKind, Scenario};
+/// use wmr_scenario::{estimate::estimate, simulate_with_log, Estimator, Scenario};
 /// let sc = Scenario::builtin("paper-line")?;
-/// let (_, log) = simulate_with_log(&sc, FilterKind::Ukf, 0)?;
-/// let e = estimate(&sc, FilterKind::Ukf, &log, &mut |_| {})?;
+/// let (_, log) = simulate_with_log(&sc, Estimator::Ukf, 0)?;
+/// let e = estimate(&sc, Estimator::Ukf, &log, &mut |_| {})?;
 /// assert_eq!(e.rows.len(), log.samples.len());
 /// // The smoother is at least as certain as the filter.
 /// assert!(e.rows[500].smoothed_sd[4] <= e.rows[500].filtered_sd[4]);
@@ -452,7 +452,7 @@ fn sd(p: &nalgebra::SMatrix<f64, 6, 6>) -> [f64; 6] {
 /// S. Särkkä, "Unscented Rauch–Tung–Striebel smoother", IEEE TAC 2008.
 pub fn estimate(
     sc: &Scenario,
-    kind: FilterKind,
+    kind: Estimator,
     log: &RobotLog,
     progress: &mut dyn FnMut(usize),
 ) -> Result<Estimation, LogError> {
@@ -514,7 +514,7 @@ pub fn estimate(
 /// # Errors
 ///
 /// As [`estimate`].
-pub fn log_likelihood(sc: &Scenario, kind: FilterKind, log: &RobotLog) -> Result<f64, LogError> {
+pub fn log_likelihood(sc: &Scenario, kind: Estimator, log: &RobotLog) -> Result<f64, LogError> {
     check_kind(kind)?;
     let (sc2, channels) = log_scenario(sc, log)?;
     Ok(forward(kind, &sc2, log, &channels, false, &mut |_| {})?.log_likelihood)
@@ -696,7 +696,7 @@ impl Cost<'_, '_> {
         }
         let sc = self.scenario(theta);
         match forward(
-            FilterKind::Ukf,
+            Estimator::Ukf,
             &sc,
             self.log,
             self.channels,
@@ -733,15 +733,15 @@ impl argmin::core::CostFunction for Cost<'_, '_> {
 ///
 /// ```
 /// use wmr_scenario::estimate::{log_likelihood, tune, TuneOptions};
-/// use wmr_scenario::{simulate_with_log, FilterKind, Scenario};
+/// use wmr_scenario::{simulate_with_log, Estimator, Scenario};
 /// let sc = Scenario::builtin("paper-line")?;
-/// let (_, mut log) = simulate_with_log(&sc, FilterKind::Ukf, 0)?;
+/// let (_, mut log) = simulate_with_log(&sc, Estimator::Ukf, 0)?;
 /// log.samples.truncate(100);
 /// let opts = TuneOptions { max_iterations: 30, ..TuneOptions::default() };
 /// let t = tune(&sc, &log, opts, &mut |_| {})?;
 /// assert!(t.after >= t.before);
 /// // The fitted noise, installed in the scenario, gives the fitted likelihood.
-/// assert_eq!(log_likelihood(&t.apply(&sc), FilterKind::Ukf, &log)?, t.after);
+/// assert_eq!(log_likelihood(&t.apply(&sc), Estimator::Ukf, &log)?, t.after);
 /// assert!(t.toml_fragment(&sc).contains("pose_std = ["));
 /// # Ok::<(), wmr_logs::LogError>(())
 /// ```
@@ -760,15 +760,7 @@ pub fn tune(
 ) -> Result<Tuned, LogError> {
     let (mut sc2, channels) = log_scenario(sc, log)?;
     sc2.estimator.gate = None;
-    // The scenario's own noise, as log-variances.
-    let mut theta0: Vec<f64> = sc2.estimator.q.iter().map(|q| q.max(1e-300).ln()).collect();
-    for st in &sc2.sensors.stream {
-        theta0.extend(
-            st.std
-                .iter()
-                .map(|s| (s * sc2.estimator.r_scale).powi(2).max(1e-300).ln()),
-        );
-    }
+    let theta0 = log_variances(&sc2);
     let evaluations = Cell::new(0);
     let progress = RefCell::new(progress);
     let cost = Cost {
@@ -780,7 +772,7 @@ pub fn tune(
     };
     // The likelihood with the scenario's own noise, exactly as `log_likelihood`
     // computes it (the start's log-variances round-trip it only to rounding).
-    let before = forward(FilterKind::Ukf, &sc2, log, &channels, false, &mut |_| {})?.log_likelihood;
+    let before = forward(Estimator::Ukf, &sc2, log, &channels, false, &mut |_| {})?.log_likelihood;
     let mut simplex = vec![theta0.clone()];
     for i in 0..theta0.len() {
         let mut v = theta0.clone();
@@ -805,25 +797,14 @@ pub fn tune(
         .filter(|_| -state.best_cost > before);
     let Some(theta) = found else {
         // Nothing better than the start: the scenario's own noise, exactly.
-        let r_std: Vec<(Channel, Vec<f64>)> = channels
-            .iter()
-            .zip(&sc2.sensors.stream)
-            .map(|(&c, st)| {
-                (
-                    c,
-                    st.std.iter().map(|s| s * sc2.estimator.r_scale).collect(),
-                )
-            })
-            .collect();
         return Ok(Tuned {
             q: sc2.estimator.q,
-            r_std,
+            r_std: own_std(&sc2, &channels),
             before,
             after: before,
             evaluations: evaluations.get(),
         });
     };
-    let after = -state.best_cost;
     let mut r_std = Vec::with_capacity(channels.len());
     let mut at = 6;
     for &c in &channels {
@@ -835,7 +816,30 @@ pub fn tune(
         q: core::array::from_fn(|i| theta[i].exp()),
         r_std,
         before,
-        after,
+        after: -state.best_cost,
         evaluations: evaluations.get(),
     })
+}
+
+/// The scenario's own noise as log-variances: Q's diagonal, then each
+/// stream's `(r_scale · std)²`.
+fn log_variances(sc: &Scenario) -> Vec<f64> {
+    let mut theta0: Vec<f64> = sc.estimator.q.iter().map(|q| q.max(1e-300).ln()).collect();
+    for st in &sc.sensors.stream {
+        theta0.extend(
+            st.std
+                .iter()
+                .map(|s| (s * sc.estimator.r_scale).powi(2).max(1e-300).ln()),
+        );
+    }
+    theta0
+}
+
+/// The scenario's own standard deviations per channel (`r_scale · std`).
+fn own_std(sc: &Scenario, channels: &[Channel]) -> Vec<(Channel, Vec<f64>)> {
+    channels
+        .iter()
+        .zip(&sc.sensors.stream)
+        .map(|(&c, st)| (c, st.std.iter().map(|s| s * sc.estimator.r_scale).collect()))
+        .collect()
 }

@@ -19,10 +19,10 @@
 //!
 //! ```
 //! use wmr_logs::{estimate::estimate, simulate_with_log};
-//! use wmr_scenario::{FilterKind, Scenario};
+//! use wmr_scenario::{Estimator, Scenario};
 //! let sc = Scenario::builtin("paper-line")?;
-//! let (run, log) = simulate_with_log(&sc, FilterKind::Ukf, 0)?;
-//! let est = estimate(&sc, FilterKind::Ukf, &log, &mut |_| {})?;
+//! let (run, log) = simulate_with_log(&sc, Estimator::Ukf, 0)?;
+//! let est = estimate(&sc, Estimator::Ukf, &log, &mut |_| {})?;
 //! assert_eq!(est.rows.len(), run.rows.len());
 //! # Ok::<(), wmr_logs::LogError>(())
 //! ```

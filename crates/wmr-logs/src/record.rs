@@ -2,7 +2,7 @@
 //! at the steps they were taken.
 
 use wmr_scenario::{
-    FilterKind, Observer, Problem, RunLog, Scenario, ScenarioError, SensorKind, StepView,
+    Estimator, Observer, Problem, RunLog, Scenario, ScenarioError, SensorKind, StepView,
     simulate_observed,
 };
 
@@ -95,14 +95,14 @@ impl Observer for Recorder {
 /// ```
 /// use wmr_logs::robotlog::Channel;
 /// let sc = wmr_scenario::Scenario::builtin("paper-line")?;
-/// let (run, log) = wmr_logs::simulate_with_log(&sc, wmr_scenario::FilterKind::Ukf, 0)?;
+/// let (run, log) = wmr_logs::simulate_with_log(&sc, wmr_scenario::Estimator::Ukf, 0)?;
 /// assert_eq!(log.samples.len(), run.rows.len());
 /// assert_eq!(log.channels, vec![Channel::Pose, Channel::Velocity]);
 /// # Ok::<(), wmr_logs::LogError>(())
 /// ```
 pub fn simulate_with_log(
     sc: &Scenario,
-    kind: FilterKind,
+    kind: Estimator,
     seed: u64,
 ) -> Result<(RunLog, RobotLog), LogError> {
     let (mut rec, channels) = Recorder::new(sc)?;

@@ -238,11 +238,7 @@ impl RobotLog {
     /// before any wheel speeds, no rows; [`ScenarioError::TooLarge`] above
     /// [`MAX_LOG_ROWS`] rows.
     pub fn parse<R: Read>(input: R, name: &str) -> Result<Self, LogError> {
-        let bad = |line: u64, problem: String| LogError::BadLog {
-            path: name.to_string(),
-            line,
-            problem,
-        };
+        let bad = |line: u64, problem: String| bad_log(name, line, problem);
         let mut reader = csv::ReaderBuilder::new()
             .has_headers(false)
             .flexible(true)
@@ -255,61 +251,17 @@ impl RobotLog {
             Some(r) => r.map_err(|e| bad(csv_line(&e), e.to_string()))?,
         };
         let header_line = header.position().map_or(1, |p| p.line());
-        let mut slots = Vec::with_capacity(header.len());
-        for name in &header {
-            let slot = slot_of(name).ok_or_else(|| {
-                bad(
-                    header_line,
-                    format!(
-                        "unknown column `{name}`; the columns are {}",
-                        known_columns()
-                    ),
-                )
-            })?;
-            if slots.contains(&slot) {
-                return Err(bad(header_line, format!("column `{name}` appears twice")));
-            }
-            slots.push(slot);
-        }
-        for (need, slot) in [
-            ("t", Slot::Time),
-            ("omega_l", Slot::Wheel(0)),
-            ("omega_r", Slot::Wheel(1)),
-        ] {
-            if !slots.contains(&slot) {
-                return Err(bad(header_line, format!("the column `{need}` is missing")));
-            }
-        }
-        let mut channels = Vec::new();
-        for c in Channel::ALL {
-            let have = (0..c.dim())
-                .filter(|&i| slots.contains(&Slot::Reading(c, i)))
-                .count();
-            if have == c.dim() {
-                channels.push(c);
-            } else if have > 0 {
-                return Err(bad(
-                    header_line,
-                    format!(
-                        "the columns {} come together; some are missing",
-                        c.columns().join(", ")
-                    ),
-                ));
-            }
-        }
+        let (slots, channels) = parse_header(&header, name, header_line)?;
         let mut samples: Vec<Sample> = Vec::new();
         let mut wheels_seen = false;
         for record in records {
             let record = record.map_err(|e| bad(csv_line(&e), e.to_string()))?;
             let line = record.position().map_or(0, |p| p.line());
             if record.len() != slots.len() {
+                let (got, want) = (record.len(), slots.len());
                 return Err(bad(
                     line,
-                    format!(
-                        "{} fields, but the header has {}",
-                        record.len(),
-                        slots.len()
-                    ),
+                    format!("{got} fields, but the header has {want}"),
                 ));
             }
             if samples.len() == MAX_LOG_ROWS {
@@ -319,77 +271,14 @@ impl RobotLog {
                     limit: MAX_LOG_ROWS as u128,
                 }));
             }
-            let mut t = None;
-            let mut wheel = [None; 2];
-            let mut values = [[None; 3]; 4];
-            for (field, (slot, column)) in record.iter().zip(slots.iter().zip(&header)) {
-                if field.is_empty() {
-                    continue;
-                }
-                let v: f64 = field
-                    .parse()
-                    .map_err(|_| bad(line, format!("`{column}` = `{field}` is not a number")))?;
-                if !v.is_finite() {
-                    return Err(bad(line, format!("`{column}` = {field} is not finite")));
-                }
-                match *slot {
-                    Slot::Time => t = Some(v),
-                    Slot::Wheel(i) => wheel[i] = Some(v),
-                    Slot::Reading(c, i) => values[c.index()][i] = Some(v),
-                }
-            }
-            let t = t.ok_or_else(|| bad(line, "`t` is empty".into()))?;
-            if let Some(prev) = samples.last().filter(|p| !(t > p.t)) {
-                return Err(bad(
-                    line,
-                    format!(
-                        "t = {t} does not increase (the previous row has t = {})",
-                        prev.t
-                    ),
-                ));
-            }
-            let wheels = match wheel {
-                [Some(l), Some(r)] => Some([l, r]),
-                [None, None] => None,
-                _ => {
-                    return Err(bad(
-                        line,
-                        "omega_l and omega_r are given together or not at all".into(),
-                    ));
-                }
+            let row = Row {
+                record: &record,
+                slots: &slots,
+                header: &header,
+                name,
+                line,
             };
-            wheels_seen |= wheels.is_some();
-            if !samples.is_empty() && !wheels_seen {
-                return Err(bad(
-                    line,
-                    "no wheel speeds yet: the prediction into this row needs omega_l and omega_r"
-                        .into(),
-                ));
-            }
-            let mut sample = Sample {
-                t,
-                wheels,
-                readings: [None; 4],
-            };
-            for c in Channel::ALL {
-                let got = &values[c.index()][..c.dim()];
-                let n = got.iter().filter(|v| v.is_some()).count();
-                if n == c.dim() {
-                    let mut r = [0.0; 3];
-                    for (d, v) in r.iter_mut().zip(got) {
-                        *d = v.unwrap_or_default();
-                    }
-                    sample.set_reading(c, r);
-                } else if n > 0 {
-                    return Err(bad(
-                        line,
-                        format!(
-                            "{} are measured together; some are empty",
-                            c.columns().join(", ")
-                        ),
-                    ));
-                }
-            }
+            let sample = row.sample(samples.last(), &mut wheels_seen)?;
             samples.push(sample);
         }
         if samples.is_empty() {
@@ -437,6 +326,149 @@ impl RobotLog {
         }
         c.flush()?;
         Ok(())
+    }
+}
+
+fn bad_log(name: &str, line: u64, problem: String) -> LogError {
+    LogError::BadLog {
+        path: name.to_string(),
+        line,
+        problem,
+    }
+}
+
+/// The header's column slots (every name known, none twice, `t` and both
+/// wheel speeds present) and the channels whose groups it has whole.
+fn parse_header(
+    header: &csv::StringRecord,
+    name: &str,
+    line: u64,
+) -> Result<(Vec<Slot>, Vec<Channel>), LogError> {
+    let bad = |problem: String| bad_log(name, line, problem);
+    let mut slots = Vec::with_capacity(header.len());
+    for column in header {
+        let slot = slot_of(column).ok_or_else(|| {
+            let known = known_columns();
+            bad(format!(
+                "unknown column `{column}`; the columns are {known}"
+            ))
+        })?;
+        if slots.contains(&slot) {
+            return Err(bad(format!("column `{column}` appears twice")));
+        }
+        slots.push(slot);
+    }
+    for (need, slot) in [
+        ("t", Slot::Time),
+        ("omega_l", Slot::Wheel(0)),
+        ("omega_r", Slot::Wheel(1)),
+    ] {
+        if !slots.contains(&slot) {
+            return Err(bad(format!("the column `{need}` is missing")));
+        }
+    }
+    let mut channels = Vec::new();
+    for c in Channel::ALL {
+        let have = (0..c.dim())
+            .filter(|&i| slots.contains(&Slot::Reading(c, i)))
+            .count();
+        if have == c.dim() {
+            channels.push(c);
+        } else if have > 0 {
+            let group = c.columns().join(", ");
+            return Err(bad(format!(
+                "the columns {group} come together; some are missing"
+            )));
+        }
+    }
+    Ok((slots, channels))
+}
+
+/// One data row of a log, with what it is read against.
+struct Row<'a> {
+    record: &'a csv::StringRecord,
+    slots: &'a [Slot],
+    header: &'a csv::StringRecord,
+    name: &'a str,
+    line: u64,
+}
+
+impl Row<'_> {
+    fn bad(&self, problem: String) -> LogError {
+        bad_log(self.name, self.line, problem)
+    }
+
+    /// The row as a sample: every field a finite number, `t` after the
+    /// previous row's, the wheel speeds and each group given whole or not
+    /// at all, and wheel speeds before the first prediction.
+    fn sample(&self, prev: Option<&Sample>, wheels_seen: &mut bool) -> Result<Sample, LogError> {
+        let (t, wheel, values) = self.fields()?;
+        let t = t.ok_or_else(|| self.bad("`t` is empty".into()))?;
+        if let Some(prev) = prev.filter(|p| !(t > p.t)) {
+            let pt = prev.t;
+            let problem = format!("t = {t} does not increase (the previous row has t = {pt})");
+            return Err(self.bad(problem));
+        }
+        let wheels = match wheel {
+            [Some(l), Some(r)] => Some([l, r]),
+            [None, None] => None,
+            _ => {
+                let problem = "omega_l and omega_r are given together or not at all";
+                return Err(self.bad(problem.into()));
+            }
+        };
+        *wheels_seen |= wheels.is_some();
+        if prev.is_some() && !*wheels_seen {
+            return Err(self.bad(
+                "no wheel speeds yet: the prediction into this row needs omega_l and omega_r"
+                    .into(),
+            ));
+        }
+        let mut sample = Sample {
+            t,
+            wheels,
+            readings: [None; 4],
+        };
+        for c in Channel::ALL {
+            let got = &values[c.index()][..c.dim()];
+            let n = got.iter().filter(|v| v.is_some()).count();
+            if n == c.dim() {
+                let mut r = [0.0; 3];
+                for (d, v) in r.iter_mut().zip(got) {
+                    *d = v.unwrap_or_default();
+                }
+                sample.set_reading(c, r);
+            } else if n > 0 {
+                let group = c.columns().join(", ");
+                return Err(self.bad(format!("{group} are measured together; some are empty")));
+            }
+        }
+        Ok(sample)
+    }
+
+    /// The row's numbers by slot (empty fields are `None`).
+    #[allow(clippy::type_complexity)]
+    fn fields(&self) -> Result<(Option<f64>, [Option<f64>; 2], [[Option<f64>; 3]; 4]), LogError> {
+        let mut t = None;
+        let mut wheel = [None; 2];
+        let mut values = [[None; 3]; 4];
+        for (field, (slot, column)) in self.record.iter().zip(self.slots.iter().zip(self.header)) {
+            if field.is_empty() {
+                continue;
+            }
+            let v: f64 = field
+                .parse()
+                .map_err(|_| self.bad(format!("`{column}` = `{field}` is not a number")))?;
+            if !v.is_finite() {
+                return Err(self.bad(format!("`{column}` = {field} is not finite")));
+            }
+            match *slot {
+                Slot::Time => t = Some(v),
+                Slot::Wheel(i) => wheel[i] = Some(v),
+                Slot::Reading(c, i) => values[c.index()][i] = Some(v),
+            }
+        }
+        Ok((t, wheel, values))
     }
 }
 

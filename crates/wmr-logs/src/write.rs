@@ -19,7 +19,7 @@ use crate::robotlog::{RobotLog, TruthRow};
 ///
 /// ```
 /// let sc = wmr_scenario::Scenario::builtin("paper-line")?;
-/// let (_, log) = wmr_logs::simulate_with_log(&sc, wmr_scenario::FilterKind::Ukf, 0)?;
+/// let (_, log) = wmr_logs::simulate_with_log(&sc, wmr_scenario::Estimator::Ukf, 0)?;
 /// let path = std::env::temp_dir().join(format!("wmr-log-doc-{}.csv", std::process::id()));
 /// wmr_logs::write::write_robot_log(&path, &log)?;
 /// assert_eq!(wmr_logs::robotlog::RobotLog::read(&path)?.samples.len(), log.samples.len());

@@ -4,7 +4,7 @@
 use wmr_logs::estimate::{TuneOptions, estimate, log_likelihood, tune};
 use wmr_logs::robotlog::{Channel, RobotLog};
 use wmr_logs::{LogError, simulate_with_log};
-use wmr_scenario::{FilterKind, RunLog, Scenario};
+use wmr_scenario::{Estimator, RunLog, Scenario};
 
 fn pose_only() -> Scenario {
     let text = wmr_scenario::PAPER_LINE.replace("kind = \"pose_velocity\"", "kind = \"pose\"");
@@ -45,9 +45,9 @@ fn the_log_pass_is_the_closed_loops_filter() {
     // scenario with the UKF and the AUKF, and three streams at their own
     // rates (rows without a camera reading) with the UKF.
     let cases = [
-        (pose_only(), FilterKind::Ukf),
-        (pose_only(), FilterKind::Aukf),
-        (three_streams(), FilterKind::Ukf),
+        (pose_only(), Estimator::Ukf),
+        (pose_only(), Estimator::Aukf),
+        (three_streams(), Estimator::Ukf),
     ];
     for (sc, kind) in cases {
         let (run, log) = simulate_with_log(&sc, kind, 3).unwrap();
@@ -78,7 +78,7 @@ fn the_log_pass_is_the_closed_loops_filter() {
 #[test]
 fn an_exported_log_reads_back_equal() {
     let sc = Scenario::builtin("paper-line").unwrap();
-    let (_, log) = simulate_with_log(&sc, FilterKind::Ukf, 1).unwrap();
+    let (_, log) = simulate_with_log(&sc, Estimator::Ukf, 1).unwrap();
     let mut bytes = Vec::new();
     log.write(&mut bytes).unwrap();
     let back = RobotLog::parse(bytes.as_slice(), "log.csv").unwrap();
@@ -101,7 +101,7 @@ fn merge(a: &mut toml::Table, b: toml::Table) {
 #[test]
 fn the_toml_fragment_reproduces_the_fitted_likelihood_exactly() {
     let sc = Scenario::builtin("paper-line").unwrap();
-    let (_, mut log) = simulate_with_log(&sc, FilterKind::Ukf, 2).unwrap();
+    let (_, mut log) = simulate_with_log(&sc, Estimator::Ukf, 2).unwrap();
     log.samples.truncate(150);
     let opts = TuneOptions {
         max_iterations: 40,
@@ -110,16 +110,13 @@ fn the_toml_fragment_reproduces_the_fitted_likelihood_exactly() {
     let t = tune(&sc, &log, opts, &mut |_| {}).unwrap();
     assert!(t.after > t.before, "{} -> {}", t.before, t.after);
     // "Before" is the scenario's own likelihood, bit for bit.
-    assert_eq!(
-        t.before,
-        log_likelihood(&sc, FilterKind::Ukf, &log).unwrap()
-    );
+    assert_eq!(t.before, log_likelihood(&sc, Estimator::Ukf, &log).unwrap());
     let fragment = t.toml_fragment(&sc);
     let mut doc: toml::Table = toml::from_str(&toml::to_string(&sc).unwrap()).unwrap();
     merge(&mut doc, toml::from_str(&fragment).unwrap());
     let edited = Scenario::from_toml(&toml::to_string(&doc).unwrap()).unwrap();
     assert_eq!(edited, t.apply(&sc));
-    let ll = log_likelihood(&edited, FilterKind::Ukf, &log).unwrap();
+    let ll = log_likelihood(&edited, Estimator::Ukf, &log).unwrap();
     assert_eq!(ll, t.after, "{fragment}");
 }
 
@@ -130,8 +127,8 @@ fn round_trip_on_ten_paper_line_logs() {
     let sc = Scenario::builtin("paper-line").unwrap();
     let pose_var = sc.sensors.pose_std.map(|s| s * s);
     for seed in 0..10 {
-        let (run, log) = simulate_with_log(&sc, FilterKind::Ukf, seed).unwrap();
-        let e = estimate(&sc, FilterKind::Ukf, &log, &mut |_| {}).unwrap();
+        let (run, log) = simulate_with_log(&sc, Estimator::Ukf, seed).unwrap();
+        let e = estimate(&sc, Estimator::Ukf, &log, &mut |_| {}).unwrap();
         let slip = |m: &[f64; 6]| [m[4], m[3], m[5]];
         let f = slip_rmse(&run, |k| slip(&e.rows[k].filtered), 0);
         let s = slip_rmse(&run, |k| slip(&e.rows[k].smoothed), 0);
@@ -161,18 +158,18 @@ fn what_a_log_cannot_be_estimated_with_is_named() {
     };
     // Odometry columns, but the scenario gives no noise for them.
     let odom = parse("t,omega_l,omega_r,odom_x,odom_y,odom_theta\n0,0,0,0,0,0\n");
-    let e = err(&sc, FilterKind::Ukf, &odom);
+    let e = err(&sc, Estimator::Ukf, &odom);
     assert!(
         e.contains("odom_x, odom_y, odom_theta") && e.contains("kind \"odometry\""),
         "{e}"
     );
     // A heading alone: no three-quantity sensor for the filter.
     let heading = parse("t,omega_l,omega_r,heading\n0,0,0,0.1\n");
-    let e = err(&sc, FilterKind::Ukf, &heading);
+    let e = err(&sc, Estimator::Ukf, &heading);
     assert!(e.contains("no pose, odometry or velocity columns"), "{e}");
     // The oracle and slip-blind are not estimators of a log.
     let pose = parse("t,omega_l,omega_r,x,y,theta\n0,0,0,0,0,0\n");
-    for kind in [FilterKind::Oracle, FilterKind::SlipBlind] {
+    for kind in [Estimator::Oracle, Estimator::SlipBlind] {
         let e = err(&sc, kind, &pose);
         assert!(e.contains("is not an estimator of a log"), "{e}");
     }
@@ -180,7 +177,7 @@ fn what_a_log_cannot_be_estimated_with_is_named() {
     let text = wmr_scenario::EXP_LINE.to_string()
         + "\n[[sensors.stream]]\nkind = \"camera_pose\"\nstd = [0.1, 0.1, 0.1]\n";
     let two = Scenario::from_toml(&text).unwrap();
-    let e = simulate_with_log(&two, FilterKind::Ukf, 0).unwrap_err();
+    let e = simulate_with_log(&two, Estimator::Ukf, 0).unwrap_err();
     let p = wmr_scenario::Problem::TwoStreamsOfOneKind;
     let want = wmr_scenario::ScenarioError::invalid("sensors.stream", p);
     assert_eq!(e, LogError::Scenario(want));
@@ -191,10 +188,10 @@ fn a_filter_that_fails_on_a_log_names_the_row() {
     // As the closed loop's failing-run test: R ~ 1e-300 breaks the next
     // Cholesky; the estimate names the log row and its time.
     let sc = Scenario::builtin("paper-line").unwrap();
-    let (_, log) = simulate_with_log(&sc, FilterKind::Ukf, 0).unwrap();
+    let (_, log) = simulate_with_log(&sc, Estimator::Ukf, 0).unwrap();
     let mut bad = sc.clone();
     bad.estimator.r_scale = 1e-150;
-    match estimate(&bad, FilterKind::Ukf, &log, &mut |_| {}) {
+    match estimate(&bad, Estimator::Ukf, &log, &mut |_| {}) {
         Err(LogError::Estimation { row, time, cause }) => {
             assert!(row < log.samples.len());
             assert_eq!(time, log.samples[row].t);

@@ -25,7 +25,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
 use wmr_batch::sweep;
 use wmr_logs::estimate::{Estimation, Online, OnlineStep, TuneOptions};
 use wmr_logs::robotlog::{Channel, RobotLog, Sample};
-use wmr_scenario::{FilterKind, Quantity, Scenario, ScenarioError};
+use wmr_scenario::{Estimator, Quantity, Scenario, ScenarioError};
 
 create_exception!(
     _native,
@@ -90,9 +90,9 @@ fn scenario(spec: &str, set: Option<&Bound<'_, PyDict>>) -> PyResult<Scenario> {
     sweep::apply(&sc, &point).map_err(err)
 }
 
-fn kind(name: &str) -> PyResult<FilterKind> {
-    FilterKind::parse(name).map_err(|_| {
-        let names = FilterKind::NAMES;
+fn kind(name: &str) -> PyResult<Estimator> {
+    Estimator::parse(name).map_err(|_| {
+        let names = Estimator::NAMES;
         invalid(
             "filter",
             format!("unknown filter `{name}`; one of: {names}"),

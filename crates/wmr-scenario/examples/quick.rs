@@ -1,7 +1,7 @@
 //! Print the metrics of every estimator on a scenario:
 //! `cargo run --release -p wmr-scenario --example quick -- paper-line [seed]`.
 
-use wmr_scenario::{FilterKind, Metrics, Scenario, simulate};
+use wmr_scenario::{Estimator, Metrics, Scenario, simulate};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let name = std::env::args()
@@ -12,7 +12,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
     let sc = Scenario::load(&name)?;
-    for kind in FilterKind::ALL {
+    for kind in Estimator::ALL {
         let t = std::time::Instant::now();
         let log = simulate(&sc, kind, seed)?;
         let el = t.elapsed();

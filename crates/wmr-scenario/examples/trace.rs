@@ -1,13 +1,13 @@
 //! Print a few columns of a run over time:
 //! `cargo run --release -p wmr-scenario --example trace -- paper-line aukf [q|r|both]`.
 
-use wmr_scenario::{FilterKind, Scenario, simulate};
+use wmr_scenario::{Estimator, Scenario, simulate};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let name = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "paper-line".into());
-    let kind = FilterKind::parse(&std::env::args().nth(2).unwrap_or_else(|| "aukf".into()))?;
+    let kind = Estimator::parse(&std::env::args().nth(2).unwrap_or_else(|| "aukf".into()))?;
     let mut sc = Scenario::load(&name)?;
     // A third argument overrides what the adaptive schemes adapt
     // ("both" is the AUKF as printed, see docs/reproduction.md R18).

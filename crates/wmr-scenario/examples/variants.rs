@@ -1,10 +1,10 @@
 //! Explore readings of the paper's AUKF on a scenario:
 //! `cargo run --release -p wmr-scenario --example variants -- paper-line`.
 
-use wmr_scenario::{FilterKind, Metrics, Scenario, ScenarioError, simulate};
+use wmr_scenario::{Estimator, Metrics, Scenario, ScenarioError, simulate};
 
 /// Mean slip errors, final error and collision of three seeds.
-fn seeds(sc: &Scenario, kind: FilterKind) -> Result<String, ScenarioError> {
+fn seeds(sc: &Scenario, kind: Estimator) -> Result<String, ScenarioError> {
     let mut line = String::new();
     for seed in 0..3 {
         let m = Metrics::of(sc, &simulate(sc, kind, seed)?);
@@ -35,14 +35,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     serde_json::from_str(&format!("\"{q_structure}\""))?;
                 println!(
                     "{signal:10} {target:4} {q_structure:8}:{}",
-                    seeds(&sc, FilterKind::Aukf)?
+                    seeds(&sc, Estimator::Aukf)?
                 );
             }
         }
     }
     println!(
         "ukf                         :{}",
-        seeds(&base, FilterKind::Ukf)?
+        seeds(&base, Estimator::Ukf)?
     );
     Ok(())
 }

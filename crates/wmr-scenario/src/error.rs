@@ -374,6 +374,24 @@ impl fmt::Display for Problem {
             Problem::SettlingBands => write!(f, "settling bands must be > 0"),
             Problem::FeedbackLimit => write!(f, "must be > 0 (or inf for none)"),
             Problem::UnknownName(names) => write!(f, "unknown name; one of: {names}"),
+            Problem::Zero => write!(f, "must be at least 1"),
+            Problem::Needs(what) => write!(f, "needs {what}"),
+            Problem::SeedOverflow { first, runs } => {
+                write!(f, "{first} + {runs} runs overflows the seed range")
+            }
+            Problem::TwoStreamsOfOneKind => write!(
+                f,
+                "two streams of one kind: a robot log has one column group per kind"
+            ),
+            _ => self.fmt_setup(f),
+        }
+    }
+}
+
+impl Problem {
+    /// The sensor, fault, start and drive rules.
+    fn fmt_setup(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
             Problem::StreamsNeedMultiRate => {
                 write!(f, "streams need sensors.kind = \"multi_rate\"")
             }
@@ -423,15 +441,7 @@ impl fmt::Display for Problem {
             Problem::AboveDriveLimit(limit) => {
                 write!(f, "exceeds the drive's wheel-speed limit {limit:.4} rad/s")
             }
-            Problem::Zero => write!(f, "must be at least 1"),
-            Problem::Needs(what) => write!(f, "needs {what}"),
-            Problem::SeedOverflow { first, runs } => {
-                write!(f, "{first} + {runs} runs overflows the seed range")
-            }
-            Problem::TwoStreamsOfOneKind => write!(
-                f,
-                "two streams of one kind: a robot log has one column group per kind"
-            ),
+            _ => Ok(()),
         }
     }
 }
@@ -477,3 +487,73 @@ impl fmt::Display for StepFailure {
 }
 
 impl std::error::Error for StepFailure {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every problem has its own text (the two Display halves cover every
+    /// variant between them).
+    #[test]
+    fn every_problem_says_what_is_wrong() {
+        let e = wmr_slip::SlipError::NonFinite("x");
+        let all = [
+            Problem::Slip(e),
+            Problem::SlipAt(1.0, e),
+            Problem::NotFinite,
+            Problem::NotPositive(0.0),
+            Problem::Negative(-1.0),
+            Problem::NotInOpenUnit(1.0),
+            Problem::NotInUnit(2.0),
+            Problem::BadVariances,
+            Problem::NotPositiveDefinite,
+            Problem::CeilingBelowFloor,
+            Problem::OutOfCount { got: 0, max: 1 },
+            Problem::ShorterThanStep,
+            Problem::SettlingBands,
+            Problem::FeedbackLimit,
+            Problem::UnknownName("a, b"),
+            Problem::StreamsNeedMultiRate,
+            Problem::NoStream,
+            Problem::NoThreeQuantityStream,
+            Problem::StdCount {
+                expected: 3,
+                got: 1,
+            },
+            Problem::RateAboveControl(50.0),
+            Problem::LatencyAboveBuffer {
+                steps: 100,
+                seconds: 2.0,
+            },
+            Problem::TwoOutlierFaults,
+            Problem::NoSuchStream(1),
+            Problem::EmptyWindow,
+            Problem::StartsInAvoidance {
+                at: [0.0, 0.0],
+                obstacle: 0,
+                distance: 1.0,
+                l: 2.0,
+            },
+            Problem::StartEnclosed(0.1),
+            Problem::AboveDriveLimit(40.0),
+            Problem::TwoStreamsOfOneKind,
+            Problem::Zero,
+            Problem::Needs("--out"),
+            Problem::SeedOverflow { first: 1, runs: 2 },
+        ];
+        for p in all {
+            assert!(p.to_string().len() > 8, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn io_causes_print_the_os_message() {
+        let e = std::io::Error::from_raw_os_error(2);
+        let c = IoCause::from(&e);
+        assert_eq!(c.kind, std::io::ErrorKind::NotFound);
+        assert_eq!(c.to_string(), e.to_string());
+        let k = IoCause::from(std::io::ErrorKind::InvalidData);
+        assert_eq!(k.os_code, None);
+        assert!(!k.to_string().is_empty());
+    }
+}

@@ -21,7 +21,7 @@ use wmr_slip::{Pose, SlipParams};
 
 use crate::config::{FilterForm, MAX_WINDOW, Scenario, SensorKind, StreamKind};
 use crate::error::{Problem, ScenarioError, StepFailure};
-use crate::kind::FilterKind;
+use crate::kind::Estimator;
 use crate::sensing::{Arrival, Measurement, Readings, latency_steps};
 
 /// What an estimator gives the controller, plus diagnostics.
@@ -219,18 +219,19 @@ fn estimate_of<F: SigmaFilter<6, M, 2>, const M: usize>(
     }
 }
 
-/// The three-quantity models a multi-rate filter's own sensor can be.
+/// The three-quantity models a multi-rate filter's own sensor can be: a
+/// pose (camera, odometry) or the velocities `[ẋ, ẏ, θ̇]`.
 #[derive(Clone, Copy, Debug)]
-enum Three {
+enum ThreeQuantitySensor {
     Pose(PoseSensor),
     Velocity(VelocitySensor),
 }
 
-impl Manifold<3> for Three {
+impl Manifold<3> for ThreeQuantitySensor {
     fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
         match self {
-            Three::Pose(h) => h.residual(a, b),
-            Three::Velocity(h) => h.residual(a, b),
+            ThreeQuantitySensor::Pose(h) => h.residual(a, b),
+            ThreeQuantitySensor::Velocity(h) => h.residual(a, b),
         }
     }
     fn mean<const S: usize>(
@@ -240,17 +241,17 @@ impl Manifold<3> for Three {
         n: usize,
     ) -> SVector<f64, 3> {
         match self {
-            Three::Pose(h) => h.mean(p, w, n),
-            Three::Velocity(h) => h.mean(p, w, n),
+            ThreeQuantitySensor::Pose(h) => h.mean(p, w, n),
+            ThreeQuantitySensor::Velocity(h) => h.mean(p, w, n),
         }
     }
 }
 
-impl MeasurementModel<6, 3, 2> for Three {
+impl MeasurementModel<6, 3, 2> for ThreeQuantitySensor {
     fn measure(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>) -> SVector<f64, 3> {
         match self {
-            Three::Pose(h) => h.measure(x, u),
-            Three::Velocity(h) => h.measure(x, u),
+            ThreeQuantitySensor::Pose(h) => h.measure(x, u),
+            ThreeQuantitySensor::Velocity(h) => h.measure(x, u),
         }
     }
 }
@@ -260,7 +261,7 @@ enum Fuse {
     /// The filter's own sensor (R in the filter, adapted).
     Own,
     /// Another three-quantity sensor.
-    Three(Three, Box<Sensor<6, 3>>),
+    ThreeQuantitySensor(ThreeQuantitySensor, Box<Sensor<6, 3>>),
     /// A heading.
     Heading(Box<Sensor<6, 1>>),
 }
@@ -283,7 +284,7 @@ struct Slot {
 struct MultiRateEstimator<F> {
     filter: F,
     process: SlipProcess,
-    own: Three,
+    own: ThreeQuantitySensor,
     own_stream: usize,
     fuse: Vec<Fuse>,
     adapter: Option<Adapter<3>>,
@@ -307,7 +308,7 @@ impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
             Fuse::Own => gated(&mut self.filter, gate, i, 3, |f| {
                 f.update(own, &three, u).map(scores)
             }),
-            Fuse::Three(h, sensor) => gated(&mut self.filter, gate, i, 3, |f| {
+            Fuse::ThreeQuantitySensor(h, sensor) => gated(&mut self.filter, gate, i, 3, |f| {
                 f.update_sensor(sensor.as_mut(), &*h, Some(&three), u)
                     .map(scores)
             }),
@@ -322,6 +323,94 @@ impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
     }
 }
 
+/// What a multi-rate step's fusions add up to.
+#[derive(Default)]
+struct Tally {
+    /// The last reading's NIS.
+    nis: f64,
+    /// Readings the gate rejected.
+    rejected: usize,
+    /// Whether the filter's own sensor was fused live (the adaptation's
+    /// cue).
+    own_fused: bool,
+}
+
+impl Tally {
+    fn count(&mut self, a: &Arrival, (n, _, r): (f64, f64, bool), own_stream: usize) {
+        self.nis = n;
+        if r {
+            self.rejected += 1;
+        } else if a.stream == own_stream {
+            self.own_fused = true;
+        }
+    }
+}
+
+impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
+    /// File this step's readings under the steps they were taken at: the
+    /// oldest such step and how many were filed.
+    fn file(&mut self, k: usize, u_prev: &SVector<f64, 2>, arrivals: &[Arrival]) -> (usize, usize) {
+        self.history.push_back(Slot {
+            k,
+            x: self.filter.state(),
+            p: self.filter.covariance(),
+            u_in: *u_prev,
+            fused: Vec::new(),
+        });
+        while self.history.len() > self.keep + 1 {
+            self.history.pop_front();
+        }
+        // A reading older than the buffer cannot occur: latency ≤ keep
+        // steps.
+        let (mut oldest, mut filed) = (k, 0);
+        for a in arrivals {
+            if let Some(slot) = self.history.iter_mut().find(|s| s.k == a.taken) {
+                slot.fused.push(*a);
+                oldest = oldest.min(a.taken);
+                filed += 1;
+            }
+        }
+        (oldest, filed)
+    }
+
+    /// Rewind to the step of the oldest late reading and re-run from there,
+    /// fusing every filed reading at its step; the live ones are counted.
+    fn replay(
+        &mut self,
+        k: usize,
+        oldest: usize,
+        arrivals: &[Arrival],
+        tally: &mut Tally,
+    ) -> Result<(), StepFailure> {
+        let start = self.history.iter().position(|s| s.k == oldest).unwrap_or(0);
+        let (x, p) = (self.history[start].x, self.history[start].p);
+        self.filter.set_state(x, p).map_err(StepFailure::Update)?;
+        for i in start..self.history.len() {
+            if i > start {
+                let u_in = self.history[i].u_in;
+                self.filter
+                    .predict(&self.process, &u_in, self.ts)
+                    .map_err(StepFailure::Predict)?;
+                self.history[i].x = self.filter.state();
+                self.history[i].p = self.filter.covariance();
+            }
+            let u_in = self.history[i].u_in;
+            let live = self.history[i].k == k;
+            for j in 0..self.history[i].fused.len() {
+                let a = self.history[i].fused[j];
+                let arrived_now = arrivals
+                    .iter()
+                    .any(|b| b.stream == a.stream && b.taken == a.taken);
+                let r = self.fuse(&a, &u_in)?;
+                if arrived_now || live {
+                    tally.count(&a, r, self.own_stream);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl<F: SigmaFilter<6, 3, 2> + Send> StepEstimator for MultiRateEstimator<F> {
     fn step(
         &mut self,
@@ -331,84 +420,32 @@ impl<F: SigmaFilter<6, 3, 2> + Send> StepEstimator for MultiRateEstimator<F> {
         _truth: (&Pose, &SlipParams),
     ) -> Result<Estimate, StepFailure> {
         predict_into(&mut self.filter, &self.process, u_prev, self.ts, k)?;
-        let mut nis = 0.0;
-        let mut fused = 0;
-        let mut rejected = 0;
-        let mut own_fused = false;
+        let mut tally = Tally::default();
         let own_stream = self.own_stream;
-        let mut count = |a: &Arrival, (n, _, r): (f64, f64, bool), live: bool| {
-            nis = n;
-            if r {
-                rejected += 1;
-            } else if live && a.stream == own_stream {
-                own_fused = true;
-            }
-        };
-        if self.keep == 0 {
+        let fused = if self.keep == 0 {
             for a in m.arrivals {
-                count(a, self.fuse(a, u_prev)?, true);
-                fused += 1;
+                let r = self.fuse(a, u_prev)?;
+                tally.count(a, r, own_stream);
             }
+            m.arrivals.len()
         } else {
-            self.history.push_back(Slot {
-                k,
-                x: self.filter.state(),
-                p: self.filter.covariance(),
-                u_in: *u_prev,
-                fused: Vec::new(),
-            });
-            while self.history.len() > self.keep + 1 {
-                self.history.pop_front();
-            }
-            // File every reading under the step it was taken at (a reading
-            // older than the buffer cannot occur: latency ≤ keep steps).
-            let mut oldest = k;
-            for a in m.arrivals {
-                if let Some(slot) = self.history.iter_mut().find(|s| s.k == a.taken) {
-                    slot.fused.push(*a);
-                    oldest = oldest.min(a.taken);
-                    fused += 1;
-                }
-            }
+            let (oldest, filed) = self.file(k, u_prev, m.arrivals);
             if oldest == k {
                 // Nothing late: fuse this step's readings in place.
                 for a in m.arrivals {
-                    count(a, self.fuse(a, u_prev)?, true);
+                    let r = self.fuse(a, u_prev)?;
+                    tally.count(a, r, own_stream);
                 }
             } else {
-                // Rewind to the oldest reading's step and re-run from there.
-                let start = self.history.iter().position(|s| s.k == oldest).unwrap_or(0);
-                let (x, p) = (self.history[start].x, self.history[start].p);
-                self.filter.set_state(x, p).map_err(StepFailure::Update)?;
-                for i in start..self.history.len() {
-                    if i > start {
-                        let u_in = self.history[i].u_in;
-                        self.filter
-                            .predict(&self.process, &u_in, self.ts)
-                            .map_err(StepFailure::Predict)?;
-                        self.history[i].x = self.filter.state();
-                        self.history[i].p = self.filter.covariance();
-                    }
-                    let u_in = self.history[i].u_in;
-                    let live = self.history[i].k == k;
-                    for j in 0..self.history[i].fused.len() {
-                        let a = self.history[i].fused[j];
-                        let arrived_now = m
-                            .arrivals
-                            .iter()
-                            .any(|b| b.stream == a.stream && b.taken == a.taken);
-                        let r = self.fuse(&a, &u_in)?;
-                        if arrived_now || live {
-                            count(&a, r, true);
-                        }
-                    }
-                }
+                self.replay(k, oldest, m.arrivals, &mut tally)?;
             }
-        }
-        if own_fused {
+            filed
+        };
+        if tally.own_fused {
             adapt(&mut self.filter, self.adapter.as_mut(), &self.own, u_prev)?;
         }
-        let mut e = estimate_of(&self.filter, self.blind, nis, fused - rejected);
+        let rejected = tally.rejected;
+        let mut e = estimate_of(&self.filter, self.blind, tally.nis, fused - rejected);
         e.gated = rejected;
         Ok(e)
     }
@@ -524,7 +561,7 @@ fn diag<const D: usize>(v: &[f64]) -> SMatrix<f64, D, D> {
 }
 
 fn adapter<const M: usize>(
-    kind: FilterKind,
+    kind: Estimator,
     sc: &Scenario,
     q: SMatrix<f64, 6, 6>,
     r: SMatrix<f64, M, M>,
@@ -545,22 +582,22 @@ fn adapter<const M: usize>(
     };
     let bad = |e| ScenarioError::invalid("estimator.adaptive", Problem::Adapt(e));
     Ok(match kind {
-        FilterKind::Aukf => Some(Box::new(
+        Estimator::Aukf => Some(Box::new(
             CovarianceMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts)
                 .map_err(bad)?
                 .with_signal(a.signal)
                 .with_normalisation(a.normalisation),
         )),
-        FilterKind::Innovation => Some(Box::new(
+        Estimator::Innovation => Some(Box::new(
             InnovationMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts).map_err(bad)?,
         )),
-        FilterKind::Residual => Some(Box::new(
+        Estimator::Residual => Some(Box::new(
             ResidualMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts).map_err(bad)?,
         )),
-        FilterKind::Forgetting => Some(Box::new(
+        Estimator::Forgetting => Some(Box::new(
             ForgettingFactor::<6, M>::new(a.forgetting, q, r, opts).map_err(bad)?,
         )),
-        FilterKind::SageHusa => Some(Box::new(
+        Estimator::SageHusa => Some(Box::new(
             SageHusa::<6, M>::new(a.fading, q, r, opts).map_err(bad)?,
         )),
         _ => None,
@@ -611,7 +648,7 @@ trait Wrap<const M: usize> {
 /// has `NA = 12 + M` dimensions and `S = 2 NA + 1` points), with its
 /// adapter, wrapped by `w`.
 fn filter_estimator<const M: usize, const NA: usize, const S: usize, W: Wrap<M>>(
-    kind: FilterKind,
+    kind: Estimator,
     sc: &Scenario,
     r_std: &[f64],
     w: W,
@@ -645,6 +682,17 @@ fn filter_estimator<const M: usize, const NA: usize, const S: usize, W: Wrap<M>>
     })
 }
 
+/// [`filter_estimator`] for a three-quantity sensor (the augmented form's
+/// `NA = 12 + 3 = 15` dimensions and `2 NA + 1 = 31` points).
+fn filter_estimator_3<W: Wrap<3>>(
+    kind: Estimator,
+    sc: &Scenario,
+    r_std: &[f64],
+    w: W,
+) -> Result<W::Out, ScenarioError> {
+    filter_estimator::<3, 15, 31, W>(kind, sc, r_std, w)
+}
+
 fn process_of(sc: &Scenario) -> SlipProcess {
     SlipProcess {
         robot: sc.robot,
@@ -655,7 +703,7 @@ fn process_of(sc: &Scenario) -> SlipProcess {
 /// The single-sensor kinds: one measurement model `h` fused every step.
 struct Single<'a, const M: usize, H> {
     sc: &'a Scenario,
-    kind: FilterKind,
+    kind: Estimator,
     h: H,
     pick: fn(&Measurement) -> SVector<f64, M>,
 }
@@ -676,7 +724,7 @@ impl<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static> Wrap<M> for 
             pick: self.pick,
             adapter,
             ts: self.sc.ts,
-            blind: self.kind == FilterKind::SlipBlind,
+            blind: self.kind == Estimator::SlipBlind,
         })
     }
 }
@@ -685,7 +733,7 @@ impl<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static> Wrap<M> for 
 /// own sensor; the others are [`Sensor`]s.
 struct Multi<'a> {
     sc: &'a Scenario,
-    kind: FilterKind,
+    kind: Estimator,
     own_stream: usize,
     fuse: Vec<Fuse>,
 }
@@ -709,12 +757,12 @@ impl Multi<'_> {
             gate,
             filter,
             process: process_of(sc),
-            own: three_model(sc, sc.sensors.stream[self.own_stream].kind),
+            own: three_quantity_sensor(sc, sc.sensors.stream[self.own_stream].kind),
             own_stream: self.own_stream,
             fuse: self.fuse,
             adapter,
             ts: sc.ts,
-            blind: self.kind == FilterKind::SlipBlind,
+            blind: self.kind == Estimator::SlipBlind,
             keep,
             history: std::collections::VecDeque::with_capacity(keep + 1),
         }
@@ -748,11 +796,11 @@ impl Wrap<3> for ForLog<'_> {
     }
 }
 
-fn three_model(sc: &Scenario, kind: StreamKind) -> Three {
+fn three_quantity_sensor(sc: &Scenario, kind: StreamKind) -> ThreeQuantitySensor {
     match kind {
-        StreamKind::Velocity => Three::Velocity(VelocitySensor { robot: sc.robot }),
+        StreamKind::Velocity => ThreeQuantitySensor::Velocity(VelocitySensor { robot: sc.robot }),
         StreamKind::Odometry | StreamKind::CameraPose | StreamKind::CameraHeading => {
-            Three::Pose(PoseSensor)
+            ThreeQuantitySensor::Pose(PoseSensor)
         }
     }
 }
@@ -767,12 +815,12 @@ fn stream_r<const K: usize>(sc: &Scenario, std: &[f64]) -> SMatrix<f64, K, K> {
 }
 
 fn multi_estimator(
-    kind: FilterKind,
+    kind: Estimator,
     sc: &Scenario,
 ) -> Result<Box<dyn StepEstimator>, ScenarioError> {
     let w = multi_parts(kind, sc)?;
     let std = &sc.sensors.stream[w.own_stream].std;
-    filter_estimator::<3, 15, 31, _>(kind, sc, std, w)
+    filter_estimator_3(kind, sc, std, w)
 }
 
 /// The pass of a robot log through the filter of `sc`, whose streams are
@@ -785,23 +833,23 @@ fn multi_estimator(
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{FilterKind, Scenario, log_pass};
+/// use wmr_scenario::{Estimator, Scenario, log_pass};
 /// let sc = Scenario::builtin("exp-line")?;
-/// let mut pass = log_pass(FilterKind::Ukf, &sc)?;
+/// let mut pass = log_pass(Estimator::Ukf, &sc)?;
 /// let u = nalgebra::SVector::<f64, 2>::new(8.0, 8.0);
 /// let step = pass.step(None, &[(0, [0.0, 0.0, 0.0])], &u).unwrap();
 /// assert_eq!(step.fused, 1);
 /// # Ok::<(), wmr_scenario::ScenarioError>(())
 /// ```
-pub fn log_pass(kind: FilterKind, sc: &Scenario) -> Result<Box<dyn LogPass>, ScenarioError> {
+pub fn log_pass(kind: Estimator, sc: &Scenario) -> Result<Box<dyn LogPass>, ScenarioError> {
     let w = multi_parts(kind, sc)?;
     let std = &sc.sensors.stream[w.own_stream].std;
-    filter_estimator::<3, 15, 31, _>(kind, sc, std, ForLog(w))
+    filter_estimator_3(kind, sc, std, ForLog(w))
 }
 
 /// The streams of a multi-rate scenario: which is the filter's own, and
 /// how each other one is fused.
-fn multi_parts(kind: FilterKind, sc: &Scenario) -> Result<Multi<'_>, ScenarioError> {
+fn multi_parts(kind: Estimator, sc: &Scenario) -> Result<Multi<'_>, ScenarioError> {
     let streams = &sc.sensors.stream;
     let own_stream = streams
         .iter()
@@ -814,8 +862,8 @@ fn multi_parts(kind: FilterKind, sc: &Scenario) -> Result<Multi<'_>, ScenarioErr
         fuse.push(if i == own_stream {
             Fuse::Own
         } else if st.kind.dim() == 3 {
-            Fuse::Three(
-                three_model(sc, st.kind),
+            Fuse::ThreeQuantitySensor(
+                three_quantity_sensor(sc, st.kind),
                 Box::new(Sensor::new(stream_r::<3>(sc, &st.std)).map_err(|e| bad(i, e))?),
             )
         } else {
@@ -852,27 +900,27 @@ fn both_of(m: &Measurement) -> SVector<f64, 6> {
 }
 
 pub(crate) fn make_estimator(
-    kind: FilterKind,
+    kind: Estimator,
     sc: &Scenario,
 ) -> Result<Box<dyn StepEstimator>, ScenarioError> {
-    if kind == FilterKind::Oracle {
+    if kind == Estimator::Oracle {
         return Ok(Box::new(OracleEstimator));
     }
     let s = &sc.sensors;
     let single = |h, pick| Single { sc, kind, h, pick };
     match s.kind {
-        SensorKind::Pose => filter_estimator::<3, 15, 31, _>(
+        SensorKind::Pose => filter_estimator_3(
             kind,
             sc,
             &s.pose_std,
-            single(Three::Pose(PoseSensor), pose_of),
+            single(ThreeQuantitySensor::Pose(PoseSensor), pose_of),
         ),
-        SensorKind::Velocity => filter_estimator::<3, 15, 31, _>(
+        SensorKind::Velocity => filter_estimator_3(
             kind,
             sc,
             &s.velocity_std,
             single(
-                Three::Velocity(VelocitySensor { robot: sc.robot }),
+                ThreeQuantitySensor::Velocity(VelocitySensor { robot: sc.robot }),
                 velocity_of,
             ),
         ),
@@ -903,7 +951,7 @@ mod tests {
     }
 
     fn run(sc: &Scenario, arrivals: &[(usize, Arrival)], steps: usize) -> Vec<[f64; 6]> {
-        let mut est = make_estimator(FilterKind::Ukf, sc).unwrap();
+        let mut est = make_estimator(Estimator::Ukf, sc).unwrap();
         let m = Measurement {
             pose: [0.0; 3],
             velocity: [0.0; 3],

@@ -1,13 +1,16 @@
-//! Which estimator feeds the controller.
+//! Which estimate feeds the controller: a filter of `ukf-core` (fixed or
+//! adapted noise), the oracle, or the slip-blind controller.
 
 use serde::Serialize;
 
 use crate::error::{Problem, ScenarioError};
 
-/// Which estimator feeds the controller.
+/// Which estimate feeds the controller: a filter on the joint pose/slip
+/// state (its form is the scenario's [`FilterForm`](crate::FilterForm)), the
+/// truth (oracle), or the UKF's pose with no slip (slip-blind).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
-pub enum FilterKind {
+pub enum Estimator {
     /// Standard UKF with fixed Q, R (section 3(i)).
     Ukf,
     /// The paper's AUKF: covariance matching of eqs 19–20.
@@ -26,17 +29,17 @@ pub enum FilterKind {
     SlipBlind,
 }
 
-impl FilterKind {
+impl Estimator {
     /// Every kind.
-    pub const ALL: [FilterKind; 8] = [
-        FilterKind::Ukf,
-        FilterKind::Aukf,
-        FilterKind::Innovation,
-        FilterKind::Residual,
-        FilterKind::Forgetting,
-        FilterKind::SageHusa,
-        FilterKind::Oracle,
-        FilterKind::SlipBlind,
+    pub const ALL: [Estimator; 8] = [
+        Estimator::Ukf,
+        Estimator::Aukf,
+        Estimator::Innovation,
+        Estimator::Residual,
+        Estimator::Forgetting,
+        Estimator::SageHusa,
+        Estimator::Oracle,
+        Estimator::SlipBlind,
     ];
 
     /// Every kind's name, as error messages list them.
@@ -46,14 +49,14 @@ impl FilterKind {
     /// The command-line name.
     pub fn name(self) -> &'static str {
         match self {
-            FilterKind::Ukf => "ukf",
-            FilterKind::Aukf => "aukf",
-            FilterKind::Innovation => "innovation",
-            FilterKind::Residual => "residual",
-            FilterKind::Forgetting => "forgetting",
-            FilterKind::SageHusa => "sage-husa",
-            FilterKind::Oracle => "oracle",
-            FilterKind::SlipBlind => "slip-blind",
+            Estimator::Ukf => "ukf",
+            Estimator::Aukf => "aukf",
+            Estimator::Innovation => "innovation",
+            Estimator::Residual => "residual",
+            Estimator::Forgetting => "forgetting",
+            Estimator::SageHusa => "sage-husa",
+            Estimator::Oracle => "oracle",
+            Estimator::SlipBlind => "slip-blind",
         }
     }
 
@@ -76,16 +79,16 @@ mod tests {
 
     #[test]
     fn the_names_list_every_kind_and_parse_back() {
-        let names: Vec<&str> = FilterKind::ALL.iter().map(|k| k.name()).collect();
-        assert_eq!(names.join(", "), FilterKind::NAMES);
-        for k in FilterKind::ALL {
-            assert_eq!(FilterKind::parse(k.name()), Ok(k));
+        let names: Vec<&str> = Estimator::ALL.iter().map(|k| k.name()).collect();
+        assert_eq!(names.join(", "), Estimator::NAMES);
+        for k in Estimator::ALL {
+            assert_eq!(Estimator::parse(k.name()), Ok(k));
         }
         assert_eq!(
-            FilterKind::parse("kalman"),
+            Estimator::parse("kalman"),
             Err(ScenarioError::invalid(
                 "filter",
-                Problem::UnknownName(FilterKind::NAMES)
+                Problem::UnknownName(Estimator::NAMES)
             ))
         );
     }

@@ -10,22 +10,36 @@
 //! sampling period.
 //!
 //! - [`Scenario`]: a TOML file (`deny_unknown_fields`; errors name the field
-//!   and the problem), with the paper's two studies built in
-//!   ([`BUILTINS`]) and shipped under `scenarios/`, and the experiments of
-//!   section 5.2 as simulated testbeds (`exp-line`, `exp-circle`).
-//! - [`simulate`]: one run, a [`LogRow`] per step.
+//!   and the problem: [`ScenarioError::Invalid`] with a typed [`Problem`]),
+//!   with the paper's two studies built in ([`BUILTINS`]) and shipped under
+//!   `scenarios/`, and the experiments of section 5.2 as simulated testbeds
+//!   (`exp-line`, `exp-circle`).
+//! - [`simulate`]: one run, a [`LogRow`] per step; [`simulate_observed`]
+//!   hands every step ([`StepView`]) to an [`Observer`]. The loop is a
+//!   pipeline of named steps: sense, estimate, control, actuate, record.
+//! - [`Estimator`]: which estimate feeds the controller (a UKF, an
+//!   adaptive scheme, the oracle, the slip-blind controller), beside the
+//!   filter's form ([`FilterForm`]).
+//! - [`log_pass`]: the same filter driven by a robot log's rows
+//!   ([`LogPass`]; `wmr-logs` builds estimation and tuning on it).
 //! - [`Metrics`]: slip-estimation errors against the nominal and the noisy
 //!   truth, obstacle clearance, tracking, settling, effort, saturation.
 //! - [`monte_carlo`]: seeds in parallel (rayon), bit-identical results.
-//! - [`output`]: CSV/JSON and atomic output directories; [`plots`] and
-//!   [`figures`] (feature `plots`): the panels of Figs 4–5 as SVG and PNG.
+//!
+//! Public modules:
+//!
+//! - [`output`]: CSV/JSON and atomic output directories that never replace
+//!   what `wmr` did not write.
+//!
+//! Beside this crate: `wmr-logs` (robot logs), `wmr-batch` (shards, merge,
+//! sweeps) and `wmr-viz` (figures, MCAP for Foxglove).
 //!
 //! # Example
 //!
 //! ```
-//! use wmr_scenario::{simulate, FilterKind, Metrics, Scenario};
+//! use wmr_scenario::{simulate, Estimator, Metrics, Scenario};
 //! let sc = Scenario::builtin("paper-line")?;
-//! let log = simulate(&sc, FilterKind::Aukf, 0)?;
+//! let log = simulate(&sc, Estimator::Aukf, 0)?;
 //! let m = Metrics::of(&sc, &log);
 //! assert!(!m.collided);
 //! # Ok::<(), wmr_scenario::ScenarioError>(())
@@ -53,7 +67,7 @@ pub use config::{
 };
 pub use error::{IoCause, Problem, Quantity, ScenarioError, StepFailure};
 pub use estimator::{LogPass, PassStep, log_pass};
-pub use kind::FilterKind;
+pub use kind::Estimator;
 pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo, summary_text};
 pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
 pub use runlog::{LogRow, Region, RunLog};

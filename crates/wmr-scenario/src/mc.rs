@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use crate::config::Scenario;
 use crate::error::{Problem, Quantity, ScenarioError};
-use crate::kind::FilterKind;
+use crate::kind::Estimator;
 use crate::metrics::{Metrics, Summary};
 use crate::sim::simulate;
 
@@ -95,16 +95,16 @@ pub fn check_runs(runs: usize, first: u64) -> Result<(), ScenarioError> {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{monte_carlo, FilterKind, Scenario};
+/// use wmr_scenario::{monte_carlo, Estimator, Scenario};
 /// let sc = Scenario::builtin("paper-line")?;
-/// let a = monte_carlo(&sc, FilterKind::Ukf, 0, 3, 0, &|| {})?;
-/// let b = monte_carlo(&sc, FilterKind::Ukf, 0, 3, 1, &|| {})?;
+/// let a = monte_carlo(&sc, Estimator::Ukf, 0, 3, 0, &|| {})?;
+/// let b = monte_carlo(&sc, Estimator::Ukf, 0, 3, 1, &|| {})?;
 /// assert_eq!(a.runs, b.runs); // bit-identical on 1 thread and on many
 /// # Ok::<(), wmr_scenario::ScenarioError>(())
 /// ```
 pub fn monte_carlo(
     sc: &Scenario,
-    kind: FilterKind,
+    kind: Estimator,
     first: u64,
     runs: usize,
     threads: usize,
@@ -165,9 +165,9 @@ impl MonteCarlo {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{monte_carlo, summary_text, FilterKind, Scenario};
+/// use wmr_scenario::{monte_carlo, summary_text, Estimator, Scenario};
 /// let sc = Scenario::builtin("paper-line")?;
-/// let mc = monte_carlo(&sc, FilterKind::Ukf, 0, 2, 0, &|| {})?;
+/// let mc = monte_carlo(&sc, Estimator::Ukf, 0, 2, 0, &|| {})?;
 /// let t = summary_text(&sc.name, "ukf", 0, 2, mc.collisions(), &mc.summaries());
 /// assert!(t.starts_with("paper-line with ukf: 2 runs (seeds 0..2), 0 collisions\n"));
 /// # Ok::<(), wmr_scenario::ScenarioError>(())

@@ -310,11 +310,9 @@ where
     }
     let old = parent.join(format!(".{name}.old-{}", unique_suffix()));
     let had_old = out.exists();
-    if had_old {
-        if let Err(e) = fs::rename(out, &old) {
-            let _ = fs::remove_dir_all(&tmp);
-            return Err(io(out, e).into());
-        }
+    if had_old && let Err(e) = fs::rename(out, &old) {
+        let _ = fs::remove_dir_all(&tmp);
+        return Err(io(out, e).into());
     }
     if let Err(e) = fs::rename(&tmp, out) {
         if had_old {

@@ -2,7 +2,7 @@
 
 use serde::{Serialize, Serializer};
 
-use crate::kind::FilterKind;
+use crate::kind::Estimator;
 
 /// One logged step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -107,7 +107,7 @@ pub struct LogRow {
 #[derive(Clone, Debug)]
 pub struct RunLog {
     /// The estimator used.
-    pub filter: FilterKind,
+    pub filter: Estimator,
     /// The seed.
     pub seed: u64,
     /// One row per step.

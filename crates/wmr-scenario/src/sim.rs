@@ -18,7 +18,7 @@ use wmr_slip::{Pose, SlipParams, Terrain, WheelSpeeds, body_velocity, pose_rate}
 use crate::config::{Scenario, SensorKind};
 use crate::error::{Problem, ScenarioError, StepFailure};
 use crate::estimator::{Estimate, StepEstimator, make_estimator};
-use crate::kind::FilterKind;
+use crate::kind::Estimator;
 use crate::runlog::{LogRow, Region, RunLog};
 use crate::sensing::{Arrival, Exact, Measurement, Readings, Sonar, StreamState, encoders};
 
@@ -51,7 +51,7 @@ pub struct StepView<'a> {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{FilterKind, Observer, Scenario, StepView, simulate_observed};
+/// use wmr_scenario::{Estimator, Observer, Scenario, StepView, simulate_observed};
 /// struct Peak(f64);
 /// impl Observer for Peak {
 ///     fn observe(&mut self, s: &StepView<'_>) {
@@ -60,7 +60,7 @@ pub struct StepView<'a> {
 /// }
 /// let sc = Scenario::builtin("paper-line")?;
 /// let mut peak = Peak(0.0);
-/// simulate_observed(&sc, FilterKind::Ukf, 0, &mut peak)?;
+/// simulate_observed(&sc, Estimator::Ukf, 0, &mut peak)?;
 /// assert!(peak.0 <= sc.controller.omega_max + 1e-9);
 /// # Ok::<(), wmr_scenario::ScenarioError>(())
 /// ```
@@ -92,11 +92,11 @@ fn slip_seed(seed: u64) -> u64 {
 ///
 /// ```
 /// let sc = wmr_scenario::Scenario::builtin("paper-line")?;
-/// let log = wmr_scenario::simulate(&sc, wmr_scenario::FilterKind::Aukf, 0)?;
+/// let log = wmr_scenario::simulate(&sc, wmr_scenario::Estimator::Aukf, 0)?;
 /// assert_eq!(log.rows.len(), sc.steps());
 /// # Ok::<(), wmr_scenario::ScenarioError>(())
 /// ```
-pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, ScenarioError> {
+pub fn simulate(sc: &Scenario, kind: Estimator, seed: u64) -> Result<RunLog, ScenarioError> {
     simulate_observed(sc, kind, seed, &mut ())
 }
 
@@ -111,7 +111,7 @@ pub fn simulate(sc: &Scenario, kind: FilterKind, seed: u64) -> Result<RunLog, Sc
 /// See [`Observer`].
 pub fn simulate_observed(
     sc: &Scenario,
-    kind: FilterKind,
+    kind: Estimator,
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Result<RunLog, ScenarioError> {
@@ -185,7 +185,7 @@ struct ClosedLoop<'a> {
 }
 
 impl<'a> ClosedLoop<'a> {
-    fn new(sc: &'a Scenario, kind: FilterKind, seed: u64) -> Result<Self, ScenarioError> {
+    fn new(sc: &'a Scenario, kind: Estimator, seed: u64) -> Result<Self, ScenarioError> {
         let obstacles: Vec<Obstacle> = sc.obstacles()?;
         let estimator = make_estimator(kind, sc)?;
         let cfg = sc.controller_config();

@@ -2,7 +2,7 @@
 //! rates, ultrasonic obstacle sensing, the gear-motor limit, and the errors
 //! of their configuration sections.
 
-use wmr_scenario::{EXP_LINE, FilterKind, Problem, Region, Scenario, ScenarioError, simulate};
+use wmr_scenario::{EXP_LINE, Estimator, Problem, Region, Scenario, ScenarioError, simulate};
 use wmr_slip::{Gearmotor, SlipParams};
 
 fn field_error(text: &str) -> (String, Problem) {
@@ -19,7 +19,7 @@ const STREAM: &str =
 fn both_experiments_are_built_in_and_run() {
     for name in ["exp-line", "exp-circle"] {
         let sc = Scenario::builtin(name).unwrap();
-        let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+        let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
         assert_eq!(log.rows.len(), sc.steps());
         assert!(
             log.rows.iter().all(|r| r.region != Region::Avoidance),
@@ -31,7 +31,7 @@ fn both_experiments_are_built_in_and_run() {
 #[test]
 fn a_robot_crossing_the_sand_sees_exactly_the_patch_slip_while_inside() {
     let sc = Scenario::builtin("exp-line").unwrap();
-    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
     let sand = SlipParams {
         i_l: 0.15,
         i_r: -0.15,
@@ -71,7 +71,7 @@ fn a_robot_crossing_the_sand_sees_exactly_the_patch_slip_while_inside() {
 #[test]
 fn the_camera_at_20_hz_is_fused_20_times_per_second() {
     let sc = Scenario::builtin("exp-line").unwrap();
-    let log = simulate(&sc, FilterKind::Ukf, 0).unwrap();
+    let log = simulate(&sc, Estimator::Ukf, 0).unwrap();
     let fused: usize = log.rows.iter().map(|r| r.fused).sum();
     // 30 s at 20 Hz from t = 0: readings at the first step at or after
     // each multiple of 0.05 s.
@@ -90,7 +90,7 @@ fn the_camera_at_20_hz_is_fused_20_times_per_second() {
 #[test]
 fn the_controller_knows_an_obstacle_only_once_it_is_within_range() {
     let sc = Scenario::builtin("exp-line").unwrap();
-    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
     let o = sc.obstacles[0];
     let mut seen = false;
     for r in &log.rows {
@@ -105,7 +105,7 @@ fn the_controller_knows_an_obstacle_only_once_it_is_within_range() {
     // Without [ultrasonic] the controller knows it from the start.
     let mut all = sc.clone();
     all.ultrasonic = None;
-    let log = simulate(&all, FilterKind::Aukf, 0).unwrap();
+    let log = simulate(&all, Estimator::Aukf, 0).unwrap();
     assert!(log.rows.iter().all(|r| r.known_obstacles == 1));
 }
 
@@ -122,7 +122,7 @@ fn the_wheels_never_exceed_the_gearmotor_limit() {
     sc.controller.omega_max = 20.0;
     sc.validate().unwrap();
     let limit = drive.wheel_speed_limit().unwrap();
-    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
     assert!(
         log.rows
             .iter()
@@ -259,7 +259,7 @@ fn the_printed_circle_obstacle_contains_the_robots_start() {
     // The chosen reading starts outside the detection region.
     let ours = simulate(
         &Scenario::builtin("exp-circle").unwrap(),
-        FilterKind::Aukf,
+        Estimator::Aukf,
         0,
     )
     .unwrap();
@@ -272,7 +272,7 @@ fn reading_the_line_obstacle_as_3_4_3_7_keeps_the_robot_off_the_sand() {
     // path: the robot swerves before the sand and never crosses it, and
     // takes more than twice the paper's 3.5 s to come back within 0.1 m.
     let sc = variant("exp-line-obstacle-3.4-3.7.toml");
-    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
     assert!(log.rows.iter().all(|r| !r.on_patch));
     let detected = log
         .rows
@@ -291,7 +291,7 @@ fn reading_the_line_obstacle_as_3_4_3_7_keeps_the_robot_off_the_sand() {
         .unwrap();
     assert!(back > 7.0, "{back}");
     // The printed reading crosses the sand.
-    let ours = simulate(&Scenario::builtin("exp-line").unwrap(), FilterKind::Aukf, 0).unwrap();
+    let ours = simulate(&Scenario::builtin("exp-line").unwrap(), Estimator::Aukf, 0).unwrap();
     assert!(ours.rows.iter().any(|r| r.on_patch));
 }
 
@@ -313,7 +313,7 @@ fn the_reference_paths_pass_the_obstacles_inside_l_and_outside_l() {
         assert!(o.l < closest && closest < o.big_l);
     }
     let sc = Scenario::builtin("exp-line").unwrap();
-    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
     let t = log
         .rows
         .iter()
@@ -335,7 +335,7 @@ fn every_filter_form_fuses_streams_of_every_kind_at_their_own_rates() {
         let mut sc = Scenario::from_toml(&text).unwrap();
         sc.estimator.filter = form;
         sc.duration = 10.0;
-        let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+        let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
         let fused: usize = log.rows.iter().map(|r| r.fused).sum();
         // 10 s: 100 poses + 500 headings + 250 velocities, less the 2 steps
         // of velocities still in flight at the end (one reading).

@@ -3,7 +3,7 @@
 //! see the numbers quoted in `docs/reliability.md`.
 
 use wmr_scenario::{
-    Fault, FilterKind, LogRow, Problem, Region, Scenario, ScenarioError, Wheel, simulate,
+    Estimator, Fault, LogRow, Problem, Region, Scenario, ScenarioError, Wheel, simulate,
 };
 
 /// The straight-line experiment with its camera at 50 Hz, seed 0, UKF.
@@ -24,7 +24,7 @@ fn rms(rows: &[LogRow]) -> f64 {
 
 fn run(sc: &Scenario) -> Vec<LogRow> {
     sc.validate().unwrap();
-    simulate(sc, FilterKind::Ukf, 0).unwrap().rows
+    simulate(sc, Estimator::Ukf, 0).unwrap().rows
 }
 
 #[test]

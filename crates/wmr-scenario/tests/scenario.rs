@@ -3,7 +3,7 @@
 use approx::assert_relative_eq;
 use wmr_scenario::output::{Overwrite, build_dir_atomically, log_csv};
 use wmr_scenario::{
-    FilterKind, Metrics, PAPER_LINE, Problem, Scenario, ScenarioError, Summary, monte_carlo,
+    Estimator, Metrics, PAPER_LINE, Problem, Scenario, ScenarioError, Summary, monte_carlo,
     simulate,
 };
 
@@ -92,9 +92,9 @@ fn bad_files_name_the_field_and_the_problem() {
         Err(ScenarioError::Io { .. })
     ));
     assert!(matches!(
-        FilterKind::parse("kalman"),
+        Estimator::parse("kalman"),
         Err(ScenarioError::Invalid {
-            problem: Problem::UnknownName(FilterKind::NAMES),
+            problem: Problem::UnknownName(Estimator::NAMES),
             ..
         })
     ));
@@ -112,7 +112,7 @@ fn builtins_round_trip_through_toml() {
 #[test]
 fn same_seed_same_config_gives_bit_identical_logs() {
     let sc = Scenario::builtin("paper-line").unwrap();
-    for kind in [FilterKind::Ukf, FilterKind::Aukf, FilterKind::SageHusa] {
+    for kind in [Estimator::Ukf, Estimator::Aukf, Estimator::SageHusa] {
         let a = simulate(&sc, kind, 7).unwrap();
         let b = simulate(&sc, kind, 7).unwrap();
         assert_eq!(log_csv(&a.rows).unwrap(), log_csv(&b.rows).unwrap());
@@ -120,9 +120,9 @@ fn same_seed_same_config_gives_bit_identical_logs() {
         assert_ne!(a.rows, c.rows, "different seeds must differ");
     }
     // Parallel Monte Carlo equals the sequential one.
-    let par = monte_carlo(&sc, FilterKind::Aukf, 3, 4, 2, &|| {}).unwrap();
+    let par = monte_carlo(&sc, Estimator::Aukf, 3, 4, 2, &|| {}).unwrap();
     let seq: Vec<Metrics> = (3..7)
-        .map(|s| Metrics::of(&sc, &simulate(&sc, FilterKind::Aukf, s).unwrap()))
+        .map(|s| Metrics::of(&sc, &simulate(&sc, Estimator::Aukf, s).unwrap()))
         .collect();
     assert_eq!(par.runs, seq);
 }
@@ -133,7 +133,7 @@ fn same_seed_same_config_gives_bit_identical_logs() {
 #[test]
 fn value_stability_of_the_paper_line_run() {
     let sc = Scenario::builtin("paper-line").unwrap();
-    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
     let r = &log.rows[500]; // t = 10 s
     let got = [r.x, r.y, r.est_i_l, r.est_i_r, r.est_delta, r.omega_l];
     let golden = golden();
@@ -155,7 +155,7 @@ fn metrics_match_hand_computed_values() {
     // The oracle's slip error is exactly the noise it does not see: zero
     // against the noisy truth.
     let sc = Scenario::builtin("paper-line").unwrap();
-    let m = Metrics::of(&sc, &simulate(&sc, FilterKind::Oracle, 0).unwrap());
+    let m = Metrics::of(&sc, &simulate(&sc, Estimator::Oracle, 0).unwrap());
     assert_eq!(m.i_l.vs_truth.max_abs, 0.0);
     assert!(
         m.i_l.vs_nominal.max_abs <= 0.1 + 1e-12,
@@ -163,7 +163,7 @@ fn metrics_match_hand_computed_values() {
     );
     // The slip-blind controller "estimates" zero: its error against the
     // nominal is the nominal itself, max 0.15 after t = 8 s.
-    let b = Metrics::of(&sc, &simulate(&sc, FilterKind::SlipBlind, 0).unwrap());
+    let b = Metrics::of(&sc, &simulate(&sc, Estimator::SlipBlind, 0).unwrap());
     assert_relative_eq!(b.i_l.vs_nominal.max_abs, 0.15, epsilon = 1e-12);
     assert!(!m.collided && !b.collided);
 }
@@ -218,7 +218,7 @@ fn a_failing_run_reports_step_and_time() {
     // Cholesky fails (the default policy is to fail, not to repair).
     let mut sc = Scenario::builtin("paper-line").unwrap();
     sc.estimator.r_scale = 1e-150;
-    match simulate(&sc, FilterKind::Ukf, 0) {
+    match simulate(&sc, Estimator::Ukf, 0) {
         Err(ScenarioError::Simulation { step, time, cause }) => {
             assert!(step < sc.steps());
             assert_relative_eq!(time, step as f64 * sc.ts);
@@ -247,7 +247,7 @@ fn a_failing_run_reports_step_and_time() {
 fn the_default_law_does_not_chatter_on_paper_line() {
     let sc = Scenario::builtin("paper-line").unwrap();
     assert_eq!(sc.controller.law, unified_control::Law::FeedForward);
-    let m = Metrics::of(&sc, &simulate(&sc, FilterKind::Aukf, 0).unwrap());
+    let m = Metrics::of(&sc, &simulate(&sc, Estimator::Aukf, 0).unwrap());
     assert!(
         m.control.mean_abs_step <= 1.0,
         "mean |Δω| = {} rad/s per step",
@@ -263,7 +263,7 @@ fn the_default_law_does_not_chatter_on_paper_line() {
     printed.controller.law = unified_control::Law::Printed;
     (printed.controller.k1, printed.controller.k2) = (50.0, 20.0);
     printed.controller.theta_rate = unified_control::ThetaRate::BackwardDifference;
-    let p = Metrics::of(&printed, &simulate(&printed, FilterKind::Aukf, 0).unwrap());
+    let p = Metrics::of(&printed, &simulate(&printed, Estimator::Aukf, 0).unwrap());
     assert!(
         p.control.mean_abs_step > 10.0,
         "{}",
@@ -276,7 +276,7 @@ fn the_default_law_does_not_chatter_on_paper_line() {
 #[test]
 fn log_keeps_its_columns() {
     let sc = Scenario::builtin("paper-line").unwrap();
-    let csv = log_csv(&simulate(&sc, FilterKind::Ukf, 0).unwrap().rows).unwrap();
+    let csv = log_csv(&simulate(&sc, Estimator::Ukf, 0).unwrap().rows).unwrap();
     let header = String::from_utf8(csv).unwrap();
     let header: Vec<&str> = header.lines().next().unwrap().split(',').collect();
     for col in [
@@ -337,7 +337,7 @@ fn the_plant_follows_the_command_through_the_actuator() {
         time_constant: 0.05,
         accel_limit: Some(100.0),
     };
-    let log = simulate(&sc, FilterKind::Aukf, 0).unwrap();
+    let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
     let mut prev = wmr_slip::WheelSpeeds::default();
     let mut prev_cmd: Option<(f64, f64)> = None;
     for r in &log.rows {
@@ -402,7 +402,7 @@ fn every_filter_form_runs_from_the_scenario_file() {
         &Scenario::builtin("paper-line").unwrap(),
         &simulate(
             &Scenario::builtin("paper-line").unwrap(),
-            FilterKind::Aukf,
+            Estimator::Aukf,
             3,
         )
         .unwrap(),
@@ -414,7 +414,7 @@ fn every_filter_form_runs_from_the_scenario_file() {
         );
         let sc = Scenario::from_toml(&text).unwrap();
         assert_eq!(sc.estimator.filter.name(), form);
-        let m = Metrics::of(&sc, &simulate(&sc, FilterKind::Aukf, 3).unwrap());
+        let m = Metrics::of(&sc, &simulate(&sc, Estimator::Aukf, 3).unwrap());
         assert!(!m.collided, "{form}");
         let (a, b) = (m.tracking_rmse_outside, base.tracking_rmse_outside);
         assert!(

@@ -56,86 +56,35 @@ pub fn draw_panels(
     let Some(first) = runs.first() else {
         return Ok(());
     };
-    let rf = sc.reference;
-    let reference: Vec<(f64, f64)> = first
-        .log
-        .rows
-        .iter()
-        .map(|r| {
-            let s = rf.sample(r.t);
-            (s.x, s.y)
-        })
-        .collect();
-    let mut traj = vec![Series {
-        label: "reference".into(),
-        points: reference,
-        color: palette::TRUTH,
-        dashed: true,
-    }];
-    for d in runs {
-        traj.push(Series {
-            label: format!("robot, {}", d.label),
-            points: d.log.rows.iter().map(|r| (r.x, r.y)).collect(),
-            color: d.color,
-            dashed: false,
-        });
-    }
-    let p = |name: &str| dir.join(name);
-    chart(
-        &p(PANELS[0]),
-        &format!("{figure}(a) trajectory and obstacle"),
-        "x (m)",
-        "y (m)",
-        &traj,
-        &[],
-        &sc.obstacles,
-        true,
-    )?;
-    let per_run = |f: fn(&LogRow) -> f64| -> Vec<Series> {
-        runs.iter()
-            .map(|d| Series {
-                label: d.label.to_string(),
-                points: ts(d.log, f),
-                color: d.color,
-                dashed: false,
-            })
-            .collect()
+    let p = Panels {
+        dir,
+        figure,
+        sc,
+        runs,
+        first,
     };
+    p.trajectory()?;
     let zero = [HLine {
         label: "0".into(),
         y: 0.0,
         color: RGBColor(150, 150, 150),
     }];
-    chart(
-        &p(PANELS[1]),
-        &format!("{figure}(b) tracking error e1 = x - x_r"),
-        "t (s)",
+    p.over_time(
+        1,
+        "(b) tracking error e1 = x - x_r",
         "e1 (m)",
-        &per_run(|r| r.e1),
+        |r| r.e1,
         &zero,
-        &[],
-        false,
     )?;
-    chart(
-        &p(PANELS[2]),
-        &format!("{figure}(c) tracking error e2 = y - y_r"),
-        "t (s)",
+    p.over_time(
+        2,
+        "(c) tracking error e2 = y - y_r",
         "e2 (m)",
-        &per_run(|r| r.e2),
+        |r| r.e2,
         &zero,
-        &[],
-        false,
     )?;
-    chart(
-        &p(PANELS[3]),
-        &format!("{figure}(d) tracking error e3 = theta - theta_r"),
-        "t (s)",
-        "e3 (rad)",
-        &per_run(|r| r.e3),
-        &zero,
-        &[],
-        false,
-    )?;
+    let e3 = "(d) tracking error e3 = theta - theta_r";
+    p.over_time(3, e3, "e3 (rad)", |r| r.e3, &zero)?;
     let mut radii = Vec::new();
     if let Some(o) = sc.obstacles.first() {
         radii.push(HLine {
@@ -149,83 +98,139 @@ pub fn draw_panels(
             color: palette::DETECT,
         });
     }
-    chart(
-        &p(PANELS[4]),
-        &format!("{figure}(e) distance to the obstacle"),
-        "t (s)",
-        "d_ro (m)",
-        &per_run(|r| r.d_ro),
-        &radii,
-        &[],
-        false,
+    let e = "(e) distance to the obstacle";
+    p.over_time(4, e, "d_ro (m)", |r| r.d_ro, &radii)?;
+    p.slip("i_L", 5, |r| r.est_i_l, |r| r.nominal_i_l, "i_L (-)")?;
+    p.slip("i_R", 6, |r| r.est_i_r, |r| r.nominal_i_r, "i_R (-)")?;
+    p.slip(
+        "delta",
+        7,
+        |r| r.est_delta,
+        |r| r.nominal_delta,
+        "delta (-)",
     )?;
-    let slip = |name: &str,
-                stem: &str,
-                est: fn(&LogRow) -> f64,
-                nominal: fn(&LogRow) -> f64,
-                unit: &str| {
-        let mut s = per_run(est);
+    let (i, j) = ("(i) left wheel speed", "(j) right wheel speed");
+    p.over_time(8, i, "omega_L (rad/s)", |r| r.omega_l, &[])?;
+    p.over_time(9, j, "omega_R (rad/s)", |r| r.omega_r, &[])
+}
+
+/// The panels of one figure for some runs.
+struct Panels<'a> {
+    dir: &'a Path,
+    figure: &'a str,
+    sc: &'a Scenario,
+    runs: &'a [Drawn<'a>],
+    first: &'a Drawn<'a>,
+}
+
+impl Panels<'_> {
+    /// One series per run of `f` over time.
+    fn per_run(&self, f: fn(&LogRow) -> f64) -> Vec<Series> {
+        self.runs
+            .iter()
+            .map(|d| Series {
+                label: d.label.to_string(),
+                points: ts(d.log, f),
+                color: d.color,
+                dashed: false,
+            })
+            .collect()
+    }
+
+    /// Panel `(a)`: the reference and each run's path, with the obstacles.
+    fn trajectory(&self) -> Result<(), VizError> {
+        let rf = self.sc.reference;
+        let rows = &self.first.log.rows;
+        let reference: Vec<(f64, f64)> = rows
+            .iter()
+            .map(|r| {
+                let s = rf.sample(r.t);
+                (s.x, s.y)
+            })
+            .collect();
+        let mut traj = vec![Series {
+            label: "reference".into(),
+            points: reference,
+            color: palette::TRUTH,
+            dashed: true,
+        }];
+        for d in self.runs {
+            traj.push(Series {
+                label: format!("robot, {}", d.label),
+                points: d.log.rows.iter().map(|r| (r.x, r.y)).collect(),
+                color: d.color,
+                dashed: false,
+            });
+        }
+        chart(
+            &self.dir.join(PANELS[0]),
+            &format!("{}(a) trajectory and obstacle", self.figure),
+            "x (m)",
+            "y (m)",
+            &traj,
+            &[],
+            &self.sc.obstacles,
+            true,
+        )
+    }
+
+    /// Panel `panel`: `f` of every run over time, with horizontal lines.
+    fn over_time(
+        &self,
+        panel: usize,
+        title: &str,
+        unit: &str,
+        f: fn(&LogRow) -> f64,
+        lines: &[HLine],
+    ) -> Result<(), VizError> {
+        let series = self.per_run(f);
+        self.series_chart(PANELS[panel], title, unit, &series, lines)
+    }
+
+    fn series_chart(
+        &self,
+        stem: &str,
+        title: &str,
+        unit: &str,
+        series: &[Series],
+        lines: &[HLine],
+    ) -> Result<(), VizError> {
+        let title = format!("{}{title}", self.figure);
+        chart(
+            &self.dir.join(stem),
+            &title,
+            "t (s)",
+            unit,
+            series,
+            lines,
+            &[],
+            false,
+        )
+    }
+
+    /// A slip panel: every run's estimate, and the noise-free truth.
+    fn slip(
+        &self,
+        name: &str,
+        panel: usize,
+        est: fn(&LogRow) -> f64,
+        nominal: fn(&LogRow) -> f64,
+        unit: &str,
+    ) -> Result<(), VizError> {
+        let stem = PANELS[panel];
+        let mut s = self.per_run(est);
         for x in &mut s {
             x.label = format!("estimate, {}", x.label);
         }
         s.push(Series {
             label: "true (noise-free)".into(),
-            points: ts(first.log, nominal),
+            points: ts(self.first.log, nominal),
             color: palette::TRUTH,
             dashed: true,
         });
-        chart(
-            &p(stem),
-            &format!("{figure}({}) slip parameter {name} estimation", &stem[..1]),
-            "t (s)",
-            unit,
-            &s,
-            &[],
-            &[],
-            false,
-        )
-    };
-    slip(
-        "i_L",
-        PANELS[5],
-        |r| r.est_i_l,
-        |r| r.nominal_i_l,
-        "i_L (-)",
-    )?;
-    slip(
-        "i_R",
-        PANELS[6],
-        |r| r.est_i_r,
-        |r| r.nominal_i_r,
-        "i_R (-)",
-    )?;
-    slip(
-        "delta",
-        PANELS[7],
-        |r| r.est_delta,
-        |r| r.nominal_delta,
-        "delta (-)",
-    )?;
-    chart(
-        &p(PANELS[8]),
-        &format!("{figure}(i) left wheel speed"),
-        "t (s)",
-        "omega_L (rad/s)",
-        &per_run(|r| r.omega_l),
-        &[],
-        &[],
-        false,
-    )?;
-    chart(
-        &p(PANELS[9]),
-        &format!("{figure}(j) right wheel speed"),
-        "t (s)",
-        "omega_R (rad/s)",
-        &per_run(|r| r.omega_r),
-        &[],
-        &[],
-        false,
-    )
+        let title = format!("({}) slip parameter {name} estimation", &stem[..1]);
+        self.series_chart(stem, &title, unit, &s, &[])
+    }
 }
 
 /// The file stems of [`draw_slip_estimates`], for i_L, i_R and δ.

@@ -335,10 +335,10 @@ pub fn write_mcap_to<W: Write + Seek>(
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{simulate, FilterKind, Scenario};
+/// use wmr_scenario::{simulate, Estimator, Scenario};
 /// let mut sc = Scenario::builtin("paper-line")?;
 /// sc.duration = 1.0;
-/// let log = simulate(&sc, FilterKind::Aukf, 0)?;
+/// let log = simulate(&sc, Estimator::Aukf, 0)?;
 /// let path = std::env::temp_dir().join(format!("wmr-doc-{}.mcap", std::process::id()));
 /// wmr_viz::foxglove::write_mcap(&path, &sc, &log)?;
 /// let bytes = std::fs::read(&path).unwrap();

@@ -16,7 +16,7 @@
 //! ```
 //! # #[cfg(feature = "mcap")] {
 //! let sc = wmr_scenario::Scenario::builtin("paper-line")?;
-//! let log = wmr_scenario::simulate(&sc, wmr_scenario::FilterKind::Aukf, 0)?;
+//! let log = wmr_scenario::simulate(&sc, wmr_scenario::Estimator::Aukf, 0)?;
 //! let path = std::env::temp_dir().join(format!("wmr-viz-doc-{}.mcap", std::process::id()));
 //! wmr_viz::foxglove::write_mcap(&path, &sc, &log)?;
 //! assert!(std::fs::metadata(&path).unwrap().len() > 0);

@@ -29,7 +29,7 @@ fn plot_err(e: impl std::fmt::Display) -> VizError {
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Plot`] if plotters rejects the font (it never has for
+/// [`VizError::Plot`] if plotters rejects the font (it never has for
 /// the shipped file; the check keeps the error typed rather than a panic).
 pub fn ensure_font() -> Result<(), VizError> {
     let ok = *FONT.get_or_init(|| {
@@ -254,6 +254,146 @@ where
     .map_err(plot_err)
 }
 
+type Range2 = ((f64, f64), (f64, f64));
+
+/// The axes' ranges: every series, band, line and obstacle region shown,
+/// widened to equal scales when asked.
+fn ranges(
+    (w, h): (u32, u32),
+    series: &[Series],
+    bands: &[Band],
+    hlines: &[HLine],
+    obstacles: &[ObstacleSpec],
+    equal_aspect: bool,
+) -> Range2 {
+    let mut extra: Vec<(f64, f64)> = hlines.iter().map(|h| (f64::NAN, h.y)).collect();
+    for b in bands {
+        extra.extend(b.points.iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]));
+    }
+    for o in obstacles {
+        extra.push((o.x - o.big_l * o.alpha_c, o.y - o.big_l * o.beta_c));
+        extra.push((o.x + o.big_l * o.alpha_c, o.y + o.big_l * o.beta_c));
+    }
+    let (mut xr, mut yr) = bounds(series, &extra);
+    if equal_aspect {
+        let sx = (xr.1 - xr.0) / f64::from(w.max(1));
+        let sy = (yr.1 - yr.0) / f64::from(h.max(1));
+        if sx > sy {
+            let c = 0.5 * (yr.0 + yr.1);
+            let half = 0.5 * sx * f64::from(h);
+            yr = (c - half, c + half);
+        } else {
+            let c = 0.5 * (xr.0 + xr.1);
+            let half = 0.5 * sy * f64::from(w);
+            xr = (c - half, c + half);
+        }
+    }
+    (xr, yr)
+}
+
+/// Each obstacle's avoidance and detection regions and its centre.
+fn draw_obstacles<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    obstacles: &[ObstacleSpec],
+    r: Range2,
+) -> Result<(), VizError>
+where
+    DB::ErrorType: 'static,
+{
+    for o in obstacles {
+        for (radius, color, label) in [
+            (o.l, palette::AVOID, "avoidance region l"),
+            (o.big_l, palette::DETECT, "detection region L"),
+        ] {
+            let pts: Vec<(f64, f64)> = (0..=180)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 180.0;
+                    (
+                        o.x + radius * o.alpha_c * a.cos(),
+                        o.y + radius * o.beta_c * a.sin(),
+                    )
+                })
+                .collect();
+            line(chart, &pts, r, None, color)?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (o.x, o.y),
+                4,
+                palette::AVOID.filled(),
+            )))
+            .map_err(plot_err)?;
+    }
+    Ok(())
+}
+
+/// Each band as a filled polygon clamped to the chart.
+fn draw_bands<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    bands: &[Band],
+    (xr, yr): Range2,
+) -> Result<(), VizError>
+where
+    DB::ErrorType: 'static,
+{
+    for b in bands {
+        let c = b.color;
+        let finite = |p: &&(f64, f64, f64)| p.0.is_finite() && p.1.is_finite() && p.2.is_finite();
+        let outline: Vec<(f64, f64)> = b
+            .points
+            .iter()
+            .filter(finite)
+            .map(|&(x, _, hi)| (x.clamp(xr.0, xr.1), hi.clamp(yr.0, yr.1)))
+            .chain(
+                b.points
+                    .iter()
+                    .rev()
+                    .filter(finite)
+                    .map(|&(x, lo, _)| (x.clamp(xr.0, xr.1), lo.clamp(yr.0, yr.1))),
+            )
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.22).filled())))
+            .map_err(plot_err)?
+            .label(b.label.clone())
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], c.mix(0.22).filled())
+            });
+    }
+    Ok(())
+}
+
+/// The horizontal lines (dashed) and the series, with their legends.
+fn draw_lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    hlines: &[HLine],
+    series: &[Series],
+    (xr, yr): Range2,
+) -> Result<(), VizError>
+where
+    DB::ErrorType: 'static,
+{
+    for h in hlines {
+        let c = h.color;
+        let pts = [(xr.0, h.y), (xr.1, h.y)];
+        line(chart, &pts, (xr, yr), Some((8, 6)), c)?
+            .label(h.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    for s in series {
+        let c = s.color;
+        let dash = s.dashed.then_some((6, 4));
+        line(chart, &s.points, (xr, yr), dash, c)?
+            .label(s.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    Ok(())
+}
+
 #[allow(clippy::too_many_arguments)]
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
@@ -269,29 +409,8 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(plot_err)?;
-    let mut extra: Vec<(f64, f64)> = hlines.iter().map(|h| (f64::NAN, h.y)).collect();
-    for b in bands {
-        extra.extend(b.points.iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]));
-    }
-    for o in obstacles {
-        extra.push((o.x - o.big_l * o.alpha_c, o.y - o.big_l * o.beta_c));
-        extra.push((o.x + o.big_l * o.alpha_c, o.y + o.big_l * o.beta_c));
-    }
-    let (mut xr, mut yr) = bounds(series, &extra);
-    if equal_aspect {
-        let (w, h) = root.dim_in_pixel();
-        let sx = (xr.1 - xr.0) / f64::from(w.max(1));
-        let sy = (yr.1 - yr.0) / f64::from(h.max(1));
-        if sx > sy {
-            let c = 0.5 * (yr.0 + yr.1);
-            let half = 0.5 * sx * f64::from(h);
-            yr = (c - half, c + half);
-        } else {
-            let c = 0.5 * (xr.0 + xr.1);
-            let half = 0.5 * sy * f64::from(w);
-            xr = (c - half, c + half);
-        }
-    }
+    let dims = root.dim_in_pixel();
+    let (xr, yr) = ranges(dims, series, bands, hlines, obstacles, equal_aspect);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(12)
@@ -308,76 +427,9 @@ where
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(plot_err)?;
-    for o in obstacles {
-        for (radius, color, label) in [
-            (o.l, palette::AVOID, "avoidance region l"),
-            (o.big_l, palette::DETECT, "detection region L"),
-        ] {
-            let pts: Vec<(f64, f64)> = (0..=180)
-                .map(|k| {
-                    let a = k as f64 * std::f64::consts::TAU / 180.0;
-                    (
-                        o.x + radius * o.alpha_c * a.cos(),
-                        o.y + radius * o.beta_c * a.sin(),
-                    )
-                })
-                .collect();
-            line(&mut chart, &pts, (xr, yr), None, color)?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-        }
-        chart
-            .draw_series(std::iter::once(Circle::new(
-                (o.x, o.y),
-                4,
-                palette::AVOID.filled(),
-            )))
-            .map_err(plot_err)?;
-    }
-    for b in bands {
-        let c = b.color;
-        let outline: Vec<(f64, f64)> = b
-            .points
-            .iter()
-            .filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite())
-            .map(|&(x, _, hi)| (x.clamp(xr.0, xr.1), hi.clamp(yr.0, yr.1)))
-            .chain(
-                b.points
-                    .iter()
-                    .rev()
-                    .filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite())
-                    .map(|&(x, lo, _)| (x.clamp(xr.0, xr.1), lo.clamp(yr.0, yr.1))),
-            )
-            .collect();
-        chart
-            .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.22).filled())))
-            .map_err(plot_err)?
-            .label(b.label.clone())
-            .legend(move |(x, y)| {
-                Rectangle::new([(x, y - 5), (x + 20, y + 5)], c.mix(0.22).filled())
-            });
-    }
-    for h in hlines {
-        let c = h.color;
-        line(
-            &mut chart,
-            &[(xr.0, h.y), (xr.1, h.y)],
-            (xr, yr),
-            Some((8, 6)),
-            c,
-        )?
-        .label(h.label.clone())
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
-    for s in series {
-        let c = s.color;
-        let dash = s.dashed.then_some((6, 4));
-        line(&mut chart, &s.points, (xr, yr), dash, c)?
-            .label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
+    draw_obstacles(&mut chart, obstacles, (xr, yr))?;
+    draw_bands(&mut chart, bands, (xr, yr))?;
+    draw_lines(&mut chart, hlines, series, (xr, yr))?;
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -394,7 +446,7 @@ where
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Plot`] (no font, a drawing error).
+/// [`VizError::Plot`] (no font, a drawing error).
 #[allow(clippy::too_many_arguments)]
 pub fn chart(
     base: &Path,
@@ -422,7 +474,7 @@ pub fn chart(
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Plot`] (no font, a drawing error).
+/// [`VizError::Plot`] (no font, a drawing error).
 pub fn band_chart(
     base: &Path,
     title: &str,

@@ -2,15 +2,22 @@
 //!
 //! ```text
 //! wmr run <builtin|file.toml> [--filter F] [--seed N] [--out DIR] [--export-log DIR] [--mcap FILE] [--no-plots] [--force] [OVERRIDES]
-//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE] [--force] [OVERRIDES]
+//! wmr mc <builtin|file.toml> --runs N [--filter F] [--first-seed S] [--threads T] [--json FILE]
+//!        [--shard I/N --out FILE.csv] [--force] [OVERRIDES]
 //!   OVERRIDES: [--law L] [--form additive|square_root|augmented|dynamic]
 //!              [--sigma paper|julier|simplex|cubature] [--cholesky fail|jitter|nearest_spd]
+//! wmr merge SHARD.csv... [--out FILE] [--force]
+//! wmr sweep SWEEP.toml --out FILE.csv [--shard I/N] [--threads T] [--force]
 //! wmr estimate LOG.csv --scenario S --out DIR [--filter F] [--truth truth.csv] [--no-plots] [--force] [OVERRIDES]
 //! wmr tune LOG.csv --scenario S [--out FILE.toml] [--max-iterations N] [--force] [OVERRIDES]
 //! wmr scenarios
 //! ```
 //!
-//! The robot-log format is in `docs/robot-logs.md`.
+//! The robot-log format is in `docs/robot-logs.md`; shards, merges and
+//! sweeps in `docs/batch.md`. The command composes the workspace's crates:
+//! `wmr-scenario` (scenarios, the closed loop, Monte Carlo), `wmr-logs`
+//! (robot logs, estimate, tune), `wmr-batch` (shards, merge, sweeps) and
+//! `wmr-viz` (figures, MCAP).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -28,7 +35,7 @@ use wmr_scenario::output::{
     write_atomic, write_json_atomic, write_log_csv,
 };
 use wmr_scenario::{
-    BUILTINS, FilterForm, FilterKind, Metrics, Scenario, ScenarioError, monte_carlo, simulate,
+    BUILTINS, Estimator, FilterForm, Metrics, Scenario, ScenarioError, monte_carlo, simulate,
     summary_text,
 };
 
@@ -47,154 +54,178 @@ struct Cli {
 enum Command {
     /// Run one scenario: writes log.csv, metrics.json, scenario.toml and
     /// plots/ into the output directory (atomically).
-    Run {
-        /// A built-in name (see `wmr scenarios`) or a TOML file.
-        scenario: String,
-        /// Estimator: ukf, aukf, innovation, residual, forgetting, sage-husa, oracle, slip-blind.
-        #[arg(long, default_value = "aukf")]
-        filter: String,
-        /// Seed of the noise.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Output directory (default: out/SCENARIO-FILTER-SEED).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Also write what the robot's sensors gave as a robot log:
-        /// DIR/log.csv (the format `wmr estimate` reads), DIR/truth.csv and
-        /// DIR/scenario.toml.
-        #[arg(long, value_name = "DIR")]
-        export_log: Option<PathBuf>,
-        /// Also write the run as an MCAP file for Foxglove: true, estimated
-        /// and reference poses, the obstacle regions and the slip estimates
-        /// with ±3σ bounds, JSON-encoded on Foxglove's schemas.
-        #[arg(long, value_name = "FILE")]
-        mcap: Option<PathBuf>,
-        /// Skip the SVG/PNG plots.
-        #[arg(long)]
-        no_plots: bool,
-        /// Replace an existing directory that wmr did not write (a file is
-        /// never replaced).
-        #[arg(long)]
-        force: bool,
-        #[command(flatten)]
-        overrides: Overrides,
-    },
+    Run(RunArgs),
     /// Estimate pose and slip from a robot log: the scenario's filter, then
     /// the unscented RTS smoother. Writes DIR/estimate.csv, DIR/summary.json
     /// and the slip estimates with ±3σ bands in DIR/plots/.
-    Estimate {
-        /// The robot log (CSV; docs/robot-logs.md).
-        log: PathBuf,
-        /// The scenario that gives the robot, the filter and its noise (a
-        /// built-in name or a TOML file).
-        #[arg(long)]
-        scenario: String,
-        /// Estimator: ukf, aukf, innovation, residual, forgetting, sage-husa.
-        #[arg(long, default_value = "ukf")]
-        filter: String,
-        /// Output directory.
-        #[arg(long)]
-        out: PathBuf,
-        /// A simulated log's truth.csv, drawn beside the estimates.
-        #[arg(long)]
-        truth: Option<PathBuf>,
-        /// Skip the SVG/PNG plots.
-        #[arg(long)]
-        no_plots: bool,
-        /// Replace an existing directory that wmr did not write.
-        #[arg(long)]
-        force: bool,
-        #[command(flatten)]
-        overrides: Overrides,
-    },
+    Estimate(EstimateArgs),
     /// Fit diagonal Q and R to a robot log by maximum likelihood: prints
     /// them, and the TOML to put in the scenario file.
-    Tune {
-        /// The robot log (CSV; docs/robot-logs.md).
-        log: PathBuf,
-        /// The scenario whose filter and noise to start from.
-        #[arg(long)]
-        scenario: String,
-        /// Also write the TOML fragment to this file.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// The most Nelder–Mead iterations (default: the library's).
-        #[arg(long)]
-        max_iterations: Option<u64>,
-        /// Replace an existing --out file that wmr did not write.
-        #[arg(long)]
-        force: bool,
-        #[command(flatten)]
-        overrides: Overrides,
-    },
+    Tune(TuneArgs),
     /// Monte Carlo over seeds: prints a summary table.
-    Mc {
-        /// A built-in name or a TOML file.
-        scenario: String,
-        /// Number of seeds.
-        #[arg(long)]
-        runs: usize,
-        /// Estimator.
-        #[arg(long, default_value = "aukf")]
-        filter: String,
-        /// First seed.
-        #[arg(long, default_value_t = 0)]
-        first_seed: u64,
-        /// Worker threads (0: all cores).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// Also write every run's metrics as JSON here.
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Run only shard i of n (0-based): the seeds
-        /// first + ⌊runs·i/n⌋ .. first + ⌊runs·(i+1)/n⌋. Needs --out.
-        #[arg(long, value_name = "I/N")]
-        shard: Option<String>,
-        /// Write one CSV row per run (seed, collided, the summarised
-        /// metrics) here, with FILE.manifest.json beside it, for `wmr merge`.
-        #[arg(long, value_name = "FILE.csv")]
-        out: Option<PathBuf>,
-        /// Replace an existing --json or --out file that wmr did not write.
-        #[arg(long)]
-        force: bool,
-        #[command(flatten)]
-        overrides: Overrides,
-    },
+    Mc(McArgs),
     /// Merge the shards of one Monte Carlo (`wmr mc --shard i/n --out`):
     /// checks that their manifests agree and prints the summary `wmr mc`
     /// prints for the whole run, bit for bit.
-    Merge {
-        /// The shards' CSV files (their manifests are read beside them).
-        #[arg(required = true)]
-        files: Vec<PathBuf>,
-        /// Also write the summary text here.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Replace an existing --out file that wmr did not write.
-        #[arg(long)]
-        force: bool,
-    },
+    Merge(MergeArgs),
     /// Run a parameter sweep (a grid or a list over scenario fields by
     /// dotted path, times filters and seeds; docs/batch.md): one CSV row per
     /// run, with the parameters as columns.
-    Sweep {
-        /// The sweep file (TOML).
-        sweep: PathBuf,
-        /// The CSV to write (FILE.manifest.json beside it).
-        #[arg(long, value_name = "FILE.csv")]
-        out: PathBuf,
-        /// Run only shard i of n of the runs (0-based).
-        #[arg(long, value_name = "I/N")]
-        shard: Option<String>,
-        /// Worker threads (0: all cores).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// Replace an existing --out file that wmr did not write.
-        #[arg(long)]
-        force: bool,
-    },
+    Sweep(SweepArgs),
     /// List the built-in scenarios.
     Scenarios,
+}
+
+/// `wmr run`.
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// A built-in name (see `wmr scenarios`) or a TOML file.
+    scenario: String,
+    /// Estimator: ukf, aukf, innovation, residual, forgetting, sage-husa, oracle, slip-blind.
+    #[arg(long, default_value = "aukf")]
+    filter: String,
+    /// Seed of the noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output directory (default: out/SCENARIO-FILTER-SEED).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Also write what the robot's sensors gave as a robot log:
+    /// DIR/log.csv (the format `wmr estimate` reads), DIR/truth.csv and
+    /// DIR/scenario.toml.
+    #[arg(long, value_name = "DIR")]
+    export_log: Option<PathBuf>,
+    /// Also write the run as an MCAP file for Foxglove: true, estimated
+    /// and reference poses, the obstacle regions and the slip estimates
+    /// with ±3σ bounds, JSON-encoded on Foxglove's schemas.
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
+    /// Skip the SVG/PNG plots.
+    #[arg(long)]
+    no_plots: bool,
+    /// Replace an existing directory that wmr did not write (a file is
+    /// never replaced).
+    #[arg(long)]
+    force: bool,
+    #[command(flatten)]
+    overrides: Overrides,
+}
+
+/// `wmr estimate`.
+#[derive(Args, Debug)]
+struct EstimateArgs {
+    /// The robot log (CSV; docs/robot-logs.md).
+    log: PathBuf,
+    /// The scenario that gives the robot, the filter and its noise (a
+    /// built-in name or a TOML file).
+    #[arg(long)]
+    scenario: String,
+    /// Estimator: ukf, aukf, innovation, residual, forgetting, sage-husa.
+    #[arg(long, default_value = "ukf")]
+    filter: String,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// A simulated log's truth.csv, drawn beside the estimates.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Skip the SVG/PNG plots.
+    #[arg(long)]
+    no_plots: bool,
+    /// Replace an existing directory that wmr did not write.
+    #[arg(long)]
+    force: bool,
+    #[command(flatten)]
+    overrides: Overrides,
+}
+
+/// `wmr tune`.
+#[derive(Args, Debug)]
+struct TuneArgs {
+    /// The robot log (CSV; docs/robot-logs.md).
+    log: PathBuf,
+    /// The scenario whose filter and noise to start from.
+    #[arg(long)]
+    scenario: String,
+    /// Also write the TOML fragment to this file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The most Nelder–Mead iterations (default: the library's).
+    #[arg(long)]
+    max_iterations: Option<u64>,
+    /// Replace an existing --out file that wmr did not write.
+    #[arg(long)]
+    force: bool,
+    #[command(flatten)]
+    overrides: Overrides,
+}
+
+/// `wmr mc`.
+#[derive(Args, Debug)]
+struct McArgs {
+    /// A built-in name or a TOML file.
+    scenario: String,
+    /// Number of seeds.
+    #[arg(long)]
+    runs: usize,
+    /// Estimator.
+    #[arg(long, default_value = "aukf")]
+    filter: String,
+    /// First seed.
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Also write every run's metrics as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Run only shard i of n (0-based): the seeds
+    /// first + ⌊runs·i/n⌋ .. first + ⌊runs·(i+1)/n⌋. Needs --out.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Write one CSV row per run (seed, collided, the summarised
+    /// metrics) here, with FILE.manifest.json beside it, for `wmr merge`.
+    #[arg(long, value_name = "FILE.csv")]
+    out: Option<PathBuf>,
+    /// Replace an existing --json or --out file that wmr did not write.
+    #[arg(long)]
+    force: bool,
+    #[command(flatten)]
+    overrides: Overrides,
+}
+
+/// `wmr merge`.
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// The shards' CSV files (their manifests are read beside them).
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Also write the summary text here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Replace an existing --out file that wmr did not write.
+    #[arg(long)]
+    force: bool,
+}
+
+/// `wmr sweep`.
+#[derive(Args, Debug)]
+struct SweepArgs {
+    /// The sweep file (TOML).
+    sweep: PathBuf,
+    /// The CSV to write (FILE.manifest.json beside it).
+    #[arg(long, value_name = "FILE.csv")]
+    out: PathBuf,
+    /// Run only shard i of n of the runs (0-based).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Replace an existing --out file that wmr did not write.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Any library crate's error, as the command reports it.
@@ -251,8 +282,8 @@ fn unknown(flag: &'static str, value: &str, expected: &'static str) -> Error {
     })
 }
 
-fn parse_filter(name: &str) -> Result<FilterKind, Error> {
-    FilterKind::parse(name).map_err(|_| unknown("filter", name, FilterKind::NAMES))
+fn parse_filter(name: &str) -> Result<Estimator, Error> {
+    Estimator::parse(name).map_err(|_| unknown("filter", name, Estimator::NAMES))
 }
 
 /// Load a scenario, apply the overrides and validate the result.
@@ -304,18 +335,7 @@ fn overwrite(force: bool) -> Overwrite {
     }
 }
 
-struct RunArgs<'a> {
-    scenario: &'a str,
-    filter: &'a str,
-    seed: u64,
-    out: Option<PathBuf>,
-    export_log: Option<PathBuf>,
-    mcap: Option<PathBuf>,
-    no_plots: bool,
-    force: bool,
-}
-
-fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
+fn run(a: RunArgs) -> Result<(), Error> {
     let RunArgs {
         scenario,
         filter,
@@ -325,9 +345,10 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
         mcap,
         no_plots,
         force,
+        overrides,
     } = a;
-    let sc = load(scenario, overrides)?;
-    let kind = parse_filter(filter)?;
+    let sc = load(&scenario, &overrides)?;
+    let kind = parse_filter(&filter)?;
     let out =
         out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-{seed}", sc.name, kind.name())));
     // Refuse a target we may not write before spending the simulation.
@@ -346,32 +367,15 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
         None => (simulate(&sc, kind, seed)?, None),
     };
     let metrics = Metrics::of(&sc, &log);
-    build_dir_atomically(&out, overwrite(force), |dir| -> Result<(), Error> {
-        write_log_csv(&dir.join("log.csv"), &log.rows)?;
-        let json = serde_json::to_vec_pretty(&metrics)
-            .map_err(|e| io_err(&dir.join("metrics.json"), e))?;
-        write_atomic(&dir.join("metrics.json"), &json)?;
-        let toml = toml::to_string(&sc).map_err(ScenarioError::Serialize)?;
-        write_atomic(&dir.join("scenario.toml"), toml.as_bytes())?;
-        if !no_plots {
-            let plots = dir.join("plots");
-            std::fs::create_dir_all(&plots).map_err(|e| io_err(&plots, e))?;
-            let drawn = [wmr_viz::figures::Drawn {
-                label: kind.name(),
-                log: &log,
-                color: wmr_viz::plots::palette::AUKF,
-            }];
-            wmr_viz::figures::draw_panels(&plots, &sc.name, &sc, &drawn)?;
-        }
-        Ok(())
-    })?;
+    let run = Run {
+        sc: &sc,
+        kind,
+        log: &log,
+        metrics: &metrics,
+    };
+    build_dir_atomically(&out, overwrite(force), |dir| run.write_dir(dir, !no_plots))?;
     if let (Some(dir), Some(robot)) = (&export_log, &robot_log) {
-        build_dir_atomically(dir, overwrite(force), |d| -> Result<(), Error> {
-            write_robot_log(&d.join("log.csv"), robot)?;
-            write_truth_csv(&d.join("truth.csv"), &log.rows)?;
-            let toml = toml::to_string(&sc).map_err(ScenarioError::Serialize)?;
-            Ok(write_atomic(&d.join("scenario.toml"), toml.as_bytes())?)
-        })?;
+        build_dir_atomically(dir, overwrite(force), |d| run.write_export(d, robot))?;
         println!(
             "exported the robot log ({} rows; {}) to {}",
             robot.samples.len(),
@@ -388,22 +392,68 @@ fn run(a: RunArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
             file.display()
         );
     }
-    println!(
-        "{} with {} ({} filter, seed {seed}): min d_ro {:.3} m, collided {}, last-2-s error {:.4} m, mean |Δω| {:.3} rad/s per step, saturated {:.1} %, i_L/i_R/δ mean |err| {:.4}/{:.4}/{:.4}; wrote {}",
-        sc.name,
-        kind.name(),
-        sc.estimator.filter.name(),
-        metrics.min_distance,
-        metrics.collided,
-        metrics.tracking_error_last_2s,
-        metrics.control.mean_abs_step,
-        100.0 * metrics.saturation_fraction,
-        metrics.i_l.vs_nominal.mean_abs,
-        metrics.i_r.vs_nominal.mean_abs,
-        metrics.delta.vs_nominal.mean_abs,
-        out.display()
-    );
+    run.report(seed, &out);
     Ok(())
+}
+
+/// One finished run and what `wmr run` writes of it.
+struct Run<'a> {
+    sc: &'a Scenario,
+    kind: Estimator,
+    log: &'a wmr_scenario::RunLog,
+    metrics: &'a Metrics,
+}
+
+impl Run<'_> {
+    /// The output directory: log.csv, metrics.json, scenario.toml, plots/.
+    fn write_dir(&self, dir: &std::path::Path, plots: bool) -> Result<(), Error> {
+        let (sc, log) = (self.sc, self.log);
+        write_log_csv(&dir.join("log.csv"), &log.rows)?;
+        let json = serde_json::to_vec_pretty(self.metrics)
+            .map_err(|e| io_err(&dir.join("metrics.json"), e))?;
+        write_atomic(&dir.join("metrics.json"), &json)?;
+        let toml = toml::to_string(sc).map_err(ScenarioError::Serialize)?;
+        write_atomic(&dir.join("scenario.toml"), toml.as_bytes())?;
+        if plots {
+            let plots = dir.join("plots");
+            std::fs::create_dir_all(&plots).map_err(|e| io_err(&plots, e))?;
+            let drawn = [wmr_viz::figures::Drawn {
+                label: self.kind.name(),
+                log,
+                color: wmr_viz::plots::palette::AUKF,
+            }];
+            wmr_viz::figures::draw_panels(&plots, &sc.name, sc, &drawn)?;
+        }
+        Ok(())
+    }
+
+    /// `--export-log`: the robot log, the truth and the scenario.
+    fn write_export(&self, d: &std::path::Path, robot: &RobotLog) -> Result<(), Error> {
+        write_robot_log(&d.join("log.csv"), robot)?;
+        write_truth_csv(&d.join("truth.csv"), &self.log.rows)?;
+        let toml = toml::to_string(self.sc).map_err(ScenarioError::Serialize)?;
+        Ok(write_atomic(&d.join("scenario.toml"), toml.as_bytes())?)
+    }
+
+    /// The one-line summary.
+    fn report(&self, seed: u64, out: &std::path::Path) {
+        let (sc, kind, metrics) = (self.sc, self.kind, self.metrics);
+        println!(
+            "{} with {} ({} filter, seed {seed}): min d_ro {:.3} m, collided {}, last-2-s error {:.4} m, mean |Δω| {:.3} rad/s per step, saturated {:.1} %, i_L/i_R/δ mean |err| {:.4}/{:.4}/{:.4}; wrote {}",
+            sc.name,
+            kind.name(),
+            sc.estimator.filter.name(),
+            metrics.min_distance,
+            metrics.collided,
+            metrics.tracking_error_last_2s,
+            metrics.control.mean_abs_step,
+            100.0 * metrics.saturation_fraction,
+            metrics.i_l.vs_nominal.mean_abs,
+            metrics.i_r.vs_nominal.mean_abs,
+            metrics.delta.vs_nominal.mean_abs,
+            out.display()
+        );
+    }
 }
 
 fn channel_names(channels: &[Channel]) -> String {
@@ -425,16 +475,6 @@ fn bar(len: u64, unit: &str) -> ProgressBar {
     bar
 }
 
-struct EstimateArgs {
-    log: PathBuf,
-    scenario: String,
-    filter: String,
-    out: PathBuf,
-    truth: Option<PathBuf>,
-    no_plots: bool,
-    force: bool,
-}
-
 /// `summary.json` of `wmr estimate`.
 #[derive(serde::Serialize)]
 struct EstimateSummary<'a> {
@@ -450,10 +490,10 @@ struct EstimateSummary<'a> {
     log_likelihood: f64,
 }
 
-fn estimate(a: EstimateArgs, overrides: &Overrides) -> Result<(), Error> {
+fn estimate(a: EstimateArgs) -> Result<(), Error> {
     // Everything that can be refused is refused before anything is written.
     check_dir_target(&a.out, overwrite(a.force))?;
-    let sc = load(&a.scenario, overrides)?;
+    let sc = load(&a.scenario, &a.overrides)?;
     let kind = parse_filter(&a.filter)?;
     let log = RobotLog::read(&a.log)?;
     let truth = a.truth.as_deref().map(TruthRow::read).transpose()?;
@@ -507,19 +547,11 @@ fn estimate(a: EstimateArgs, overrides: &Overrides) -> Result<(), Error> {
     Ok(())
 }
 
-struct TuneArgs {
-    log: PathBuf,
-    scenario: String,
-    out: Option<PathBuf>,
-    max_iterations: Option<u64>,
-    force: bool,
-}
-
-fn tune(a: TuneArgs, overrides: &Overrides) -> Result<(), Error> {
+fn tune(a: TuneArgs) -> Result<(), Error> {
     if let Some(path) = &a.out {
         check_file_target(path, overwrite(a.force))?;
     }
-    let sc = load(&a.scenario, overrides)?;
+    let sc = load(&a.scenario, &a.overrides)?;
     let log = RobotLog::read(&a.log)?;
     let mut options = TuneOptions::default();
     if let Some(n) = a.max_iterations {
@@ -567,18 +599,6 @@ fn tune(a: TuneArgs, overrides: &Overrides) -> Result<(), Error> {
     Ok(())
 }
 
-struct McArgs<'a> {
-    scenario: &'a str,
-    runs: usize,
-    filter: &'a str,
-    first: u64,
-    threads: usize,
-    json: Option<PathBuf>,
-    shard: Option<String>,
-    out: Option<PathBuf>,
-    force: bool,
-}
-
 /// `wmr mc --json`: the Monte Carlo with its generator's mark.
 #[derive(serde::Serialize)]
 struct McJson<'a> {
@@ -587,17 +607,18 @@ struct McJson<'a> {
     result: &'a wmr_scenario::MonteCarlo,
 }
 
-fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
+fn mc(a: McArgs) -> Result<(), Error> {
     let McArgs {
         scenario,
         runs,
         filter,
-        first,
+        first_seed: first,
         threads,
         json,
         shard,
         out,
         force,
+        overrides,
     } = a;
     wmr_scenario::check_runs(runs, first)?;
     if let Some(path) = &json {
@@ -612,8 +633,8 @@ fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
     if let Some(path) = &out {
         check_csv_target(path, overwrite(force))?;
     }
-    let sc = load(scenario, overrides)?;
-    let kind = parse_filter(filter)?;
+    let sc = load(&scenario, &overrides)?;
+    let kind = parse_filter(&filter)?;
     let result = if let Some(path) = &out {
         let shard = shard.unwrap_or(Shard::WHOLE);
         let seeds = shard.seeds(first, runs);
@@ -661,14 +682,6 @@ fn mc(a: McArgs<'_>, overrides: &Overrides) -> Result<(), Error> {
         write_json_atomic(&path, &doc)?;
     }
     Ok(())
-}
-
-struct SweepArgs {
-    sweep: PathBuf,
-    out: PathBuf,
-    shard: Option<String>,
-    threads: usize,
-    force: bool,
 }
 
 fn sweep(a: SweepArgs) -> Result<(), Error> {
@@ -725,7 +738,9 @@ fn sweep(a: SweepArgs) -> Result<(), Error> {
     Ok(())
 }
 
-fn merge(files: &[PathBuf], out: Option<&std::path::Path>, force: bool) -> Result<(), Error> {
+fn merge(a: MergeArgs) -> Result<(), Error> {
+    let MergeArgs { files, out, force } = a;
+    let (files, out) = (&files[..], out.as_deref());
     if let Some(path) = out {
         check_file_target(path, overwrite(force))?;
     }
@@ -763,121 +778,29 @@ fn report_peak_rss() {
     eprintln!("peak RSS: {}", peak.as_deref().unwrap_or("unknown"));
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Run {
-            scenario,
-            filter,
-            seed,
-            out,
-            export_log,
-            mcap,
-            no_plots,
-            force,
-            overrides,
-        } => run(
-            RunArgs {
-                scenario: &scenario,
-                filter: &filter,
-                seed,
-                out,
-                export_log,
-                mcap,
-                no_plots,
-                force,
-            },
-            &overrides,
-        ),
-        Command::Estimate {
-            log,
-            scenario,
-            filter,
-            out,
-            truth,
-            no_plots,
-            force,
-            overrides,
-        } => estimate(
-            EstimateArgs {
-                log,
-                scenario,
-                filter,
-                out,
-                truth,
-                no_plots,
-                force,
-            },
-            &overrides,
-        ),
-        Command::Tune {
-            log,
-            scenario,
-            out,
-            max_iterations,
-            force,
-            overrides,
-        } => tune(
-            TuneArgs {
-                log,
-                scenario,
-                out,
-                max_iterations,
-                force,
-            },
-            &overrides,
-        ),
-        Command::Mc {
-            scenario,
-            runs,
-            filter,
-            first_seed,
-            threads,
-            json,
-            shard,
-            out,
-            force,
-            overrides,
-        } => mc(
-            McArgs {
-                scenario: &scenario,
-                runs,
-                filter: &filter,
-                first: first_seed,
-                threads,
-                json,
-                shard,
-                out,
-                force,
-            },
-            &overrides,
-        ),
-        Command::Merge { files, out, force } => merge(&files, out.as_deref(), force),
-        Command::Sweep {
-            sweep: file,
-            out,
-            shard,
-            threads,
-            force,
-        } => sweep(SweepArgs {
-            sweep: file,
-            out,
-            shard,
-            threads,
-            force,
-        }),
-        Command::Scenarios => {
-            for (name, text) in BUILTINS {
-                match Scenario::from_toml(text) {
-                    Ok(s) => println!(
-                        "{name:<14} {} s at {} s: {}",
-                        s.duration, s.ts, s.description
-                    ),
-                    Err(e) => println!("{name:<14} (invalid: {e})"),
-                }
-            }
-            Ok(())
+/// `wmr scenarios`.
+fn scenarios() -> Result<(), Error> {
+    for (name, text) in BUILTINS {
+        match Scenario::from_toml(text) {
+            Ok(s) => println!(
+                "{name:<14} {} s at {} s: {}",
+                s.duration, s.ts, s.description
+            ),
+            Err(e) => println!("{name:<14} (invalid: {e})"),
         }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let result = match Cli::parse().command {
+        Command::Run(a) => run(a),
+        Command::Estimate(a) => estimate(a),
+        Command::Tune(a) => tune(a),
+        Command::Mc(a) => mc(a),
+        Command::Merge(a) => merge(a),
+        Command::Sweep(a) => sweep(a),
+        Command::Scenarios => scenarios(),
     };
     if std::env::var_os("WMR_REPORT_PEAK_RSS").is_some() {
         report_peak_rss();

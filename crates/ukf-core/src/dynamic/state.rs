@@ -1,0 +1,257 @@
+//! The state side of the filter: mean, covariance, noise, weights, and
+//! the prediction and correction on them.
+
+use faer::dyn_stack::MemStack;
+use faer::{Accum, Mat, Par};
+
+use crate::chol::Repair;
+use crate::error::{Quantity, UkfError};
+use crate::options::{FilterOptions, SigmaRedraw};
+use crate::sigma::Offset;
+
+use super::checks::{finite, finite_mat, length};
+use super::linalg::{factor, lower_product};
+use super::models::{DynManifold, DynMeasurementModel, scale_columns};
+use super::record::DynStepRecord;
+use super::work::{SensorWork, StateWork};
+
+/// The state side of the filter: mean, covariance, noise, weights.
+pub(crate) struct DynState<X> {
+    pub(crate) space: X,
+    pub(crate) n: usize,
+    pub(crate) u_dim: usize,
+    pub(crate) x: Vec<f64>,
+    pub(crate) p: Mat<f64>,
+    pub(crate) q: Mat<f64>,
+    pub(crate) options: FilterOptions,
+    pub(crate) wm: Vec<f64>,
+    pub(crate) wc: Vec<f64>,
+    pub(crate) gamma: f64,
+    pub(crate) count: usize,
+    pub(crate) fresh: bool,
+    pub(crate) w: StateWork,
+}
+
+impl<X> core::fmt::Debug for DynState<X> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("DynState")
+            .field("n", &self.n)
+            .field("options", &self.options)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<X: DynManifold> DynState<X> {
+    /// Factorise P (under the policy; P itself is not changed) and draw the
+    /// sigma points from it.
+    pub(crate) fn draw(&mut self) -> Result<Repair, UkfError> {
+        let w = &mut self.w;
+        w.pm.copy_from(self.p.as_ref());
+        let rep = factor(
+            &mut w.pm,
+            &mut w.l,
+            self.options.cholesky,
+            Quantity::StateCovariance,
+            &mut w.eig,
+        )?;
+        let (n, g) = (self.n, self.gamma);
+        for c in 0..self.count {
+            match self.options.family.offset(n, c) {
+                Offset::Centre => {
+                    w.pts.col_as_slice_mut(c).copy_from_slice(&self.x);
+                    continue;
+                }
+                Offset::Column { k, sign } => {
+                    for i in 0..n {
+                        w.dx[i] = w.l[(i, k)] * (sign * g);
+                    }
+                }
+                Offset::Simplex { c } => {
+                    for i in 0..n {
+                        let mut s = 0.0;
+                        for d in 1..=n {
+                            s += w.l[(i, d - 1)] * crate::sigma::simplex_entry(n, d, c);
+                        }
+                        w.dx[i] = g * s;
+                    }
+                }
+            }
+            self.space.add(&self.x, &w.dx, w.pts.col_as_slice_mut(c));
+        }
+        Ok(rep)
+    }
+
+    /// The points the update maps: the propagated ones (reuse) or fresh ones.
+    pub(crate) fn update_points(&mut self) -> Result<Repair, UkfError> {
+        if self.fresh && self.options.redraw == SigmaRedraw::Reuse {
+            let w = &mut self.w;
+            w.pts.copy_from(w.prop.as_ref());
+            Ok(Repair::None)
+        } else {
+            self.draw()
+        }
+    }
+
+    /// Map the points through `h` into `c.zs`, and the weighted deviations:
+    /// `c.dz` (measurement), `w.dev`/`w.devw` (state), `c.spread`.
+    pub(crate) fn measure_points<H: DynMeasurementModel + ?Sized>(
+        &mut self,
+        h: &H,
+        u: &[f64],
+        c: &mut SensorWork,
+    ) -> Result<(), UkfError> {
+        let count = self.count;
+        let w = &mut self.w;
+        for j in 0..count {
+            h.measure(w.pts.col_as_slice(j), u, c.zs.col_as_slice_mut(j));
+            finite(c.zs.col_as_slice(j), Quantity::MeasurementModelOutput)?;
+        }
+        h.mean(c.zs.as_ref(), &self.wm, count, &mut c.zm);
+        for j in 0..count {
+            h.residual(c.zs.col_as_slice(j), &c.zm, c.dz.col_as_slice_mut(j));
+            self.space
+                .residual(w.pts.col_as_slice(j), &self.x, w.dev.col_as_slice_mut(j));
+        }
+        scale_columns(&mut w.devw, &w.dev, &self.wc, count);
+        // The weights are folded into `zs` (no longer needed).
+        scale_columns(&mut c.zs, &c.dz, &self.wc, count);
+        lower_product(
+            &mut c.spread,
+            Accum::Replace,
+            c.zs.as_ref(),
+            c.dz.transpose(),
+            1.0,
+        );
+        Ok(())
+    }
+
+    /// Measurement update (eq 18) of a sensor with noise `c.r` into `c`'s
+    /// record; installs the posterior on success only.
+    pub(crate) fn correct<H: DynMeasurementModel + ?Sized>(
+        &mut self,
+        h: &H,
+        z: &[f64],
+        u: &[f64],
+        c: &mut SensorWork,
+        predict_repair: Repair,
+    ) -> Result<(), UkfError> {
+        let m = c.dim();
+        let rep = self.update_points()?;
+        self.measure_points(h, u, c)?;
+        c.pyy.copy_from(c.spread.as_ref());
+        for b in 0..m {
+            for a in 0..m {
+                c.pyy[(a, b)] += c.r[(a, b)];
+            }
+        }
+        faer::linalg::matmul::matmul(
+            c.pxy.as_mut(),
+            Accum::Replace,
+            self.w.devw.as_ref(),
+            c.dz.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        let rep_y = factor(
+            &mut c.pyy,
+            &mut c.ly,
+            self.options.cholesky,
+            Quantity::InnovationCovariance,
+            &mut c.eig,
+        )?;
+        // Kᵀ = P_yy⁻¹ P_xyᵀ.
+        c.kt.copy_from(c.pxy.transpose());
+        faer::linalg::cholesky::llt::solve::solve_in_place(
+            c.ly.as_ref(),
+            c.kt.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut []),
+        );
+        // ν, x⁺ = x ⊕ K ν.
+        h.residual(z, &c.zm, &mut c.nu);
+        for (i, d) in c.dx.iter_mut().enumerate() {
+            *d =
+                c.kt.col_as_slice(i)
+                    .iter()
+                    .zip(&c.nu)
+                    .map(|(k, v)| k * v)
+                    .sum();
+        }
+        self.space.add(&self.x, &c.dx, &mut c.xp);
+        // P⁺ = P⁻ − P_xy Kᵀ.
+        c.pp.copy_from(self.p.as_ref());
+        lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.kt.as_ref(), -1.0);
+        let (nis, ll) = crate::likelihood::nis_and_loglik_of(&c.ly, &c.nu, &mut c.zp);
+        h.measure(&c.xp, u, &mut c.zp);
+        finite(&c.xp, Quantity::State)?;
+        finite_mat(c.pp.as_ref(), Quantity::StateCovariance)?;
+        finite(&c.zp, Quantity::MeasurementModelOutput)?;
+        // Commit: nothing above changed the filter or the record.
+        self.commit_update(h, z, c, (nis, ll), (predict_repair, rep.or(rep_y)));
+        Ok(())
+    }
+
+    /// Write the checked update into the record and the filter.
+    fn commit_update<H: DynMeasurementModel + ?Sized>(
+        &mut self,
+        h: &H,
+        z: &[f64],
+        c: &mut SensorWork,
+        (nis, ll): (f64, f64),
+        (predict_repair, update_repair): (Repair, Repair),
+    ) {
+        let rec = &mut c.record;
+        h.residual(z, &c.zp, &mut rec.residual);
+        rec.prior_mean.copy_from_slice(&self.x);
+        rec.prior_cov.copy_from(self.p.as_ref());
+        rec.innovation.copy_from_slice(&c.nu);
+        rec.predicted_measurement.copy_from_slice(&c.zm);
+        rec.measurement_spread.copy_from(c.spread.as_ref());
+        rec.innovation_cov.copy_from(c.pyy.as_ref());
+        rec.cross_cov.copy_from(c.pxy.as_ref());
+        rec.gain.copy_from(c.kt.transpose());
+        rec.process_noise.copy_from(self.q.as_ref());
+        rec.measurement_noise.copy_from(c.r.as_ref());
+        rec.nis = nis;
+        rec.log_likelihood = ll;
+        rec.measured = true;
+        rec.predict_repair = predict_repair;
+        rec.update_repair = update_repair;
+        self.x.copy_from_slice(&c.xp);
+        self.p.copy_from(c.pp.as_ref());
+        rec.posterior_mean.copy_from_slice(&self.x);
+        rec.posterior_cov.copy_from(self.p.as_ref());
+        self.fresh = false;
+    }
+
+    /// A missing measurement: the record says so, the estimate stays.
+    pub(crate) fn skip(&mut self, rec: &mut DynStepRecord) {
+        self.fresh = false;
+        rec.prior_mean.copy_from_slice(&self.x);
+        rec.prior_cov.copy_from(self.p.as_ref());
+        rec.posterior_mean.copy_from_slice(&self.x);
+        rec.posterior_cov.copy_from(self.p.as_ref());
+        rec.innovation.fill(0.0);
+        rec.residual.fill(0.0);
+        rec.gain.fill(0.0);
+        rec.nis = 0.0;
+        rec.log_likelihood = 0.0;
+        rec.measured = false;
+        rec.update_repair = Repair::None;
+    }
+
+    pub(crate) fn check_update(
+        &self,
+        z: Option<&[f64]>,
+        u: &[f64],
+        m: usize,
+    ) -> Result<(), UkfError> {
+        length(u, self.u_dim)?;
+        finite(u, Quantity::Input)?;
+        if let Some(z) = z {
+            length(z, m)?;
+            finite(z, Quantity::Measurement)?;
+        }
+        Ok(())
+    }
+}

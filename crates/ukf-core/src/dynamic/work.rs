@@ -1,0 +1,113 @@
+//! Preallocated scratch: the state side's, the eigen repair's, and one
+//! sensor dimension's.
+
+use faer::{Accum, Mat, Par};
+
+use super::linalg::{Eigen, lower_product};
+use super::record::DynStepRecord;
+
+/// The state side's scratch (sizes n and the point count).
+pub(crate) struct StateWork {
+    pub(crate) l: Mat<f64>,
+    pub(crate) pts: Mat<f64>,
+    pub(crate) prop: Mat<f64>,
+    pub(crate) dev: Mat<f64>,
+    pub(crate) devw: Mat<f64>,
+    pub(crate) pm: Mat<f64>,
+    pub(crate) xm: Vec<f64>,
+    pub(crate) dx: Vec<f64>,
+    pub(crate) eig: Eigen,
+}
+
+impl StateWork {
+    /// The scratch for state size `n` and `count` sigma points.
+    pub(crate) fn new(n: usize, count: usize) -> Self {
+        Self {
+            l: Mat::zeros(n, n),
+            pts: Mat::zeros(n, count),
+            prop: Mat::zeros(n, count),
+            dev: Mat::zeros(n, count),
+            devw: Mat::zeros(n, count),
+            pm: Mat::zeros(n, n),
+            xm: vec![0.0; n],
+            dx: vec![0.0; n],
+            eig: Eigen::new(n),
+        }
+    }
+}
+
+/// One sensor dimension's scratch and record; `r` is the `R` of the update
+/// in progress.
+pub(crate) struct SensorWork {
+    pub(crate) r: Mat<f64>,
+    pub(crate) ly: Mat<f64>,
+    pub(crate) zs: Mat<f64>,
+    pub(crate) dz: Mat<f64>,
+    pub(crate) pyy: Mat<f64>,
+    pub(crate) spread: Mat<f64>,
+    pub(crate) pxy: Mat<f64>,
+    pub(crate) kt: Mat<f64>,
+    pub(crate) pp: Mat<f64>,
+    pub(crate) zm: Vec<f64>,
+    pub(crate) nu: Vec<f64>,
+    pub(crate) zp: Vec<f64>,
+    pub(crate) xp: Vec<f64>,
+    pub(crate) dx: Vec<f64>,
+    pub(crate) eig: Eigen,
+    pub(crate) record: DynStepRecord,
+}
+
+impl SensorWork {
+    pub(crate) fn new(n: usize, m: usize, count: usize) -> Self {
+        let mut c = Self {
+            r: Mat::zeros(m, m),
+            ly: Mat::zeros(m, m),
+            zs: Mat::zeros(m, count),
+            dz: Mat::zeros(m, count),
+            pyy: Mat::zeros(m, m),
+            spread: Mat::zeros(m, m),
+            pxy: Mat::zeros(n, m),
+            kt: Mat::zeros(m, n),
+            pp: Mat::zeros(n, n),
+            zm: vec![0.0; m],
+            nu: vec![0.0; m],
+            zp: vec![0.0; m],
+            xp: vec![0.0; n],
+            dx: vec![0.0; n],
+            eig: Eigen::new(m),
+            record: DynStepRecord::new(n, m),
+        };
+        // Touch the GEMM paths once with these shapes, so any lazily created
+        // (thread-local) packing buffer of the matmul kernels is allocated
+        // here and not in the first step.
+        let devw = Mat::<f64>::zeros(n, count);
+        lower_product(
+            &mut c.pyy,
+            Accum::Replace,
+            c.zs.as_ref(),
+            c.dz.transpose(),
+            1.0,
+        );
+        lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.kt.as_ref(), -1.0);
+        faer::linalg::matmul::matmul(
+            c.pxy.as_mut(),
+            Accum::Replace,
+            devw.as_ref(),
+            c.dz.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        c
+    }
+    pub(crate) fn dim(&self) -> usize {
+        self.r.nrows()
+    }
+}
+
+impl core::fmt::Debug for SensorWork {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("SensorWork")
+            .field("m", &self.dim())
+            .finish_non_exhaustive()
+    }
+}
