@@ -53,7 +53,7 @@ enum Task {
     /// Python tests, cargo doc -D warnings, no_std builds, cargo package.
     Ci,
     /// The shape rules: no function over 80 lines, no import circle.
-    Structure,
+    Structure(structure::Args),
 }
 
 fn main() -> ExitCode {
@@ -64,7 +64,7 @@ fn main() -> ExitCode {
         Task::Fuzz(a) => fuzz::run(&a),
         Task::Python { pytest } => python::run_task(&pytest),
         Task::Ci => ci::run(),
-        Task::Structure => structure::run(&paths::project_root()),
+        Task::Structure(a) => structure::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

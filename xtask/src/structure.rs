@@ -28,7 +28,7 @@ pub const MAX_FN_LINES: usize = 80;
 /// One breach of the rules.
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Finding {
-    /// A function longer than [`MAX_FN_LINES`].
+    /// A function longer than the limit ([`MAX_FN_LINES`] by default).
     LongFunction {
         /// The file, relative to the workspace root.
         file: String,
@@ -64,10 +64,7 @@ impl fmt::Display for Finding {
                 name,
                 line,
                 lines,
-            } => write!(
-                f,
-                "{file}:{line}: fn {name} is {lines} lines (at most {MAX_FN_LINES})"
-            ),
+            } => write!(f, "{file}:{line}: fn {name} is {lines} lines"),
             Finding::Circle { krate, modules } => {
                 write!(
                     f,
@@ -80,22 +77,39 @@ impl fmt::Display for Finding {
     }
 }
 
+/// `cargo xtask structure` flags.
+#[derive(clap::Args, Debug, Clone, PartialEq, Eq)]
+pub struct Args {
+    /// The workspace to check (default: this one).
+    #[arg(long)]
+    pub root: Option<PathBuf>,
+    /// Report functions longer than this (default: the rule's 80), e.g. to
+    /// find the longest.
+    #[arg(long, default_value_t = MAX_FN_LINES)]
+    pub max_lines: usize,
+}
+
 /// `cargo xtask structure`: print every finding; fail if there is one.
-pub fn run(root: &Path) -> Result<(), String> {
-    let findings = check(root)?;
+pub fn run(args: &Args) -> Result<(), String> {
+    let root = args.root.clone().unwrap_or_else(crate::paths::project_root);
+    let findings = check_with(&root, args.max_lines)?;
     for f in &findings {
         eprintln!("{f}");
     }
     if findings.is_empty() {
-        println!("structure: no function over {MAX_FN_LINES} lines, no import circle");
+        println!(
+            "structure: no function over {} lines, no import circle",
+            args.max_lines
+        );
         Ok(())
     } else {
         Err(format!("{} structure finding(s)", findings.len()))
     }
 }
 
-/// Every finding over the workspace's crates (`crates/*`) and `xtask`.
-pub fn check(root: &Path) -> Result<Vec<Finding>, String> {
+/// Every finding over the workspace's crates (`crates/*`) and `xtask`,
+/// with functions reported above `max_lines`.
+pub fn check_with(root: &Path, max_lines: usize) -> Result<Vec<Finding>, String> {
     let mut out = Vec::new();
     for dir in crate_dirs(root)? {
         let rel = relative(root, &dir);
@@ -106,7 +120,7 @@ pub fn check(root: &Path) -> Result<Vec<Finding>, String> {
             let name = relative(root, &file);
             match syn::parse_file(&text) {
                 Ok(ast) => {
-                    out.extend(long_functions(&name, &ast));
+                    out.extend(long_functions(&name, &ast, max_lines));
                     parsed.push((module_path(&dir.join("src"), &file), ast));
                 }
                 Err(e) => out.push(Finding::Unparsed {
@@ -174,6 +188,7 @@ fn module_path(src: &Path, file: &Path) -> Vec<String> {
 
 struct Lengths<'a> {
     file: &'a str,
+    max: usize,
     out: Vec<Finding>,
 }
 
@@ -182,7 +197,7 @@ impl Lengths<'_> {
         let start = sig.fn_token.span.start().line;
         let end = block.brace_token.span.close().end().line;
         let lines = end + 1 - start;
-        if lines > MAX_FN_LINES {
+        if lines > self.max {
             self.out.push(Finding::LongFunction {
                 file: self.file.to_string(),
                 name: name.to_string(),
@@ -210,9 +225,10 @@ impl<'ast> Visit<'ast> for Lengths<'_> {
     }
 }
 
-fn long_functions(file: &str, ast: &syn::File) -> Vec<Finding> {
+fn long_functions(file: &str, ast: &syn::File, max: usize) -> Vec<Finding> {
     let mut v = Lengths {
         file,
+        max,
         out: Vec::new(),
     };
     v.visit_file(ast);
@@ -489,10 +505,10 @@ mod tests {
     fn a_long_function_is_found_and_a_short_one_is_not() {
         let body = "    let x = 1;\n".repeat(MAX_FN_LINES - 2);
         let at_limit = format!("fn ok() {{\n{body}}}\n");
-        assert!(long_functions("f.rs", &parse(&at_limit)).is_empty());
+        assert!(long_functions("f.rs", &parse(&at_limit), MAX_FN_LINES).is_empty());
         let over = format!("impl S {{\n    fn long() {{\n{body}    let y = 2;\n    }}\n}}\n");
         assert_eq!(
-            long_functions("f.rs", &parse(&over)),
+            long_functions("f.rs", &parse(&over), MAX_FN_LINES),
             vec![Finding::LongFunction {
                 file: "f.rs".into(),
                 name: "long".into(),
@@ -575,7 +591,7 @@ mod tests {
     /// The workspace itself keeps the rules.
     #[test]
     fn the_workspace_keeps_its_shape() {
-        let findings = check(&crate::paths::project_root()).unwrap();
+        let findings = check_with(&crate::paths::project_root(), MAX_FN_LINES).unwrap();
         let text: Vec<String> = findings.iter().map(ToString::to_string).collect();
         assert!(findings.is_empty(), "{}", text.join("\n"));
     }

@@ -22,7 +22,7 @@ pub struct Observation<'a, const N: usize, const M: usize> {
     pub record: &'a StepRecord<N, M>,
     /// `H P⁺ Hᵀ` by sigma points (from
     /// [`SigmaFilter::measurement_spread`](ukf_core::SigmaFilter::measurement_spread) after
-    /// the update); needed by [`ResidualMatching`] and [`ForgettingFactor`].
+    /// the update); needed by [`ResidualMatching`](crate::ResidualMatching) and [`ForgettingFactor`](crate::ForgettingFactor).
     pub posterior_spread: Option<&'a SMatrix<f64, M, M>>,
 }
 

@@ -2,7 +2,7 @@
 //!
 //! Online adaptation of the process and measurement noise covariances `Q`
 //! and `R` of a [`ukf_core`] filter, behind one interface so schemes can be
-//! compared. Every scheme reads the per-step [`StepRecord`] (innovation,
+//! compared. Every scheme reads the per-step [`StepRecord`](ukf_core::StepRecord) (innovation,
 //! residual, gain, `P_yy`, the measurement spread, prior and posterior) and
 //! returns the `Q` and `R` for the next step.
 //!

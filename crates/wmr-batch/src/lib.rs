@@ -15,7 +15,7 @@
 //! ```
 //! use wmr_batch::shard::Shard;
 //! let s = Shard::parse("1/4")?;
-//! assert_eq!(s.seeds(0, 10), 3..6);
+//! assert_eq!(s.seeds(0, 10), 2..5);
 //! # Ok::<(), wmr_batch::BatchError>(())
 //! ```
 

@@ -30,12 +30,12 @@ impl Shard {
     ///
     /// # Errors
     ///
-    /// [`ScenarioError::Invalid`] for anything but `i/n` with `0 ≤ i < n`.
+    /// [`BatchError::Invalid`] for anything but `i/n` with `0 ≤ i < n`.
     ///
     /// # Example
     ///
     /// ```
-    /// use wmr_scenario::shard::Shard;
+    /// use wmr_batch::shard::Shard;
     /// let s = Shard::parse("1/4")?;
     /// assert_eq!(s.seeds(0, 10), 2..5);
     /// assert!(Shard::parse("4/4").is_err());
@@ -86,7 +86,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Parse`] if it cannot be serialised.
+/// [`BatchError::Serialize`] if it cannot be serialised.
 pub fn scenario_hash(sc: &Scenario) -> Result<String, BatchError> {
     let text = toml::to_string(sc).map_err(BatchError::Serialize)?;
     Ok(sha256_hex(text.as_bytes()))
@@ -136,7 +136,7 @@ pub fn columns() -> Vec<String> {
 ///
 /// # Errors
 ///
-/// [`ScenarioError::WouldOverwrite`].
+/// [`ScenarioError::WouldOverwrite`](wmr_scenario::ScenarioError::WouldOverwrite).
 pub fn check_csv_target(
     path: &Path,
     overwrite: wmr_scenario::output::Overwrite,
@@ -156,7 +156,7 @@ pub fn check_csv_target(
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Io`].
+/// [`ScenarioError::Io`](wmr_scenario::ScenarioError::Io).
 pub fn write_shard(path: &Path, mc: &MonteCarlo, manifest: &Manifest) -> Result<(), BatchError> {
     stream_csv_atomic(path, |c| {
         c.write_record(columns())?;
@@ -211,7 +211,7 @@ fn merge_err(path: &Path, problem: impl Into<String>) -> BatchError {
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Merge`] naming the file: a missing or unreadable
+/// [`BatchError::Merge`] naming the file: a missing or unreadable
 /// manifest, manifests that disagree (scenario hash, filter, seeds, shard
 /// count, columns), a shard given twice or missing, rows that are not the
 /// shard's seeds, a field that does not parse.
@@ -219,7 +219,7 @@ fn merge_err(path: &Path, problem: impl Into<String>) -> BatchError {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::shard::{Shard, merge, run_shard};
+/// use wmr_batch::shard::{Shard, merge, run_shard};
 /// use wmr_scenario::{Estimator, Scenario, monte_carlo};
 /// let sc = Scenario::builtin("paper-line")?;
 /// let dir = std::env::temp_dir().join(format!("wmr-shard-doc-{}", std::process::id()));

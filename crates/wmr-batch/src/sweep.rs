@@ -139,14 +139,14 @@ fn set_path(root: &mut toml::Value, path: &str, value: toml::Value) -> Result<()
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Invalid`] naming the path: no such field, an index past
+/// [`BatchError::Invalid`] naming the path: no such field, an index past
 /// the end, a value of the wrong type, or a value the scenario's checks
 /// refuse.
 ///
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::sweep::apply;
+/// use wmr_batch::sweep::apply;
 /// let sc = wmr_scenario::Scenario::builtin("paper-line")?;
 /// let p = vec![
 ///     ("estimator.q[3]".to_string(), toml::Value::Float(1e-3)),
@@ -187,7 +187,7 @@ impl SweepSpec {
     ///
     /// # Errors
     ///
-    /// [`ScenarioError::Invalid`]: both a grid and points, a parameter
+    /// [`BatchError::Invalid`]: both a grid and points, a parameter
     /// without values, more points than [`MAX_RUNS`].
     pub fn points(&self) -> Result<Vec<Point>, BatchError> {
         if !self.grid.is_empty() && !self.points.is_empty() {

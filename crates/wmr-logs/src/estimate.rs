@@ -152,7 +152,7 @@ fn preference(sc: &Scenario) -> Vec<Channel> {
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Invalid`] if the log has a channel the scenario gives
+/// [`LogError::Invalid`] if the log has a channel the scenario gives
 /// no noise for, or no channel of three quantities (the filter's own
 /// sensor).
 pub fn log_scenario(sc: &Scenario, log: &RobotLog) -> Result<(Scenario, Vec<Channel>), LogError> {
@@ -283,7 +283,8 @@ pub struct OnlineStep {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{Estimator, Scenario, estimate::Online, robotlog::{Channel, Sample}};
+/// use wmr_logs::{estimate::Online, robotlog::{Channel, Sample}};
+/// use wmr_scenario::{Estimator, Scenario};
 /// let sc = Scenario::builtin("paper-line")?;
 /// let mut f = Online::new(&sc, Estimator::Aukf, &[Channel::Pose])?;
 /// let mut s = Sample { t: 0.0, wheels: Some([8.0, 8.0]), readings: [None; 4] };
@@ -323,7 +324,7 @@ impl Online {
     ///
     /// # Errors
     ///
-    /// As [`log_scenario`]; [`ScenarioError::Invalid`] for the oracle and
+    /// As [`log_scenario`]; [`LogError::Invalid`] for the oracle and
     /// slip-blind kinds, or an estimator the scenario cannot build.
     pub fn new(sc: &Scenario, kind: Estimator, channels: &[Channel]) -> Result<Self, LogError> {
         check_kind(kind)?;
@@ -362,7 +363,7 @@ impl Online {
     ///
     /// # Errors
     ///
-    /// [`ScenarioError::Invalid`] for a time that is not finite or does not
+    /// [`LogError::Invalid`] for a time that is not finite or does not
     /// increase; [`LogError::Estimation`] (with the row and time) if
     /// the filter fails, which leaves it as it was before the failing
     /// operation.
@@ -432,12 +433,13 @@ fn sd(p: &nalgebra::SMatrix<f64, 6, 6>) -> [f64; 6] {
 /// # Errors
 ///
 /// [`LogError::Estimation`] naming the row and time where the filter
-/// or the smoother failed; [`ScenarioError::Invalid`] as [`log_scenario`].
+/// or the smoother failed; [`LogError::Invalid`] as [`log_scenario`].
 ///
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::{estimate::estimate, simulate_with_log, Estimator, Scenario};
+/// use wmr_logs::{estimate::estimate, simulate_with_log};
+/// use wmr_scenario::{Estimator, Scenario};
 /// let sc = Scenario::builtin("paper-line")?;
 /// let (_, log) = simulate_with_log(&sc, Estimator::Ukf, 0)?;
 /// let e = estimate(&sc, Estimator::Ukf, &log, &mut |_| {})?;
@@ -727,13 +729,14 @@ impl argmin::core::CostFunction for Cost<'_, '_> {
 ///
 /// # Errors
 ///
-/// As [`estimate`]; [`ScenarioError::Invalid`] if the optimiser fails.
+/// As [`estimate`]; [`LogError::Invalid`] if the optimiser fails.
 ///
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::estimate::{log_likelihood, tune, TuneOptions};
-/// use wmr_scenario::{simulate_with_log, Estimator, Scenario};
+/// use wmr_logs::estimate::{log_likelihood, tune, TuneOptions};
+/// use wmr_logs::simulate_with_log;
+/// use wmr_scenario::{Estimator, Scenario};
 /// let sc = Scenario::builtin("paper-line")?;
 /// let (_, mut log) = simulate_with_log(&sc, Estimator::Ukf, 0)?;
 /// log.samples.truncate(100);

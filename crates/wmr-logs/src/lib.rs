@@ -13,7 +13,7 @@
 //!   RTS smoother; [`estimate::Online`], the same filter fed one row at a
 //!   time; [`estimate::tune`], the diagonal Q and R by maximum likelihood
 //!   (argmin's Nelder–Mead).
-//! - [`write`]: the logs, the truth and the estimates written atomically.
+//! - [`write`](mod@write): the logs, the truth and the estimates written atomically.
 //!
 //! # Example
 //!

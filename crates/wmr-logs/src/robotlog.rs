@@ -79,7 +79,7 @@ impl Channel {
     /// # Example
     ///
     /// ```
-    /// use wmr_scenario::robotlog::Channel;
+    /// use wmr_logs::robotlog::Channel;
     /// assert_eq!(Channel::parse("heading")?, Channel::Heading);
     /// assert!(Channel::parse("gps").is_err());
     /// # Ok::<(), wmr_logs::LogError>(())
@@ -87,7 +87,7 @@ impl Channel {
     ///
     /// # Errors
     ///
-    /// [`ScenarioError::Invalid`] naming the known channels.
+    /// [`LogError::Invalid`] naming the known channels.
     pub fn parse(name: &str) -> Result<Self, LogError> {
         Channel::ALL
             .into_iter()
@@ -160,7 +160,7 @@ impl Sample {
 /// # Example
 ///
 /// ```
-/// use wmr_scenario::robotlog::{Channel, RobotLog};
+/// use wmr_logs::robotlog::{Channel, RobotLog};
 /// let text = "t,omega_l,omega_r,heading\n0,,,0.1\n0.02,8,8,\n0.04,8,8.5,0.12\n";
 /// let log = RobotLog::parse(text.as_bytes(), "log.csv")?;
 /// assert_eq!(log.channels, vec![Channel::Heading]);

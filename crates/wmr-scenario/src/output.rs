@@ -270,7 +270,8 @@ pub fn log_csv(rows: &[LogRow]) -> Result<Vec<u8>, ScenarioError> {
 /// let mine = base.join("scenario.toml");
 /// write_atomic(&mine, b"name = \"mine\"")?;
 /// // A user's file is never replaced by an output directory ...
-/// assert!(build_dir_atomically(&mine, Overwrite::Force, |_| Ok(())).is_err());
+/// let nothing = |_: &std::path::Path| Ok::<(), wmr_scenario::ScenarioError>(());
+/// assert!(build_dir_atomically(&mine, Overwrite::Force, nothing).is_err());
 /// assert_eq!(std::fs::read(&mine).unwrap(), b"name = \"mine\"");
 /// // ... but a directory wmr wrote may be written again.
 /// let out = base.join("out");

@@ -46,7 +46,7 @@ pub const PANELS: [&str; 10] = [
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Plot`].
+/// [`VizError::Plot`].
 pub fn draw_panels(
     dir: &Path,
     figure: &str,
@@ -244,7 +244,7 @@ pub const SLIP_PANELS: [&str; 3] = ["slip_i_l", "slip_i_r", "slip_delta"];
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Plot`].
+/// [`VizError::Plot`].
 pub fn draw_slip_estimates(
     dir: &Path,
     title: &str,

@@ -265,7 +265,7 @@ fn mcap_err(path: &Path, e: impl std::fmt::Display) -> VizError {
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Io`] from the writer or the encoder.
+/// [`VizError::Mcap`] from the writer or the encoder.
 pub fn write_mcap_to<W: Write + Seek>(
     w: W,
     path: &Path,
@@ -330,7 +330,7 @@ pub fn write_mcap_to<W: Write + Seek>(
 ///
 /// # Errors
 ///
-/// [`ScenarioError::Io`].
+/// [`VizError::Mcap`], or [`VizError::Scenario`] for the file.
 ///
 /// # Example
 ///
