@@ -5,7 +5,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use wmr_scenario::robotlog::RobotLog;
+use wmr_logs::robotlog::RobotLog;
 use wmr_scenario::{Estimator, Scenario};
 
 fuzz_target!(|data: &[u8]| {
@@ -20,7 +20,7 @@ fuzz_target!(|data: &[u8]| {
     let mut short = log;
     short.samples.truncate(50);
     let sc = Scenario::builtin("paper-line").expect("built-in");
-    if let Ok(e) = wmr_scenario::estimate::estimate(&sc, Estimator::Ukf, &short, &mut |_| {}) {
+    if let Ok(e) = wmr_logs::estimate::estimate(&sc, Estimator::Ukf, &short, &mut |_| {}) {
         for r in &e.rows {
             assert!(r.filtered.iter().chain(&r.smoothed).all(|v| v.is_finite()));
         }

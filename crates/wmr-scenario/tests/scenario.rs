@@ -16,10 +16,11 @@ fn field_error(text: &str) -> (String, Problem) {
 
 #[test]
 fn bad_files_name_the_field_and_the_problem() {
-    // Unknown key.
-    let e = Scenario::from_toml(&PAPER_LINE.replace("[robot]\n", "[robot]\nwheels = 4\n"))
-        .unwrap_err()
-        .to_string();
+    // Unknown key: the TOML parser's error, which names the key.
+    let e =
+        Scenario::from_toml(&PAPER_LINE.replace("[robot]\n", "[robot]\nwheels = 4\n")).unwrap_err();
+    assert!(matches!(e, ScenarioError::Parse(_)), "{e:?}");
+    let e = e.to_string();
     assert!(e.contains("unknown field `wheels`"), "{e}");
     // Wrong type.
     let e = Scenario::from_toml(&PAPER_LINE.replace("omega_max = 40.0", "omega_max = \"fast\""))
@@ -432,8 +433,13 @@ fn every_filter_form_runs_from_the_scenario_file() {
         "[estimator]",
         "[estimator]\nsigma = { merwe_scaled = { alpha = -1.0, beta = 2.0, kappa = 0.0 } }",
     );
-    let e = Scenario::from_toml(&bad).unwrap_err().to_string();
-    assert!(e.contains("estimator.sigma"), "{e}");
+    match Scenario::from_toml(&bad) {
+        Err(ScenarioError::Invalid {
+            field,
+            problem: Problem::Ukf(_),
+        }) => assert_eq!(field, "estimator.sigma"),
+        other => panic!("{other:?}"),
+    }
 }
 
 #[test]
