@@ -4,6 +4,8 @@ use core::fmt;
 
 use wmr_scenario::ScenarioError;
 
+use crate::problem::{MergeProblem, SweepProblem};
+
 /// Errors of `wmr-batch`.
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
@@ -15,7 +17,7 @@ pub enum BatchError {
         /// The setting (`--shard`, a dotted scenario path, `grid[0].values`).
         field: String,
         /// What is wrong.
-        problem: String,
+        problem: SweepProblem,
     },
     /// Shard files that do not make one Monte Carlo or sweep: which file,
     /// and why.
@@ -23,7 +25,7 @@ pub enum BatchError {
         /// The file.
         path: String,
         /// What is wrong.
-        problem: String,
+        problem: MergeProblem,
     },
     /// A scenario or sweep that could not be written as TOML.
     Serialize(toml::ser::Error),

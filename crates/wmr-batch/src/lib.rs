@@ -22,7 +22,9 @@
 #![deny(missing_docs)]
 
 mod error;
+mod problem;
 pub mod shard;
 pub mod sweep;
 
 pub use error::BatchError;
+pub use problem::{MergeProblem, RowProblem, SweepProblem};

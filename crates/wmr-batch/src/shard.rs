@@ -12,6 +12,7 @@ use wmr_scenario::output::{GENERATOR, stream_csv_atomic, write_json_atomic};
 use wmr_scenario::{Estimator, MonteCarlo, SUMMARISED, Scenario, Summary, check_runs};
 
 use crate::error::BatchError;
+use crate::problem::{MergeProblem, RowProblem, SweepProblem};
 
 /// Shard `index` of `count` (0-based): a contiguous slice of the seeds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -47,7 +48,7 @@ impl Shard {
     pub fn parse(text: &str) -> Result<Self, BatchError> {
         let bad = || BatchError::Invalid {
             field: "--shard".into(),
-            problem: format!("`{text}` is not i/n with 0 ≤ i < n (e.g. 0/4)"),
+            problem: SweepProblem::BadShard,
         };
         let (i, n) = text.split_once('/').ok_or_else(bad)?;
         let index: usize = i.trim().parse().map_err(|_| bad())?;
@@ -200,10 +201,18 @@ impl Merged {
     }
 }
 
-fn merge_err(path: &Path, problem: impl Into<String>) -> BatchError {
+/// What the CSV reader's error says of a shard file.
+fn csv_problem(e: csv::Error) -> MergeProblem {
+    match e.kind() {
+        csv::ErrorKind::Io(io) => MergeProblem::Unreadable(io.into()),
+        _ => MergeProblem::NotCsv,
+    }
+}
+
+fn merge_err(path: &Path, problem: MergeProblem) -> BatchError {
     BatchError::Merge {
         path: path.display().to_string(),
-        problem: problem.into(),
+        problem,
     }
 }
 
@@ -235,15 +244,13 @@ fn merge_err(path: &Path, problem: impl Into<String>) -> BatchError {
 pub fn merge(paths: &[PathBuf]) -> Result<Merged, BatchError> {
     let first_path = paths
         .first()
-        .ok_or_else(|| merge_err(Path::new("(none)"), "no shard files given"))?;
+        .ok_or_else(|| merge_err(Path::new("(none)"), MergeProblem::NoFiles))?;
     let mut manifests = read_manifests(paths)?;
     let base = manifests[0].1.clone();
-    check_runs(base.runs, base.first_seed).map_err(|e| merge_err(first_path, e.to_string()))?;
+    check_runs(base.runs, base.first_seed)
+        .map_err(|e| merge_err(first_path, MergeProblem::Runs(Box::new(e))))?;
     if base.columns != columns() {
-        return Err(merge_err(
-            first_path,
-            "its columns are not this wmr's (written by another version?)",
-        ));
+        return Err(merge_err(first_path, MergeProblem::ForeignColumns));
     }
     check_shards(first_path, &base, &manifests)?;
     let n = base.runs;
@@ -264,10 +271,18 @@ fn read_manifests(paths: &[PathBuf]) -> Result<Vec<(PathBuf, Manifest)>, BatchEr
     let mut manifests: Vec<(PathBuf, Manifest)> = Vec::with_capacity(paths.len());
     for p in paths {
         let mp = manifest_path(p);
-        let bytes = std::fs::read(&mp)
-            .map_err(|e| merge_err(p, format!("its manifest {}: {e}", mp.display())))?;
+        let bytes = std::fs::read(&mp).map_err(|e| {
+            let manifest = mp.display().to_string();
+            merge_err(
+                p,
+                MergeProblem::ManifestUnreadable {
+                    manifest,
+                    cause: e.into(),
+                },
+            )
+        })?;
         let m: Manifest = serde_json::from_slice(&bytes)
-            .map_err(|e| merge_err(&mp, format!("not a shard manifest: {e}")))?;
+            .map_err(|_| merge_err(&mp, MergeProblem::NotAManifest))?;
         manifests.push((p.clone(), m));
     }
     Ok(manifests)
@@ -281,14 +296,12 @@ fn check_shards(
 ) -> Result<(), BatchError> {
     let mut seen = vec![false; base.shard.count];
     for (p, m) in manifests {
-        let same = |what: &str, ok: bool| {
+        let same = |what: &'static str, ok: bool| {
             if ok {
                 Ok(())
             } else {
-                Err(merge_err(
-                    p,
-                    format!("its {what} differs from {}'s", first_path.display()),
-                ))
+                let first = first_path.display().to_string();
+                Err(merge_err(p, MergeProblem::Differs { what, first }))
             }
         };
         same("scenario (hash)", m.scenario_hash == base.scenario_hash)?;
@@ -299,25 +312,20 @@ fn check_shards(
         )?;
         same("shard count", m.shard.count == base.shard.count)?;
         same("columns", m.columns == base.columns)?;
-        let i = m.shard.index;
-        if i >= seen.len() {
-            return Err(merge_err(
-                p,
-                format!("shard {i}/{} is out of range", m.shard.count),
-            ));
+        let (index, count) = (m.shard.index, m.shard.count);
+        if index >= seen.len() {
+            return Err(merge_err(p, MergeProblem::OutOfRange { index, count }));
         }
-        if seen[i] {
-            return Err(merge_err(
-                p,
-                format!("shard {i}/{} is given twice", m.shard.count),
-            ));
+        if seen[index] {
+            return Err(merge_err(p, MergeProblem::Twice { index, count }));
         }
-        seen[i] = true;
+        seen[index] = true;
     }
-    if let Some(missing) = seen.iter().position(|s| !s) {
+    if let Some(index) = seen.iter().position(|s| !s) {
+        let count = base.shard.count;
         return Err(merge_err(
             first_path,
-            format!("shard {missing}/{} is missing", base.shard.count),
+            MergeProblem::Missing { index, count },
         ));
     }
     Ok(())
@@ -327,45 +335,40 @@ fn check_shards(
 fn read_shard(p: &Path, m: &Manifest, merged: &mut Merged) -> Result<(), BatchError> {
     let columns = &merged.manifest.columns;
     let first_seed = merged.manifest.first_seed;
-    let mut r = csv::Reader::from_path(p).map_err(|e| merge_err(p, e.to_string()))?;
+    let mut r = csv::Reader::from_path(p).map_err(|e| merge_err(p, csv_problem(e)))?;
     let want = m.shard.seeds(m.first_seed, m.runs);
     let mut expect = want.clone();
     for rec in r.records() {
-        let rec = rec.map_err(|e| merge_err(p, e.to_string()))?;
+        let rec = rec.map_err(|e| merge_err(p, csv_problem(e)))?;
         let line = rec.position().map_or(0, |q| q.line());
-        let at = |problem: String| merge_err(p, format!("line {line}: {problem}"));
+        let at = |problem: RowProblem| merge_err(p, MergeProblem::Line { line, problem });
         if rec.len() != columns.len() {
-            return Err(at(format!(
-                "{} fields, expected {}",
-                rec.len(),
-                columns.len()
-            )));
+            let (got, expected) = (rec.len(), columns.len());
+            return Err(at(RowProblem::FieldCount { got, expected }));
         }
-        let seed: u64 = rec[0]
-            .parse()
-            .map_err(|_| at(format!("bad seed `{}`", &rec[0])))?;
+        let seed: u64 = rec[0].parse().map_err(|_| at(RowProblem::BadSeed))?;
         if Some(seed) != expect.next() {
-            return Err(at(format!(
-                "seed {seed} is not the next seed of shard {}/{} ({}..{})",
-                m.shard.index, m.shard.count, want.start, want.end
-            )));
+            let (index, count) = (m.shard.index, m.shard.count);
+            let seeds = (want.start, want.end);
+            return Err(at(RowProblem::SeedOrder {
+                seed,
+                index,
+                count,
+                seeds,
+            }));
         }
         let j = (seed - first_seed) as usize;
         merged.seeds.push(seed);
-        merged.collided[j] = rec[1]
-            .parse()
-            .map_err(|_| at(format!("bad `collided` `{}`", &rec[1])))?;
+        merged.collided[j] = rec[1].parse().map_err(|_| at(RowProblem::BadCollided))?;
         for (k, v) in merged.values.iter_mut().enumerate() {
-            v[j] = rec[k + 2]
-                .parse()
-                .map_err(|_| at(format!("bad `{}` `{}`", columns[k + 2], &rec[k + 2])))?;
+            v[j] = rec[k + 2].parse().map_err(|_| {
+                let column = columns[k + 2].clone();
+                at(RowProblem::BadValue { column })
+            })?;
         }
     }
     if let Some(next) = expect.next() {
-        return Err(merge_err(
-            p,
-            format!("ends before seed {next} of its shard"),
-        ));
+        return Err(merge_err(p, MergeProblem::EndsEarly { next }));
     }
     Ok(())
 }
@@ -411,4 +414,38 @@ pub fn run_shard(
     };
     write_shard(path, &mc, &manifest)?;
     Ok(mc)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_shards_and_missing_manifests_are_typed() {
+        for text in ["4/4", "1", "a/2", "0/0"] {
+            assert_eq!(
+                Shard::parse(text),
+                Err(BatchError::Invalid {
+                    field: "--shard".into(),
+                    problem: SweepProblem::BadShard
+                }),
+                "{text}"
+            );
+        }
+        assert!(matches!(
+            merge(&[]),
+            Err(BatchError::Merge {
+                problem: MergeProblem::NoFiles,
+                ..
+            })
+        ));
+        let nowhere = std::env::temp_dir().join(format!("wmr-no-shard-{}.csv", std::process::id()));
+        match merge(&[nowhere]) {
+            Err(BatchError::Merge {
+                problem: MergeProblem::ManifestUnreadable { cause, .. },
+                ..
+            }) => assert_eq!(cause.kind, std::io::ErrorKind::NotFound),
+            other => panic!("{other:?}"),
+        }
+    }
 }

@@ -13,6 +13,7 @@ use wmr_scenario::{
 };
 
 use crate::error::BatchError;
+use crate::problem::SweepProblem;
 use crate::shard::Shard;
 
 /// A sweep file (TOML).
@@ -68,10 +69,10 @@ pub struct Param {
 /// One point: each path and the value it gets.
 pub type Point = Vec<(String, toml::Value)>;
 
-fn invalid(field: impl Into<String>, problem: impl Into<String>) -> BatchError {
+fn invalid(field: impl Into<String>, problem: SweepProblem) -> BatchError {
     BatchError::Invalid {
         field: field.into(),
-        problem: problem.into(),
+        problem,
     }
 }
 
@@ -81,23 +82,23 @@ enum Step<'a> {
     Index(usize),
 }
 
-fn parse_path(path: &str) -> Result<Vec<Step<'_>>, String> {
+fn parse_path(path: &str) -> Result<Vec<Step<'_>>, SweepProblem> {
     let mut steps = Vec::new();
     for part in path.split('.') {
         let (name, mut rest) = part.split_at(part.find('[').unwrap_or(part.len()));
         if name.is_empty() {
-            return Err("an empty name".into());
+            return Err(SweepProblem::EmptyName);
         }
         steps.push(Step::Key(name));
         while !rest.is_empty() {
-            let close = rest.find(']').ok_or("a `[` without `]`")?;
+            let close = rest.find(']').ok_or(SweepProblem::UnclosedIndex)?;
             let i: usize = rest[1..close]
                 .parse()
-                .map_err(|_| format!("`{}` is not an index", &rest[1..close]))?;
+                .map_err(|_| SweepProblem::NotAnIndex)?;
             steps.push(Step::Index(i));
             rest = &rest[close + 1..];
             if !rest.is_empty() && !rest.starts_with('[') {
-                return Err(format!("`{rest}` after an index"));
+                return Err(SweepProblem::AfterIndex);
             }
         }
     }
@@ -105,7 +106,7 @@ fn parse_path(path: &str) -> Result<Vec<Step<'_>>, String> {
 }
 
 /// Set the field at `path` of a scenario's TOML to `value`.
-fn set_path(root: &mut toml::Value, path: &str, value: toml::Value) -> Result<(), String> {
+fn set_path(root: &mut toml::Value, path: &str, value: toml::Value) -> Result<(), SweepProblem> {
     let steps = parse_path(path)?;
     let mut at = root;
     let last = steps.len() - 1;
@@ -117,18 +118,20 @@ fn set_path(root: &mut toml::Value, path: &str, value: toml::Value) -> Result<()
                     t.insert((*name).to_string(), value);
                     return Ok(());
                 }
-                t.get_mut(*name)
-                    .ok_or_else(|| format!("no field `{name}`"))?
+                t.get_mut(*name).ok_or_else(|| SweepProblem::NoField {
+                    name: (*name).to_string(),
+                })?
             }
             (Step::Index(i), toml::Value::Array(a)) => {
                 let n = a.len();
                 a.get_mut(*i)
-                    .ok_or_else(|| format!("index {i} is past the end (length {n})"))?
+                    .ok_or(SweepProblem::PastEnd { index: *i, len: n })?
             }
-            (Step::Key(name), _) => return Err(format!("`{name}` is inside a value, not a table")),
-            (Step::Index(i), _) => {
-                return Err(format!("[{i}] indexes a value that is not an array"));
+            (Step::Key(name), _) => {
+                let name = (*name).to_string();
+                return Err(SweepProblem::InsideValue { name });
             }
+            (Step::Index(i), _) => return Err(SweepProblem::NotAnArray { index: *i }),
         };
     }
     *at = value;
@@ -164,11 +167,11 @@ pub fn apply(base: &Scenario, point: &[(String, toml::Value)]) -> Result<Scenari
         set_path(&mut doc, path, value.clone()).map_err(|p| invalid(path.clone(), p))?;
     }
     let paths: Vec<&str> = point.iter().map(|(p, _)| p.as_str()).collect();
-    let sc: Scenario = doc
-        .try_into()
-        .map_err(|e: toml::de::Error| invalid(paths.join(", "), e.to_string()))?;
+    let sc: Scenario = doc.try_into().map_err(|e: toml::de::Error| {
+        invalid(paths.join(", "), SweepProblem::NotAScenario(Box::new(e)))
+    })?;
     sc.validate()
-        .map_err(|e| invalid(paths.join(", "), e.to_string()))?;
+        .map_err(|e| invalid(paths.join(", "), SweepProblem::Refused(Box::new(e))))?;
     Ok(sc)
 }
 
@@ -191,10 +194,7 @@ impl SweepSpec {
     /// without values, more points than [`MAX_RUNS`].
     pub fn points(&self) -> Result<Vec<Point>, BatchError> {
         if !self.grid.is_empty() && !self.points.is_empty() {
-            return Err(invalid(
-                "grid, points",
-                "give a grid or a list of points, not both",
-            ));
+            return Err(invalid("grid, points", SweepProblem::GridAndPoints));
         }
         if !self.points.is_empty() {
             if self.points.len() > MAX_RUNS {
@@ -213,7 +213,7 @@ impl SweepSpec {
         let mut total: u128 = 1;
         for (i, p) in self.grid.iter().enumerate() {
             if p.values.is_empty() {
-                return Err(invalid(format!("grid[{i}].values"), "no values"));
+                return Err(invalid(format!("grid[{i}].values"), SweepProblem::NoValues));
             }
             total = total.saturating_mul(p.values.len() as u128);
         }
@@ -337,20 +337,20 @@ impl Sweep {
             Scenario::load(&dir.join(&spec.scenario).display().to_string())?
         };
         if spec.filters.is_empty() {
-            return Err(invalid("filters", "no filters"));
+            return Err(invalid("filters", SweepProblem::NoFilters));
         }
         let filters = spec
             .filters
             .iter()
             .map(|f| {
                 Estimator::parse(f).map_err(|_| {
-                    let names = Estimator::NAMES;
-                    invalid("filters", format!("unknown filter `{f}`; one of: {names}"))
+                    let name = f.clone();
+                    invalid("filters", SweepProblem::UnknownFilter { name })
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
         if spec.seeds == 0 {
-            return Err(invalid("seeds", "must be at least 1"));
+            return Err(invalid("seeds", SweepProblem::NoSeeds));
         }
         let points = spec.points()?;
         let runs = (points.len() as u128) * (filters.len() as u128) * (spec.seeds as u128);
@@ -478,5 +478,46 @@ impl Sweep {
             &manifest_file,
             &manifest,
         )?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_paths_name_the_rule_they_break() {
+        let sc = Scenario::builtin("paper-line").unwrap();
+        let one = |path: &str| vec![(path.to_string(), toml::Value::Float(1.0))];
+        let problem = |path: &str| match apply(&sc, &one(path)) {
+            Err(BatchError::Invalid { field, problem }) => {
+                assert_eq!(field, path);
+                problem
+            }
+            other => panic!("{path}: {other:?}"),
+        };
+        assert_eq!(
+            problem("estimator.q[9]"),
+            SweepProblem::PastEnd { index: 9, len: 6 }
+        );
+        assert_eq!(problem("estimator..q"), SweepProblem::EmptyName);
+        assert_eq!(problem("estimator.q[1"), SweepProblem::UnclosedIndex);
+        assert_eq!(problem("estimator.q[x]"), SweepProblem::NotAnIndex);
+        assert_eq!(
+            problem("ts.x"),
+            SweepProblem::InsideValue { name: "x".into() }
+        );
+        let negative = vec![("estimator.r_scale".to_string(), toml::Value::Float(-1.0))];
+        assert!(matches!(
+            apply(&sc, &negative),
+            Err(BatchError::Invalid {
+                problem: SweepProblem::Refused(_),
+                ..
+            })
+        ));
+        assert!(matches!(
+            problem("controller.k9"),
+            SweepProblem::NotAScenario(_)
+        ));
     }
 }

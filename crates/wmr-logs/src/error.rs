@@ -4,6 +4,8 @@ use core::fmt;
 
 use wmr_scenario::{ScenarioError, StepFailure};
 
+use crate::problem::{LogProblem, Unfit};
+
 /// Errors of `wmr-logs`.
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
@@ -17,16 +19,12 @@ pub enum LogError {
         path: String,
         /// The line.
         line: u64,
-        /// What is wrong there, as the reader says it.
-        problem: String,
+        /// The rule it breaks.
+        problem: LogProblem,
     },
-    /// A log that the scenario's filter cannot take: which setting and why.
-    Invalid {
-        /// The setting (`log`, `sensors`, `filter`, `t`, `tune`).
-        field: String,
-        /// What is wrong.
-        problem: String,
-    },
+    /// A log that the scenario's filter cannot take ([`Unfit::field`]
+    /// names the setting).
+    Unfit(Unfit),
     /// Estimation from a robot log failed at a row (nothing is written).
     Estimation {
         /// The row's index among the log's rows (0-based).
@@ -53,9 +51,7 @@ impl fmt::Display for LogError {
                 line,
                 problem,
             } => write!(f, "{path}:{line}: {problem}"),
-            LogError::Invalid { field, problem } => {
-                write!(f, "scenario field `{field}`: {problem}")
-            }
+            LogError::Unfit(u) => write!(f, "scenario field `{}`: {u}", u.field()),
             LogError::Estimation { row, time, cause } => write!(
                 f,
                 "estimation failed at log row {row} (t = {time} s): {cause}"

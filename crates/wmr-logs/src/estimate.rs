@@ -10,10 +10,11 @@ use wmr_slip::filter::{SlipProcess, SlipStateSpace};
 
 use wmr_scenario::{
     Estimator, LogPass, Quantity, Scenario, ScenarioError, SensorKind, SensorStream, StepFailure,
-    StreamKind, log_pass,
+    log_pass,
 };
 
 use crate::error::LogError;
+use crate::problem::{Unfit, stream_kind_name};
 use crate::robotlog::{Channel, MAX_LOG_ROWS, RobotLog, Sample};
 
 /// The state's names, in the filter's order (`wmr_slip::filter::idx`).
@@ -152,7 +153,7 @@ fn preference(sc: &Scenario) -> Vec<Channel> {
 ///
 /// # Errors
 ///
-/// [`LogError::Invalid`] if the log has a channel the scenario gives
+/// [`LogError::Unfit`] if the log has a channel the scenario gives
 /// no noise for, or no channel of three quantities (the filter's own
 /// sensor).
 pub fn log_scenario(sc: &Scenario, log: &RobotLog) -> Result<(Scenario, Vec<Channel>), LogError> {
@@ -161,21 +162,11 @@ pub fn log_scenario(sc: &Scenario, log: &RobotLog) -> Result<(Scenario, Vec<Chan
         .filter(|c| log.channels.contains(c))
         .collect();
     if !channels.iter().any(|c| c.dim() == 3) {
-        return Err(LogError::Invalid {
-            field: "log".into(),
-            problem: "the log has no pose, odometry or velocity columns: the filter needs one three-quantity sensor".into(),
-        });
+        return Err(LogError::Unfit(Unfit::NoThreeQuantityChannel));
     }
     let mut stream = Vec::with_capacity(channels.len());
     for &c in &channels {
-        let std = channel_std(sc, c).ok_or_else(|| LogError::Invalid {
-            field: "sensors".into(),
-            problem: format!(
-                "the log has the columns {}, but the scenario gives no noise for them: add a [[sensors.stream]] of kind \"{}\" (sensors.kind = \"multi_rate\")",
-                c.columns().join(", "),
-                stream_kind_name(c.stream_kind())
-            ),
-        })?;
+        let std = channel_std(sc, c).ok_or(LogError::Unfit(Unfit::NoNoiseFor(c)))?;
         stream.push(SensorStream {
             kind: c.stream_kind(),
             std,
@@ -189,24 +180,11 @@ pub fn log_scenario(sc: &Scenario, log: &RobotLog) -> Result<(Scenario, Vec<Chan
     Ok((out, channels))
 }
 
-fn stream_kind_name(k: StreamKind) -> &'static str {
-    match k {
-        StreamKind::Odometry => "odometry",
-        StreamKind::CameraPose => "camera_pose",
-        StreamKind::CameraHeading => "camera_heading",
-        StreamKind::Velocity => "velocity",
-    }
-}
-
 fn check_kind(kind: Estimator) -> Result<(), LogError> {
     match kind {
-        Estimator::Oracle | Estimator::SlipBlind => Err(LogError::Invalid {
-            field: "filter".into(),
-            problem: format!(
-                "`{}` is not an estimator of a log (the oracle needs the truth; slip-blind is a controller on the ukf)",
-                kind.name()
-            ),
-        }),
+        Estimator::Oracle | Estimator::SlipBlind => {
+            Err(LogError::Unfit(Unfit::NotALogEstimator(kind)))
+        }
         _ => Ok(()),
     }
 }
@@ -324,7 +302,7 @@ impl Online {
     ///
     /// # Errors
     ///
-    /// As [`log_scenario`]; [`LogError::Invalid`] for the oracle and
+    /// As [`log_scenario`]; [`LogError::Unfit`] for the oracle and
     /// slip-blind kinds, or an estimator the scenario cannot build.
     pub fn new(sc: &Scenario, kind: Estimator, channels: &[Channel]) -> Result<Self, LogError> {
         check_kind(kind)?;
@@ -363,19 +341,14 @@ impl Online {
     ///
     /// # Errors
     ///
-    /// [`LogError::Invalid`] for a time that is not finite or does not
+    /// [`LogError::Unfit`] for a time that is not finite or does not
     /// increase; [`LogError::Estimation`] (with the row and time) if
     /// the filter fails, which leaves it as it was before the failing
     /// operation.
     pub fn step(&mut self, s: &Sample) -> Result<OnlineStep, LogError> {
         if !s.t.is_finite() || self.prev_t.is_some_and(|p| s.t <= p) {
-            return Err(LogError::Invalid {
-                field: "t".into(),
-                problem: format!(
-                    "row {}: time {} must be finite and after the previous row's",
-                    self.row, s.t
-                ),
-            });
+            let (row, t) = (self.row, s.t);
+            return Err(LogError::Unfit(Unfit::TimeNotAfterPrevious { row, t }));
         }
         if let Some([l, r]) = s.wheels {
             self.u = SVector::<f64, 2>::new(l, r);
@@ -433,7 +406,7 @@ fn sd(p: &nalgebra::SMatrix<f64, 6, 6>) -> [f64; 6] {
 /// # Errors
 ///
 /// [`LogError::Estimation`] naming the row and time where the filter
-/// or the smoother failed; [`LogError::Invalid`] as [`log_scenario`].
+/// or the smoother failed; [`LogError::Unfit`] as [`log_scenario`].
 ///
 /// # Example
 ///
@@ -482,10 +455,7 @@ pub fn estimate(
         integrator: sc.integrator,
     };
     let rts = UnscentedRts::<6, 13, _>::new(SlipStateSpace, sc.estimator.filter_options())
-        .map_err(|e| LogError::Invalid {
-            field: "estimator.sigma".into(),
-            problem: e.to_string(),
-        })?;
+        .map_err(|e| LogError::Unfit(Unfit::Sigma(e)))?;
     rts.smooth(&process, &mut steps).map_err(|e| {
         let row = match e {
             ukf_core::UkfError::Smoothing { step, .. } => step,
@@ -630,7 +600,7 @@ impl Tuned {
                 for st in &tuned.sensors.stream {
                     s.push_str(&format!(
                         "\n[[sensors.stream]]\nkind = \"{}\"\nstd = [{}]\n",
-                        stream_kind_name(st.kind),
+                        stream_kind_name(Channel::of_stream(st.kind)),
                         list(&st.std)
                     ));
                     if let Some(rate) = st.rate {
@@ -729,7 +699,7 @@ impl argmin::core::CostFunction for Cost<'_, '_> {
 ///
 /// # Errors
 ///
-/// As [`estimate`]; [`LogError::Invalid`] if the optimiser fails.
+/// As [`estimate`]; [`LogError::Unfit`] if the optimiser fails.
 ///
 /// # Example
 ///
@@ -782,10 +752,7 @@ pub fn tune(
         v[i] += options.step;
         simplex.push(v);
     }
-    let bad = |e: argmin::core::Error| LogError::Invalid {
-        field: "tune".into(),
-        problem: e.to_string(),
-    };
+    let bad = |_: argmin::core::Error| LogError::Unfit(Unfit::Optimiser);
     let solver = argmin::solver::neldermead::NelderMead::new(simplex)
         .with_sd_tolerance(options.tolerance)
         .map_err(bad)?;

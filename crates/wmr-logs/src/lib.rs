@@ -29,11 +29,14 @@
 
 #![deny(missing_docs)]
 
+mod channel;
 mod error;
 pub mod estimate;
+mod problem;
 pub mod record;
 pub mod robotlog;
 pub mod write;
 
 pub use error::LogError;
+pub use problem::{LogProblem, Unfit};
 pub use record::simulate_with_log;

@@ -22,114 +22,15 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use wmr_scenario::{LogRow, Quantity, ScenarioError, StreamKind};
+use wmr_scenario::{LogRow, Quantity, ScenarioError};
 
+pub use crate::channel::Channel;
 use crate::error::LogError;
+use crate::problem::LogProblem;
 
 /// The most rows a log may have (two hours at 50 Hz): the pass keeps a
 /// record per row for the smoother.
 pub const MAX_LOG_ROWS: usize = 360_000;
-
-/// A group of measurement columns: one sensor.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Channel {
-    /// `x`, `y`, `theta`: a camera's pose.
-    Pose,
-    /// `odom_x`, `odom_y`, `odom_theta`: the wheel odometry's pose.
-    Odometry,
-    /// `heading`: a heading alone.
-    Heading,
-    /// `vx`, `vy`, `vtheta`: velocities.
-    Velocity,
-}
-
-impl Channel {
-    /// Every channel, in the order of the columns [`RobotLog::write`]
-    /// writes.
-    pub const ALL: [Channel; 4] = [
-        Channel::Pose,
-        Channel::Odometry,
-        Channel::Heading,
-        Channel::Velocity,
-    ];
-
-    /// The channel's columns.
-    pub fn columns(self) -> &'static [&'static str] {
-        match self {
-            Channel::Pose => &["x", "y", "theta"],
-            Channel::Odometry => &["odom_x", "odom_y", "odom_theta"],
-            Channel::Heading => &["heading"],
-            Channel::Velocity => &["vx", "vy", "vtheta"],
-        }
-    }
-
-    /// The channel's name: `pose`, `odometry`, `heading` or `velocity`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Channel::Pose => "pose",
-            Channel::Odometry => "odometry",
-            Channel::Heading => "heading",
-            Channel::Velocity => "velocity",
-        }
-    }
-
-    /// The channel of a [`name`](Self::name).
-    ///
-    /// # Example
-    ///
-    /// ```
-    /// use wmr_logs::robotlog::Channel;
-    /// assert_eq!(Channel::parse("heading")?, Channel::Heading);
-    /// assert!(Channel::parse("gps").is_err());
-    /// # Ok::<(), wmr_logs::LogError>(())
-    /// ```
-    ///
-    /// # Errors
-    ///
-    /// [`LogError::Invalid`] naming the known channels.
-    pub fn parse(name: &str) -> Result<Self, LogError> {
-        Channel::ALL
-            .into_iter()
-            .find(|c| c.name() == name)
-            .ok_or_else(|| LogError::Invalid {
-                field: "channel".into(),
-                problem: format!(
-                    "unknown channel `{name}` (known: {})",
-                    Channel::ALL.map(Channel::name).join(", ")
-                ),
-            })
-    }
-
-    /// How many quantities a reading has.
-    pub fn dim(self) -> usize {
-        self.columns().len()
-    }
-
-    /// The kind of a scenario's sensor stream that measures this.
-    pub fn stream_kind(self) -> StreamKind {
-        match self {
-            Channel::Pose => StreamKind::CameraPose,
-            Channel::Odometry => StreamKind::Odometry,
-            Channel::Heading => StreamKind::CameraHeading,
-            Channel::Velocity => StreamKind::Velocity,
-        }
-    }
-
-    /// The channel of a stream kind.
-    pub fn of_stream(kind: StreamKind) -> Self {
-        match kind {
-            StreamKind::CameraPose => Channel::Pose,
-            StreamKind::Odometry => Channel::Odometry,
-            StreamKind::CameraHeading => Channel::Heading,
-            StreamKind::Velocity => Channel::Velocity,
-        }
-    }
-
-    fn index(self) -> usize {
-        self as usize
-    }
-}
 
 /// One row of a log.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -202,14 +103,6 @@ fn slot_of(name: &str) -> Option<Slot> {
     }
 }
 
-fn known_columns() -> String {
-    let mut names = vec!["t", "omega_l", "omega_r"];
-    for c in Channel::ALL {
-        names.extend_from_slice(c.columns());
-    }
-    names.join(", ")
-}
-
 impl RobotLog {
     /// Read a log file.
     ///
@@ -238,7 +131,7 @@ impl RobotLog {
     /// before any wheel speeds, no rows; [`ScenarioError::TooLarge`] above
     /// [`MAX_LOG_ROWS`] rows.
     pub fn parse<R: Read>(input: R, name: &str) -> Result<Self, LogError> {
-        let bad = |line: u64, problem: String| bad_log(name, line, problem);
+        let bad = |line: u64, problem: LogProblem| bad_log(name, line, problem);
         let mut reader = csv::ReaderBuilder::new()
             .has_headers(false)
             .flexible(true)
@@ -247,22 +140,19 @@ impl RobotLog {
             .from_reader(input);
         let mut records = reader.records();
         let header = match records.next() {
-            None => return Err(bad(1, "the log is empty: it needs a header row".into())),
-            Some(r) => r.map_err(|e| bad(csv_line(&e), e.to_string()))?,
+            None => return Err(bad(1, LogProblem::Empty)),
+            Some(r) => r.map_err(|e| bad(csv_line(&e), csv_problem(e)))?,
         };
         let header_line = header.position().map_or(1, |p| p.line());
         let (slots, channels) = parse_header(&header, name, header_line)?;
         let mut samples: Vec<Sample> = Vec::new();
         let mut wheels_seen = false;
         for record in records {
-            let record = record.map_err(|e| bad(csv_line(&e), e.to_string()))?;
+            let record = record.map_err(|e| bad(csv_line(&e), csv_problem(e)))?;
             let line = record.position().map_or(0, |p| p.line());
             if record.len() != slots.len() {
-                let (got, want) = (record.len(), slots.len());
-                return Err(bad(
-                    line,
-                    format!("{got} fields, but the header has {want}"),
-                ));
+                let (got, header) = (record.len(), slots.len());
+                return Err(bad(line, LogProblem::FieldCount { got, header }));
             }
             if samples.len() == MAX_LOG_ROWS {
                 return Err(LogError::from(ScenarioError::TooLarge {
@@ -282,7 +172,7 @@ impl RobotLog {
             samples.push(sample);
         }
         if samples.is_empty() {
-            return Err(bad(header_line + 1, "the log has no rows".into()));
+            return Err(bad(header_line + 1, LogProblem::NoRows));
         }
         Ok(Self { channels, samples })
     }
@@ -329,7 +219,7 @@ impl RobotLog {
     }
 }
 
-fn bad_log(name: &str, line: u64, problem: String) -> LogError {
+fn bad_log(name: &str, line: u64, problem: LogProblem) -> LogError {
     LogError::BadLog {
         path: name.to_string(),
         line,
@@ -344,17 +234,19 @@ fn parse_header(
     name: &str,
     line: u64,
 ) -> Result<(Vec<Slot>, Vec<Channel>), LogError> {
-    let bad = |problem: String| bad_log(name, line, problem);
+    let bad = |problem: LogProblem| bad_log(name, line, problem);
     let mut slots = Vec::with_capacity(header.len());
     for column in header {
+        let column_name = || column.to_string();
         let slot = slot_of(column).ok_or_else(|| {
-            let known = known_columns();
-            bad(format!(
-                "unknown column `{column}`; the columns are {known}"
-            ))
+            bad(LogProblem::UnknownColumn {
+                column: column_name(),
+            })
         })?;
         if slots.contains(&slot) {
-            return Err(bad(format!("column `{column}` appears twice")));
+            return Err(bad(LogProblem::RepeatedColumn {
+                column: column_name(),
+            }));
         }
         slots.push(slot);
     }
@@ -364,7 +256,7 @@ fn parse_header(
         ("omega_r", Slot::Wheel(1)),
     ] {
         if !slots.contains(&slot) {
-            return Err(bad(format!("the column `{need}` is missing")));
+            return Err(bad(LogProblem::MissingColumn { column: need }));
         }
     }
     let mut channels = Vec::new();
@@ -375,10 +267,7 @@ fn parse_header(
         if have == c.dim() {
             channels.push(c);
         } else if have > 0 {
-            let group = c.columns().join(", ");
-            return Err(bad(format!(
-                "the columns {group} come together; some are missing"
-            )));
+            return Err(bad(LogProblem::PartialGroup(c)));
         }
     }
     Ok((slots, channels))
@@ -394,7 +283,7 @@ struct Row<'a> {
 }
 
 impl Row<'_> {
-    fn bad(&self, problem: String) -> LogError {
+    fn bad(&self, problem: LogProblem) -> LogError {
         bad_log(self.name, self.line, problem)
     }
 
@@ -403,26 +292,19 @@ impl Row<'_> {
     /// at all, and wheel speeds before the first prediction.
     fn sample(&self, prev: Option<&Sample>, wheels_seen: &mut bool) -> Result<Sample, LogError> {
         let (t, wheel, values) = self.fields()?;
-        let t = t.ok_or_else(|| self.bad("`t` is empty".into()))?;
+        let t = t.ok_or_else(|| self.bad(LogProblem::NoTime))?;
         if let Some(prev) = prev.filter(|p| !(t > p.t)) {
-            let pt = prev.t;
-            let problem = format!("t = {t} does not increase (the previous row has t = {pt})");
-            return Err(self.bad(problem));
+            let previous = prev.t;
+            return Err(self.bad(LogProblem::TimeNotIncreasing { t, previous }));
         }
         let wheels = match wheel {
             [Some(l), Some(r)] => Some([l, r]),
             [None, None] => None,
-            _ => {
-                let problem = "omega_l and omega_r are given together or not at all";
-                return Err(self.bad(problem.into()));
-            }
+            _ => return Err(self.bad(LogProblem::HalfWheels)),
         };
         *wheels_seen |= wheels.is_some();
         if prev.is_some() && !*wheels_seen {
-            return Err(self.bad(
-                "no wheel speeds yet: the prediction into this row needs omega_l and omega_r"
-                    .into(),
-            ));
+            return Err(self.bad(LogProblem::NoWheelsYet));
         }
         let mut sample = Sample {
             t,
@@ -439,8 +321,7 @@ impl Row<'_> {
                 }
                 sample.set_reading(c, r);
             } else if n > 0 {
-                let group = c.columns().join(", ");
-                return Err(self.bad(format!("{group} are measured together; some are empty")));
+                return Err(self.bad(LogProblem::PartialReading(c)));
             }
         }
         Ok(sample)
@@ -456,11 +337,16 @@ impl Row<'_> {
             if field.is_empty() {
                 continue;
             }
-            let v: f64 = field
-                .parse()
-                .map_err(|_| self.bad(format!("`{column}` = `{field}` is not a number")))?;
+            let column = column.to_string();
+            let v: f64 = field.parse().map_err(|_| {
+                let value = field.to_string();
+                self.bad(LogProblem::NotANumber {
+                    column: column.clone(),
+                    value,
+                })
+            })?;
             if !v.is_finite() {
-                return Err(self.bad(format!("`{column}` = {field} is not finite")));
+                return Err(self.bad(LogProblem::NotFinite { column, value: v }));
             }
             match *slot {
                 Slot::Time => t = Some(v),
@@ -469,6 +355,16 @@ impl Row<'_> {
             }
         }
         Ok((t, wheel, values))
+    }
+}
+
+/// What the CSV reader's error says of the file: not text, unreadable, or
+/// (for a typed row) not the row's shape.
+fn csv_problem(e: csv::Error) -> LogProblem {
+    match e.kind() {
+        csv::ErrorKind::Utf8 { .. } => LogProblem::NotUtf8,
+        csv::ErrorKind::Io(io) => LogProblem::Unreadable(io.into()),
+        _ => LogProblem::NotATruthRow,
     }
 }
 
@@ -534,7 +430,11 @@ impl TruthRow {
             let row: Self = row.map_err(|e| LogError::BadLog {
                 path: name.clone(),
                 line: csv_line(&e),
-                problem: e.to_string(),
+                problem: match csv_problem(e) {
+                    LogProblem::NotUtf8 => LogProblem::NotUtf8,
+                    LogProblem::Unreadable(c) => LogProblem::Unreadable(c),
+                    _ => LogProblem::NotATruthRow,
+                },
             })?;
             if out.len() == MAX_LOG_ROWS {
                 return Err(LogError::from(ScenarioError::TooLarge {
@@ -559,73 +459,103 @@ mod tests {
 
     #[test]
     fn every_bad_row_names_its_line() {
+        use LogProblem as P;
+        let col = |c: &str| c.to_string();
         let cases = [
-            ("", "log.csv:1: the log is empty"),
+            ("", 1, P::Empty),
             (
                 "t,omega_l,omega_r,speed\n",
-                "log.csv:1: unknown column `speed`",
+                1,
+                P::UnknownColumn {
+                    column: col("speed"),
+                },
             ),
             (
                 "t,omega_l\n0,1\n",
-                "log.csv:1: the column `omega_r` is missing",
+                1,
+                P::MissingColumn { column: "omega_r" },
             ),
             (
                 "t,t,omega_l,omega_r\n",
-                "log.csv:1: column `t` appears twice",
+                1,
+                P::RepeatedColumn { column: col("t") },
             ),
+            ("t,omega_l,omega_r,x,y\n", 1, P::PartialGroup(Channel::Pose)),
+            ("t,omega_l,omega_r\n", 2, P::NoRows),
             (
-                "t,omega_l,omega_r,x,y\n",
-                "log.csv:1: the columns x, y, theta come together",
-            ),
-            ("t,omega_l,omega_r\n", "log.csv:2: the log has no rows"),
-            (
-                "t,omega_l,omega_r\n0,0,0\n0.1,NaN,0\n",
-                "log.csv:3: `omega_l` = NaN is not finite",
+                "t,omega_l,omega_r\n0,0,0\n0.1,abc,0\n",
+                3,
+                P::NotANumber {
+                    column: col("omega_l"),
+                    value: col("abc"),
+                },
             ),
             (
                 "t,omega_l,omega_r\n0,0,0\n0.1,inf,0\n",
-                "log.csv:3: `omega_l` = inf is not finite",
-            ),
-            (
-                "t,omega_l,omega_r\n0,0,0\n0.1,abc,0\n",
-                "log.csv:3: `omega_l` = `abc` is not a number",
+                3,
+                P::NotFinite {
+                    column: col("omega_l"),
+                    value: f64::INFINITY,
+                },
             ),
             (
                 "t,omega_l,omega_r\n0,0,0\n0.1,0,0\n0.05,0,0\n",
-                "log.csv:4: t = 0.05 does not increase",
+                4,
+                P::TimeNotIncreasing {
+                    t: 0.05,
+                    previous: 0.1,
+                },
             ),
             (
                 "t,omega_l,omega_r\n0,0,0\n0,0,0\n",
-                "log.csv:3: t = 0 does not increase",
+                3,
+                P::TimeNotIncreasing {
+                    t: 0.0,
+                    previous: 0.0,
+                },
             ),
-            (
-                "t,omega_l,omega_r\n0,0,0\n,0,0\n",
-                "log.csv:3: `t` is empty",
-            ),
+            ("t,omega_l,omega_r\n0,0,0\n,0,0\n", 3, P::NoTime),
             (
                 "t,omega_l,omega_r\n0,0,0\n0.1,0\n",
-                "log.csv:3: 2 fields, but the header has 3",
+                3,
+                P::FieldCount { got: 2, header: 3 },
             ),
-            (
-                "t,omega_l,omega_r\n0,0,0\n0.1,1,\n",
-                "log.csv:3: omega_l and omega_r are given together",
-            ),
-            (
-                "t,omega_l,omega_r\n0,,\n0.1,,\n",
-                "log.csv:3: no wheel speeds yet",
-            ),
+            ("t,omega_l,omega_r\n0,0,0\n0.1,1,\n", 3, P::HalfWheels),
+            ("t,omega_l,omega_r\n0,,\n0.1,,\n", 3, P::NoWheelsYet),
             (
                 "t,omega_l,omega_r,x,y,theta\n0,0,0,1,,2\n",
-                "log.csv:2: x, y, theta are measured together",
+                2,
+                P::PartialReading(Channel::Pose),
             ),
             (
                 "# robot 7\nt,omega_l,omega_r\n0,0,0\n1,0,0\n0.5,0,0\n",
-                "log.csv:5: t = 0.5 does not increase",
+                5,
+                P::TimeNotIncreasing {
+                    t: 0.5,
+                    previous: 1.0,
+                },
             ),
         ];
-        for (text, want) in cases {
-            let got = parse(text).expect_err(text);
-            assert!(got.starts_with(want), "{text:?}: {got}");
+        for (text, line, problem) in cases {
+            let want = LogError::BadLog {
+                path: "log.csv".into(),
+                line,
+                problem,
+            };
+            let got = RobotLog::parse(text.as_bytes(), "log.csv").expect_err(text);
+            assert_eq!(got, want, "{text:?}");
+        }
+        // A NaN field: its own variant (NaN equals nothing), and the text
+        // names the line, the column and the value.
+        let got = parse("t,omega_l,omega_r\n0,0,0\n0.1,NaN,0\n").unwrap_err();
+        assert_eq!(got, "log.csv:3: `omega_l` = NaN is not finite");
+        let bytes = b"t,omega_l,omega_r\n0,0,0\n0.1,\xff,0\n";
+        match RobotLog::parse(&bytes[..], "log.csv") {
+            Err(LogError::BadLog {
+                problem: P::NotUtf8,
+                ..
+            }) => {}
+            other => panic!("{other:?}"),
         }
     }
 

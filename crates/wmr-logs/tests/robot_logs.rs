@@ -3,7 +3,7 @@
 
 use wmr_logs::estimate::{TuneOptions, estimate, log_likelihood, tune};
 use wmr_logs::robotlog::{Channel, RobotLog};
-use wmr_logs::{LogError, simulate_with_log};
+use wmr_logs::{LogError, Unfit, simulate_with_log};
 use wmr_scenario::{Estimator, RunLog, Scenario};
 
 fn pose_only() -> Scenario {
@@ -151,27 +151,26 @@ fn round_trip_on_ten_paper_line_logs() {
 fn what_a_log_cannot_be_estimated_with_is_named() {
     let sc = Scenario::builtin("paper-line").unwrap();
     let parse = |t: &str| RobotLog::parse(t.as_bytes(), "log.csv").unwrap();
-    let err = |sc: &Scenario, kind, log: &RobotLog| {
-        estimate(sc, kind, log, &mut |_| {})
-            .unwrap_err()
-            .to_string()
-    };
+    let err =
+        |sc: &Scenario, kind, log: &RobotLog| estimate(sc, kind, log, &mut |_| {}).unwrap_err();
     // Odometry columns, but the scenario gives no noise for them.
     let odom = parse("t,omega_l,omega_r,odom_x,odom_y,odom_theta\n0,0,0,0,0,0\n");
     let e = err(&sc, Estimator::Ukf, &odom);
+    assert_eq!(e, LogError::Unfit(Unfit::NoNoiseFor(Channel::Odometry)));
+    let text = e.to_string();
     assert!(
-        e.contains("odom_x, odom_y, odom_theta") && e.contains("kind \"odometry\""),
-        "{e}"
+        text.contains("odom_x, odom_y, odom_theta") && text.contains("kind \"odometry\""),
+        "{text}"
     );
     // A heading alone: no three-quantity sensor for the filter.
     let heading = parse("t,omega_l,omega_r,heading\n0,0,0,0.1\n");
     let e = err(&sc, Estimator::Ukf, &heading);
-    assert!(e.contains("no pose, odometry or velocity columns"), "{e}");
+    assert_eq!(e, LogError::Unfit(Unfit::NoThreeQuantityChannel));
     // The oracle and slip-blind are not estimators of a log.
     let pose = parse("t,omega_l,omega_r,x,y,theta\n0,0,0,0,0,0\n");
     for kind in [Estimator::Oracle, Estimator::SlipBlind] {
         let e = err(&sc, kind, &pose);
-        assert!(e.contains("is not an estimator of a log"), "{e}");
+        assert_eq!(e, LogError::Unfit(Unfit::NotALogEstimator(kind)));
     }
     // A multi-rate scenario with two streams of one kind cannot be exported.
     let text = wmr_scenario::EXP_LINE.to_string()

@@ -521,9 +521,8 @@ impl SlipFilter {
         let names = channels.unwrap_or_else(|| vec!["pose".to_string()]);
         let channels = names
             .iter()
-            .map(|n| Channel::parse(n))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(err)?;
+            .map(|n| Channel::parse(n).map_err(|e| invalid("channels", format!("`{n}`: {e}"))))
+            .collect::<Result<Vec<_>, _>>()?;
         let online = Online::new(&sc, kind(filter)?, &channels).map_err(err)?;
         Ok(Self { online, last: None })
     }
