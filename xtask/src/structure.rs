@@ -12,7 +12,7 @@
 //!   that defines the item; an item the root defines itself is an edge to
 //!   the root.
 //!
-//! The findings are typed data ([`Finding`]); [`check`] decides, and
+//! The findings are typed data ([`Finding`]); [`check_with`] decides, and
 //! [`Finding`]'s `Display` only formats.
 
 use std::collections::{BTreeMap, BTreeSet};

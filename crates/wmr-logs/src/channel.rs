@@ -49,27 +49,17 @@ impl Channel {
         }
     }
 
-    /// The channel of a [`name`](Self::name).
+    /// The channel of a [`name`](Self::name), if there is one.
     ///
     /// # Example
     ///
     /// ```
     /// use wmr_logs::robotlog::Channel;
-    /// assert_eq!(Channel::parse("heading")?, Channel::Heading);
-    /// assert!(Channel::parse("gps").is_err());
-    /// # Ok::<(), wmr_logs::LogError>(())
+    /// assert_eq!(Channel::parse("heading"), Some(Channel::Heading));
+    /// assert_eq!(Channel::parse("gps"), None);
     /// ```
-    ///
-    /// # Errors
-    ///
-    /// [`LogError::Unfit`](crate::LogError::Unfit) with
-    /// [`Unfit::UnknownChannel`](crate::Unfit::UnknownChannel), which names
-    /// the known channels.
-    pub fn parse(name: &str) -> Result<Self, crate::LogError> {
-        Channel::ALL
-            .into_iter()
-            .find(|c| c.name() == name)
-            .ok_or(crate::LogError::Unfit(crate::Unfit::UnknownChannel))
+    pub fn parse(name: &str) -> Option<Self> {
+        Channel::ALL.into_iter().find(|c| c.name() == name)
     }
 
     /// How many quantities a reading has.

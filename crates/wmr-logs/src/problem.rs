@@ -151,8 +151,6 @@ pub enum Unfit {
         /// Its time.
         t: f64,
     },
-    /// A channel name that is none of [`Channel::ALL`]'s.
-    UnknownChannel,
     /// The scenario's sigma points do not fit the filter.
     Sigma(ukf_core::UkfError),
     /// The Nelder–Mead optimiser failed to start or to run.
@@ -167,7 +165,6 @@ impl Unfit {
             Unfit::NoNoiseFor(_) => "sensors",
             Unfit::NotALogEstimator(_) => "filter",
             Unfit::TimeNotAfterPrevious { .. } => "t",
-            Unfit::UnknownChannel => "channel",
             Unfit::Sigma(_) => "estimator.sigma",
             Unfit::Optimiser => "tune",
         }
@@ -208,11 +205,6 @@ impl fmt::Display for Unfit {
             Unfit::TimeNotAfterPrevious { row, t } => write!(
                 f,
                 "row {row}: time {t} must be finite and after the previous row's"
-            ),
-            Unfit::UnknownChannel => write!(
-                f,
-                "unknown channel (known: {})",
-                Channel::ALL.map(Channel::name).join(", ")
             ),
             Unfit::Sigma(e) => write!(f, "{e}"),
             Unfit::Optimiser => write!(f, "the Nelder-Mead optimiser failed"),

@@ -457,11 +457,26 @@ mod tests {
         RobotLog::parse(text.as_bytes(), "log.csv").map_err(|e| e.to_string())
     }
 
+    fn check(cases: Vec<(&str, u64, LogProblem)>) {
+        for (text, line, problem) in cases {
+            let want = LogError::BadLog {
+                path: "log.csv".into(),
+                line,
+                problem,
+            };
+            let got = RobotLog::parse(text.as_bytes(), "log.csv").expect_err(text);
+            assert_eq!(got, want, "{text:?}");
+        }
+    }
+
+    fn col(c: &str) -> String {
+        c.to_string()
+    }
+
     #[test]
-    fn every_bad_row_names_its_line() {
+    fn every_bad_header_names_its_line() {
         use LogProblem as P;
-        let col = |c: &str| c.to_string();
-        let cases = [
+        check(vec![
             ("", 1, P::Empty),
             (
                 "t,omega_l,omega_r,speed\n",
@@ -482,6 +497,13 @@ mod tests {
             ),
             ("t,omega_l,omega_r,x,y\n", 1, P::PartialGroup(Channel::Pose)),
             ("t,omega_l,omega_r\n", 2, P::NoRows),
+        ]);
+    }
+
+    #[test]
+    fn every_bad_row_names_its_line() {
+        use LogProblem as P;
+        check(vec![
             (
                 "t,omega_l,omega_r\n0,0,0\n0.1,abc,0\n",
                 3,
@@ -535,20 +557,16 @@ mod tests {
                     previous: 1.0,
                 },
             ),
-        ];
-        for (text, line, problem) in cases {
-            let want = LogError::BadLog {
-                path: "log.csv".into(),
-                line,
-                problem,
-            };
-            let got = RobotLog::parse(text.as_bytes(), "log.csv").expect_err(text);
-            assert_eq!(got, want, "{text:?}");
-        }
+        ]);
+    }
+
+    #[test]
+    fn a_nan_and_bytes_that_are_not_text_are_named() {
         // A NaN field: its own variant (NaN equals nothing), and the text
         // names the line, the column and the value.
         let got = parse("t,omega_l,omega_r\n0,0,0\n0.1,NaN,0\n").unwrap_err();
         assert_eq!(got, "log.csv:3: `omega_l` = NaN is not finite");
+        use LogProblem as P;
         let bytes = b"t,omega_l,omega_r\n0,0,0\n0.1,\xff,0\n";
         match RobotLog::parse(&bytes[..], "log.csv") {
             Err(LogError::BadLog {

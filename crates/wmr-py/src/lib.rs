@@ -521,7 +521,15 @@ impl SlipFilter {
         let names = channels.unwrap_or_else(|| vec!["pose".to_string()]);
         let channels = names
             .iter()
-            .map(|n| Channel::parse(n).map_err(|e| invalid("channels", format!("`{n}`: {e}"))))
+            .map(|n| {
+                Channel::parse(n).ok_or_else(|| {
+                    let known = Channel::ALL.map(Channel::name).join(", ");
+                    invalid(
+                        "channels",
+                        format!("unknown channel `{n}` (known: {known})"),
+                    )
+                })
+            })
             .collect::<Result<Vec<_>, _>>()?;
         let online = Online::new(&sc, kind(filter)?, &channels).map_err(err)?;
         Ok(Self { online, last: None })
