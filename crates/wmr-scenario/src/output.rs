@@ -136,9 +136,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ScenarioError> {
 /// Stream a file to `path` atomically: `write` fills a buffered temporary
 /// file in the same directory, which is synced and then renamed over
 /// `path`; on failure the temporary file is removed and `path` untouched.
-fn stream_atomic<W>(path: &Path, write: W) -> Result<(), ScenarioError>
+fn stream_atomic<W, E>(path: &Path, write: W) -> Result<(), E>
 where
-    W: FnOnce(&mut std::io::BufWriter<fs::File>, &Path) -> Result<(), ScenarioError>,
+    W: FnOnce(&mut std::io::BufWriter<fs::File>, &Path) -> Result<(), E>,
+    E: From<ScenarioError>,
 {
     let dir = path
         .parent()
@@ -149,16 +150,15 @@ where
         .file_name()
         .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
     let tmp = dir.join(format!(".{name}.tmp-{}", unique_suffix()));
-    let fill = || -> Result<(), ScenarioError> {
+    let fill = || -> Result<(), E> {
         let file = fs::File::create(&tmp).map_err(|e| io(&tmp, e))?;
         let mut w = std::io::BufWriter::new(file);
         write(&mut w, &tmp)?;
-        w.into_inner()
-            .map_err(|e| io(&tmp, e.error()))?
-            .sync_all()
-            .map_err(|e| io(&tmp, e))
+        let file = w.into_inner().map_err(|e| io(&tmp, e.error()))?;
+        Ok(file.sync_all().map_err(|e| io(&tmp, e))?)
     };
-    if let Err(e) = fill().and_then(|()| fs::rename(&tmp, path).map_err(|e| io(path, e))) {
+    let renamed = |()| fs::rename(&tmp, path).map_err(|e| io(path, e).into());
+    if let Err(e) = fill().and_then(renamed) {
         let _ = fs::remove_file(&tmp);
         return Err(e);
     }
@@ -177,18 +177,7 @@ where
     W: FnOnce(&mut std::io::BufWriter<fs::File>) -> Result<(), E>,
     E: From<ScenarioError>,
 {
-    let mut failed: Option<E> = None;
-    let r = stream_atomic(path, |w, tmp| {
-        write(w).map_err(|e| {
-            failed = Some(e);
-            io(tmp, std::io::ErrorKind::Other)
-        })
-    });
-    match (r, failed) {
-        (Ok(()), _) => Ok(()),
-        (Err(_), Some(e)) => Err(e),
-        (Err(e), None) => Err(e.into()),
-    }
+    stream_atomic(path, |w, _| write(w))
 }
 
 /// Write a log as CSV to `path` atomically, streaming the rows to a
