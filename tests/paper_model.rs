@@ -23,7 +23,7 @@ proptest! {
         x[3] *= 0.1; x[4] *= 0.1; x[5] *= 0.1; // slip within Assumptions 1–2
         let u = SVector::<f64, 2>::from(u);
         let ours = common::PaperSlip::PAPER.transition(&x, &u, dt);
-        let theirs = SlipProcess { robot: Robot::PAPER, integrator: Integrator::Euler }
+        let theirs = SlipProcess::paper(Robot::PAPER, Integrator::Euler)
             .transition(&x, &u, dt);
         for i in 0..6 {
             prop_assert!((ours[i] - theirs[i]).abs() <= 1e-12 * (1.0 + theirs[i].abs()),

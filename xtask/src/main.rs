@@ -16,6 +16,7 @@ mod logs;
 mod paper;
 mod paths;
 mod python;
+mod real;
 mod reproduce;
 mod sensitivity;
 mod structure;
@@ -54,6 +55,9 @@ enum Task {
     Ci,
     /// The shape rules: no function over 80 lines, no import circle.
     Structure(structure::Args),
+    /// Does estimating slip pay on a real robot's log? The UTIAS log
+    /// through `wmr evaluate` for every slip model, into docs/results/real/.
+    Real(real::Args),
 }
 
 fn main() -> ExitCode {
@@ -65,6 +69,7 @@ fn main() -> ExitCode {
         Task::Python { pytest } => python::run_task(&pytest),
         Task::Ci => ci::run(),
         Task::Structure(a) => structure::run(&a),
+        Task::Real(a) => real::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -676,11 +676,7 @@ pub fn run(args: &Args) -> Result<(), String> {
     let computed = start.elapsed();
     let files = c.files(&out);
     if args.check {
-        let stale: Vec<String> = files
-            .iter()
-            .filter(|(p, text)| std::fs::read_to_string(p).map_or(true, |old| old != *text))
-            .map(|(p, _)| p.display().to_string())
-            .collect();
+        let stale = crate::paths::stale(&files);
         if !stale.is_empty() {
             return Err(format!(
                 "stale results (run `cargo xtask reproduce` and commit): {}",
@@ -691,7 +687,7 @@ pub fn run(args: &Args) -> Result<(), String> {
             "docs/results is up to date ({seeds} seeds, computed in {:.1} s)",
             computed.as_secs_f64()
         );
-        return Ok(());
+        return real_too(true);
     }
     for (path, text) in &files {
         write_atomic(path, text.as_bytes()).map_err(err)?;
@@ -704,7 +700,25 @@ pub fn run(args: &Args) -> Result<(), String> {
         computed.as_secs_f64(),
         start.elapsed().as_secs_f64()
     );
-    Ok(())
+    if quick { Ok(()) } else { real_too(false) }
+}
+
+/// `docs/results/real/` (`cargo xtask real`) with the default data folder,
+/// checked or regenerated, when the folder is there; otherwise say so.
+fn real_too(check: bool) -> Result<(), String> {
+    let data = crate::real::default_data();
+    if !data.join(crate::real::LOG_DIR).is_dir() {
+        println!(
+            "docs/results/real not {}: no real-robot data at {}",
+            if check { "checked" } else { "regenerated" },
+            data.display()
+        );
+        return Ok(());
+    }
+    crate::real::run(&crate::real::Args {
+        data: Some(data),
+        check,
+    })
 }
 
 /// Everything `reproduce` computes before it writes anything.
@@ -796,7 +810,12 @@ impl Computed {
                 + "\n## Tables 1–2 explained by a sweep\n\n\
                    The settings the paper leaves open (the slip states' Q, the sensor noise, the slip \
                    noise) crossed with eight readings of its \"max\" and \"mean\" errors, against Tables \
-                   1–2: [sensitivity.md](sensitivity.md); figures in `sensitivity/`.\n",
+                   1–2: [sensitivity.md](sensitivity.md); figures in `sensitivity/`.\n\
+                   \n## A real robot's log (UTIAS Lost in the Woods)\n\n\
+                   Does estimating slip pay on a real robot? Every filter and slip model against \
+                   slip-blind through camera outages of 1, 3 and 10 s, with the verdict in one line \
+                   per filter: [real/README.md](real/README.md) (`cargo xtask real`; the data are a \
+                   shared test input, not in this repository).\n",
         ));
         let robot_logs = logs::markdown(&self.log_rows, &self.log_verdicts, self.log_seeds);
         files.push((out.join("robot-logs.md"), robot_logs));

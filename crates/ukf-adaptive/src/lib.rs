@@ -86,6 +86,7 @@
 #![deny(missing_docs)]
 
 mod adapter;
+mod bounded;
 mod error;
 mod guard;
 mod options;
@@ -94,6 +95,7 @@ mod sink;
 mod window;
 
 pub use adapter::{Noise, NoiseAdapter, Observation};
+pub use bounded::{Bounded, clip_relative};
 pub use error::AdaptError;
 pub use guard::{Bounds, PsdGuard, clip_eigenvalues, guard_psd};
 pub use options::{AdaptOptions, AdaptTarget, MatchSignal, Normalisation, QStructure};

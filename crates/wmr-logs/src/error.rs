@@ -34,6 +34,18 @@ pub enum LogError {
         /// What failed.
         cause: StepFailure,
     },
+    /// One run of [`evaluate`](crate::evaluate::evaluate) failed: which
+    /// filter, noise and hold-out length, and why.
+    Evaluation {
+        /// The filter.
+        filter: wmr_scenario::Estimator,
+        /// `"scenario"` or `"tuned"` noise.
+        noise: &'static str,
+        /// The hold-out length (s).
+        holdout: f64,
+        /// What failed.
+        cause: Box<LogError>,
+    },
 }
 
 impl From<ScenarioError> for LogError {
@@ -56,6 +68,16 @@ impl fmt::Display for LogError {
                 f,
                 "estimation failed at log row {row} (t = {time} s): {cause}"
             ),
+            LogError::Evaluation {
+                filter,
+                noise,
+                holdout,
+                cause,
+            } => write!(
+                f,
+                "{} with the {noise} noise, hold-out {holdout} s: {cause}",
+                filter.name()
+            ),
         }
     }
 }
@@ -65,6 +87,7 @@ impl std::error::Error for LogError {
         match self {
             LogError::Scenario(e) => Some(e),
             LogError::Estimation { cause, .. } => Some(cause),
+            LogError::Evaluation { cause, .. } => Some(cause.as_ref()),
             _ => None,
         }
     }

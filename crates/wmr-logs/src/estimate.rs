@@ -6,7 +6,7 @@ use std::cell::{Cell, RefCell};
 
 use nalgebra::SVector;
 use ukf_core::{RtsStep, UnscentedRts};
-use wmr_slip::filter::{SlipProcess, SlipStateSpace};
+use wmr_slip::filter::SlipStateSpace;
 
 use wmr_scenario::{
     Estimator, LogPass, Quantity, Scenario, ScenarioError, SensorKind, SensorStream, StepFailure,
@@ -284,6 +284,8 @@ pub struct Online {
     u: SVector<f64, 2>,
     prev_t: Option<f64>,
     row: usize,
+    robot: wmr_slip::Robot,
+    standstill: f64,
 }
 
 impl std::fmt::Debug for Online {
@@ -307,6 +309,7 @@ impl Online {
     pub fn new(sc: &Scenario, kind: Estimator, channels: &[Channel]) -> Result<Self, LogError> {
         check_kind(kind)?;
         let header = RobotLog {
+            input: crate::robotlog::Input::Wheels,
             channels: Channel::ALL
                 .into_iter()
                 .filter(|c| channels.contains(c))
@@ -317,7 +320,7 @@ impl Online {
         Self::of_log_scenario(kind, &sc2, &channels)
     }
 
-    fn of_log_scenario(
+    pub(crate) fn of_log_scenario(
         kind: Estimator,
         sc: &Scenario,
         channels: &[Channel],
@@ -329,6 +332,8 @@ impl Online {
             u: SVector::zeros(),
             prev_t: None,
             row: 0,
+            robot: sc.robot,
+            standstill: sc.estimator.slip.standstill,
         })
     }
 
@@ -337,7 +342,8 @@ impl Online {
         &self.channels
     }
 
-    /// Fuse one row.
+    /// Fuse one row: predict with its wheel speeds (below the scenario's
+    /// `estimator.slip.standstill` speed: zero), then fuse its readings.
     ///
     /// # Errors
     ///
@@ -350,7 +356,8 @@ impl Online {
             let (row, t) = (self.row, s.t);
             return Err(LogError::Unfit(Unfit::TimeNotAfterPrevious { row, t }));
         }
-        if let Some([l, r]) = s.wheels {
+        if let Some(w) = s.wheels {
+            let [l, r] = wmr_slip::standstill(&self.robot, w, self.standstill);
             self.u = SVector::<f64, 2>::new(l, r);
         }
         self.readings.clear();
@@ -432,6 +439,7 @@ pub fn estimate(
     progress: &mut dyn FnMut(usize),
 ) -> Result<Estimation, LogError> {
     check_kind(kind)?;
+    let log = &*log.in_wheel_speeds(&sc.robot);
     let (sc2, channels) = log_scenario(sc, log)?;
     let fwd = forward(kind, &sc2, log, &channels, true, progress)?;
     let mut rows: Vec<EstimateRow> = fwd
@@ -450,10 +458,7 @@ pub fn estimate(
         })
         .collect();
     let mut steps = fwd.steps;
-    let process = SlipProcess {
-        robot: sc.robot,
-        integrator: sc.integrator,
-    };
+    let process = sc.process();
     let rts = UnscentedRts::<6, 13, _>::new(SlipStateSpace, sc.estimator.filter_options())
         .map_err(|e| LogError::Unfit(Unfit::Sigma(e)))?;
     rts.smooth(&process, &mut steps).map_err(|e| {
@@ -488,6 +493,7 @@ pub fn estimate(
 /// As [`estimate`].
 pub fn log_likelihood(sc: &Scenario, kind: Estimator, log: &RobotLog) -> Result<f64, LogError> {
     check_kind(kind)?;
+    let log = &*log.in_wheel_speeds(&sc.robot);
     let (sc2, channels) = log_scenario(sc, log)?;
     Ok(forward(kind, &sc2, log, &channels, false, &mut |_| {})?.log_likelihood)
 }
@@ -520,15 +526,21 @@ pub struct TuneOptions {
     pub tolerance: f64,
     /// The initial simplex's step in each log-variance (1: a factor e).
     pub step: f64,
+    /// Whether the slip states' process noise is fitted too (`false`: it
+    /// stays the scenario's, as for a slip-blind filter whose slip is
+    /// frozen).
+    pub fit_slip_noise: bool,
 }
 
 impl Default for TuneOptions {
-    /// 3000 iterations, tolerance 1e-4 in log-likelihood, step 1.
+    /// 3000 iterations, tolerance 1e-4 in log-likelihood, step 1, the
+    /// slip noise fitted.
     fn default() -> Self {
         Self {
             max_iterations: 3000,
             tolerance: 1e-4,
             step: 1.0,
+            fit_slip_noise: true,
         }
     }
 }
@@ -640,6 +652,8 @@ fn std_of(log_variance: f64) -> f64 {
 /// filter with `Q = diag(e^θ[..6])` and the channels' variances `e^θ[6..]`.
 struct Cost<'a, 'p> {
     sc: &'a Scenario,
+    /// The entries of `Q`'s diagonal that `θ` starts with.
+    free_q: &'a [usize],
     log: &'a RobotLog,
     channels: &'a [Channel],
     evaluations: &'a Cell<usize>,
@@ -649,11 +663,11 @@ struct Cost<'a, 'p> {
 impl Cost<'_, '_> {
     fn scenario(&self, theta: &[f64]) -> Scenario {
         let mut sc = self.sc.clone();
-        for (q, t) in sc.estimator.q.iter_mut().zip(theta) {
-            *q = t.exp();
+        for (&i, t) in self.free_q.iter().zip(theta) {
+            sc.estimator.q[i] = t.exp();
         }
         sc.estimator.r_scale = 1.0;
-        let mut at = 6;
+        let mut at = self.free_q.len();
         for (st, c) in sc.sensors.stream.iter_mut().zip(self.channels) {
             st.std = theta[at..at + c.dim()].iter().map(|&t| std_of(t)).collect();
             at += c.dim();
@@ -731,13 +745,18 @@ pub fn tune(
     options: TuneOptions,
     progress: &mut dyn FnMut(usize),
 ) -> Result<Tuned, LogError> {
+    let log = &*log.in_wheel_speeds(&sc.robot);
     let (mut sc2, channels) = log_scenario(sc, log)?;
     sc2.estimator.gate = None;
-    let theta0 = log_variances(&sc2);
+    let free_q: Vec<usize> = (0..6)
+        .filter(|&i| options.fit_slip_noise || i < 3)
+        .collect();
+    let theta0 = log_variances(&sc2, &free_q);
     let evaluations = Cell::new(0);
     let progress = RefCell::new(progress);
     let cost = Cost {
         sc: &sc2,
+        free_q: &free_q,
         log,
         channels: &channels,
         evaluations: &evaluations,
@@ -776,14 +795,18 @@ pub fn tune(
         });
     };
     let mut r_std = Vec::with_capacity(channels.len());
-    let mut at = 6;
+    let mut at = free_q.len();
     for &c in &channels {
         let std: Vec<f64> = theta[at..at + c.dim()].iter().map(|&t| std_of(t)).collect();
         r_std.push((c, std));
         at += c.dim();
     }
+    let mut q = sc2.estimator.q;
+    for (&i, t) in free_q.iter().zip(&theta) {
+        q[i] = t.exp();
+    }
     Ok(Tuned {
-        q: core::array::from_fn(|i| theta[i].exp()),
+        q,
         r_std,
         before,
         after: -state.best_cost,
@@ -791,10 +814,13 @@ pub fn tune(
     })
 }
 
-/// The scenario's own noise as log-variances: Q's diagonal, then each
-/// stream's `(r_scale · std)²`.
-fn log_variances(sc: &Scenario) -> Vec<f64> {
-    let mut theta0: Vec<f64> = sc.estimator.q.iter().map(|q| q.max(1e-300).ln()).collect();
+/// The scenario's own noise as log-variances: Q's diagonal entries
+/// `free_q`, then each stream's `(r_scale · std)²`.
+fn log_variances(sc: &Scenario, free_q: &[usize]) -> Vec<f64> {
+    let mut theta0: Vec<f64> = free_q
+        .iter()
+        .map(|&i| sc.estimator.q[i].max(1e-300).ln())
+        .collect();
     for st in &sc.sensors.stream {
         theta0.extend(
             st.std

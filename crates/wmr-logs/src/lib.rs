@@ -13,6 +13,9 @@
 //!   RTS smoother; [`estimate::Online`], the same filter fed one row at a
 //!   time; [`estimate::tune`], the diagonal Q and R by maximum likelihood
 //!   (argmin's Nelder–Mead).
+//! - [`evaluate`](mod@evaluate): whether estimating slip pays on a robot's
+//!   log: pose readings held out in windows, every filter and the
+//!   slip-blind one scored against the truth (`wmr evaluate`).
 //! - [`write`](mod@write): the logs, the truth and the estimates written atomically.
 //!
 //! # Example
@@ -32,6 +35,7 @@
 mod channel;
 mod error;
 pub mod estimate;
+pub mod evaluate;
 mod problem;
 pub mod record;
 pub mod robotlog;

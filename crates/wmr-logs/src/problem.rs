@@ -66,6 +66,8 @@ pub enum LogProblem {
     },
     /// One of `omega_l`, `omega_r` without the other.
     HalfWheels,
+    /// The header has both wheel speeds and a body velocity.
+    TwoInputs,
     /// A row after the first before any wheel speeds: nothing to predict
     /// with.
     NoWheelsYet,
@@ -109,6 +111,11 @@ impl fmt::Display for LogProblem {
             LogProblem::TimeNotIncreasing { t, previous } => write!(
                 f,
                 "t = {t} does not increase (the previous row has t = {previous})"
+            ),
+            LogProblem::TwoInputs => write!(
+                f,
+                "the header has both wheel speeds (omega_l, omega_r) and a body velocity (v, \
+                 omega): give one input"
             ),
             LogProblem::HalfWheels => {
                 write!(f, "omega_l and omega_r are given together or not at all")
@@ -155,6 +162,9 @@ pub enum Unfit {
     Sigma(ukf_core::UkfError),
     /// The Nelder–Mead optimiser failed to start or to run.
     Optimiser,
+    /// The log has no pose readings, or no hold-out window fits in it
+    /// ([`evaluate`](crate::evaluate::evaluate)).
+    NothingToHoldOut,
 }
 
 impl Unfit {
@@ -167,6 +177,7 @@ impl Unfit {
             Unfit::TimeNotAfterPrevious { .. } => "t",
             Unfit::Sigma(_) => "estimator.sigma",
             Unfit::Optimiser => "tune",
+            Unfit::NothingToHoldOut => "holdout",
         }
     }
 }
@@ -208,6 +219,11 @@ impl fmt::Display for Unfit {
             ),
             Unfit::Sigma(e) => write!(f, "{e}"),
             Unfit::Optimiser => write!(f, "the Nelder-Mead optimiser failed"),
+            Unfit::NothingToHoldOut => write!(
+                f,
+                "nothing to hold out: the log needs pose columns (x, y, theta) and room for one \
+                 window of each --holdout after --offset"
+            ),
         }
     }
 }

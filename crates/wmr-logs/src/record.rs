@@ -108,5 +108,12 @@ pub fn simulate_with_log(
     let (mut rec, channels) = Recorder::new(sc)?;
     let run = simulate_observed(sc, kind, seed, &mut rec)?;
     let samples = rec.samples;
-    Ok((run, RobotLog { channels, samples }))
+    Ok((
+        run,
+        RobotLog {
+            input: crate::robotlog::Input::Wheels,
+            channels,
+            samples,
+        },
+    ))
 }

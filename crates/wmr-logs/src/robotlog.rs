@@ -7,12 +7,14 @@
 //! |---|---|---|
 //! | `t` | s | time; strictly increasing; rows may be irregular |
 //! | `omega_l`, `omega_r` | rad/s | the wheel speeds the encoders report over the interval that ends at this row (the input of the prediction into it); empty: the last speeds given hold |
+//! | or `v`, `omega` | m/s, rad/s | the body velocity a robot's odometry reports instead (a TurtleBot's `/odom` twist), same timing; converted to wheel speeds through the scenario's robot (eq 8 without slip, [`RobotLog::in_wheel_speeds`]) |
 //! | `x`, `y`, `theta` | m, m, rad | a pose measurement (a camera) |
 //! | `odom_x`, `odom_y`, `odom_theta` | m, m, rad | the wheel odometry's pose, fused as a measurement |
 //! | `heading` | rad | a heading measurement alone |
 //! | `vx`, `vy`, `vtheta` | m/s, m/s, rad/s | the velocities `[ẋ, ẏ, θ̇]` over the interval that ends at this row |
 //!
-//! Only `t`, `omega_l` and `omega_r` are required; the measurement columns
+//! Only `t` and one input pair (`omega_l`, `omega_r` or `v`, `omega`, not
+//! both) are required; the measurement columns
 //! come in whole groups, in any order. An empty cell means "not measured at
 //! this row"; a group is measured in full or not at all. Lines starting with
 //! `#` are comments.
@@ -32,12 +34,40 @@ use crate::problem::LogProblem;
 /// record per row for the smoother.
 pub const MAX_LOG_ROWS: usize = 360_000;
 
+/// Which input a log's rows carry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Input {
+    /// Wheel speeds `omega_l, omega_r` (rad/s), the filter's own input.
+    #[default]
+    Wheels,
+    /// The body velocity `v, omega` (m/s, rad/s) of the robot's odometry.
+    /// Through the scenario's robot `(r, b)` it becomes the wheel speeds
+    /// `ω_L = (v − ω b/2)/r`, `ω_R = (v + ω b/2)/r`; the slip states then
+    /// absorb the odometry's own scale errors as well as the wheels' slip
+    /// (`1 − i_L`, `1 − i_R` scale the odometry's left and right wheel arcs,
+    /// δ its sideways drift).
+    Body,
+}
+
+impl Input {
+    /// The input's two column names.
+    pub fn columns(self) -> [&'static str; 2] {
+        match self {
+            Input::Wheels => ["omega_l", "omega_r"],
+            Input::Body => ["v", "omega"],
+        }
+    }
+}
+
 /// One row of a log.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Sample {
     /// Time (s).
     pub t: f64,
-    /// `[omega_l, omega_r]` over the interval that ends here, if given.
+    /// The input pair over the interval that ends here, if given:
+    /// `[omega_l, omega_r]`, or `[v, omega]` in a log whose
+    /// [`RobotLog::input`] is [`Input::Body`].
     pub wheels: Option<[f64; 2]>,
     /// The reading of each channel (indexed as [`Channel::ALL`]; a
     /// heading is the first entry).
@@ -75,6 +105,8 @@ impl Sample {
 /// ```
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct RobotLog {
+    /// Which input pair the rows carry.
+    pub input: Input,
     /// The measurement channels the header has, in [`Channel::ALL`] order.
     pub channels: Vec<Channel>,
     /// The rows, in time order.
@@ -86,6 +118,7 @@ pub struct RobotLog {
 enum Slot {
     Time,
     Wheel(usize),
+    Body(usize),
     Reading(Channel, usize),
 }
 
@@ -94,6 +127,8 @@ fn slot_of(name: &str) -> Option<Slot> {
         "t" => Some(Slot::Time),
         "omega_l" => Some(Slot::Wheel(0)),
         "omega_r" => Some(Slot::Wheel(1)),
+        "v" => Some(Slot::Body(0)),
+        "omega" => Some(Slot::Body(1)),
         _ => Channel::ALL.into_iter().find_map(|c| {
             c.columns()
                 .iter()
@@ -144,7 +179,7 @@ impl RobotLog {
             Some(r) => r.map_err(|e| bad(csv_line(&e), csv_problem(e)))?,
         };
         let header_line = header.position().map_or(1, |p| p.line());
-        let (slots, channels) = parse_header(&header, name, header_line)?;
+        let (slots, input, channels) = parse_header(&header, name, header_line)?;
         let mut samples: Vec<Sample> = Vec::new();
         let mut wheels_seen = false;
         for record in records {
@@ -174,12 +209,46 @@ impl RobotLog {
         if samples.is_empty() {
             return Err(bad(header_line + 1, LogProblem::NoRows));
         }
-        Ok(Self { channels, samples })
+        Ok(Self {
+            input,
+            channels,
+            samples,
+        })
+    }
+
+    /// The log with wheel-speed input: itself if it has it; a log of body
+    /// velocities converted through `robot` (eq 8 with no slip:
+    /// `ω_L = (v − ω b/2)/r`, `ω_R = (v + ω b/2)/r`).
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use wmr_logs::robotlog::{Input, RobotLog};
+    /// use wmr_slip::Robot;
+    /// let log = RobotLog::parse("t,v,omega\n0,1,0\n0.1,1,2\n".as_bytes(), "odom.csv")?;
+    /// assert_eq!(log.input, Input::Body);
+    /// let w = log.in_wheel_speeds(&Robot::PAPER);
+    /// assert_eq!(w.input, Input::Wheels);
+    /// // v = 1 m/s, ω = 2 rad/s, r = 0.125 m, b = 0.5 m.
+    /// assert_eq!(w.samples[1].wheels, Some([4.0, 12.0]));
+    /// # Ok::<(), wmr_logs::LogError>(())
+    /// ```
+    pub fn in_wheel_speeds(&self, robot: &wmr_slip::Robot) -> std::borrow::Cow<'_, RobotLog> {
+        if self.input == Input::Wheels {
+            return std::borrow::Cow::Borrowed(self);
+        }
+        let mut out = self.clone();
+        out.input = Input::Wheels;
+        for s in &mut out.samples {
+            s.wheels = s.wheels.map(|[v, omega]| wheels_of_body(robot, v, omega));
+        }
+        std::borrow::Cow::Owned(out)
     }
 
     /// The CSV text's header.
     fn header(&self) -> Vec<&'static str> {
-        let mut h = vec!["t", "omega_l", "omega_r"];
+        let [a, b] = self.input.columns();
+        let mut h = vec!["t", a, b];
         for c in &self.channels {
             h.extend_from_slice(c.columns());
         }
@@ -227,13 +296,24 @@ fn bad_log(name: &str, line: u64, problem: LogProblem) -> LogError {
     }
 }
 
-/// The header's column slots (every name known, none twice, `t` and both
-/// wheel speeds present) and the channels whose groups it has whole.
+/// The wheel speeds of a body velocity: eq 8 with no slip.
+fn wheels_of_body(robot: &wmr_slip::Robot, v: f64, omega: f64) -> [f64; 2] {
+    let body = wmr_slip::BodyVelocity { v, omega };
+    // With no slip T⁻¹ exists for every robot: the margin cannot fail.
+    match wmr_slip::wheel_speeds(robot, &wmr_slip::SlipParams::NONE, &body, 0.5) {
+        Ok(w) => [w.left, w.right],
+        Err(_) => [f64::NAN; 2],
+    }
+}
+
+/// The header's column slots (every name known, none twice, `t` and one
+/// whole input pair present; a body-velocity pair is read into the wheel
+/// slots), its input, and the channels whose groups it has whole.
 fn parse_header(
     header: &csv::StringRecord,
     name: &str,
     line: u64,
-) -> Result<(Vec<Slot>, Vec<Channel>), LogError> {
+) -> Result<(Vec<Slot>, Input, Vec<Channel>), LogError> {
     let bad = |problem: LogProblem| bad_log(name, line, problem);
     let mut slots = Vec::with_capacity(header.len());
     for column in header {
@@ -250,13 +330,22 @@ fn parse_header(
         }
         slots.push(slot);
     }
-    for (need, slot) in [
-        ("t", Slot::Time),
-        ("omega_l", Slot::Wheel(0)),
-        ("omega_r", Slot::Wheel(1)),
-    ] {
-        if !slots.contains(&slot) {
+    let has = |s: Slot| slots.contains(&s);
+    let body = has(Slot::Body(0)) || has(Slot::Body(1));
+    if body && (has(Slot::Wheel(0)) || has(Slot::Wheel(1))) {
+        return Err(bad(LogProblem::TwoInputs));
+    }
+    let input = if body { Input::Body } else { Input::Wheels };
+    let [a, b] = input.columns();
+    let pair = |i| if body { Slot::Body(i) } else { Slot::Wheel(i) };
+    for (need, slot) in [("t", Slot::Time), (a, pair(0)), (b, pair(1))] {
+        if !has(slot) {
             return Err(bad(LogProblem::MissingColumn { column: need }));
+        }
+    }
+    for s in &mut slots {
+        if let Slot::Body(i) = *s {
+            *s = Slot::Wheel(i);
         }
     }
     let mut channels = Vec::new();
@@ -270,7 +359,7 @@ fn parse_header(
             return Err(bad(LogProblem::PartialGroup(c)));
         }
     }
-    Ok((slots, channels))
+    Ok((slots, input, channels))
 }
 
 /// One data row of a log, with what it is read against.
@@ -350,7 +439,7 @@ impl Row<'_> {
             }
             match *slot {
                 Slot::Time => t = Some(v),
-                Slot::Wheel(i) => wheel[i] = Some(v),
+                Slot::Wheel(i) | Slot::Body(i) => wheel[i] = Some(v),
                 Slot::Reading(c, i) => values[c.index()][i] = Some(v),
             }
         }

@@ -24,7 +24,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
 use wmr_batch::sweep;
 use wmr_logs::estimate::{Estimation, Online, OnlineStep, TuneOptions};
-use wmr_logs::robotlog::{Channel, RobotLog, Sample};
+use wmr_logs::evaluate::{EvaluateOptions, PoseTruth};
+use wmr_logs::robotlog::{Channel, Input, RobotLog, Sample};
 use wmr_scenario::{Estimator, Quantity, Scenario, ScenarioError};
 
 create_exception!(
@@ -309,8 +310,8 @@ fn sample(
     Ok(s)
 }
 
-/// A robot log from numpy columns: `t`, `omega_l`, `omega_r` and any
-/// channel's columns; NaN marks "not measured" (a whole group), as an empty
+/// A robot log from numpy columns: `t`, `omega_l`, `omega_r` (or the body
+/// velocity `v`, `omega`) and any channel's columns; NaN marks "not measured" (a whole group), as an empty
 /// cell does in the CSV.
 fn log_from_columns(cols: &Bound<'_, PyDict>) -> PyResult<RobotLog> {
     let get = |name: &str| -> PyResult<Option<Vec<f64>>> {
@@ -342,8 +343,16 @@ fn log_from_columns(cols: &Bound<'_, PyDict>) -> PyResult<RobotLog> {
         }
     };
     let (wl, wr) = (column("omega_l")?, column("omega_r")?);
-    let (Some(wl), Some(wr)) = (wl, wr) else {
-        return Err(invalid("log", "needs the columns `omega_l` and `omega_r`"));
+    let (v, om) = (column("v")?, column("omega")?);
+    let (input, wl, wr) = match (wl, wr, v, om) {
+        (Some(wl), Some(wr), None, None) => (Input::Wheels, wl, wr),
+        (None, None, Some(v), Some(om)) => (Input::Body, v, om),
+        _ => {
+            return Err(invalid(
+                "log",
+                "needs the columns `omega_l` and `omega_r`, or `v` and `omega` (not both)",
+            ));
+        }
     };
     let mut groups: Vec<(Channel, Vec<Vec<f64>>)> = Vec::new();
     for c in Channel::ALL {
@@ -379,6 +388,7 @@ fn log_from_columns(cols: &Bound<'_, PyDict>) -> PyResult<RobotLog> {
         samples.push(sample(i, t[i], [wl[i], wr[i]], readings)?);
     }
     Ok(RobotLog {
+        input,
         channels: groups.iter().map(|(c, _)| *c).collect(),
         samples,
     })
@@ -469,6 +479,96 @@ fn tune<'py>(
     d.set_item("evaluations", t.evaluations)?;
     d.set_item("toml", t.toml_fragment(&sc))?;
     Ok(d)
+}
+
+/// A truth given as a path to a CSV file (`t, x, y, theta` columns) or as
+/// a dict of those columns.
+fn pose_truth(truth: &Bound<'_, PyAny>) -> PyResult<PoseTruth> {
+    let Ok(d) = truth.cast::<PyDict>() else {
+        let path: std::path::PathBuf = truth.extract()?;
+        return PoseTruth::read(&path).map_err(err);
+    };
+    let mut cols: Vec<Vec<f64>> = Vec::with_capacity(4);
+    for name in ["t", "x", "y", "theta"] {
+        let v = d
+            .get_item(name)?
+            .ok_or_else(|| invalid("truth", format!("no `{name}` column")))?;
+        cols.push(
+            v.extract::<PyReadonlyArray1<'_, f64>>()?
+                .as_array()
+                .to_vec(),
+        );
+    }
+    let n = cols[0].len();
+    if cols.iter().any(|c| c.len() != n) {
+        return Err(invalid(
+            "truth",
+            "the columns t, x, y, theta differ in length",
+        ));
+    }
+    if n > wmr_logs::robotlog::MAX_LOG_ROWS {
+        return Err(err(ScenarioError::TooLarge {
+            what: Quantity::LogRows,
+            requested: n as u128,
+            limit: wmr_logs::robotlog::MAX_LOG_ROWS as u128,
+        }));
+    }
+    let t = &cols[0];
+    if t.iter().any(|v| !v.is_finite()) || t.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(invalid(
+            "truth",
+            "`t` must be finite and strictly increasing",
+        ));
+    }
+    Ok(PoseTruth {
+        t: t.clone(),
+        pose: (0..n)
+            .map(|i| [cols[1][i], cols[2][i], cols[3][i]])
+            .collect(),
+    })
+}
+
+/// Does estimating slip pay on this robot (`wmr evaluate`)? The log's pose
+/// readings held out in windows, every filter and the slip-blind one
+/// scored against the truth: a dict of columns, one row per filter, noise
+/// and hold-out length.
+#[pyfunction]
+#[pyo3(signature = (log, truth, scenario = "paper-line", holdouts = vec![1.0, 3.0, 10.0], every = None, offset = None, tune = true, set = None))]
+#[allow(clippy::too_many_arguments)]
+fn evaluate<'py>(
+    py: Python<'py>,
+    log: &Bound<'py, PyAny>,
+    truth: &Bound<'py, PyAny>,
+    scenario: &str,
+    holdouts: Vec<f64>,
+    every: Option<f64>,
+    offset: Option<f64>,
+    tune: bool,
+    set: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sc = self::scenario(scenario, set)?;
+    let log = robot_log(log)?;
+    let truth = pose_truth(truth)?;
+    let mut o = EvaluateOptions::default();
+    if holdouts.is_empty() || holdouts.iter().any(|h| !(h.is_finite() && *h > 0.0)) {
+        return Err(invalid("holdouts", "each hold-out length must be > 0"));
+    }
+    o.holdouts = holdouts;
+    if let Some(p) = every.filter(|p| !(p.is_finite() && *p > 0.0)) {
+        return Err(invalid("every", format!("must be > 0, got {p}")));
+    }
+    if let Some(t) = offset.filter(|t| !(t.is_finite() && *t >= 0.0)) {
+        return Err(invalid("offset", format!("must be >= 0, got {t}")));
+    }
+    o.windows.every = every.unwrap_or(o.windows.every);
+    o.windows.offset = offset.unwrap_or(o.windows.offset);
+    if !tune {
+        o.tune = None;
+    }
+    let e = py
+        .detach(|| wmr_logs::evaluate::evaluate(&sc, &log, &truth, &o, &mut |_| {}))
+        .map_err(err)?;
+    columns(py, &e.scores)
 }
 
 /// The scenario's UKF or AUKF (any form and adaptive scheme it names, with
@@ -691,6 +791,7 @@ fn wmr_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(estimate, m)?)?;
     m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_class::<SlipFilter>()?;
     Ok(())
 }

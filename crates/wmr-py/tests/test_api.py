@@ -180,3 +180,37 @@ def test_pandas_takes_the_columns_and_gives_a_log_back(log):
     a = wmr.estimate(frame, "paper-line", set=SETTINGS)
     b = wmr.estimate(data, "paper-line", set=SETTINGS)
     assert np.array_equal(a["smoothed_i_l"], b["smoothed_i_l"])
+
+
+def test_body_velocity_input_is_the_wheel_speeds_through_the_robot(log):
+    # v, omega computed here from the wheel speeds (eq 6 without slip) must
+    # give the filter exactly the estimate the wheel speeds give.
+    data, _, _ = log
+    r, b = 0.125, 0.5
+    body = {k: v for k, v in data.items() if k not in ("omega_l", "omega_r")}
+    body["v"] = 0.5 * r * (data["omega_l"] + data["omega_r"])
+    body["omega"] = r * (data["omega_r"] - data["omega_l"]) / b
+    a = wmr.estimate(data, "paper-line", set=SETTINGS)
+    c = wmr.estimate(body, "paper-line", set=SETTINGS)
+    assert np.abs(a["filtered_x"] - c["filtered_x"]).max() < 1e-9
+    assert np.abs(a["smoothed_i_l"] - c["smoothed_i_l"]).max() < 1e-9
+    with pytest.raises(wmr.WmrError, match="not both"):
+        wmr.estimate({**data, "v": body["v"], "omega": body["omega"]}, "paper-line", set=SETTINGS)
+
+
+def test_evaluate_scores_the_held_out_pose_against_the_numpy_truth(log):
+    # The log is simulated in numpy (conftest), with a slip the filter must
+    # learn: through 2 s without the camera, estimating it pays.
+    data, truth, _ = log
+    cols = {"t": data["t"], "x": truth[:, 0], "y": truth[:, 1], "theta": truth[:, 2]}
+    e = wmr.evaluate(data, cols, "paper-line", holdouts=[2.0], every=5.0, offset=3.0,
+                     tune=False, set=SETTINGS)
+    rows = {f: i for i, f in enumerate(e["filter"])}
+    assert set(rows) >= {"slip-blind", "ukf", "aukf"}
+    ukf, blind = rows["ukf"], rows["slip-blind"]
+    assert e["windows"][ukf] == 3
+    assert e["mean"][ukf] < 0.5 * e["mean"][blind]
+    # The mean, end and max are the held-out errors' statistics.
+    assert e["mean"][ukf] <= e["max"][ukf] and e["end"][ukf] <= e["max"][ukf]
+    with pytest.raises(wmr.WmrError, match="holdouts"):
+        wmr.evaluate(data, cols, holdouts=[0.0], set=SETTINGS)

@@ -10,8 +10,8 @@ use unified_control::{
     ThetaRate, UnicycleReference,
 };
 use wmr_slip::{
-    Actuator, Gearmotor, Integrator, Patch, Pose, Robot, Saturation, SlipParams, SlipProfile,
-    Terrain, WheelLimits,
+    Actuator, Gearmotor, Integrator, Patch, Pose, Robot, Saturation, SlipBounds, SlipDynamics,
+    SlipParams, SlipProfile, Terrain, WheelLimits,
 };
 
 use crate::error::{Problem, Quantity, ScenarioError};
@@ -337,6 +337,17 @@ pub struct AdaptiveSpec {
     pub forgetting: f64,
     /// Fading factor b of Sage–Husa.
     pub fading: f64,
+    /// The adapted `Q` and `R` stay within this factor of the nominal ones
+    /// in every direction ([`ukf_adaptive::Bounded`]): the guard that keeps
+    /// an adaptive scheme from running away on data its model does not fit.
+    /// `inf`: no guard (the paper's schemes as printed). Default 2.
+    pub ratio_max: f64,
+    /// The NIS-consistency fallback of the guard
+    /// ([`ukf_adaptive::Bounded::with_consistency`], z = 1.96): while the
+    /// NIS under the nominal noise, averaged over this many updates, is
+    /// consistent, the filter keeps the nominal noise. 0: off (the paper's
+    /// schemes). Default 100.
+    pub consistency_window: usize,
 }
 
 impl Default for AdaptiveSpec {
@@ -354,6 +365,8 @@ impl Default for AdaptiveSpec {
             r_ceiling: o.r_bounds.ceiling,
             forgetting: ForgettingFactor::<1, 1>::DEFAULT_FACTOR,
             fading: SageHusa::<1, 1>::DEFAULT_FACTOR,
+            ratio_max: 2.0,
+            consistency_window: 100,
         }
     }
 }
@@ -443,6 +456,40 @@ pub struct EstimatorSpec {
     pub gate_streak: usize,
     /// Adaptive-scheme settings.
     pub adaptive: AdaptiveSpec,
+    /// How the estimated slip evolves and the bounds that keep it
+    /// physical (`[estimator.slip]`).
+    pub slip: SlipModelSpec,
+}
+
+/// The filter's slip model (`[estimator.slip]`): its dynamics and bounds.
+/// Omitted fields get [`SlipModelSpec::default`].
+///
+/// # Example
+///
+/// ```
+/// use wmr_scenario::SlipModelSpec;
+/// use wmr_slip::SlipDynamics;
+/// let s: SlipModelSpec = toml::from_str("dynamics = { kind = \"random_walk\" }").unwrap();
+/// assert_eq!(s.dynamics, SlipDynamics::RandomWalk);
+/// assert_eq!(s.bounds, SlipModelSpec::default().bounds);
+/// ```
+///
+/// # References
+///
+/// Cui et al., eq 10; `docs/reproduction.md` R27.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlipModelSpec {
+    /// How the slip states evolve; `q`'s slip entries are a variance per
+    /// step for the paper's random walk and per metre of wheel travel
+    /// otherwise.
+    pub dynamics: SlipDynamics,
+    /// The bounds kept by estimate projection.
+    pub bounds: SlipBounds,
+    /// A robot log's wheel speeds whose mean surface speed is below this
+    /// (m/s) are taken as a standstill, zero
+    /// ([`wmr_slip::standstill`]); 0 (the default): none.
+    pub standstill: f64,
 }
 
 impl Default for EstimatorSpec {
@@ -464,6 +511,20 @@ impl Default for EstimatorSpec {
             gate: None,
             gate_streak: 5,
             adaptive: AdaptiveSpec::default(),
+            slip: SlipModelSpec::default(),
+        }
+    }
+}
+
+impl Scenario {
+    /// The filter's process model: the scenario's robot, integrator and
+    /// slip dynamics, reverting (if at all) to `estimator.initial_slip`.
+    pub fn process(&self) -> wmr_slip::filter::SlipProcess {
+        wmr_slip::filter::SlipProcess {
+            robot: self.robot,
+            integrator: self.integrator,
+            dynamics: self.estimator.slip.dynamics,
+            mean: self.estimator.initial_slip,
         }
     }
 }

@@ -293,6 +293,10 @@ pub enum Problem {
     NoStream,
     /// No stream measures three quantities.
     NoThreeQuantityStream,
+    /// The initial slip lies outside `estimator.slip.bounds`.
+    OutsideSlipBounds,
+    /// Must be > 1 (or inf).
+    NotAboveOne(f64),
     /// A stream's standard deviations do not match its kind's quantities.
     StdCount {
         /// The quantities of the kind.
@@ -398,6 +402,12 @@ impl Problem {
             Problem::NoStream => write!(
                 f,
                 "kind = \"multi_rate\" needs at least one [[sensors.stream]]"
+            ),
+            Problem::NotAboveOne(v) => write!(f, "must be > 1 (or inf for none), got {v}"),
+            Problem::OutsideSlipBounds => write!(
+                f,
+                "the initial slip lies outside estimator.slip.bounds (|i_l|, |i_r| <= ratio_max, \
+                 |delta| <= delta_max)"
             ),
             Problem::NoThreeQuantityStream => write!(
                 f,
@@ -516,6 +526,8 @@ mod tests {
             Problem::StreamsNeedMultiRate,
             Problem::NoStream,
             Problem::NoThreeQuantityStream,
+            Problem::OutsideSlipBounds,
+            Problem::NotAboveOne(0.5),
             Problem::StdCount {
                 expected: 3,
                 got: 1,

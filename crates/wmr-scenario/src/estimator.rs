@@ -6,8 +6,8 @@
 
 use nalgebra::{SMatrix, SVector};
 use ukf_adaptive::{
-    AdaptOptions, Bounds, CovarianceMatching, ForgettingFactor, InnovationMatching, NoiseAdapter,
-    ResidualMatching, SageHusa,
+    AdaptOptions, Bounded, Bounds, CovarianceMatching, ForgettingFactor, InnovationMatching,
+    NoiseAdapter, ResidualMatching, SageHusa,
 };
 use ukf_core::dynamic::{Fixed, StaticModel};
 use ukf_core::{
@@ -17,7 +17,7 @@ use wmr_slip::filter::{
     HeadingSensor, PoseSensor, PoseVelocitySensor, SlipProcess, SlipStateSpace, VelocitySensor,
     join_state, split_state,
 };
-use wmr_slip::{Pose, SlipParams};
+use wmr_slip::{Pose, SlipBounds, SlipParams};
 
 use crate::config::{FilterForm, MAX_WINDOW, Scenario, SensorKind, StreamKind};
 use crate::error::{Problem, ScenarioError, StepFailure};
@@ -51,6 +51,7 @@ pub(crate) trait StepEstimator: Send {
 struct FilterEstimator<F, const M: usize, H> {
     filter: F,
     process: SlipProcess,
+    bounds: SlipBounds,
     h: H,
     pick: fn(&Measurement) -> SVector<f64, M>,
     adapter: Option<Box<dyn NoiseAdapter<6, M> + Send>>,
@@ -72,6 +73,7 @@ where
         _truth: (&Pose, &SlipParams),
     ) -> Result<Estimate, StepFailure> {
         predict_into(&mut self.filter, &self.process, u_prev, self.ts, k)?;
+        keep_bounds(&mut self.filter, &self.bounds)?;
         let z = (self.pick)(m.single);
         let h = &self.h;
         let (nis, _, rejected) = gated(&mut self.filter, self.gate.as_mut(), 0, M, |f| {
@@ -80,6 +82,7 @@ where
         if !rejected {
             adapt(&mut self.filter, self.adapter.as_mut(), &self.h, u_prev)?;
         }
+        keep_bounds(&mut self.filter, &self.bounds)?;
         let mut e = estimate_of(&self.filter, self.blind, nis, usize::from(!rejected));
         e.gated = usize::from(rejected);
         Ok(e)
@@ -95,11 +98,59 @@ fn predict_into<F: SigmaFilter<6, M, 2>, const M: usize>(
     k: usize,
 ) -> Result<(), StepFailure> {
     if k > 0 {
-        filter
-            .predict(process, u, ts)
-            .map_err(StepFailure::Predict)?;
+        predict_slip(filter, process, u, ts)?;
     }
     Ok(())
+}
+
+/// One prediction over `dt` with the slip noise of the process's
+/// dynamics: the paper's random walk uses the filter's `Q` as it is; the
+/// travel-driven dynamics scale the slip block of `Q` by the step's
+/// [`SlipDynamics::noise_factor`](wmr_slip::SlipDynamics::noise_factor)
+/// for this prediction only (`S Q S`, `S = diag(1, 1, 1, √f, √f, √f)`), so
+/// an adaptive scheme keeps adapting the nominal `Q`. Returns the `Q` the
+/// prediction used (what the smoother needs).
+fn predict_slip<F: SigmaFilter<6, M, 2>, const M: usize>(
+    filter: &mut F,
+    process: &SlipProcess,
+    u: &SVector<f64, 2>,
+    dt: f64,
+) -> Result<SMatrix<f64, 6, 6>, StepFailure> {
+    let base = filter.process_noise();
+    if process.dynamics.is_random_walk() {
+        filter
+            .predict(process, u, dt)
+            .map_err(StepFailure::Predict)?;
+        return Ok(base);
+    }
+    let travel = wmr_slip::wheel_travel(&process.robot, [u[0], u[1]], dt);
+    let f = process.dynamics.noise_factor(travel);
+    let scale = SVector::<f64, 6>::from([1.0, 1.0, 1.0, f.sqrt(), f.sqrt(), f.sqrt()]);
+    let q = SMatrix::<f64, 6, 6>::from_fn(|i, j| base[(i, j)] * scale[i] * scale[j]);
+    filter.set_process_noise(q).map_err(StepFailure::Predict)?;
+    let predicted = filter
+        .predict(process, u, dt)
+        .map(|_| ())
+        .map_err(StepFailure::Predict);
+    filter
+        .set_process_noise(base)
+        .map_err(StepFailure::Predict)?;
+    predicted.map(|_| q)
+}
+
+/// Keep the slip estimate inside `bounds` (estimate projection,
+/// [`SlipBounds::project`]); nothing changes while it is inside.
+fn keep_bounds<F: SigmaFilter<6, M, 2>, const M: usize>(
+    filter: &mut F,
+    bounds: &SlipBounds,
+) -> Result<(), StepFailure> {
+    let mut x = filter.state();
+    if bounds.contains(&x) {
+        return Ok(());
+    }
+    let p = filter.covariance();
+    bounds.project(&mut x, &p);
+    filter.set_state(x, p).map_err(StepFailure::Update)
 }
 
 /// Innovation gating: the χ² quantile of a probability for each
@@ -284,6 +335,7 @@ struct Slot {
 struct MultiRateEstimator<F> {
     filter: F,
     process: SlipProcess,
+    bounds: SlipBounds,
     own: ThreeQuantitySensor,
     own_stream: usize,
     fuse: Vec<Fuse>,
@@ -388,9 +440,8 @@ impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
         for i in start..self.history.len() {
             if i > start {
                 let u_in = self.history[i].u_in;
-                self.filter
-                    .predict(&self.process, &u_in, self.ts)
-                    .map_err(StepFailure::Predict)?;
+                predict_slip(&mut self.filter, &self.process, &u_in, self.ts)?;
+                keep_bounds(&mut self.filter, &self.bounds)?;
                 self.history[i].x = self.filter.state();
                 self.history[i].p = self.filter.covariance();
             }
@@ -406,6 +457,10 @@ impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
                     tally.count(&a, r, self.own_stream);
                 }
             }
+            if !live {
+                // As the step did when it was live (its end-of-step bound).
+                keep_bounds(&mut self.filter, &self.bounds)?;
+            }
         }
         Ok(())
     }
@@ -420,6 +475,7 @@ impl<F: SigmaFilter<6, 3, 2> + Send> StepEstimator for MultiRateEstimator<F> {
         _truth: (&Pose, &SlipParams),
     ) -> Result<Estimate, StepFailure> {
         predict_into(&mut self.filter, &self.process, u_prev, self.ts, k)?;
+        keep_bounds(&mut self.filter, &self.bounds)?;
         let mut tally = Tally::default();
         let own_stream = self.own_stream;
         let fused = if self.keep == 0 {
@@ -444,6 +500,7 @@ impl<F: SigmaFilter<6, 3, 2> + Send> StepEstimator for MultiRateEstimator<F> {
         if tally.own_fused {
             adapt(&mut self.filter, self.adapter.as_mut(), &self.own, u_prev)?;
         }
+        keep_bounds(&mut self.filter, &self.bounds)?;
         let rejected = tally.rejected;
         let mut e = estimate_of(&self.filter, self.blind, tally.nis, fused - rejected);
         e.gated = rejected;
@@ -495,11 +552,10 @@ impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
         readings: &[(usize, [f64; 3])],
         u: &SVector<f64, 2>,
     ) -> Result<PassStep, StepFailure> {
-        let q = self.filter.process_noise();
+        let mut q = self.filter.process_noise();
         if let Some(dt) = dt {
-            self.filter
-                .predict(&self.process, u, dt)
-                .map_err(StepFailure::Predict)?;
+            q = predict_slip(&mut self.filter, &self.process, u, dt)?;
+            keep_bounds(&mut self.filter, &self.bounds)?;
         }
         let mut out = PassStep {
             x: SVector::zeros(),
@@ -528,6 +584,7 @@ impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
         if own_fused {
             adapt(&mut self.filter, self.adapter.as_mut(), &self.own, u)?;
         }
+        keep_bounds(&mut self.filter, &self.bounds)?;
         out.x = self.filter.state();
         out.p = self.filter.covariance();
         Ok(out)
@@ -581,27 +638,57 @@ fn adapter<const M: usize>(
         ..AdaptOptions::default()
     };
     let bad = |e| ScenarioError::invalid("estimator.adaptive", Problem::Adapt(e));
-    Ok(match kind {
-        Estimator::Aukf => Some(Box::new(
-            CovarianceMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts)
-                .map_err(bad)?
-                .with_signal(a.signal)
-                .with_normalisation(a.normalisation),
-        )),
-        Estimator::Innovation => Some(Box::new(
-            InnovationMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts).map_err(bad)?,
-        )),
-        Estimator::Residual => Some(Box::new(
-            ResidualMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts).map_err(bad)?,
-        )),
-        Estimator::Forgetting => Some(Box::new(
-            ForgettingFactor::<6, M>::new(a.forgetting, q, r, opts).map_err(bad)?,
-        )),
-        Estimator::SageHusa => Some(Box::new(
-            SageHusa::<6, M>::new(a.fading, q, r, opts).map_err(bad)?,
-        )),
-        _ => None,
-    })
+    let ratio = (a.ratio_max, a.consistency_window);
+    Ok(Some(
+        match kind {
+            Estimator::Aukf => guarded(
+                CovarianceMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts)
+                    .map_err(bad)?
+                    .with_signal(a.signal)
+                    .with_normalisation(a.normalisation),
+                ratio,
+            ),
+            Estimator::Innovation => guarded(
+                InnovationMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts).map_err(bad)?,
+                ratio,
+            ),
+            Estimator::Residual => guarded(
+                ResidualMatching::<6, M, MAX_WINDOW>::new(a.window, q, r, opts).map_err(bad)?,
+                ratio,
+            ),
+            Estimator::Forgetting => guarded(
+                ForgettingFactor::<6, M>::new(a.forgetting, q, r, opts).map_err(bad)?,
+                ratio,
+            ),
+            Estimator::SageHusa => guarded(
+                SageHusa::<6, M>::new(a.fading, q, r, opts).map_err(bad)?,
+                ratio,
+            ),
+            _ => return Ok(None),
+        }
+        .map_err(bad)?,
+    ))
+}
+
+/// The z of the guard's NIS test (95 %, two-sided).
+const CONSISTENCY_Z: f64 = 1.959_963_984_540_054;
+
+/// A scheme behind the [`Bounded`] guard with `(ratio, consistency
+/// window)` (none for an infinite ratio and no window: the scheme as
+/// printed).
+fn guarded<A: NoiseAdapter<6, M> + Send + 'static, const M: usize>(
+    a: A,
+    (ratio, window): (f64, usize),
+) -> Result<Adapter<M>, ukf_adaptive::AdaptError> {
+    if ratio.is_infinite() && window == 0 {
+        return Ok(Box::new(a));
+    }
+    let b = Bounded::new(a, ratio)?;
+    Ok(Box::new(if window == 0 {
+        b
+    } else {
+        b.with_consistency(window, CONSISTENCY_Z)?
+    }))
 }
 
 /// The initial state and the noise of a scenario's filter with sensor
@@ -694,10 +781,7 @@ fn filter_estimator_3<W: Wrap<3>>(
 }
 
 fn process_of(sc: &Scenario) -> SlipProcess {
-    SlipProcess {
-        robot: sc.robot,
-        integrator: sc.integrator,
-    }
+    sc.process()
 }
 
 /// The single-sensor kinds: one measurement model `h` fused every step.
@@ -720,6 +804,7 @@ impl<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static> Wrap<M> for 
             gate,
             filter,
             process: process_of(self.sc),
+            bounds: self.sc.estimator.slip.bounds,
             h: self.h,
             pick: self.pick,
             adapter,
@@ -757,6 +842,7 @@ impl Multi<'_> {
             gate,
             filter,
             process: process_of(sc),
+            bounds: sc.estimator.slip.bounds,
             own: three_quantity_sensor(sc, sc.sensors.stream[self.own_stream].kind),
             own_stream: self.own_stream,
             fuse: self.fuse,

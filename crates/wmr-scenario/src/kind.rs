@@ -42,6 +42,17 @@ impl Estimator {
         Estimator::SlipBlind,
     ];
 
+    /// The filters on the joint pose/slip state: the UKF and every
+    /// adaptive scheme (what a robot log can be estimated with).
+    pub const FILTERS: [Estimator; 6] = [
+        Estimator::Ukf,
+        Estimator::Aukf,
+        Estimator::Innovation,
+        Estimator::Residual,
+        Estimator::Forgetting,
+        Estimator::SageHusa,
+    ];
+
     /// Every kind's name, as error messages list them.
     pub const NAMES: &'static str =
         "ukf, aukf, innovation, residual, forgetting, sage-husa, oracle, slip-blind";

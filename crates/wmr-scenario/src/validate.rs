@@ -377,6 +377,16 @@ impl Scenario {
         e.sigma
             .weights::<13>(6)
             .map_err(|err| ukf("estimator.sigma", err))?;
+        if let Some(l) = e.slip.dynamics.length() {
+            positive("estimator.slip.dynamics.length", l)?;
+        }
+        let b = &e.slip.bounds;
+        open_unit("estimator.slip.bounds.ratio_max", b.ratio_max)?;
+        positive("estimator.slip.bounds.delta_max", b.delta_max)?;
+        non_negative("estimator.slip.standstill", e.slip.standstill)?;
+        if !b.contains_slip(&e.initial_slip) {
+            return fail("estimator.initial_slip", Problem::OutsideSlipBounds);
+        }
         Ok(())
     }
 
@@ -391,6 +401,12 @@ impl Scenario {
             );
         }
         open_unit("estimator.adaptive.forgetting", a.forgetting)?;
+        if a.ratio_max.is_nan() || a.ratio_max <= 1.0 {
+            return fail(
+                "estimator.adaptive.ratio_max",
+                Problem::NotAboveOne(a.ratio_max),
+            );
+        }
         open_unit("estimator.adaptive.fading", a.fading)?;
         non_negative("estimator.adaptive.q_floor", a.q_floor)?;
         positive("estimator.adaptive.r_floor", a.r_floor)?;

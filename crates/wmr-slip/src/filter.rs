@@ -5,6 +5,7 @@ use ukf_core::{
     Manifold, MeasurementModel, ProcessModel, mean_with_angles, residual_with_angles, wrap_angle,
 };
 
+use crate::dynamics::{SlipDynamics, wheel_travel};
 use crate::integrate::Integrator;
 use crate::kinematics::{Pose, WheelSpeeds, body_velocity, pose_rate};
 use crate::params::{Robot, SlipParams};
@@ -80,16 +81,23 @@ impl Manifold<6> for SlipStateSpace {
 
 /// The process model of eqs 10–11: the pose moves by the slip kinematics
 /// (eq 5) under wheel speeds `u = [ω_L, ω_R]`, integrated over `dt` with
-/// `integrator` (the paper: Euler); the slip parameters are a random walk
-/// (eq 10, their noise is in `Q`).
+/// `integrator` (the paper: Euler); the slip parameters evolve by
+/// `dynamics` (the paper's random walk, eq 10, leaves them as they are:
+/// their noise is in `Q`; a Gauss–Markov slip reverts towards `mean` with
+/// the wheels' travel).
 ///
 /// # Example
 ///
 /// ```
 /// use nalgebra::SVector;
 /// use ukf_core::ProcessModel;
-/// use wmr_slip::{filter::SlipProcess, Integrator, Robot};
-/// let f = SlipProcess { robot: Robot::PAPER, integrator: Integrator::Euler };
+/// use wmr_slip::{filter::SlipProcess, Integrator, Robot, SlipDynamics, SlipParams};
+/// let f = SlipProcess {
+///     robot: Robot::PAPER,
+///     integrator: Integrator::Euler,
+///     dynamics: SlipDynamics::RandomWalk,
+///     mean: SlipParams::NONE,
+/// };
 /// let x = f.transition(&SVector::<f64, 6>::zeros(), &SVector::<f64, 2>::new(8.0, 8.0), 0.1);
 /// assert!((x[0] - 0.1).abs() < 1e-15); // v = r ω = 1 m/s
 /// ```
@@ -99,6 +107,22 @@ pub struct SlipProcess {
     pub robot: Robot,
     /// Discretisation.
     pub integrator: Integrator,
+    /// How the slip states evolve.
+    pub dynamics: SlipDynamics,
+    /// The slip a Gauss–Markov slip reverts to.
+    pub mean: SlipParams,
+}
+
+impl SlipProcess {
+    /// The paper's process: the random-walk slip (eq 10).
+    pub fn paper(robot: Robot, integrator: Integrator) -> Self {
+        Self {
+            robot,
+            integrator,
+            dynamics: SlipDynamics::RandomWalk,
+            mean: SlipParams::NONE,
+        }
+    }
 }
 
 fn wheels(u: &SVector<f64, 2>) -> WheelSpeeds {
@@ -118,6 +142,13 @@ impl ProcessModel<6, 2> for SlipProcess {
                 y[idx::X] = p.x;
                 y[idx::Y] = p.y;
                 y[idx::THETA] = wrap_angle(p.theta);
+                if !self.dynamics.is_random_walk() {
+                    let d = wheel_travel(&self.robot, [u[0], u[1]], dt);
+                    let m = &self.mean;
+                    let s = [x[idx::I_R], x[idx::I_L], x[idx::DELTA]];
+                    let a = self.dynamics.advance(s, [m.i_r, m.i_l, m.delta], d);
+                    (y[idx::I_R], y[idx::I_L], y[idx::DELTA]) = (a[0], a[1], a[2]);
+                }
                 y
             }
             // Non-finite input: report it as a non-finite model output,

@@ -22,6 +22,9 @@
 //!   (circles or polygons, e.g. sand) with their own profiles.
 //! - [`SlipProfile`]: the true slip over time from composable, serde-able
 //!   [`Profile`]s with clipped Gaussian noise from a seeded RNG.
+//! - [`SlipDynamics`]: how the estimated slip evolves (the paper's random
+//!   walk, or driven by the wheels' travel, optionally mean-reverting) and
+//!   [`SlipBounds`] that keep it physical.
 //! - [`filter`]: `ukf-core` models on the joint state
 //!   `[x, y, θ, i_R, i_L, δ]` (eqs 10–11) with pose, velocity, or
 //!   pose+velocity measurements and wrapped headings.
@@ -48,6 +51,7 @@
 extern crate alloc;
 
 mod actuator;
+mod dynamics;
 mod error;
 pub mod filter;
 mod integrate;
@@ -57,6 +61,7 @@ mod profile;
 mod terrain;
 
 pub use actuator::{Actuator, Gearmotor};
+pub use dynamics::{SlipBounds, SlipDynamics, standstill, wheel_travel};
 pub use error::{SlipError, SlipField};
 pub use integrate::Integrator;
 pub use kinematics::{

@@ -214,10 +214,7 @@ fn noise_is_clipped_and_seeded() {
 
 #[test]
 fn velocity_sensor_is_the_time_derivative_of_the_process() {
-    let f = SlipProcess {
-        robot: Robot::PAPER,
-        integrator: Integrator::Exact,
-    };
+    let f = SlipProcess::paper(Robot::PAPER, Integrator::Exact);
     let x = join_state(
         &Pose {
             x: 1.0,

@@ -312,3 +312,67 @@ pub fn draw_slip_estimates(
     }
     Ok(())
 }
+
+/// The held-out position error of an evaluation (`wmr evaluate`) against
+/// the hold-out length, one curve per filter and noise (dashed: the
+/// scenario's noise), mean and window end: `dir/holdout_mean.{svg,png}` and
+/// `dir/holdout_end.{svg,png}`.
+///
+/// # Errors
+///
+/// [`VizError::Plot`].
+pub fn draw_evaluation(
+    dir: &Path,
+    title: &str,
+    e: &wmr_logs::evaluate::Evaluation,
+) -> Result<(), VizError> {
+    use wmr_logs::evaluate::{NoiseSource, Score};
+    let mut kinds: Vec<(wmr_scenario::Estimator, NoiseSource)> = Vec::new();
+    let mut filters: Vec<wmr_scenario::Estimator> = Vec::new();
+    for s in &e.scores {
+        if !kinds.contains(&(s.filter, s.noise)) {
+            kinds.push((s.filter, s.noise));
+        }
+        if !filters.contains(&s.filter) {
+            filters.push(s.filter);
+        }
+    }
+    let cycle = crate::plots::palette::CYCLE;
+    let color = |f| cycle[filters.iter().position(|&g| g == f).unwrap_or(0) % cycle.len()];
+    type Pick = fn(&Score) -> f64;
+    let pick: [(&str, &str, Pick); 2] = [
+        ("holdout_mean", "mean held-out position error (m)", |s| {
+            s.mean
+        }),
+        ("holdout_end", "position error at the window end (m)", |s| {
+            s.end
+        }),
+    ];
+    for (stem, y_label, value) in pick {
+        let series: Vec<Series> = kinds
+            .iter()
+            .map(|&(f, n)| Series {
+                label: format!("{} ({})", f.name(), n.name()),
+                points: e
+                    .scores
+                    .iter()
+                    .filter(|s| s.filter == f && s.noise == n && value(s).is_finite())
+                    .map(|s| (s.holdout, value(s)))
+                    .collect(),
+                color: color(f),
+                dashed: n == NoiseSource::Scenario,
+            })
+            .collect();
+        chart(
+            &dir.join(stem),
+            title,
+            "hold-out length H (s)",
+            y_label,
+            &series,
+            &[],
+            &[],
+            false,
+        )?;
+    }
+    Ok(())
+}

@@ -195,6 +195,16 @@ pub mod palette {
     pub const AVOID: RGBColor = RGBColor(110, 0, 60);
     /// Detection radius.
     pub const DETECT: RGBColor = RGBColor(230, 160, 0);
+    /// Seven distinct colours for curves of their own (one per filter).
+    pub const CYCLE: [RGBColor; 7] = [
+        TRUTH,
+        UKF,
+        AUKF,
+        FAIL,
+        FAIL2,
+        RGBColor(44, 160, 44),
+        RGBColor(140, 86, 75),
+    ];
 }
 
 fn bounds(series: &[Series], extra: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {

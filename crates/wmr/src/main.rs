@@ -10,6 +10,8 @@
 //! wmr sweep SWEEP.toml --out FILE.csv [--shard I/N] [--threads T] [--force]
 //! wmr estimate LOG.csv --scenario S --out DIR [--filter F] [--truth truth.csv] [--no-plots] [--force] [OVERRIDES]
 //! wmr tune LOG.csv --scenario S [--out FILE.toml] [--max-iterations N] [--force] [OVERRIDES]
+//! wmr evaluate LOG.csv --scenario S --truth TRUTH.csv --out DIR [--holdout 1,3,10] [--every P]
+//!        [--offset O] [--no-tune] [--no-plots] [--force] [OVERRIDES]
 //! wmr scenarios
 //! ```
 //!
@@ -27,6 +29,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use wmr_batch::shard::{Shard, check_csv_target, manifest_path, run_shard};
 use wmr_batch::sweep::{Sweep, SweepSpec};
 use wmr_logs::estimate::TuneOptions;
+use wmr_logs::evaluate::{EvaluateOptions, PoseTruth};
 use wmr_logs::robotlog::{Channel, RobotLog, TruthRow};
 use wmr_logs::simulate_with_log;
 use wmr_logs::write::{write_estimate_csv, write_robot_log, write_truth_csv};
@@ -62,6 +65,12 @@ enum Command {
     /// Fit diagonal Q and R to a robot log by maximum likelihood: prints
     /// them, and the TOML to put in the scenario file.
     Tune(TuneArgs),
+    /// Does estimating slip pay on this robot? Holds the log's pose
+    /// readings out in windows, runs every filter of the scenario and the
+    /// slip-blind one (with the scenario's and the tuned noise), and scores
+    /// their filtered poses against the truth inside the windows. Writes
+    /// DIR/evaluation.csv, DIR/evaluation.md and DIR/plots/.
+    Evaluate(EvaluateArgs),
     /// Monte Carlo over seeds: prints a summary table.
     Mc(McArgs),
     /// Merge the shards of one Monte Carlo (`wmr mc --shard i/n --out`):
@@ -154,6 +163,44 @@ struct TuneArgs {
     #[arg(long)]
     max_iterations: Option<u64>,
     /// Replace an existing --out file that wmr did not write.
+    #[arg(long)]
+    force: bool,
+    #[command(flatten)]
+    overrides: Overrides,
+}
+
+/// `wmr evaluate`.
+#[derive(Args, Debug)]
+struct EvaluateArgs {
+    /// The robot log (CSV; docs/robot-logs.md).
+    log: PathBuf,
+    /// The scenario that gives the robot, the filters and their noise.
+    #[arg(long)]
+    scenario: String,
+    /// The truth: the truth.csv of `wmr run --export-log`, or any CSV with
+    /// the columns t, x, y, theta.
+    #[arg(long)]
+    truth: PathBuf,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// The hold-out lengths H (s), comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [1.0, 3.0, 10.0])]
+    holdout: Vec<f64>,
+    /// A window every this many seconds (default: the library's, 20).
+    #[arg(long)]
+    every: Option<f64>,
+    /// The first window this many seconds after the log's start (default:
+    /// the library's, 10).
+    #[arg(long)]
+    offset: Option<f64>,
+    /// Only the scenario's noise (no `wmr tune` fit).
+    #[arg(long)]
+    no_tune: bool,
+    /// Skip the SVG/PNG plots.
+    #[arg(long)]
+    no_plots: bool,
+    /// Replace an existing directory that wmr did not write.
     #[arg(long)]
     force: bool,
     #[command(flatten)]
@@ -547,6 +594,69 @@ fn estimate(a: EstimateArgs) -> Result<(), Error> {
     Ok(())
 }
 
+fn evaluate_options(a: &EvaluateArgs) -> Result<EvaluateOptions, Error> {
+    let mut o = EvaluateOptions::default();
+    let bad = |flag: &str, p| Box::new(ScenarioError::invalid(flag, p)) as Error;
+    if let Some(&h) = a.holdout.iter().find(|h| !(h.is_finite() && **h > 0.0)) {
+        return Err(bad("--holdout", wmr_scenario::Problem::NotPositive(h)));
+    }
+    o.holdouts.clone_from(&a.holdout);
+    if let Some(p) = a.every {
+        if !(p.is_finite() && p > 0.0) {
+            return Err(bad("--every", wmr_scenario::Problem::NotPositive(p)));
+        }
+        o.windows.every = p;
+    }
+    if let Some(t) = a.offset {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(bad("--offset", wmr_scenario::Problem::Negative(t)));
+        }
+        o.windows.offset = t;
+    }
+    if a.no_tune {
+        o.tune = None;
+    }
+    Ok(o)
+}
+
+fn evaluate(a: EvaluateArgs) -> Result<(), Error> {
+    check_dir_target(&a.out, overwrite(a.force))?;
+    let options = evaluate_options(&a)?;
+    let sc = load(&a.scenario, &a.overrides)?;
+    let log = RobotLog::read(&a.log)?;
+    let truth = PoseTruth::read(&a.truth)?;
+    let spinner = ProgressBar::new_spinner();
+    spinner.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {pos} runs and filter passes")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    let e = wmr_logs::evaluate::evaluate(&sc, &log, &truth, &options, &mut |n| {
+        spinner.set_position(n as u64);
+    });
+    spinner.finish_and_clear();
+    let e = e?;
+    let table = format!(
+        "# wmr evaluate: {} on {}\n\n{}",
+        sc.name,
+        a.log.display(),
+        e.markdown()
+    );
+    build_dir_atomically(&a.out, overwrite(a.force), |dir| -> Result<(), Error> {
+        let mut csv = Vec::new();
+        e.write_csv(&mut csv)?;
+        write_atomic(&dir.join("evaluation.csv"), &csv)?;
+        write_atomic(&dir.join("evaluation.md"), table.as_bytes())?;
+        if !a.no_plots {
+            let plots = dir.join("plots");
+            std::fs::create_dir_all(&plots).map_err(|err| io_err(&plots, err))?;
+            wmr_viz::figures::draw_evaluation(&plots, &sc.name, &e)?;
+        }
+        Ok(())
+    })?;
+    println!("{table}\nwrote {}", a.out.display());
+    Ok(())
+}
+
 fn tune(a: TuneArgs) -> Result<(), Error> {
     if let Some(path) = &a.out {
         check_file_target(path, overwrite(a.force))?;
@@ -797,6 +907,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run(a),
         Command::Estimate(a) => estimate(a),
         Command::Tune(a) => tune(a),
+        Command::Evaluate(a) => evaluate(a),
         Command::Mc(a) => mc(a),
         Command::Merge(a) => merge(a),
         Command::Sweep(a) => sweep(a),

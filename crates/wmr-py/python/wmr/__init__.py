@@ -6,7 +6,10 @@ Cui et al., from Rust.
 - ``run_scenario`` and ``monte_carlo``: dicts of numpy columns, which
   ``pandas.DataFrame`` takes directly;
 - ``estimate`` and ``tune``: the filter, the RTS smoother and the noise fit
-  over a robot log (a CSV path, a dict of columns or a DataFrame).
+  over a robot log (a CSV path, a dict of columns or a DataFrame);
+- ``evaluate``: does estimating slip pay on this robot? Pose readings held
+  out in windows, every filter and the slip-blind one scored against the
+  truth.
 
 Scenarios are a built-in name (``scenarios()``), a TOML file or TOML text;
 ``set={"estimator.q[3]": 1e-3}`` changes fields by their dotted paths, as
@@ -23,6 +26,7 @@ __all__ = [
     "SlipFilter",
     "WmrError",
     "estimate",
+    "evaluate",
     "monte_carlo",
     "run_scenario",
     "scenario_toml",
@@ -32,7 +36,7 @@ __all__ = [
 
 #: The columns a robot log may have (docs/robot-logs.md).
 LOG_COLUMNS = (
-    "t", "omega_l", "omega_r",
+    "t", "omega_l", "omega_r", "v", "omega",
     "x", "y", "theta",
     "odom_x", "odom_y", "odom_theta",
     "heading",
@@ -70,3 +74,27 @@ def tune(log, scenario="paper-line", max_iterations=None, set=None):
     ``evaluations`` and ``toml`` (a scenario fragment).
     """
     return _native.tune(_log(log), scenario, max_iterations, set)
+
+
+def _truth(truth):
+    """A path stays a path; a mapping or DataFrame becomes its t, x, y, theta."""
+    if isinstance(truth, (str, bytes)) or hasattr(truth, "__fspath__"):
+        return truth
+    return {k: _np.ascontiguousarray(_np.asarray(truth[k], dtype=_np.float64))
+            for k in ("t", "x", "y", "theta") if k in truth}
+
+
+def evaluate(log, truth, scenario="paper-line", holdouts=(1.0, 3.0, 10.0), every=None,
+             offset=None, tune=True, set=None):
+    """Hold the log's pose readings out for ``holdouts`` seconds every
+    ``every`` s (default 20) from ``offset`` s (default 10), run every
+    filter of the scenario and the slip-blind one (with the scenario's noise
+    and, with ``tune``, the fitted noise), and score their filtered poses
+    against ``truth`` (a ``truth.csv`` path or columns ``t, x, y, theta``).
+
+    Returns columns, one row per filter, noise and hold-out length:
+    ``filter, noise, holdout, windows, steps, mean, end, max, consistent,
+    fused``.
+    """
+    return _native.evaluate(_log(log), _truth(truth), scenario, list(holdouts), every,
+                            offset, tune, set)
