@@ -11,15 +11,17 @@
 use std::path::{Path, PathBuf};
 
 use wmr_logs::estimate::{Estimation, estimate};
-use wmr_logs::evaluate::{EvaluateOptions, HoldOut, PoseTruth, Score, evaluate};
+use wmr_logs::evaluate::{EvaluateOptions, Evaluation, HoldOut, PoseTruth, Score, evaluate};
 use wmr_logs::robotlog::{Channel, Input, RobotLog, Sample};
 use wmr_logs::simulate_with_log;
-use wmr_scenario::{Estimator, Scenario};
+use wmr_scenario::{Estimator, Scenario, SlipModel};
 
 use crate::paths::project_root;
+use data::kinematics_label;
 
 mod data;
 mod report;
+mod skid;
 
 pub use data::{Computed, Model, ModelResult, RealLog, SIM_SEED, STILL_SECONDS, baseline};
 pub use report::{markdown, verdicts};
@@ -227,7 +229,28 @@ pub fn compute(real: &RealLog) -> Result<Computed, String> {
         sim,
         slip,
         baseline,
+        skid: skid_steer(&base)?,
     })
+}
+
+/// The simulated skid-steer log through `evaluate` with each parameter
+/// model.
+fn skid_steer(base: &Scenario) -> Result<Vec<(SlipModel, Evaluation)>, String> {
+    use rayon::prelude::*;
+    let log = skid::log(SIM_SEED);
+    let gm = Model::GaussMarkov.scenario(base, 0.6);
+    let results: Vec<Result<(SlipModel, Evaluation), String>> =
+        [SlipModel::SlipRatios, SlipModel::Icr]
+            .par_iter()
+            .map(|&m| {
+                let sc = skid::scenario(&gm, m);
+                let opts = EvaluateOptions::default();
+                evaluate(&sc, &log.log, &log.truth, &opts, &mut |_| {})
+                    .map(|e| (m, e))
+                    .map_err(|e| format!("skid-steer, {}: {e}", kinematics_label(m)))
+            })
+            .collect();
+    results.into_iter().collect()
 }
 
 /// One CSV row of `holdout.csv`.
@@ -248,11 +271,11 @@ struct CsvRow<'a> {
 }
 
 impl<'a> CsvRow<'a> {
-    fn new(log: &'a str, model: Model, s: &'a Score) -> Self {
+    fn new(log: &'a str, model: &'a str, s: &'a Score) -> Self {
         let f = |x: f64| format!("{x:.6}");
         Self {
             log,
-            model: model.slug(),
+            model,
             filter: s.filter.name(),
             noise: s.noise.name(),
             holdout: s.holdout,
@@ -275,7 +298,17 @@ impl Computed {
         let sim = self.sim.iter().map(|(m, e)| ("paper-line-sim", *m, e));
         for (log, model, e) in real.chain(sim) {
             for score in &e.scores {
-                w.serialize(CsvRow::new(log, model, score))
+                w.serialize(CsvRow::new(log, model.slug(), score))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        for (m, e) in &self.skid {
+            let model = match m {
+                SlipModel::Icr => "icr_gauss_markov",
+                _ => "gauss_markov",
+            };
+            for score in &e.scores {
+                w.serialize(CsvRow::new("skid-steer-sim", model, score))
                     .map_err(|e| e.to_string())?;
             }
         }

@@ -480,6 +480,9 @@ pub struct EstimatorSpec {
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlipModelSpec {
+    /// What the three parameter states are: the paper's slip ratios or a
+    /// skid-steer robot's ICRs.
+    pub model: SlipModel,
     /// How the slip states evolve; `q`'s slip entries are a variance per
     /// step for the paper's random walk and per metre of wheel travel
     /// otherwise.
@@ -490,6 +493,23 @@ pub struct SlipModelSpec {
     /// (m/s) are taken as a standstill, zero
     /// ([`wmr_slip::standstill`]); 0 (the default): none.
     pub standstill: f64,
+}
+
+/// What the filter's three parameter states are (`estimator.slip.model`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum SlipModel {
+    /// The paper's slip ratios `i_R, i_L` and lateral slip δ (eqs 1–9):
+    /// a differential drive whose wheels slip. The default.
+    #[default]
+    SlipRatios,
+    /// A skid-steer robot's instantaneous centres of rotation `y_L, y_R,
+    /// x_v` ([`wmr_slip::IcrProcess`]), starting at the robot's geometry
+    /// (`±b/2`, 0) and reverting to it. For robot logs with pose, odometry
+    /// or heading readings (`wmr estimate`, `wmr tune`, `wmr evaluate`);
+    /// the closed loop's plant and controller are the slip-ratio model's.
+    Icr,
 }
 
 impl Default for EstimatorSpec {
@@ -518,14 +538,38 @@ impl Default for EstimatorSpec {
 
 impl Scenario {
     /// The filter's process model: the scenario's robot, integrator and
-    /// slip dynamics, reverting (if at all) to `estimator.initial_slip`.
-    pub fn process(&self) -> wmr_slip::filter::SlipProcess {
-        wmr_slip::filter::SlipProcess {
-            robot: self.robot,
-            integrator: self.integrator,
-            dynamics: self.estimator.slip.dynamics,
-            mean: self.estimator.initial_slip,
+    /// slip dynamics, reverting (if at all) to `estimator.initial_slip` (or,
+    /// for the ICR model, to the robot's nominal ICRs).
+    pub fn process(&self) -> wmr_slip::filter::Kinematics {
+        use wmr_slip::filter::{Kinematics, SlipProcess};
+        match self.estimator.slip.model {
+            SlipModel::SlipRatios => Kinematics::SlipRatios(SlipProcess {
+                robot: self.robot,
+                integrator: self.integrator,
+                dynamics: self.estimator.slip.dynamics,
+                mean: self.estimator.initial_slip,
+            }),
+            SlipModel::Icr => Kinematics::Icr(wmr_slip::IcrProcess {
+                robot: self.robot,
+                dynamics: self.estimator.slip.dynamics,
+                mean: wmr_slip::IcrParams::of_robot(&self.robot),
+            }),
         }
+    }
+
+    /// The filter's initial state: the `[initial]` pose, then the initial
+    /// slip (`estimator.initial_slip`) or the robot's nominal ICRs.
+    pub fn initial_state(&self) -> nalgebra::SVector<f64, 6> {
+        let p = &self.initial;
+        let s = &self.estimator.initial_slip;
+        let rest = match self.estimator.slip.model {
+            SlipModel::SlipRatios => [s.i_r, s.i_l, s.delta],
+            SlipModel::Icr => {
+                let icr = wmr_slip::IcrParams::of_robot(&self.robot);
+                [icr.y_l, icr.y_r, icr.x_v]
+            }
+        };
+        nalgebra::SVector::<f64, 6>::from([p.x, p.y, p.theta, rest[0], rest[1], rest[2]])
     }
 }
 

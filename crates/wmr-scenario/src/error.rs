@@ -297,6 +297,9 @@ pub enum Problem {
     OutsideSlipBounds,
     /// Must be > 1 (or inf).
     NotAboveOne(f64),
+    /// The ICR model estimates robot logs with pose, odometry or heading
+    /// readings only.
+    IcrOnlyForLogs,
     /// A stream's standard deviations do not match its kind's quantities.
     StdCount {
         /// The quantities of the kind.
@@ -404,6 +407,12 @@ impl Problem {
                 "kind = \"multi_rate\" needs at least one [[sensors.stream]]"
             ),
             Problem::NotAboveOne(v) => write!(f, "must be > 1 (or inf for none), got {v}"),
+            Problem::IcrOnlyForLogs => write!(
+                f,
+                "the ICR model (estimator.slip.model = \"icr\") estimates robot logs with pose, \
+                 odometry or heading readings; the closed loop and velocity readings need the \
+                 slip-ratio model"
+            ),
             Problem::OutsideSlipBounds => write!(
                 f,
                 "the initial slip lies outside estimator.slip.bounds (|i_l|, |i_r| <= ratio_max, \
@@ -528,6 +537,7 @@ mod tests {
             Problem::NoThreeQuantityStream,
             Problem::OutsideSlipBounds,
             Problem::NotAboveOne(0.5),
+            Problem::IcrOnlyForLogs,
             Problem::StdCount {
                 expected: 3,
                 got: 1,

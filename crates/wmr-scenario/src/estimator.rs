@@ -14,12 +14,12 @@ use ukf_core::{
     AugmentedUkf, Manifold, MeasurementModel, Sensor, SigmaFilter, SquareRootUkf, Ukf, UkfError,
 };
 use wmr_slip::filter::{
-    HeadingSensor, PoseSensor, PoseVelocitySensor, SlipProcess, SlipStateSpace, VelocitySensor,
-    join_state, split_state,
+    HeadingSensor, Kinematics, PoseSensor, PoseVelocitySensor, SlipStateSpace, VelocitySensor,
+    split_state,
 };
 use wmr_slip::{Pose, SlipBounds, SlipParams};
 
-use crate::config::{FilterForm, MAX_WINDOW, Scenario, SensorKind, StreamKind};
+use crate::config::{FilterForm, MAX_WINDOW, Scenario, SensorKind, SlipModel, StreamKind};
 use crate::error::{Problem, ScenarioError, StepFailure};
 use crate::kind::Estimator;
 use crate::sensing::{Arrival, Measurement, Readings, latency_steps};
@@ -50,8 +50,8 @@ pub(crate) trait StepEstimator: Send {
 /// measurement size M.
 struct FilterEstimator<F, const M: usize, H> {
     filter: F,
-    process: SlipProcess,
-    bounds: SlipBounds,
+    process: Kinematics,
+    bounds: Option<SlipBounds>,
     h: H,
     pick: fn(&Measurement) -> SVector<f64, M>,
     adapter: Option<Box<dyn NoiseAdapter<6, M> + Send>>,
@@ -92,7 +92,7 @@ where
 /// The prediction into step `k` (none into the first step).
 fn predict_into<F: SigmaFilter<6, M, 2>, const M: usize>(
     filter: &mut F,
-    process: &SlipProcess,
+    process: &Kinematics,
     u: &SVector<f64, 2>,
     ts: f64,
     k: usize,
@@ -112,19 +112,20 @@ fn predict_into<F: SigmaFilter<6, M, 2>, const M: usize>(
 /// prediction used (what the smoother needs).
 fn predict_slip<F: SigmaFilter<6, M, 2>, const M: usize>(
     filter: &mut F,
-    process: &SlipProcess,
+    process: &Kinematics,
     u: &SVector<f64, 2>,
     dt: f64,
 ) -> Result<SMatrix<f64, 6, 6>, StepFailure> {
     let base = filter.process_noise();
-    if process.dynamics.is_random_walk() {
+    let dynamics = process.dynamics();
+    if dynamics.is_random_walk() {
         filter
             .predict(process, u, dt)
             .map_err(StepFailure::Predict)?;
         return Ok(base);
     }
-    let travel = wmr_slip::wheel_travel(&process.robot, [u[0], u[1]], dt);
-    let f = process.dynamics.noise_factor(travel);
+    let travel = wmr_slip::wheel_travel(&process.robot(), [u[0], u[1]], dt);
+    let f = dynamics.noise_factor(travel);
     let scale = SVector::<f64, 6>::from([1.0, 1.0, 1.0, f.sqrt(), f.sqrt(), f.sqrt()]);
     let q = SMatrix::<f64, 6, 6>::from_fn(|i, j| base[(i, j)] * scale[i] * scale[j]);
     filter.set_process_noise(q).map_err(StepFailure::Predict)?;
@@ -138,12 +139,21 @@ fn predict_slip<F: SigmaFilter<6, M, 2>, const M: usize>(
     predicted.map(|_| q)
 }
 
+/// The scenario's slip bounds (none for the ICR model, whose states are
+/// lengths, not ratios).
+fn bounds_of(sc: &Scenario) -> Option<SlipBounds> {
+    (sc.estimator.slip.model == SlipModel::SlipRatios).then_some(sc.estimator.slip.bounds)
+}
+
 /// Keep the slip estimate inside `bounds` (estimate projection,
 /// [`SlipBounds::project`]); nothing changes while it is inside.
 fn keep_bounds<F: SigmaFilter<6, M, 2>, const M: usize>(
     filter: &mut F,
-    bounds: &SlipBounds,
+    bounds: &Option<SlipBounds>,
 ) -> Result<(), StepFailure> {
+    let Some(bounds) = bounds else {
+        return Ok(());
+    };
     let mut x = filter.state();
     if bounds.contains(&x) {
         return Ok(());
@@ -334,8 +344,8 @@ struct Slot {
 /// history).
 struct MultiRateEstimator<F> {
     filter: F,
-    process: SlipProcess,
-    bounds: SlipBounds,
+    process: Kinematics,
+    bounds: Option<SlipBounds>,
     own: ThreeQuantitySensor,
     own_stream: usize,
     fuse: Vec<Fuse>,
@@ -704,7 +714,7 @@ fn init<const M: usize>(sc: &Scenario, r_std: &[f64]) -> Init<M> {
     let e = &sc.estimator;
     let rv: Vec<f64> = r_std.iter().map(|s| (s * e.r_scale).powi(2)).collect();
     Init {
-        x0: join_state(&sc.initial, &e.initial_slip),
+        x0: sc.initial_state(),
         p0: diag::<6>(&e.p0),
         q: diag::<6>(&e.q),
         r: diag::<M>(&rv),
@@ -780,7 +790,7 @@ fn filter_estimator_3<W: Wrap<3>>(
     filter_estimator::<3, 15, 31, W>(kind, sc, r_std, w)
 }
 
-fn process_of(sc: &Scenario) -> SlipProcess {
+fn process_of(sc: &Scenario) -> Kinematics {
     sc.process()
 }
 
@@ -804,7 +814,7 @@ impl<const M: usize, H: MeasurementModel<6, M, 2> + Send + 'static> Wrap<M> for 
             gate,
             filter,
             process: process_of(self.sc),
-            bounds: self.sc.estimator.slip.bounds,
+            bounds: bounds_of(self.sc),
             h: self.h,
             pick: self.pick,
             adapter,
@@ -842,7 +852,7 @@ impl Multi<'_> {
             gate,
             filter,
             process: process_of(sc),
-            bounds: sc.estimator.slip.bounds,
+            bounds: bounds_of(sc),
             own: three_quantity_sensor(sc, sc.sensors.stream[self.own_stream].kind),
             own_stream: self.own_stream,
             fuse: self.fuse,
@@ -941,6 +951,12 @@ fn multi_parts(kind: Estimator, sc: &Scenario) -> Result<Multi<'_>, ScenarioErro
         .iter()
         .position(|s| s.kind.dim() == 3)
         .ok_or_else(|| ScenarioError::invalid("sensors.stream", Problem::NoThreeQuantityStream))?;
+    if sc.estimator.slip.model == SlipModel::Icr
+        && let Some(i) = streams.iter().position(|s| s.kind == StreamKind::Velocity)
+    {
+        let field = format!("sensors.stream[{i}].kind");
+        return Err(ScenarioError::invalid(field, Problem::IcrOnlyForLogs));
+    }
     let bad =
         |i: usize, e| ScenarioError::invalid(format!("sensors.stream[{i}].std"), Problem::Ukf(e));
     let mut fuse = Vec::with_capacity(streams.len());
@@ -992,6 +1008,12 @@ pub(crate) fn make_estimator(
     if kind == Estimator::Oracle {
         return Ok(Box::new(OracleEstimator));
     }
+    if sc.estimator.slip.model == SlipModel::Icr {
+        return Err(ScenarioError::invalid(
+            "estimator.slip.model",
+            Problem::IcrOnlyForLogs,
+        ));
+    }
     let s = &sc.sensors;
     let single = |h, pick| Single { sc, kind, h, pick };
     match s.kind {
@@ -1027,6 +1049,7 @@ pub(crate) fn make_estimator(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use wmr_slip::filter::join_state;
 
     fn exp(latency: f64, form: FilterForm) -> Scenario {
         let mut sc = Scenario::builtin("exp-line").unwrap();

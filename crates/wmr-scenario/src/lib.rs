@@ -63,8 +63,8 @@ pub use config::{
     AdaptiveSpec, BUILTINS, BarrierSpec, ControllerSpec, EXP_CIRCLE, EXP_LINE, EstimatorSpec,
     Fault, FilterForm, MAX_FILE_BYTES, MAX_ITEMS, MAX_LATENCY_STEPS, MAX_STEPS, MAX_VERTICES,
     MAX_WINDOW, MetricsSpec, NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE, Scenario,
-    SensorKind, SensorStream, Sensors, SettleReference, SlipModelSpec, StreamKind, UltrasonicSpec,
-    Wheel,
+    SensorKind, SensorStream, Sensors, SettleReference, SlipModel, SlipModelSpec, StreamKind,
+    UltrasonicSpec, Wheel,
 };
 pub use error::{IoCause, Problem, Quantity, ScenarioError, StepFailure};
 pub use estimator::{LogPass, PassStep, log_pass};

@@ -9,6 +9,7 @@ use crate::dynamics::{SlipDynamics, wheel_travel};
 use crate::integrate::Integrator;
 use crate::kinematics::{Pose, WheelSpeeds, body_velocity, pose_rate};
 use crate::params::{Robot, SlipParams};
+use crate::skid::IcrProcess;
 
 /// Indices of the joint state `P̄ = [x, y, θ, i_R, i_L, δ]` (section 3; note
 /// the order i_R before i_L, unlike section 5).
@@ -121,6 +122,56 @@ impl SlipProcess {
             integrator,
             dynamics: SlipDynamics::RandomWalk,
             mean: SlipParams::NONE,
+        }
+    }
+}
+
+/// The robot's kinematics in the filter: the paper's slip ratios (eqs
+/// 5–10) or a skid-steer robot's ICRs ([`IcrProcess`]), on the same
+/// six-state layout (the pose, then three parameters).
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::SVector;
+/// use ukf_core::ProcessModel;
+/// use wmr_slip::filter::{Kinematics, SlipProcess};
+/// use wmr_slip::{Integrator, Robot};
+/// let k = Kinematics::SlipRatios(SlipProcess::paper(Robot::PAPER, Integrator::Euler));
+/// let x = k.transition(&SVector::<f64, 6>::zeros(), &SVector::<f64, 2>::new(8.0, 8.0), 0.1);
+/// assert!((x[0] - 0.1).abs() < 1e-15);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kinematics {
+    /// Slip ratios `i_R, i_L` and lateral slip δ (the paper).
+    SlipRatios(SlipProcess),
+    /// A skid-steer robot's ICR coordinates `y_L, y_R, x_v`.
+    Icr(IcrProcess),
+}
+
+impl Kinematics {
+    /// The robot.
+    pub fn robot(&self) -> Robot {
+        match self {
+            Kinematics::SlipRatios(p) => p.robot,
+            Kinematics::Icr(p) => p.robot,
+        }
+    }
+
+    /// How the three parameters evolve.
+    pub fn dynamics(&self) -> SlipDynamics {
+        match self {
+            Kinematics::SlipRatios(p) => p.dynamics,
+            Kinematics::Icr(p) => p.dynamics,
+        }
+    }
+}
+
+impl ProcessModel<6, 2> for Kinematics {
+    fn transition(&self, x: &State, u: &SVector<f64, 2>, dt: f64) -> State {
+        match self {
+            Kinematics::SlipRatios(p) => p.transition(x, u, dt),
+            Kinematics::Icr(p) => p.transition(x, u, dt),
         }
     }
 }

@@ -25,6 +25,8 @@
 //! - [`SlipDynamics`]: how the estimated slip evolves (the paper's random
 //!   walk, or driven by the wheels' travel, optionally mean-reverting) and
 //!   [`SlipBounds`] that keep it physical.
+//! - [`IcrProcess`]: a skid-steer robot's kinematics by instantaneous
+//!   centres of rotation (Martínez 2005, Mandow 2007), the ICRs as states.
 //! - [`filter`]: `ukf-core` models on the joint state
 //!   `[x, y, θ, i_R, i_L, δ]` (eqs 10–11) with pose, velocity, or
 //!   pose+velocity measurements and wrapped headings.
@@ -58,6 +60,7 @@ mod integrate;
 mod kinematics;
 mod params;
 mod profile;
+mod skid;
 mod terrain;
 
 pub use actuator::{Actuator, Gearmotor};
@@ -70,6 +73,7 @@ pub use kinematics::{
 };
 pub use params::{Robot, SlipParams};
 pub use profile::{Profile, Segment, SlipNoise, SlipProfile};
+pub use skid::{IcrParams, IcrProcess};
 pub use terrain::{Patch, Shape, Terrain};
 /// Wrap an angle into `[-π, π)` (re-exported from `ukf-core`).
 pub use ukf_core::wrap_angle;

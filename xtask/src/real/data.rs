@@ -101,6 +101,17 @@ pub struct Computed {
     /// The filters as they were before this study ([`baseline`]), with the
     /// scenario's noise.
     pub baseline: Evaluation,
+    /// The simulated skid-steer log, with the slip-ratio and the ICR model
+    /// (Gauss–Markov dynamics).
+    pub skid: Vec<(wmr_scenario::SlipModel, Evaluation)>,
+}
+
+/// The label of a parameter model in the tables.
+pub fn kinematics_label(m: wmr_scenario::SlipModel) -> &'static str {
+    match m {
+        wmr_scenario::SlipModel::Icr => "ICR (skid-steer)",
+        _ => "slip ratios (paper)",
+    }
 }
 
 /// The filters as they were before this study: the paper's random walk,

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use wmr_logs::evaluate::{Evaluation, NoiseSource, Score};
 use wmr_scenario::Estimator;
 
-use super::data::{Computed, Model, ModelResult, SIM_SEED, STILL_SECONDS};
+use super::data::{Computed, Model, ModelResult, SIM_SEED, STILL_SECONDS, kinematics_label};
 use crate::verdict::Verdict;
 
 /// The targets checked on the UTIAS log.
@@ -29,6 +29,9 @@ pub enum Claim {
     /// Over every standstill of at least 10 s no slip estimate of the
     /// default model moves by more than 0.01.
     StillSlip,
+    /// On the simulated skid-steer robot the ICR model's UKF (tuned) beats
+    /// slip-blind and the slip-ratio model's UKF at every H (mean and end).
+    IcrFitsSkidSteer,
 }
 
 impl Claim {
@@ -48,6 +51,11 @@ impl Claim {
             Claim::AukfFollows => {
                 "the AUKF's error at fused steps is within 1.5 × the UKF's (default model, both \
                  noises)"
+                    .into()
+            }
+            Claim::IcrFitsSkidSteer => {
+                "simulated skid-steer robot: the ICR model's UKF beats slip-blind and the \
+                 slip-ratio model at every H (mean and window end, tuned noise)"
                     .into()
             }
             Claim::StillSlip => format!(
@@ -166,6 +174,34 @@ fn still_slip(c: &Computed) -> Verdict<Claim, String> {
     Verdict::new(Claim::StillSlip, n > 0 && moved <= 0.01, evidence)
 }
 
+fn icr_fits(c: &Computed) -> Verdict<Claim, String> {
+    let by = |m: wmr_scenario::SlipModel| c.skid.iter().find(|(k, _)| *k == m).map(|(_, e)| e);
+    let (Some(ratios), Some(icr)) = (
+        by(wmr_scenario::SlipModel::SlipRatios),
+        by(wmr_scenario::SlipModel::Icr),
+    ) else {
+        return Verdict::new(Claim::IcrFitsSkidSteer, false, "no scores".into());
+    };
+    let (mut holds, mut parts) = (true, Vec::new());
+    for h in [1.0, 3.0, 10.0] {
+        let get = |e: &Evaluation, f| e.score(f, NoiseSource::Tuned, h).copied();
+        let (Some(i), Some(r), Some(b)) = (
+            get(icr, Estimator::Ukf),
+            get(ratios, Estimator::Ukf),
+            get(ratios, Estimator::SlipBlind),
+        ) else {
+            holds = false;
+            continue;
+        };
+        holds &= i.mean < r.mean.min(b.mean) && i.end < r.end.min(b.end);
+        parts.push(format!(
+            "H = {h} s: ICR {:.3} m, slip ratios {:.3} m, slip-blind {:.3} m",
+            i.mean, r.mean, b.mean
+        ));
+    }
+    Verdict::new(Claim::IcrFitsSkidSteer, holds, parts.join("; "))
+}
+
 /// The targets, decided on the computed scores.
 pub fn verdicts(c: &Computed) -> Vec<Verdict<Claim, String>> {
     vec![
@@ -174,6 +210,7 @@ pub fn verdicts(c: &Computed) -> Vec<Verdict<Claim, String>> {
         never_worse(c),
         aukf_follows(c),
         still_slip(c),
+        icr_fits(c),
     ]
 }
 
@@ -191,10 +228,10 @@ fn cell(s: Option<&Score>) -> String {
 }
 
 /// One table: a row per filter, a column per model.
-fn table(s: &mut String, models: &[(Model, &Evaluation)], noise: NoiseSource, h: f64) {
+fn table(s: &mut String, models: &[(&str, &Evaluation)], noise: NoiseSource, h: f64) {
     let _ = write!(s, "| filter |");
     for (m, _) in models {
-        let _ = write!(s, " {} |", m.label());
+        let _ = write!(s, " {m} |");
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "|---|{}", "---|".repeat(models.len()));
@@ -294,8 +331,11 @@ pub fn markdown(c: &Computed, v: &[Verdict<Claim, String>]) -> String {
     let mut s = String::new();
     header(&mut s, v);
     per_filter(&mut s, c);
-    let models: Vec<(Model, &Evaluation)> =
-        c.real.iter().map(|m| (m.model, &m.evaluation)).collect();
+    let models: Vec<(&str, &Evaluation)> = c
+        .real
+        .iter()
+        .map(|m| (m.model.label(), &m.evaluation))
+        .collect();
     for (noise, what) in [
         (
             NoiseSource::Tuned,
@@ -316,19 +356,10 @@ pub fn markdown(c: &Computed, v: &[Verdict<Claim, String>]) -> String {
         s,
         "\n## Before this study\n\nThe paper's random walk, no standstill deadband, the adaptive schemes unguarded, the scenario's noise (the setting of issue 22's first table):\n"
     );
-    table(
-        &mut s,
-        &[(Model::RandomWalk, &c.baseline)],
-        NoiseSource::Scenario,
-        3.0,
-    );
-    table(
-        &mut s,
-        &[(Model::RandomWalk, &c.baseline)],
-        NoiseSource::Scenario,
-        10.0,
-    );
-    let sim: Vec<(Model, &Evaluation)> = c.sim.iter().map(|(m, e)| (*m, e)).collect();
+    let before = [(Model::RandomWalk.label(), &c.baseline)];
+    table(&mut s, &before, NoiseSource::Scenario, 3.0);
+    table(&mut s, &before, NoiseSource::Scenario, 10.0);
+    let sim: Vec<(&str, &Evaluation)> = c.sim.iter().map(|(m, e)| (m.label(), e)).collect();
     for h in [1.0, 3.0] {
         let _ = writeln!(
             s,
@@ -337,6 +368,102 @@ pub fn markdown(c: &Computed, v: &[Verdict<Claim, String>]) -> String {
         );
         table(&mut s, &sim, NoiseSource::Scenario, h);
     }
+    skid_section(&mut s, c);
     s.push_str(include_str!("footer.md"));
     s
+}
+
+/// The simulated skid-steer robot's tables.
+fn skid_section(s: &mut String, c: &Computed) {
+    let skid: Vec<(&str, &Evaluation)> = c
+        .skid
+        .iter()
+        .map(|(m, e)| (kinematics_label(*m), e))
+        .collect();
+    let _ = writeln!(
+        s,
+        "\n## A simulated skid-steer robot\n\n{}\n",
+        include_str!("skid.md").trim_end()
+    );
+    for (noise, what) in [
+        (NoiseSource::Tuned, "tuned noise"),
+        (NoiseSource::Scenario, "the scenario's noise"),
+    ] {
+        for h in [3.0, 10.0] {
+            let _ = writeln!(s, "\n### H = {h} s, {what}\n");
+            table(s, &skid, noise, h);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wmr_logs::estimate::Estimation;
+    use wmr_scenario::SlipModel;
+
+    fn score(filter: Estimator, h: f64, mean: f64, end: f64, fused: f64) -> Score {
+        Score {
+            filter,
+            noise: NoiseSource::Tuned,
+            holdout: h,
+            windows: 1,
+            steps: 10,
+            mean,
+            end,
+            max: end,
+            consistent: 1.0,
+            fused,
+        }
+    }
+
+    /// A computation whose default model's UKF has `ratio` × slip-blind's
+    /// error at every H, and whose AUKF's fused error is `aukf` × the UKF's.
+    fn computed(ratio: f64, aukf: f64) -> Computed {
+        let mut scores = Vec::new();
+        for h in [1.0, 3.0, 10.0] {
+            scores.push(score(Estimator::SlipBlind, h, 1.0, 2.0, 0.1));
+            scores.push(score(Estimator::Ukf, h, ratio, 2.0 * ratio, 0.1));
+            scores.push(score(Estimator::Aukf, h, ratio, 2.0 * ratio, 0.1 * aukf));
+        }
+        let evaluation = Evaluation {
+            scores,
+            tuned: None,
+        };
+        let skid = |m| (m, evaluation.clone());
+        Computed {
+            real: vec![ModelResult {
+                model: Model::GaussMarkov,
+                evaluation: evaluation.clone(),
+                still_move: (0.001, 2),
+            }],
+            sim: Vec::new(),
+            slip: Estimation {
+                rows: Vec::new(),
+                log_likelihood: 0.0,
+                channels: Vec::new(),
+            },
+            baseline: evaluation.clone(),
+            skid: vec![skid(SlipModel::SlipRatios), skid(SlipModel::Icr)],
+        }
+    }
+
+    #[test]
+    fn the_targets_follow_the_ratios() {
+        let holds = |c: &Computed| verdicts(c).iter().map(|v| v.holds).collect::<Vec<_>>();
+        // 0.45 ×: pays at 3 s (≤ 0.5) and 10 s (≤ 0.8); the AUKF at 1.2 ×.
+        assert_eq!(
+            holds(&computed(0.45, 1.2))[..5],
+            [true, true, true, true, true]
+        );
+        // 0.6 ×: not enough at 3 s, enough at 10 s.
+        assert_eq!(holds(&computed(0.6, 1.2))[..2], [false, true]);
+        // Worse than slip-blind, and an AUKF that runs away.
+        assert_eq!(
+            holds(&computed(1.1, 2.0))[..4],
+            [false, false, false, false]
+        );
+        // The same scores for both skid-steer models: the ICR does not win.
+        assert!(!holds(&computed(0.45, 1.2))[5]);
+    }
 }
