@@ -6,7 +6,7 @@
 //! with a realistic actuator, over the same seeds, with the AUKF.
 //!
 //! The computation gives typed rows and typed verdicts (the targets of the
-//! controller issue); [`markdown`] and [`csv`] only format them.
+//! controller issue); [`markdown`] and [`csv()`] only format them.
 
 use std::fmt::Write as _;
 use std::path::Path;

@@ -5,7 +5,7 @@
 //! (oracle).
 //!
 //! The computation gives typed rows and typed verdicts; [`markdown`] and
-//! [`csv`] only format them.
+//! [`csv()`] only format them.
 
 use std::fmt::Write as _;
 use std::path::Path;

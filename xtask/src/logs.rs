@@ -4,7 +4,7 @@
 //! fitted noise against the hand-set noise.
 //!
 //! The computation gives typed rows and typed verdicts; [`markdown`] and
-//! [`csv`] only format them.
+//! [`csv()`] only format them.
 
 use std::fmt::Write as _;
 use std::path::Path;

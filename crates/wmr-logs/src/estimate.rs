@@ -286,6 +286,7 @@ pub struct Online {
     row: usize,
     robot: wmr_slip::Robot,
     standstill: f64,
+    input: crate::robotlog::Input,
 }
 
 impl std::fmt::Debug for Online {
@@ -334,7 +335,17 @@ impl Online {
             row: 0,
             robot: sc.robot,
             standstill: sc.estimator.slip.standstill,
+            input: crate::robotlog::Input::Wheels,
         })
+    }
+
+    /// Read each row's input pair as `input` says: with
+    /// [`Input::Body`](crate::robotlog::Input::Body), [`Sample::wheels`] is
+    /// `[v, omega]`, converted through the scenario's robot as a log's
+    /// `v, omega` columns are.
+    pub fn with_input(mut self, input: crate::robotlog::Input) -> Self {
+        self.input = input;
+        self
     }
 
     /// The channels fused, in fusion order (the filter's own sensor first).
@@ -357,6 +368,12 @@ impl Online {
             return Err(LogError::Unfit(Unfit::TimeNotAfterPrevious { row, t }));
         }
         if let Some(w) = s.wheels {
+            let w = match self.input {
+                crate::robotlog::Input::Body => {
+                    crate::robotlog::wheels_of_body(&self.robot, w[0], w[1])
+                }
+                _ => w,
+            };
             let [l, r] = wmr_slip::standstill(&self.robot, w, self.standstill);
             self.u = SVector::<f64, 2>::new(l, r);
         }

@@ -297,7 +297,7 @@ fn bad_log(name: &str, line: u64, problem: LogProblem) -> LogError {
 }
 
 /// The wheel speeds of a body velocity: eq 8 with no slip.
-fn wheels_of_body(robot: &wmr_slip::Robot, v: f64, omega: f64) -> [f64; 2] {
+pub(crate) fn wheels_of_body(robot: &wmr_slip::Robot, v: f64, omega: f64) -> [f64; 2] {
     let body = wmr_slip::BodyVelocity { v, omega };
     // With no slip T⁻¹ exists for every robot: the margin cannot fail.
     match wmr_slip::wheel_speeds(robot, &wmr_slip::SlipParams::NONE, &body, 0.5) {

@@ -608,15 +608,30 @@ fn step_dict<'py>(py: Python<'py>, s: &OnlineStep) -> PyResult<Bound<'py, PyDict
 
 #[pymethods]
 impl SlipFilter {
-    /// `SlipFilter(scenario="paper-line", filter="ukf", channels=("pose",), set=None)`.
+    /// `SlipFilter(scenario="paper-line", filter="ukf", channels=("pose",),
+    /// set=None, input="wheels")`. With `input="body"` the two input
+    /// arguments of `step` and `batch` (`omega_l`, `omega_r`) carry the
+    /// odometry's `v` and `omega` instead, converted through the scenario's
+    /// robot as a log's `v, omega` columns are.
     #[new]
-    #[pyo3(signature = (scenario = "paper-line", filter = "ukf", channels = None, set = None))]
+    #[pyo3(signature = (scenario = "paper-line", filter = "ukf", channels = None, set = None, input = "wheels"))]
     fn new(
         scenario: &str,
         filter: &str,
         channels: Option<Vec<String>>,
         set: Option<&Bound<'_, PyDict>>,
+        input: &str,
     ) -> PyResult<Self> {
+        let input = match input {
+            "wheels" => Input::Wheels,
+            "body" => Input::Body,
+            other => {
+                return Err(invalid(
+                    "input",
+                    format!("`{other}`: \"wheels\" (omega_l, omega_r) or \"body\" (v, omega)"),
+                ));
+            }
+        };
         let sc = self::scenario(scenario, set)?;
         let names = channels.unwrap_or_else(|| vec!["pose".to_string()]);
         let channels = names
@@ -631,7 +646,9 @@ impl SlipFilter {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let online = Online::new(&sc, kind(filter)?, &channels).map_err(err)?;
+        let online = Online::new(&sc, kind(filter)?, &channels)
+            .map_err(err)?
+            .with_input(input);
         Ok(Self { online, last: None })
     }
 

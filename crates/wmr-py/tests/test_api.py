@@ -214,3 +214,18 @@ def test_evaluate_scores_the_held_out_pose_against_the_numpy_truth(log):
     assert e["mean"][ukf] <= e["max"][ukf] and e["end"][ukf] <= e["max"][ukf]
     with pytest.raises(wmr.WmrError, match="holdouts"):
         wmr.evaluate(data, cols, holdouts=[0.0], set=SETTINGS)
+
+
+def test_the_step_filter_takes_body_velocities_too(log):
+    data, _, _ = log
+    r, b = 0.125, 0.5
+    v = 0.5 * r * (data["omega_l"] + data["omega_r"])
+    om = r * (data["omega_r"] - data["omega_l"]) / b
+    pose = np.column_stack([data["x"], data["y"], data["theta"]])
+    a = wmr.SlipFilter("paper-line", "ukf", set=SETTINGS).batch(
+        data["t"], data["omega_l"], data["omega_r"], pose=pose)
+    c = wmr.SlipFilter("paper-line", "ukf", set=SETTINGS, input="body").batch(
+        data["t"], v, om, pose=pose)
+    assert np.abs(a["x"] - c["x"]).max() < 1e-9
+    with pytest.raises(wmr.WmrError, match="body"):
+        wmr.SlipFilter(input="twist")
