@@ -75,10 +75,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(mut adapter) = CovarianceMatching::<6, 3, 8>::new(4, q, r, AdaptOptions::default()) else {
         return;
     };
-    let model = SlipProcess {
-        robot: Robot::PAPER,
-        integrator: Integrator::Euler,
-    };
+    let model = SlipProcess::paper(Robot::PAPER, Integrator::Euler);
     for _ in 0..64 {
         let Some(op) = bytes.byte() else {
             break;
