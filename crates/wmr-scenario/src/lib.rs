@@ -17,6 +17,9 @@
 //! - [`simulate`]: one run, a [`LogRow`] per step; [`simulate_observed`]
 //!   hands every step ([`StepView`]) to an [`Observer`]. The loop is a
 //!   pipeline of named steps: sense, estimate, control, actuate, record.
+//! - [`Plant`], [`ScenarioReference`] and [`Controller`]: the loop's
+//!   parts on their own, for a user's loop (a robot, another simulator,
+//!   Python); the closed loop is exactly these three and the estimator.
 //! - [`Estimator`]: which estimate feeds the controller (a UKF, an
 //!   adaptive scheme, the oracle, the slip-blind controller), beside the
 //!   filter's form ([`FilterForm`]).
@@ -48,12 +51,14 @@
 #![deny(missing_docs)]
 
 mod config;
+mod control;
 mod error;
 mod estimator;
 mod kind;
 mod mc;
 mod metrics;
 pub mod output;
+mod plant;
 mod runlog;
 mod sensing;
 mod sim;
@@ -66,11 +71,13 @@ pub use config::{
     SensorKind, SensorStream, Sensors, SettleReference, SlipModel, SlipModelSpec, StreamKind,
     UltrasonicSpec, Wheel,
 };
+pub use control::{Command, Controller, ScenarioReference};
 pub use error::{IoCause, Problem, Quantity, ScenarioError, StepFailure};
 pub use estimator::{LogPass, PassStep, log_pass};
 pub use kind::Estimator;
 pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo, summary_text};
 pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
+pub use plant::{Plant, Sensed};
 pub use runlog::{LogRow, Region, RunLog};
 pub use sensing::Arrival;
 pub use sim::{Observer, StepView, simulate, simulate_observed};

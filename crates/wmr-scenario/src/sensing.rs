@@ -13,6 +13,7 @@ use crate::error::StepFailure;
 
 /// The measurement available at one step (both kinds are always drawn, so
 /// the random streams do not depend on the sensor configuration).
+#[derive(Clone, Copy, Debug)]
 pub(crate) struct Measurement {
     pub(crate) pose: [f64; 3],
     pub(crate) velocity: [f64; 3],
@@ -76,6 +77,7 @@ pub(crate) struct Exact {
 
 /// One multi-rate stream at run time: its schedule, its noise, its own
 /// random stream and its readings in flight.
+#[derive(Debug)]
 pub(crate) struct StreamState {
     index: usize,
     kind: StreamKind,

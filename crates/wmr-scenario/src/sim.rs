@@ -6,21 +6,18 @@
 //! happened to an [`Observer`] (argmin's observers are the model).
 
 use avoidance_potential::{Obstacle, Obstacles};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
-use unified_control::{
-    ControlOutput, ControllerConfig, Reference, ReferenceGovernor, UnifiedController,
-};
+use unified_control::Reference;
+use wmr_slip::WheelSpeeds;
 use wmr_slip::filter::idx;
-use wmr_slip::{Pose, SlipParams, Terrain, WheelSpeeds, body_velocity, pose_rate};
 
 use crate::config::{Scenario, SensorKind};
-use crate::error::{Problem, ScenarioError, StepFailure};
+use crate::control::{Command, Controller, ScenarioReference};
+use crate::error::{ScenarioError, StepFailure};
 use crate::estimator::{Estimate, StepEstimator, make_estimator};
 use crate::kind::Estimator;
+use crate::plant::{Plant, Sensed};
 use crate::runlog::{LogRow, Region, RunLog};
-use crate::sensing::{Arrival, Exact, Measurement, Readings, Sonar, StreamState, encoders};
+use crate::sensing::{Arrival, Readings, Sonar};
 
 /// What the closed loop hands its [`Observer`] after each step.
 #[derive(Clone, Copy, Debug)]
@@ -72,12 +69,6 @@ pub trait Observer {
 /// Observes nothing.
 impl Observer for () {
     fn observe(&mut self, _: &StepView<'_>) {}
-}
-
-/// Seed of the slip-noise stream for a run seed (independent of the sensor
-/// stream).
-fn slip_seed(seed: u64) -> u64 {
-    seed ^ 0x5EED_511B_u64.rotate_left(17)
 }
 
 /// Run one closed loop.
@@ -136,87 +127,45 @@ pub fn simulate_observed(
     })
 }
 
-/// What the sensors gave at one step.
-struct Sensed {
-    t: f64,
-    /// The true slip of this step and its nominal value.
-    slip: SlipParams,
-    nominal: SlipParams,
-    /// The single-sensor kinds' measurement.
-    m: Measurement,
-    /// What the encoders report over the last step.
-    measured: WheelSpeeds,
-}
-
 /// What the controller made of one step's estimate.
 struct Control {
     reference: Reference,
-    command: WheelSpeeds,
-    out: Option<ControlOutput>,
+    command: Command,
     /// Eq 30's V on the true pose with the known obstacles.
     lyapunov: f64,
     known_obstacles: usize,
 }
 
-/// The closed loop's state between steps.
+/// The closed loop's state between steps: the scenario's [`Plant`], its
+/// estimator, ultrasonic sensing, [`ScenarioReference`] and
+/// [`Controller`].
 struct ClosedLoop<'a> {
     sc: &'a Scenario,
-    cfg: ControllerConfig,
-    ctl: UnifiedController,
-    governor: ReferenceGovernor<unified_control::UnicycleReference>,
-    estimator: Box<dyn StepEstimator>,
+    plant: Plant<&'a Scenario>,
+    reference: ScenarioReference,
+    ctl: Controller,
+    /// The scenario's obstacles (the controller's, kept apart so the
+    /// known ones can be borrowed while the controller steps).
     obstacles: Vec<Obstacle>,
-    ground: Terrain<'a>,
-    sensor_rng: ChaCha8Rng,
-    slip_rng: ChaCha8Rng,
-    streams: Vec<StreamState>,
-    arrivals: Vec<Arrival>,
+    estimator: Box<dyn StepEstimator>,
     sonar: Option<Sonar>,
-    truth: Pose,
-    /// The wheel-encoder odometry: the pose dead-reckoned without slip.
-    odometry: Pose,
-    /// The wheels' actual speed over the last step: what the encoders
-    /// report to the filter, and where the actuator starts from.
-    u_prev: WheelSpeeds,
-    slip_prev: SlipParams,
-    /// Per fault: the speed a stuck encoder holds.
-    stuck: Vec<Option<f64>>,
     estimate_collisions: usize,
 }
 
 impl<'a> ClosedLoop<'a> {
     fn new(sc: &'a Scenario, kind: Estimator, seed: u64) -> Result<Self, ScenarioError> {
-        let obstacles: Vec<Obstacle> = sc.obstacles()?;
         let estimator = make_estimator(kind, sc)?;
-        let cfg = sc.controller_config();
-        let ctl = UnifiedController::new(cfg)
-            .map_err(|e| ScenarioError::invalid("controller", Problem::Control(e)))?;
-        let streams: Vec<StreamState> = if sc.sensors.kind == SensorKind::MultiRate {
-            let st = sc.sensors.stream.iter().enumerate();
-            st.map(|(i, st)| StreamState::new(i, st, &sc.faults, sc.ts, seed))
-                .collect()
-        } else {
-            Vec::new()
-        };
-        let ground = sc.ground();
+        let ctl = Controller::new(sc)?;
         Ok(Self {
             sc,
-            cfg,
+            plant: Plant::new(sc, seed)?,
+            reference: ScenarioReference::new(sc),
+            sonar: sc
+                .ultrasonic
+                .map(|u| Sonar::new(u, seed, ctl.obstacles().len())),
+            obstacles: ctl.obstacles().to_vec(),
             ctl,
-            governor: ReferenceGovernor::new(sc.reference, sc.controller.detection_policy),
             estimator,
-            sonar: sc.ultrasonic.map(|u| Sonar::new(u, seed, obstacles.len())),
-            obstacles,
-            sensor_rng: ChaCha8Rng::seed_from_u64(seed),
-            slip_rng: ChaCha8Rng::seed_from_u64(slip_seed(seed)),
-            arrivals: Vec::with_capacity(streams.len()),
-            streams,
-            truth: sc.initial,
-            odometry: sc.initial,
-            u_prev: WheelSpeeds::default(),
-            slip_prev: ground.nominal(0.0, sc.initial.x, sc.initial.y),
-            ground,
-            stuck: vec![None; sc.faults.len()],
             estimate_collisions: 0,
         })
     }
@@ -227,147 +176,65 @@ impl<'a> ClosedLoop<'a> {
 
     /// One step of the pipeline.
     fn step(&mut self, k: usize, observer: &mut dyn Observer) -> Result<LogRow, StepFailure> {
-        let s = self.sense(k)?;
+        let s = self.plant.sense()?;
         let est = self.estimate(k, &s)?;
         let c = self.control(s.t, &est)?;
-        let wheels = self.actuate(&c.command)?;
+        let wheels = self.plant.actuate(&c.command.wheels)?;
         let row = self.record(&s, &est, &c, &wheels);
         observer.observe(&self.view(k, &s, &row));
-        self.advance(&s.slip, &wheels)?;
+        self.plant.advance(&wheels)?;
         Ok(row)
-    }
-
-    /// The sensors at step `k`: the true slip, the single sensor's reading
-    /// (pose now, velocity over the last step), the encoders, the
-    /// odometry, and the multi-rate readings that arrive now.
-    fn sense(&mut self, k: usize) -> Result<Sensed, StepFailure> {
-        let sc = self.sc;
-        let t = k as f64 * sc.ts;
-        let truth = self.truth;
-        let slip = self.ground.sample(t, truth.x, truth.y, &mut self.slip_rng);
-        let nominal = self.ground.nominal(t, truth.x, truth.y);
-        let body = body_velocity(&sc.robot, &self.slip_prev, &self.u_prev);
-        let rate = pose_rate(&truth, &self.slip_prev, &body);
-        let m = if self.multi() {
-            Measurement {
-                pose: [0.0; 3],
-                velocity: [0.0; 3],
-            }
-        } else {
-            self.measurement(&rate)
-        };
-        // What the encoders report over the last step: the filter's input,
-        // and what the odometry integrates (without slip).
-        let measured = encoders(&sc.faults, t, &self.u_prev, &mut self.stuck);
-        if k > 0 {
-            let none = SlipParams::NONE;
-            let body = body_velocity(&sc.robot, &none, &measured);
-            let odometry = sc.integrator.step(&self.odometry, &none, &body, sc.ts);
-            self.odometry = odometry.map_err(StepFailure::Plant)?;
-            self.odometry.theta = wmr_slip::wrap_angle(self.odometry.theta);
-        }
-        self.arrivals.clear();
-        let now = Exact {
-            pose: truth,
-            odometry: self.odometry,
-            rate: [rate.x, rate.y, rate.theta],
-        };
-        for st in &mut self.streams {
-            st.tick(k, t, &now, &mut self.arrivals);
-        }
-        Ok(Sensed {
-            t,
-            slip,
-            nominal,
-            m,
-            measured,
-        })
-    }
-
-    /// The single-sensor kinds' noisy pose and velocity (both are always
-    /// drawn, so the random streams do not depend on the sensor kind).
-    fn measurement(&mut self, rate: &wmr_slip::PoseRate) -> Measurement {
-        let mut g = || -> f64 { StandardNormal.sample(&mut self.sensor_rng) };
-        let ps = self.sc.sensors.pose_std;
-        let vs = self.sc.sensors.velocity_std;
-        let truth = &self.truth;
-        Measurement {
-            pose: [
-                truth.x + ps[0] * g(),
-                truth.y + ps[1] * g(),
-                wmr_slip::wrap_angle(truth.theta + ps[2] * g()),
-            ],
-            velocity: [
-                rate.x + vs[0] * g(),
-                rate.y + vs[1] * g(),
-                rate.theta + vs[2] * g(),
-            ],
-        }
     }
 
     /// The estimator's step on this step's readings.
     fn estimate(&mut self, k: usize, s: &Sensed) -> Result<Estimate, StepFailure> {
-        let u = nalgebra::SVector::<f64, 2>::new(s.measured.left, s.measured.right);
+        let u = nalgebra::SVector::<f64, 2>::new(s.encoders.left, s.encoders.right);
         let readings = Readings {
             single: &s.m,
-            arrivals: &self.arrivals,
+            arrivals: self.plant.arrivals(),
         };
-        self.estimator
-            .step(k, &readings, &u, (&self.truth, &s.slip))
+        let truth = self.plant.truth();
+        self.estimator.step(k, &readings, &u, (&truth, &s.slip))
     }
 
     /// The obstacles the controller knows, the reference, and the
     /// controller's command (stopped wheels where the estimate is inside an
     /// avoidance region).
     fn control(&mut self, t: f64, est: &Estimate) -> Result<Control, StepFailure> {
+        let truth = self.plant.truth();
         let known: &[Obstacle] = match self.sonar.as_mut() {
-            Some(s) => s.observe(&self.truth, &est.pose, &self.sc.obstacles, &self.obstacles)?,
+            Some(s) => s.observe(&truth, &est.pose, &self.sc.obstacles, &self.obstacles)?,
             None => &self.obstacles,
         };
-        let region_est = Obstacles(known).region(est.pose.x, est.pose.y);
-        let reference = self.governor.reference(t, region_est, known);
-        let (command, out) = match self.ctl.step(&est.pose, &est.slip, &reference, known) {
-            Ok(out) => (out.wheels, Some(out)),
-            Err(unified_control::ControlError::Collision { .. }) => {
-                self.estimate_collisions += 1;
-                (WheelSpeeds::default(), None)
-            }
-            Err(e) => return Err(StepFailure::Controller(e)),
-        };
+        let reference = self.reference.at(t, &est.pose, known);
+        let command = self.ctl.command(&est.pose, &est.slip, &reference, known)?;
+        if command.out.is_none() {
+            self.estimate_collisions += 1;
+        }
         let lyapunov = unified_control::lyapunov::lyapunov(
-            &self.truth,
+            &truth,
             &est.slip,
             &reference,
             known,
-            &self.cfg,
+            self.ctl.config(),
         );
         Ok(Control {
             reference,
             command,
-            out,
             lyapunov,
             known_obstacles: known.len(),
         })
     }
 
-    /// The wheels follow the command through the actuator (and within the
-    /// drive's limit); what they do is what the encoders report next.
-    fn actuate(&self, command: &WheelSpeeds) -> Result<WheelSpeeds, StepFailure> {
-        let sc = self.sc;
-        let wheels = sc.actuator.step(&self.u_prev, command, sc.ts);
-        let wheels = wheels.map_err(StepFailure::Actuator)?;
-        match &sc.drive {
-            Some(d) => d.clamp(&wheels).map_err(StepFailure::Actuator),
-            None => Ok(wheels),
-        }
-    }
-
     /// The step's logged row.
     fn record(&self, s: &Sensed, est: &Estimate, c: &Control, wheels: &WheelSpeeds) -> LogRow {
-        let (truth, slip, nominal, r) = (&self.truth, &s.slip, &s.nominal, &c.reference);
-        let field = Obstacles(&self.obstacles);
-        let theta_r = c.out.map_or(truth.theta, |o| o.theta_r);
-        let d_ro = self.obstacles.iter().map(|o| o.distance(truth.x, truth.y));
+        let truth = self.plant.truth();
+        let (truth, slip, nominal, r) = (&truth, &s.slip, &s.nominal, &c.reference);
+        let obstacles = &self.obstacles;
+        let field = Obstacles(obstacles);
+        let out = c.command.out;
+        let theta_r = out.map_or(truth.theta, |o| o.theta_r);
+        let d_ro = obstacles.iter().map(|o| o.distance(truth.x, truth.y));
         LogRow {
             t: s.t,
             x: truth.x,
@@ -399,18 +266,18 @@ impl<'a> ClosedLoop<'a> {
             d_ro: d_ro.fold(f64::INFINITY, f64::min),
             lyapunov: c.lyapunov,
             v_ob: field.value(truth.x, truth.y),
-            v: c.out.map_or(0.0, |o| o.command.v),
-            omega: c.out.map_or(0.0, |o| o.command.omega),
+            v: out.map_or(0.0, |o| o.command.v),
+            omega: out.map_or(0.0, |o| o.command.omega),
             omega_l: wheels.left,
             omega_r: wheels.right,
-            cmd_omega_l: c.command.left,
-            cmd_omega_r: c.command.right,
+            cmd_omega_l: c.command.wheels.left,
+            cmd_omega_r: c.command.wheels.right,
             nis: est.nis,
-            saturated: c.out.is_some_and(|o| o.saturated),
-            guard_scale: c.out.map_or(0.0, |o| o.barrier_scale),
+            saturated: out.is_some_and(|o| o.saturated),
+            guard_scale: out.map_or(0.0, |o| o.barrier_scale),
             region: Region::of(field.region(truth.x, truth.y)),
-            frozen: self.governor.is_frozen(),
-            on_patch: self.ground.patch_at(truth.x, truth.y).is_some(),
+            frozen: self.reference.is_frozen(),
+            on_patch: self.sc.ground().patch_at(truth.x, truth.y).is_some(),
             known_obstacles: c.known_obstacles,
             fused: if self.multi() {
                 est.fused
@@ -423,29 +290,14 @@ impl<'a> ClosedLoop<'a> {
 
     /// What the observer sees of step `k`.
     fn view<'v>(&'v self, k: usize, s: &'v Sensed, row: &'v LogRow) -> StepView<'v> {
-        let kind = self.sc.sensors.kind;
-        let pose = matches!(kind, SensorKind::Pose | SensorKind::PoseVelocity);
-        let velocity = matches!(kind, SensorKind::Velocity | SensorKind::PoseVelocity);
         StepView {
             k,
             t: s.t,
-            encoders: (k > 0).then_some([s.measured.left, s.measured.right]),
-            pose: pose.then_some(s.m.pose),
-            velocity: velocity.then_some(s.m.velocity),
-            arrivals: &self.arrivals,
+            encoders: (k > 0).then_some([s.encoders.left, s.encoders.right]),
+            pose: s.pose(),
+            velocity: s.velocity(),
+            arrivals: self.plant.arrivals(),
             row,
         }
-    }
-
-    /// The plant (eq 9) over one step with the wheels' actual speeds.
-    fn advance(&mut self, slip: &SlipParams, wheels: &WheelSpeeds) -> Result<(), StepFailure> {
-        let sc = self.sc;
-        let body = body_velocity(&sc.robot, slip, wheels);
-        let truth = sc.integrator.step(&self.truth, slip, &body, sc.ts);
-        self.truth = truth.map_err(StepFailure::Plant)?;
-        self.truth.theta = wmr_slip::wrap_angle(self.truth.theta);
-        self.u_prev = *wheels;
-        self.slip_prev = *slip;
-        Ok(())
     }
 }

@@ -3,6 +3,10 @@ Cui et al., from Rust.
 
 - ``SlipFilter``: the scenario's UKF or AUKF, row by row (``step``) or over
   numpy arrays (``batch``);
+- ``Plant``, ``Reference`` and ``Controller``: the scenario's simulated
+  robot (eq 9 and its sensors), reference and controller, stepped once per
+  control tick; with ``SlipFilter`` they are the loop ``wmr run`` runs, so
+  a user's own plant (``wmr.mujoco``, a robot) can take ``Plant``'s place;
 - ``run_scenario`` and ``monte_carlo``: dicts of numpy columns, which
   ``pandas.DataFrame`` takes directly;
 - ``estimate`` and ``tune``: the filter, the RTS smoother and the noise fit
@@ -19,10 +23,13 @@ Scenarios are a built-in name (``scenarios()``), a TOML file or TOML text;
 import numpy as _np
 
 from . import _native
-from ._native import SlipFilter, WmrError, monte_carlo, run_scenario, scenario_toml, scenarios
+from ._native import Controller, Plant, Reference, SlipFilter, WmrError, monte_carlo, run_scenario, scenario_toml, scenarios
 
 __version__ = _native.__version__
 __all__ = [
+    "Controller",
+    "Plant",
+    "Reference",
     "SlipFilter",
     "WmrError",
     "estimate",
