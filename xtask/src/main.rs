@@ -15,6 +15,7 @@ mod fuzz;
 mod logs;
 mod paper;
 mod paths;
+mod physics;
 mod python;
 mod real;
 mod reproduce;
@@ -58,6 +59,9 @@ enum Task {
     /// Does estimating slip pay on a real robot's log? The UTIAS log
     /// through `wmr evaluate` for every slip model, into docs/results/real/.
     Real(real::Args),
+    /// The closed loop on MuJoCo (a plant nobody here wrote): builds the
+    /// venv with MuJoCo 4.0.1, runs the studies, writes docs/results/physics/.
+    Physics(physics::Args),
 }
 
 fn main() -> ExitCode {
@@ -70,6 +74,7 @@ fn main() -> ExitCode {
         Task::Ci => ci::run(),
         Task::Structure(a) => structure::run(&a),
         Task::Real(a) => real::run(&a),
+        Task::Physics(a) => physics::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

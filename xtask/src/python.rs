@@ -18,7 +18,7 @@ fn host_python() -> String {
     std::env::var("PYTHON").unwrap_or_else(|_| "python3".to_string())
 }
 
-fn run(cmd: &mut Command) -> Result<(), String> {
+pub fn run(cmd: &mut Command) -> Result<(), String> {
     let status = cmd
         .status()
         .map_err(|e| format!("could not run {cmd:?}: {e}"))?;
@@ -34,7 +34,21 @@ fn venv_python(venv: &Path) -> PathBuf {
     venv.join("bin").join("python")
 }
 
-pub fn run_task(pytest_args: &[String]) -> Result<(), String> {
+/// Whether the machine's interpreter is Python 3.9 or later (what the
+/// package needs).
+pub fn host_python_usable() -> bool {
+    Command::new(host_python())
+        .args([
+            "-c",
+            "import sys; sys.exit(0 if sys.version_info >= (3, 9) else 1)",
+        ])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// The environment `target/python-venv` with the package and its test
+/// extras (pytest, FilterPy, pandas, MuJoCo) installed: its interpreter.
+pub fn venv() -> Result<PathBuf, String> {
     let root = project_root();
     let venv = root.join("target").join("python-venv");
     let py = venv_python(&venv);
@@ -47,6 +61,12 @@ pub fn run_task(pytest_args: &[String]) -> Result<(), String> {
         .args(["-m", "pip", "install", "--quiet"])
         .arg(format!("{}[test]", root.join("crates/wmr-py").display()))
         .current_dir(&root))?;
+    Ok(py)
+}
+
+pub fn run_task(pytest_args: &[String]) -> Result<(), String> {
+    let root = project_root();
+    let py = venv()?;
     run(Command::new(&py)
         .args(["-m", "pytest", "-q"])
         .arg(root.join("crates/wmr-py/tests"))

@@ -6,12 +6,16 @@
 //!   claims of section 5.1 checked, and the experiments of section 5.2
 //!   (Figs 8–9, the settling and no-collision claims; `experiments`), and
 //!   the robot-log study (`wmr estimate` and `wmr tune` on 10 exported
-//!   `paper-line` logs per setting; `logs`), all written to `docs/results/`;
+//!   `paper-line` logs per setting; `logs`), all written to `docs/results/`,
+//!   then `docs/results/real/` (when the data is there) and
+//!   `docs/results/physics/` (`cargo xtask physics`, when python3 >= 3.9
+//!   is there; it says so when it skips);
 //! - `--quick`: 8 seeds (2 robot logs per setting), written to
 //!   `target/reproduce-quick/` (the CI smoke run; the committed results are
 //!   not touched);
 //! - `--check`: recompute the tables and the README in memory and fail if
-//!   the committed ones differ (no figures are drawn).
+//!   the committed ones differ (no figures are drawn); the MuJoCo results
+//!   are left to `cargo xtask physics --check`, which says so.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -687,7 +691,12 @@ pub fn run(args: &Args) -> Result<(), String> {
             "docs/results is up to date ({seeds} seeds, computed in {:.1} s)",
             computed.as_secs_f64()
         );
-        return real_too(true);
+        real_too(true)?;
+        println!(
+            "docs/results/physics not checked here: `cargo xtask physics --check` reruns the \
+             MuJoCo studies (a Python venv with MuJoCo, about 2 minutes)"
+        );
+        return Ok(());
     }
     for (path, text) in &files {
         write_atomic(path, text.as_bytes()).map_err(err)?;
@@ -700,7 +709,21 @@ pub fn run(args: &Args) -> Result<(), String> {
         computed.as_secs_f64(),
         start.elapsed().as_secs_f64()
     );
-    if quick { Ok(()) } else { real_too(false) }
+    if quick {
+        return Ok(());
+    }
+    real_too(false)?;
+    physics_too()
+}
+
+/// `docs/results/physics/` (`cargo xtask physics`) when the machine has
+/// Python 3.9 or later; otherwise say so.
+fn physics_too() -> Result<(), String> {
+    if !crate::python::host_python_usable() {
+        println!("docs/results/physics not regenerated: no python3 >= 3.9 (`$PYTHON` or python3)");
+        return Ok(());
+    }
+    crate::physics::run(&crate::physics::Args::default())
 }
 
 /// `docs/results/real/` (`cargo xtask real`) with the default data folder,

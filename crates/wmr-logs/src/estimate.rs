@@ -247,6 +247,11 @@ pub struct OnlineStep {
     pub gated: usize,
     /// The innovation log-likelihood of this row's fused readings.
     pub log_likelihood: f64,
+    /// The sum of this row's fused readings' NIS (χ² with `nis_dim`
+    /// degrees of freedom for a consistent filter).
+    pub nis: f64,
+    /// The total dimension of this row's fused readings.
+    pub nis_dim: usize,
 }
 
 /// The scenario's filter run on a robot's readings as they arrive, one
@@ -407,6 +412,8 @@ impl Online {
             fused: step.fused,
             gated: step.gated,
             log_likelihood: step.log_likelihood,
+            nis: step.nis,
+            nis_dim: step.nis_dim,
         })
     }
 }

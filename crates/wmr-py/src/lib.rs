@@ -156,6 +156,15 @@ fn scenario_toml(name: &str) -> PyResult<&'static str> {
         })
 }
 
+/// The scenario with every default filled in, as JSON (what `wmr.physics`
+/// reads the robot, the obstacles, the terrain and the sensors from).
+#[pyfunction]
+#[pyo3(signature = (scenario = "paper-line", set = None))]
+fn scenario_json(scenario: &str, set: Option<&Bound<'_, PyDict>>) -> PyResult<String> {
+    let sc = self::scenario(scenario, set)?;
+    serde_json::to_string(&sc).map_err(err)
+}
+
 /// One closed-loop run: the per-step log as a dict of numpy columns (the
 /// columns of `wmr run`'s `log.csv`).
 #[pyfunction]
@@ -532,6 +541,8 @@ fn step_dict<'py>(py: Python<'py>, s: &OnlineStep) -> PyResult<Bound<'py, PyDict
     d.set_item("fused", s.fused)?;
     d.set_item("gated", s.gated)?;
     d.set_item("log_likelihood", s.log_likelihood)?;
+    d.set_item("nis", s.nis)?;
+    d.set_item("nis_dim", s.nis_dim)?;
     Ok(d)
 }
 
@@ -601,7 +612,8 @@ impl SlipFilter {
             .map(|s| Array2::from_shape_fn((6, 6), |(i, j)| s.rts.cov[(i, j)]).into_pyarray(py))
     }
 
-    /// Fuse one row: returns `x`, `P`, `fused`, `gated`, `log_likelihood`.
+    /// Fuse one row: returns `x`, `P`, `fused`, `gated`, `log_likelihood`,
+    /// and `nis` (summed over the fused readings, `nis_dim` values).
     #[pyo3(signature = (t, omega_l = None, omega_r = None, pose = None, odometry = None, heading = None, velocity = None))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
@@ -733,6 +745,7 @@ fn wmr_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_json, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(estimate, m)?)?;

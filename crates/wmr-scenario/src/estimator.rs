@@ -531,6 +531,11 @@ pub struct PassStep {
     pub q: SMatrix<f64, 6, 6>,
     /// The innovation log-likelihood of the row's fused readings.
     pub log_likelihood: f64,
+    /// The sum of the fused readings' NIS: χ² with [`nis_dim`](Self::nis_dim)
+    /// degrees of freedom for a consistent filter.
+    pub nis: f64,
+    /// The total dimension of the fused readings.
+    pub nis_dim: usize,
     /// Readings fused.
     pub fused: usize,
     /// Readings the gate rejected.
@@ -572,6 +577,8 @@ impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
             p: SMatrix::zeros(),
             q,
             log_likelihood: 0.0,
+            nis: 0.0,
+            nis_dim: 0,
             fused: 0,
             gated: 0,
         };
@@ -582,12 +589,17 @@ impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
                 taken: 0,
                 z,
             };
-            let (_, ll, rejected) = self.fuse(&a, u)?;
+            let (nis, ll, rejected) = self.fuse(&a, u)?;
             if rejected {
                 out.gated += 1;
             } else {
                 out.fused += 1;
                 out.log_likelihood += ll;
+                out.nis += nis;
+                out.nis_dim += match self.fuse[stream] {
+                    Fuse::Heading(_) => 1,
+                    _ => 3,
+                };
                 own_fused |= stream == self.own_stream;
             }
         }
