@@ -22,7 +22,7 @@ mod figures;
 mod report;
 
 use data::{ARMS, Run, STUDIES};
-use report::{Cell, Claim, cells, verdicts, wins};
+use report::{Cell, Claim, cells, pays, verdicts, wins};
 
 /// `--check`'s relative tolerance on every number of `runs.csv`. MuJoCo
 /// and the filter are deterministic, so one machine gives the same bytes;
@@ -178,7 +178,7 @@ fn row(c: &Cell) -> String {
     let (m, sd, max) = c.final_error;
     let [il, ir, de] = c.slip_rmse;
     format!(
-        "| {} | {} | {} of {} | {:.3} | {:.3} ± {:.3} (max {:.3}) | {} | {:.4} | {:.4} | {:.3} / {:.3} / {:.3} | {:.0} % | {:.0} % | {:.0} % | {:.2} |\n",
+        "| {} | {} | {} of {} | {:.3} | {:.3} ± {:.3} (max {:.3}) | {} | {:.4} | {:.4} | {:.3} | {:.3} / {:.3} / {:.3} | {:.0} % | {:.0} % | {:.0} % | {:.2} |\n",
         c.study,
         c.arm,
         c.collisions,
@@ -190,6 +190,7 @@ fn row(c: &Cell) -> String {
         c.within_2cm,
         c.last_error,
         c.pose_rmse,
+        c.slip_rms,
         il,
         ir,
         de,
@@ -202,8 +203,8 @@ fn row(c: &Cell) -> String {
 
 fn readme(runs: &[Run], seeds: u64) -> String {
     let mut s = include_str!("physics/header.md").replace("{seeds}", &seeds.to_string());
-    s += "| study | arm | collisions | min d − l (m) | final error (m) | seeds ≤ 2 cm | last 2 s (m) | pose RMSE (m) | slip RMSE i_L / i_R / δ | NEES in 95 % | NIS in 95 % | torque-limited steps | mean \\|Δω\\| (rad/s per step) |\n";
-    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| study | arm | collisions | min d − l (m) | final error (m) | seeds ≤ 2 cm | last 2 s (m) | pose RMSE (m) | physics slip RMS | slip RMSE i_L / i_R / δ | NEES in 95 % | NIS in 95 % | torque-limited steps | mean \\|Δω\\| (rad/s per step) |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for c in cells(runs) {
         s += &row(&c);
     }
@@ -211,15 +212,42 @@ fn readme(runs: &[Run], seeds: u64) -> String {
     for v in verdicts(runs) {
         let word = if v.holds { "holds" } else { "does not hold" };
         s += &format!("- **{}**: {word}.", v.claim.text());
+        if v.claim == Claim::NoCollision {
+            let per: Vec<String> = STUDIES
+                .iter()
+                .map(|st| {
+                    let n: Vec<String> = ["aukf", "ukf", "slip-blind ukf"]
+                        .iter()
+                        .filter_map(|a| report::cell(runs, st, a))
+                        .map(|c| format!("{}", c.collisions))
+                        .collect();
+                    format!("{st} {}", n.join("/"))
+                })
+                .collect();
+            s += &format!(
+                " Runs that collided (AUKF/UKF/slip-blind, of {seeds} each): {}.",
+                per.join(", ")
+            );
+        }
         if v.claim == Claim::SlipAwarePays {
             let per: Vec<String> = STUDIES
                 .iter()
                 .map(|st| {
                     let (w, n) = wins(runs, st);
-                    format!("{st} {w} of {n}")
+                    let (present, better) = pays(runs, st);
+                    let slip = if present {
+                        "slip present"
+                    } else {
+                        "no slip to speak of"
+                    };
+                    let mean = if better { "lower" } else { "not lower" };
+                    format!("{st} ({slip}): mean {mean}, {w} of {n} seeds lower")
                 })
                 .collect();
-            s += &format!(" AUKF better on: {}.", per.join(", "));
+            s += &format!(
+                " The AUKF's pose RMSE against the slip-blind UKF's: {}.",
+                per.join("; ")
+            );
         }
         s += "\n";
     }

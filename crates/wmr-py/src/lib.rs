@@ -165,6 +165,21 @@ fn scenario_json(scenario: &str, set: Option<&Bound<'_, PyDict>>) -> PyResult<St
     serde_json::to_string(&sc).map_err(err)
 }
 
+/// The library's slip model for a physical robot (R27): the
+/// `[estimator.slip]` dynamics and the AUKF guard of
+/// `wmr_scenario`'s defaults, as the JSON of `set` fields (the paper's
+/// scenarios name the paper's random walk and an unguarded AUKF instead).
+#[pyfunction]
+fn library_slip_fields() -> PyResult<String> {
+    let a = wmr_scenario::AdaptiveSpec::default();
+    let fields = serde_json::json!({
+        "estimator.slip.dynamics": wmr_scenario::SlipModelSpec::default().dynamics,
+        "estimator.adaptive.ratio_max": a.ratio_max,
+        "estimator.adaptive.consistency_window": a.consistency_window,
+    });
+    Ok(fields.to_string())
+}
+
 /// One closed-loop run: the per-step log as a dict of numpy columns (the
 /// columns of `wmr run`'s `log.csv`).
 #[pyfunction]
@@ -746,6 +761,7 @@ fn wmr_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_toml, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_json, m)?)?;
+    m.add_function(wrap_pyfunction!(library_slip_fields, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(estimate, m)?)?;

@@ -31,6 +31,20 @@ def test_a_five_second_closed_loop_is_safe_and_finite():
           f"control tick (20 physics steps, SlipFilter, Reference, Controller)")
 
 
+def test_the_library_slip_model_is_the_librarys_default():
+    # The fields name the library's defaults (R27), which the paper's
+    # scenarios override: Gauss-Markov slip and the guarded AUKF.
+    f = physics.LIBRARY_SLIP
+    assert f["estimator.slip.dynamics"]["kind"] == "gauss_markov"
+    assert f["estimator.adaptive.ratio_max"] == 2.0
+    assert f["estimator.adaptive.consistency_window"] == 100
+    import json
+    paper = json.loads(wmr._native.scenario_json("paper-line"))
+    assert paper["estimator"]["slip"]["dynamics"]["kind"] == "random_walk"
+    lib = json.loads(wmr._native.scenario_json("paper-line", f))
+    assert lib["estimator"]["slip"]["dynamics"] == f["estimator.slip.dynamics"]
+
+
 def test_the_slip_truth_is_the_hub_kinematics():
     # Rolling straight at 8 rad/s on mu = 1: no slip; a turn: the wheels'
     # hub speeds are r·ω and δ is below 0.01 (the contact's creep).
@@ -83,6 +97,8 @@ def test_bad_input_is_a_wmr_error(tmp_path):
         physics.Testbed(timestep=0.003)
     with pytest.raises(wmr.WmrError, match="law"):
         physics.Testbed().run(law="pid")
+    with pytest.raises(wmr.WmrError, match="slip_model"):
+        physics.Testbed().run(slip_model="magic")
     # A servo a billion times too stiff for Euler at 1 ms blows up.
     stiff = tmp_path / "stiff.xml"
     stiff.write_text(text.replace('kv="5" forcerange="-10 10"', 'kv="1e9"'))

@@ -14,10 +14,11 @@ pub const STUDIES: [&str; 5] = [
 ];
 
 /// The arms (filter and controller), in table order.
-pub const ARMS: [&str; 5] = [
+pub const ARMS: [&str; 6] = [
     "aukf",
     "ukf",
     "slip-blind ukf",
+    "aukf, paper's slip model",
     "aukf, printed law",
     "aukf, kanayama",
 ];

@@ -12,10 +12,11 @@ use crate::paths::project_root;
 use crate::physics::data::Trace;
 
 /// The arms drawn, with their colours.
-const DRAWN: [(&str, RGBColor); 3] = [
+const DRAWN: [(&str, RGBColor); 4] = [
     ("aukf", palette::AUKF),
     ("ukf", palette::UKF),
     ("slip-blind ukf", palette::FAIL),
+    ("aukf, paper's slip model", palette::FAIL2),
 ];
 
 /// The scenario of a study.

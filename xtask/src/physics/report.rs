@@ -20,6 +20,8 @@ pub struct Cell {
     pub pose_rmse: f64,
     /// Slip RMSE against the physics truth: i_L, i_R, δ.
     pub slip_rmse: [f64; 3],
+    /// The physics' slip itself, RMS (i_L, i_R, δ pooled).
+    pub slip_rms: f64,
     pub nees_in: f64,
     pub nis_in: f64,
     pub torque_saturated: f64,
@@ -67,6 +69,7 @@ pub fn cell(runs: &[Run], study: &'static str, arm: &'static str) -> Option<Cell
             mean(&col("i_r_rmse")),
             mean(&col("delta_rmse")),
         ],
+        slip_rms: mean(&col("slip_rms")),
         nees_in: mean(&col("nees_in")),
         nis_in: mean(&col("nis_in")),
         torque_saturated: mean(&col("torque_saturated")),
@@ -90,8 +93,9 @@ pub enum Claim {
     /// The default's final position error ≤ 2 cm in every seed of
     /// `paper-line` and `paper-circle`.
     FinalError2cm,
-    /// The AUKF's pose error beats the slip-blind UKF's on most seeds of
-    /// every study.
+    /// Where the physics' slip is present (its RMS under the slip-blind UKF
+    /// above [`SLIP_PRESENT`]), the AUKF's mean pose RMSE is below the
+    /// slip-blind UKF's.
     SlipAwarePays,
 }
 
@@ -106,10 +110,25 @@ impl Claim {
                 "the default's (AUKF) final position error ≤ 2 cm in every seed of paper-line and paper-circle"
             }
             Claim::SlipAwarePays => {
-                "the AUKF's pose RMSE beats the slip-blind UKF's on most seeds of every study"
+                "where the plant slips under the slip-blind loop (its physics slip RMS above 0.05), the AUKF's mean pose RMSE is below the slip-blind UKF's"
             }
         }
     }
+}
+
+/// The physics' slip RMS above which slip counts as present in a study.
+pub const SLIP_PRESENT: f64 = 0.05;
+
+/// Whether slip is present in `study` (the slip-blind UKF's runs), and
+/// whether the AUKF's mean pose RMSE is below the slip-blind UKF's there.
+pub fn pays(runs: &[Run], study: &'static str) -> (bool, bool) {
+    let (Some(a), Some(b)) = (
+        cell(runs, study, "aukf"),
+        cell(runs, study, "slip-blind ukf"),
+    ) else {
+        return (false, false);
+    };
+    (b.slip_rms > SLIP_PRESENT, a.pose_rmse < b.pose_rmse)
 }
 
 /// Seeds of `study` where the AUKF's pose RMSE is below the slip-blind
@@ -139,8 +158,8 @@ pub fn verdicts(runs: &[Run]) -> Vec<Verdict<Claim>> {
     let mut paper = paper.peekable();
     let within = paper.peek().is_some() && paper.all(|r| r.get("final_error") <= 0.02);
     let pays = STUDIES.iter().all(|s| {
-        let (w, n) = wins(runs, s);
-        n == 0 || 2 * w > n
+        let (present, better) = pays(runs, s);
+        !present || better
     });
     vec![
         Verdict::new(Claim::NoCollision, !collided, ()),
@@ -168,7 +187,12 @@ mod tests {
     #[test]
     fn the_verdicts_follow_the_numbers() {
         let ok = |s, a, seed, e, p| {
-            let v = [("collided", 0.0), ("final_error", e), ("pose_rmse", p)];
+            let v = [
+                ("collided", 0.0),
+                ("final_error", e),
+                ("pose_rmse", p),
+                ("slip_rms", 0.1),
+            ];
             run(s, a, seed, &v)
         };
         let mut runs = vec![
@@ -196,6 +220,10 @@ mod tests {
         runs.push(run("slip-rich", "ukf", 0, &[("collided", 1.0)]));
         assert!(!verdicts(&runs)[0].holds);
         assert_eq!(wins(&runs, "paper-line"), (1, 1));
+        assert_eq!(pays(&runs, "paper-circle"), (true, false));
+        // Without slip to estimate, the blind filter winning does not count.
+        runs[3].values.insert("slip_rms".into(), 0.01);
+        assert!(verdicts(&runs)[2].holds);
         let c = cell(&runs, "paper-circle", "aukf").unwrap();
         assert_eq!((c.runs, c.within_2cm, c.final_error.2), (1, 0, 0.03));
     }

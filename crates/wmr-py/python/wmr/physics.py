@@ -42,6 +42,13 @@ LAWS = {
     "kanayama": {"controller.law": "kanayama"},
 }
 
+#: The library's slip model for a physical robot (docs/reproduction.md R27):
+#: Gauss–Markov slip driven by wheel travel and the guarded AUKF, as the
+#: ``set`` fields of the library's defaults. ``Testbed.run`` uses it unless
+#: ``slip_model="scenario"`` (the paper's scenarios name the paper's
+#: per-step random walk and an unguarded AUKF).
+LIBRARY_SLIP = json.loads(_native.library_slip_fields())
+
 #: The slip-blind UKF: the slip states frozen at zero.
 SLIP_BLIND = {"estimator.p0[3]": 1e-12, "estimator.p0[4]": 1e-12, "estimator.p0[5]": 1e-12,
               "estimator.q[3]": 0.0, "estimator.q[4]": 0.0, "estimator.q[5]": 0.0,
@@ -267,15 +274,21 @@ class Testbed:
             q = np.floor(q / step) * step
         return q
 
-    def run(self, filter="aukf", seed=0, law="repaired", slip_blind=False, duration=None):
+    def run(self, filter="aukf", seed=0, law="repaired", slip_blind=False, duration=None,
+            slip_model="library"):
         """One closed loop: the scenario's filter (``"ukf"``, ``"aukf"``, any
-        scheme; ``slip_blind`` freezes its slip at zero), ``law`` (one of
-        ``LAWS``) and sensor noise seeded by ``seed``, for the scenario's
-        duration (or ``duration`` s). Returns numpy columns, one row per
-        control tick (see ``docs/physics.md``)."""
+        scheme; ``slip_blind`` freezes its slip at zero) with the library's
+        slip model (``slip_model="library"``, ``LIBRARY_SLIP``) or the
+        scenario's own (``"scenario"``), ``law`` (one of ``LAWS``) and sensor
+        noise seeded by ``seed``, for the scenario's duration (or
+        ``duration`` s). Returns numpy columns, one row per control tick
+        (see ``docs/physics.md``)."""
         if law not in LAWS:
             raise WmrError(f"law `{law}`: one of {', '.join(LAWS)}")
-        fields = {**self.set, **LAWS[law], **(SLIP_BLIND if slip_blind else {})}
+        if slip_model not in ("library", "scenario"):
+            raise WmrError(f"slip_model `{slip_model}`: \"library\" or \"scenario\"")
+        model = LIBRARY_SLIP if slip_model == "library" else {}
+        fields = {**model, **self.set, **LAWS[law], **(SLIP_BLIND if slip_blind else {})}
         loop = _Loop(self, filter, fields, seed)
         steps = int(round((self.sc["duration"] if duration is None else duration) / self.sc["ts"]))
         if steps < 1 or steps > 10_000_000:
@@ -438,8 +451,9 @@ def summary(run, last=2.0):
     """One run's verdict numbers: collisions and the minimum clearance
     (d − l, m), the final and last-``last``-s tracking error (m), the pose
     error of the estimate (m), the slip-estimation RMSE against the physics
-    truth (over the steps where it is defined), and the fraction of steps
-    whose pose NEES (χ²₃) and NIS (χ²ₘ) lie inside their 95 % bounds."""
+    truth (over the steps where it is defined) and the truth's own RMS
+    (``slip_rms``: i_L, i_R and δ pooled), and the fraction of steps whose
+    pose NEES (χ²₃) and NIS (χ²ₘ) lie inside their 95 % bounds."""
     t = run["t"]
     tail = t >= t[-1] - last + 1e-9
     out = {
@@ -458,6 +472,8 @@ def summary(run, last=2.0):
     has = dims > 0
     bound = np.array([CHI2_95[m - 1] if m > 0 else np.inf for m in dims])
     out["nis_in"] = float(np.mean(run["nis"][has] <= bound[has])) if has.any() else math.nan
+    truth = np.concatenate([run[k][np.isfinite(run[k])] for k in ("i_l", "i_r", "delta")])
+    out["slip_rms"] = float(np.sqrt(np.mean(truth ** 2))) if truth.size else math.nan
     for name, est in (("i_l", "est_i_l"), ("i_r", "est_i_r"), ("delta", "est_delta")):
         ok = np.isfinite(run[name])
         err = run[est][ok] - run[name][ok]

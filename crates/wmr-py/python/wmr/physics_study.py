@@ -2,8 +2,9 @@
 ``python -m wmr.physics_study --out DIR [--seeds N] [--jobs J]``.
 
 Every study runs the default (repaired) controller with the AUKF, the UKF
-and the slip-blind UKF, and the AUKF with the printed law and with
-Kanayama's, on seeds ``0..N``. ``DIR/runs.csv`` has one row per run (the
+and the slip-blind UKF (the library's slip model), the AUKF with the
+scenario's own slip model (the paper's random walk, unguarded), and the
+AUKF with the printed law and with Kanayama's, on seeds ``0..N``. ``DIR/runs.csv`` has one row per run (the
 numbers of ``wmr.physics.summary``); ``DIR/trace_<study>.csv`` has seed 0's
 three filters under the default controller, step by step.
 """
@@ -26,13 +27,14 @@ STUDIES = (
     ("slip-rich", os.path.join("xtask", "physics", "slip-rich.toml")),
 )
 
-#: (arm, filter, slip_blind, law).
+#: (arm, filter, slip_blind, law, slip model).
 ARMS = (
-    ("aukf", "aukf", False, "repaired"),
-    ("ukf", "ukf", False, "repaired"),
-    ("slip-blind ukf", "ukf", True, "repaired"),
-    ("aukf, printed law", "aukf", False, "printed"),
-    ("aukf, kanayama", "aukf", False, "kanayama"),
+    ("aukf", "aukf", False, "repaired", "library"),
+    ("ukf", "ukf", False, "repaired", "library"),
+    ("slip-blind ukf", "ukf", True, "repaired", "library"),
+    ("aukf, paper's slip model", "aukf", False, "repaired", "scenario"),
+    ("aukf, printed law", "aukf", False, "printed", "library"),
+    ("aukf, kanayama", "aukf", False, "kanayama", "library"),
 )
 
 TRACE = ("t", "x", "y", "ref_x", "ref_y", "e", "pose_err", "i_l", "i_r", "delta",
@@ -49,9 +51,9 @@ def _bed(scenario):
 
 
 def _one(job):
-    study, scenario, arm, filt, blind, law, seed = job
+    study, scenario, arm, filt, blind, law, model, seed = job
     start = time.perf_counter()
-    run = _bed(scenario).run(filt, seed=seed, law=law, slip_blind=blind)
+    run = _bed(scenario).run(filt, seed=seed, law=law, slip_blind=blind, slip_model=model)
     s = physics.summary(run)
     s["wall"] = time.perf_counter() - start
     trace = run if (seed == 0 and law == "repaired") else None
@@ -72,8 +74,8 @@ def main(argv=None):
     ap.add_argument("--study", action="append", help="only these studies")
     a = ap.parse_args(argv)
     studies = [s for s in STUDIES if not a.study or s[0] in a.study]
-    jobs = [(st, sc, arm, f, b, law, seed) for st, sc in studies for arm, f, b, law in ARMS
-            for seed in range(a.seeds)]
+    jobs = [(st, sc, arm, f, b, law, model, seed) for st, sc in studies
+            for arm, f, b, law, model in ARMS for seed in range(a.seeds)]
     os.makedirs(a.out, exist_ok=True)
     start = time.perf_counter()
     with multiprocessing.Pool(max(1, a.jobs)) as pool:
