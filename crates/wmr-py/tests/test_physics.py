@@ -13,7 +13,7 @@ import wmr
 from wmr import physics
 
 
-def test_a_five_second_closed_loop_is_safe_and_finite():
+def test_a_five_second_closed_loop_is_safe_and_finite(capsys):
     bed = physics.Testbed("paper-line")
     start = time.perf_counter()
     run = bed.run("aukf", seed=0, duration=5.0)
@@ -27,8 +27,9 @@ def test_a_five_second_closed_loop_is_safe_and_finite():
     # The estimate follows the physics' pose (camera noise 2 cm).
     assert np.sqrt(np.mean(run["pose_err"] ** 2)) < 0.05
     ticks = len(run["t"])
-    print(f"\n5 s MuJoCo closed loop: {wall:.3f} s wall, {1e6 * wall / ticks:.0f} µs per "
-          f"control tick (20 physics steps, SlipFilter, Reference, Controller)")
+    with capsys.disabled():
+        print(f"\n5 s MuJoCo closed loop: {wall:.3f} s wall, {1e6 * wall / ticks:.0f} µs per "
+              f"control tick (20 physics steps, SlipFilter, Reference, Controller)")
 
 
 def test_the_library_slip_model_is_the_librarys_default():
