@@ -9,7 +9,7 @@ use std::process::Command;
 use crate::paths::project_root;
 
 /// The targets, in `fuzz/Cargo.toml`.
-pub const TARGETS: [&str; 3] = ["scenario_toml", "filter_steps", "robot_log"];
+pub const TARGETS: [&str; 4] = ["scenario_toml", "filter_steps", "robot_log", "bag"];
 
 fn status(cmd: &mut Command) -> Result<bool, String> {
     cmd.status()

@@ -8,10 +8,13 @@
 //!              [--sigma paper|julier|simplex|cubature] [--cholesky fail|jitter|nearest_spd]
 //! wmr merge SHARD.csv... [--out FILE] [--force]
 //! wmr sweep SWEEP.toml --out FILE.csv [--shard I/N] [--threads T] [--force]
-//! wmr estimate LOG.csv --scenario S --out DIR [--filter F] [--truth truth.csv] [--no-plots] [--force] [OVERRIDES]
+//! wmr estimate LOG.csv|BAG --scenario S --out DIR [--filter F] [--truth truth.csv] [--bag-out DIR] [--no-plots] [--force] [OVERRIDES]
 //! wmr tune LOG.csv --scenario S [--out FILE.toml] [--max-iterations N] [--force] [OVERRIDES]
 //! wmr evaluate LOG.csv --scenario S --truth TRUTH.csv --out DIR [--holdout 1,3,10] [--every P]
 //!        [--offset O] [--no-tune] [--no-plots] [--force] [OVERRIDES]
+//! wmr log from-bag BAG (--wheels TOPIC:L,R | --body TOPIC) [--pose T] [--odom T] [--heading T]
+//!        [--velocity T] [--receive-time] --out log.csv [--force]
+//!   (estimate, tune and evaluate take a bag with the same topic flags)
 //! wmr scenarios
 //! ```
 //!
@@ -20,6 +23,8 @@
 //! `wmr-scenario` (scenarios, the closed loop, Monte Carlo), `wmr-logs`
 //! (robot logs, estimate, tune), `wmr-batch` (shards, merge, sweeps) and
 //! `wmr-viz` (figures, MCAP).
+
+mod bag;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -81,8 +86,20 @@ enum Command {
     /// dotted path, times filters and seeds; docs/batch.md): one CSV row per
     /// run, with the parameters as columns.
     Sweep(SweepArgs),
+    /// Robot logs from other formats: `wmr log from-bag BAG … --out log.csv`
+    /// writes a ROS 2 bag's mapped topics as the CSV log (docs/ros2.md).
+    #[command(subcommand)]
+    Log(LogCommand),
     /// List the built-in scenarios.
     Scenarios,
+}
+
+/// `wmr log`.
+#[derive(Subcommand, Debug)]
+enum LogCommand {
+    /// A ROS 2 bag (rosbag2 folder, .mcap or .db3) as the documented CSV
+    /// log, through the topic flags of `wmr estimate`.
+    FromBag(bag::FromBagArgs),
 }
 
 /// `wmr run`.
@@ -123,7 +140,8 @@ struct RunArgs {
 /// `wmr estimate`.
 #[derive(Args, Debug)]
 struct EstimateArgs {
-    /// The robot log (CSV; docs/robot-logs.md).
+    /// The robot log: the CSV of docs/robot-logs.md, or a ROS 2 bag (a
+    /// rosbag2 folder, .mcap or .db3) with its topics mapped (docs/ros2.md).
     log: PathBuf,
     /// The scenario that gives the robot, the filter and its noise (a
     /// built-in name or a TOML file).
@@ -138,6 +156,11 @@ struct EstimateArgs {
     /// A simulated log's truth.csv, drawn beside the estimates.
     #[arg(long)]
     truth: Option<PathBuf>,
+    /// Also write the estimate as a ROS 2 bag (rosbag2 MCAP, for `ros2 bag
+    /// play`): nav_msgs/Odometry and wmr_msgs/SlipEstimate, filtered and
+    /// smoothed (docs/ros2.md).
+    #[arg(long, value_name = "DIR")]
+    bag_out: Option<PathBuf>,
     /// Skip the SVG/PNG plots.
     #[arg(long)]
     no_plots: bool,
@@ -145,13 +168,16 @@ struct EstimateArgs {
     #[arg(long)]
     force: bool,
     #[command(flatten)]
+    bag: bag::BagArgs,
+    #[command(flatten)]
     overrides: Overrides,
 }
 
 /// `wmr tune`.
 #[derive(Args, Debug)]
 struct TuneArgs {
-    /// The robot log (CSV; docs/robot-logs.md).
+    /// The robot log: the CSV of docs/robot-logs.md, or a ROS 2 bag (a
+    /// rosbag2 folder, .mcap or .db3) with its topics mapped (docs/ros2.md).
     log: PathBuf,
     /// The scenario whose filter and noise to start from.
     #[arg(long)]
@@ -166,13 +192,16 @@ struct TuneArgs {
     #[arg(long)]
     force: bool,
     #[command(flatten)]
+    bag: bag::BagArgs,
+    #[command(flatten)]
     overrides: Overrides,
 }
 
 /// `wmr evaluate`.
 #[derive(Args, Debug)]
 struct EvaluateArgs {
-    /// The robot log (CSV; docs/robot-logs.md).
+    /// The robot log: the CSV of docs/robot-logs.md, or a ROS 2 bag (a
+    /// rosbag2 folder, .mcap or .db3) with its topics mapped (docs/ros2.md).
     log: PathBuf,
     /// The scenario that gives the robot, the filters and their noise.
     #[arg(long)]
@@ -203,6 +232,8 @@ struct EvaluateArgs {
     /// Replace an existing directory that wmr did not write.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    bag: bag::BagArgs,
     #[command(flatten)]
     overrides: Overrides,
 }
@@ -540,9 +571,12 @@ struct EstimateSummary<'a> {
 fn estimate(a: EstimateArgs) -> Result<(), Error> {
     // Everything that can be refused is refused before anything is written.
     check_dir_target(&a.out, overwrite(a.force))?;
+    if let Some(b) = &a.bag_out {
+        check_dir_target(b, overwrite(a.force))?;
+    }
     let sc = load(&a.scenario, &a.overrides)?;
     let kind = parse_filter(&a.filter)?;
-    let log = RobotLog::read(&a.log)?;
+    let (log, origin) = bag::read_log_with_origin(&a.log, &a.bag)?;
     let truth = a.truth.as_deref().map(TruthRow::read).transpose()?;
     let bar = bar(log.samples.len() as u64, "rows");
     let est = wmr_logs::estimate::estimate(&sc, kind, &log, &mut |n| bar.set_position(n as u64));
@@ -570,6 +604,9 @@ fn estimate(a: EstimateArgs) -> Result<(), Error> {
         }
         Ok(())
     })?;
+    if let Some(b) = &a.bag_out {
+        wmr_bag::write::write_estimate(b, overwrite(a.force), &est, &log, &sc.robot, origin)?;
+    }
     let last = est.rows.last();
     println!(
         "{} rows ({}), {} with the {} filter: {} readings fused, {} gated, log-likelihood {:.3}; final slip i_L/i_R/δ smoothed {}; wrote {}",
@@ -623,7 +660,7 @@ fn evaluate(a: EvaluateArgs) -> Result<(), Error> {
     check_dir_target(&a.out, overwrite(a.force))?;
     let options = evaluate_options(&a)?;
     let sc = load(&a.scenario, &a.overrides)?;
-    let log = RobotLog::read(&a.log)?;
+    let log = bag::read_log(&a.log, &a.bag)?;
     let truth = PoseTruth::read(&a.truth)?;
     let spinner = ProgressBar::new_spinner();
     spinner.set_style(
@@ -662,7 +699,7 @@ fn tune(a: TuneArgs) -> Result<(), Error> {
         check_file_target(path, overwrite(a.force))?;
     }
     let sc = load(&a.scenario, &a.overrides)?;
-    let log = RobotLog::read(&a.log)?;
+    let log = bag::read_log(&a.log, &a.bag)?;
     let mut options = TuneOptions::default();
     if let Some(n) = a.max_iterations {
         options.max_iterations = n;
@@ -911,6 +948,10 @@ fn main() -> ExitCode {
         Command::Mc(a) => mc(a),
         Command::Merge(a) => merge(a),
         Command::Sweep(a) => sweep(a),
+        Command::Log(LogCommand::FromBag(a)) => {
+            let o = overwrite(a.force);
+            bag::from_bag(a, o)
+        }
         Command::Scenarios => scenarios(),
     };
     if std::env::var_os("WMR_REPORT_PEAK_RSS").is_some() {
