@@ -268,3 +268,14 @@ def test_bag_out_reads_back_in_rosbags_and_mcap_ros2(wmr_bin, exported, tmp_path
     # The bag's metadata.yaml names its file and counts.
     meta = (bag / "metadata.yaml").read_text()
     assert "storage_identifier: mcap" in meta and f"message_count: {4 * len(est['t'])}" in meta
+
+
+def test_tune_on_a_bag_fits_what_it_fits_on_the_csv_log(wmr_bin, exported, tmp_path):
+    log, cols = exported
+    bag = write_bag(tmp_path / "bag", cols, Stores.ROS2_HUMBLE, StoragePlugin.SQLITE3)
+    args = ["--scenario", "paper-line", "--max-iterations", "3"]
+    on_bag = wmr(wmr_bin, "tune", bag, *args, *TOPICS)
+    on_csv = wmr(wmr_bin, "tune", log, *args)
+    assert on_bag.returncode == 0 and on_csv.returncode == 0, on_bag.stderr + on_csv.stderr
+    fit = lambda out: [l for l in out.stdout.splitlines() if "=" in l]  # noqa: E731
+    assert fit(on_bag) and fit(on_bag) == fit(on_csv)
