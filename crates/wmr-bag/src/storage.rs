@@ -124,28 +124,178 @@ fn note(topics: &mut Topics, topic: &str, type_name: &str) {
     }
 }
 
+/// Whether a record's `strings` string or byte fields (each a `u32`
+/// length, then that many bytes), after `fixed` leading bytes, fit in its
+/// body. The `mcap` crate allocates a string's length
+/// before it checks it, so a corrupt length is caught here first.
+fn fits(body: &[u8], fixed: usize, strings: usize) -> bool {
+    let mut at = fixed;
+    for _ in 0..strings {
+        let Some(len) = body.get(at..at + 4) else {
+            return false;
+        };
+        let len = u32::from_le_bytes([len[0], len[1], len[2], len[3]]) as usize;
+        at += 4;
+        if len > body.len().saturating_sub(at) {
+            return false;
+        }
+        at += len;
+    }
+    true
+}
+
+/// A channel record: its two strings, then its metadata map's byte length
+/// and `u32`-length-prefixed keys and values within it.
+fn channel_fits(body: &[u8]) -> bool {
+    if !fits(body, 4, 2) {
+        return false;
+    }
+    let mut at = 4;
+    for _ in 0..2 {
+        at += 4 + u32::from_le_bytes([body[at], body[at + 1], body[at + 2], body[at + 3]]) as usize;
+    }
+    let Some(map_len) = body.get(at..at + 4) else {
+        return false;
+    };
+    let map_len = u32::from_le_bytes([map_len[0], map_len[1], map_len[2], map_len[3]]) as usize;
+    let map = &body[at + 4..];
+    if map_len > map.len() {
+        return false;
+    }
+    let map = &map[..map_len];
+    let mut k = 0;
+    while k < map.len() {
+        if !fits(&map[k..], 0, 2) {
+            return false;
+        }
+        for _ in 0..2 {
+            k += 4 + u32::from_le_bytes([map[k], map[k + 1], map[k + 2], map[k + 3]]) as usize;
+        }
+    }
+    true
+}
+
+/// One step of MCAP's linear reader (chunks decompressed) over `rest`:
+/// a record's opcode and body, `Ok(None)` at the end.
+fn next_record(
+    reader: &mut mcap::sans_io::LinearReader,
+    rest: &mut &[u8],
+) -> Result<Option<(u8, Vec<u8>)>, String> {
+    use mcap::sans_io::LinearReadEvent;
+    loop {
+        // mcap 0.26 panics on some malformed chunk records (an index past
+        // a record's end) instead of returning an error: that is a corrupt
+        // file, not a crash. Only the reader's own step is guarded.
+        let step =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match reader.next_event() {
+                None => Ok(None),
+                Some(Err(e)) => Err(e.to_string()),
+                Some(Ok(LinearReadEvent::ReadRequest(need))) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    *rest = &rest[n..];
+                    Ok(Some(None))
+                }
+                Some(Ok(LinearReadEvent::Record { data, opcode })) => {
+                    Ok(Some(Some((opcode, data.to_vec()))))
+                }
+            }));
+        match step {
+            Err(_) => return Err("a malformed record (the MCAP reader failed on it)".into()),
+            Ok(Err(e)) => return Err(e),
+            Ok(Ok(None)) => return Ok(None),
+            Ok(Ok(Some(None))) => {}
+            Ok(Ok(Some(Some(r)))) => return Ok(Some(r)),
+        }
+    }
+}
+
+/// An MCAP file's schemas and channels so far.
+#[derive(Default)]
+struct McapIds {
+    /// Schema id → (name, text).
+    schemas: std::collections::BTreeMap<u16, (String, Vec<u8>)>,
+    /// Channel id → (topic, schema id).
+    channels: std::collections::BTreeMap<u16, (String, u16)>,
+}
+
+impl McapIds {
+    /// Take in one parsed record; a message goes to `f`.
+    fn record(
+        &mut self,
+        record: mcap::records::Record<'_>,
+        topics: &mut Topics,
+        f: &mut dyn FnMut(Raw<'_>) -> Result<(), BagError>,
+    ) -> Result<(), Result<BagError, String>> {
+        use mcap::records::Record;
+        match record {
+            Record::Schema { header, data } => {
+                self.schemas
+                    .insert(header.id, (header.name, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                let type_name = self.schemas.get(&c.schema_id).map_or("", |s| s.0.as_str());
+                note(topics, &c.topic, type_name);
+                self.channels.insert(c.id, (c.topic, c.schema_id));
+            }
+            Record::Message { header, data } => {
+                let Some((topic, sid)) = self.channels.get(&header.channel_id) else {
+                    let id = header.channel_id;
+                    return Err(Err(format!(
+                        "a message on channel {id}, which is not defined"
+                    )));
+                };
+                let schema = self.schemas.get(sid);
+                let type_name = schema.map_or("", |s| s.0.as_str());
+                f(Raw {
+                    topic,
+                    type_name,
+                    schema: schema.map(|s| &s.1[..]),
+                    log_time: header.log_time,
+                    data: &data,
+                })
+                .map_err(Ok)?;
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// The records a log needs, from MCAP's linear reader (chunks
+/// decompressed): schemas, channels and messages. Index, attachment,
+/// metadata and statistics records are skipped unparsed.
 fn read_mcap(
     path: &Path,
     topics: &mut Topics,
     f: &mut dyn FnMut(Raw<'_>) -> Result<(), BagError>,
 ) -> Result<(), BagError> {
+    use mcap::records::op;
     let buf = std::fs::read(path).map_err(io(path))?;
-    let corrupt = |e: mcap::McapError| BagError::Corrupt {
+    let corrupt = |detail: String| BagError::Corrupt {
         path: path.to_path_buf(),
-        detail: e.to_string(),
+        detail,
     };
-    for m in mcap::MessageStream::new(&buf).map_err(corrupt)? {
-        let m = m.map_err(corrupt)?;
-        let schema = m.channel.schema.as_deref();
-        let type_name = schema.map_or("", |s| s.name.as_str());
-        note(topics, &m.channel.topic, type_name);
-        f(Raw {
-            topic: &m.channel.topic,
-            type_name,
-            schema: schema.map(|s| &s.data[..]),
-            log_time: m.log_time,
-            data: &m.data,
-        })?;
+    let options = mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(buf.len());
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(options);
+    let mut rest = &buf[..];
+    let mut ids = McapIds::default();
+    while let Some((opcode, body)) = next_record(&mut reader, &mut rest).map_err(corrupt)? {
+        let ok = match opcode {
+            op::SCHEMA => fits(&body, 2, 3),
+            op::CHANNEL => channel_fits(&body),
+            op::MESSAGE => body.len() >= 22,
+            _ => continue,
+        };
+        if !ok {
+            return Err(corrupt(format!(
+                "record {opcode:#04x}: a length past its end"
+            )));
+        }
+        let record = mcap::parse_record(opcode, &body).map_err(|e| corrupt(e.to_string()))?;
+        ids.record(record, topics, f)
+            .map_err(|e| e.unwrap_or_else(corrupt))?;
     }
     Ok(())
 }

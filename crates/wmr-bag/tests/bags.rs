@@ -432,3 +432,22 @@ fn a_bag_over_the_limit_is_refused_before_it_is_read() {
     assert!(matches!(err(&big, &mapping()), BagError::TooLarge { .. }));
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn a_record_the_mcap_reader_panics_on_is_a_corrupt_file() {
+    // Found by the fuzz target `bag`: mcap 0.26's linear reader indexes past
+    // a malformed chunk record's end. The reader's panic is caught.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mcap-reader-panic.mcap");
+    let e = err(&path, &mapping());
+    assert!(matches!(e, BagError::Corrupt { .. }), "{e}");
+}
+
+#[test]
+fn a_length_past_its_record_is_refused_before_it_is_allocated() {
+    // Found by the fuzz target `bag`: a record whose length field claims
+    // 3.3 GB, which mcap 0.26 would allocate before reading. Only schema,
+    // channel and message records are parsed, after their lengths are
+    // checked against the record.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mcap-huge-length.mcap");
+    assert!(read(&path, &mapping()).is_err());
+}
