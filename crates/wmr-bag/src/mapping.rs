@@ -117,6 +117,25 @@ const POSES: &[Kind] = &[
 ];
 
 impl Mapping {
+    /// The mapped topics, each once.
+    pub fn topics(&self) -> Vec<&str> {
+        let all = [
+            &self.wheels,
+            &self.body,
+            &self.pose,
+            &self.odom,
+            &self.heading,
+            &self.velocity,
+        ];
+        let mut out: Vec<&str> = Vec::new();
+        for t in all.into_iter().flatten() {
+            if !out.contains(&t.topic.as_str()) {
+                out.push(&t.topic);
+            }
+        }
+        out
+    }
+
     fn flags(&self) -> Result<Vec<Flag<'_>>, BagError> {
         let headings = &[
             Kind::Imu,

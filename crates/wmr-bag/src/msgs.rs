@@ -315,6 +315,89 @@ impl Kind {
         }
     }
 
+    /// The type's full `ros2msg` definition (its fields, then each type it
+    /// uses after a separator line), as rosbag2 stores it in MCAP.
+    pub fn definition(self) -> String {
+        let (main, uses): (&str, &[&str]) = match self {
+            Kind::JointState => (
+                "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n",
+                &["std_msgs/Header", "builtin_interfaces/Time"],
+            ),
+            Kind::Odometry => (
+                "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
+                &[
+                    "std_msgs/Header",
+                    "builtin_interfaces/Time",
+                    "geometry_msgs/PoseWithCovariance",
+                    "geometry_msgs/Pose",
+                    "geometry_msgs/Point",
+                    "geometry_msgs/Quaternion",
+                    "geometry_msgs/TwistWithCovariance",
+                    "geometry_msgs/Twist",
+                    "geometry_msgs/Vector3",
+                ],
+            ),
+            Kind::PoseStamped => (
+                "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
+                &[
+                    "std_msgs/Header",
+                    "builtin_interfaces/Time",
+                    "geometry_msgs/Pose",
+                    "geometry_msgs/Point",
+                    "geometry_msgs/Quaternion",
+                ],
+            ),
+            Kind::PoseWithCovarianceStamped => (
+                "std_msgs/Header header\ngeometry_msgs/PoseWithCovariance pose\n",
+                &[
+                    "std_msgs/Header",
+                    "builtin_interfaces/Time",
+                    "geometry_msgs/PoseWithCovariance",
+                    "geometry_msgs/Pose",
+                    "geometry_msgs/Point",
+                    "geometry_msgs/Quaternion",
+                ],
+            ),
+            Kind::TwistStamped => (
+                "std_msgs/Header header\ngeometry_msgs/Twist twist\n",
+                &[
+                    "std_msgs/Header",
+                    "builtin_interfaces/Time",
+                    "geometry_msgs/Twist",
+                    "geometry_msgs/Vector3",
+                ],
+            ),
+            Kind::Imu => (
+                "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n",
+                &[
+                    "std_msgs/Header",
+                    "builtin_interfaces/Time",
+                    "geometry_msgs/Quaternion",
+                    "geometry_msgs/Vector3",
+                ],
+            ),
+            Kind::TfMessage => (
+                "geometry_msgs/TransformStamped[] transforms\n",
+                &[
+                    "geometry_msgs/TransformStamped",
+                    "std_msgs/Header",
+                    "builtin_interfaces/Time",
+                    "geometry_msgs/Transform",
+                    "geometry_msgs/Vector3",
+                    "geometry_msgs/Quaternion",
+                ],
+            ),
+        };
+        let mut out = main.to_string();
+        for u in uses {
+            out += "================================================================================\nMSG: ";
+            out += u;
+            out += "\n";
+            out += body_of(u);
+        }
+        out
+    }
+
     /// Whether a `ros2msg` schema text defines this type: the field names
     /// of its first section (comments, constants and blank lines aside)
     /// are the type's.
@@ -327,6 +410,31 @@ impl Kind {
             .filter(|l| !l.is_empty() && !l.contains('='))
             .filter_map(|l| l.split_whitespace().nth(1));
         names.eq(self.fields().iter().copied())
+    }
+}
+
+/// The fields of a type the kinds use.
+fn body_of(name: &str) -> &'static str {
+    match name {
+        "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
+        "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
+        "geometry_msgs/PoseWithCovariance" => "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
+        "geometry_msgs/Pose" => {
+            "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"
+        }
+        "geometry_msgs/Point" | "geometry_msgs/Vector3" => "float64 x\nfloat64 y\nfloat64 z\n",
+        "geometry_msgs/Quaternion" => "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n",
+        "geometry_msgs/TwistWithCovariance" => {
+            "geometry_msgs/Twist twist\nfloat64[36] covariance\n"
+        }
+        "geometry_msgs/Twist" => "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n",
+        "geometry_msgs/Transform" => {
+            "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n"
+        }
+        "geometry_msgs/TransformStamped" => {
+            "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n"
+        }
+        _ => "",
     }
 }
 

@@ -13,7 +13,7 @@ use wmr_scenario::output::{Overwrite, build_dir_atomically};
 
 use crate::error::BagError;
 use crate::msgs::{self, Fixed, Header, Odometry, Pose, PoseWithCovariance, Quaternion, Time};
-use crate::msgs::{Twist, TwistWithCovariance, Vector3};
+use crate::msgs::{Kind, Twist, TwistWithCovariance, Vector3};
 
 /// The slip message's type: `wmr_msgs/msg/SlipEstimate`.
 pub const SLIP_TYPE: &str = "wmr_msgs/msg/SlipEstimate";
@@ -52,36 +52,6 @@ fn header_sections() -> String {
     ) + &section("builtin_interfaces/Time", "int32 sec\nuint32 nanosec\n")
 }
 
-/// The `ros2msg` text of `nav_msgs/msg/Odometry`, with its dependencies.
-fn odometry_schema() -> String {
-    "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n\
-     geometry_msgs/TwistWithCovariance twist\n"
-        .to_string()
-        + &header_sections()
-        + &section(
-            "geometry_msgs/PoseWithCovariance",
-            "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
-        )
-        + &section(
-            "geometry_msgs/Pose",
-            "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n",
-        )
-        + &section("geometry_msgs/Point", "float64 x\nfloat64 y\nfloat64 z\n")
-        + &section(
-            "geometry_msgs/Quaternion",
-            "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n",
-        )
-        + &section(
-            "geometry_msgs/TwistWithCovariance",
-            "geometry_msgs/Twist twist\nfloat64[36] covariance\n",
-        )
-        + &section(
-            "geometry_msgs/Twist",
-            "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n",
-        )
-        + &section("geometry_msgs/Vector3", "float64 x\nfloat64 y\nfloat64 z\n")
-}
-
 /// The `ros2msg` text of [`SLIP_TYPE`].
 fn slip_schema() -> String {
     "# The slip of Cui et al. (eq 5): i_L, i_R and delta, with their standard\n\
@@ -90,6 +60,56 @@ fn slip_schema() -> String {
      float64 sd_i_l\nfloat64 sd_i_r\nfloat64 sd_delta\n"
         .to_string()
         + &header_sections()
+}
+
+/// An input topic's messages as recorded, passed through into the
+/// estimate's bag.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Passthrough {
+    /// The topic.
+    pub topic: String,
+    /// Its type.
+    pub type_name: String,
+    /// Its `ros2msg` definition: the bag's own (MCAP), or the built-in one
+    /// of its type ([`Kind::definition`]).
+    pub schema: Vec<u8>,
+    /// Receive time (ns) and CDR bytes of each message.
+    pub messages: Vec<(u64, Vec<u8>)>,
+}
+
+/// The mapped topics of `bag`, message for message as recorded.
+///
+/// # Errors
+///
+/// As [`read`](crate::read)'s storage errors.
+pub fn inputs(bag: &Path, mapping: &crate::Mapping) -> Result<Vec<Passthrough>, BagError> {
+    let wanted = mapping.topics();
+    let mut out: Vec<Passthrough> = Vec::new();
+    crate::storage::for_each(bag, &mut |raw| {
+        if !wanted.contains(&raw.topic) {
+            return Ok(());
+        }
+        let i = match out.iter().position(|p| p.topic == raw.topic) {
+            Some(i) => i,
+            None => {
+                let schema = match (raw.schema, Kind::of_type(raw.type_name)) {
+                    (Some(s), _) => s.to_vec(),
+                    (None, Some(k)) => k.definition().into_bytes(),
+                    (None, None) => Vec::new(),
+                };
+                out.push(Passthrough {
+                    topic: raw.topic.to_string(),
+                    type_name: raw.type_name.to_string(),
+                    schema,
+                    messages: Vec::new(),
+                });
+                out.len() - 1
+            }
+        };
+        out[i].messages.push((raw.log_time, raw.data.to_vec()));
+        Ok(())
+    })?;
+    Ok(out)
 }
 
 /// The QoS rosbag2 records for a reliable, volatile topic (what `ros2 bag
@@ -167,7 +187,8 @@ fn encode<T: Serialize>(m: &T) -> Result<Vec<u8>, BagError> {
 /// write is replaced only with `overwrite`): `nav_msgs/Odometry` of the
 /// filtered and the smoothed pose (covariance: the σ of x, y, θ) with the
 /// body twist of eq 6 from the log's input and the estimated slip, and
-/// [`SLIP_TYPE`] of the filtered and the smoothed slip with its σ.
+/// [`SLIP_TYPE`] of the filtered and the smoothed slip with its σ; and the
+/// `inputs` topics as they were recorded.
 ///
 /// # Errors
 ///
@@ -179,6 +200,7 @@ pub fn write_estimate(
     log: &RobotLog,
     robot: &wmr_slip::Robot,
     origin_ns: i64,
+    inputs: &[Passthrough],
 ) -> Result<(), BagError> {
     let wheels = log.in_wheel_speeds(robot);
     build_dir_atomically(dir, overwrite, |tmp| {
@@ -187,8 +209,8 @@ pub fn write_estimate(
             .map_or("estimate".into(), |n| n.to_string_lossy().into_owned());
         let file = format!("{name}_0.mcap");
         let path = tmp.join(&file);
-        let counts = write_mcap(&path, est, &wheels, robot, origin_ns)?;
-        let meta = metadata(&file, &counts, est, origin_ns);
+        let counts = write_mcap(&path, est, &wheels, robot, origin_ns, inputs)?;
+        let meta = metadata(&file, &counts, est, origin_ns, inputs);
         wmr_scenario::output::write_atomic(&tmp.join("metadata.yaml"), meta.as_bytes())?;
         Ok(())
     })
@@ -200,6 +222,7 @@ fn write_mcap(
     log: &RobotLog,
     robot: &wmr_slip::Robot,
     origin_ns: i64,
+    inputs: &[Passthrough],
 ) -> Result<[usize; 4], BagError> {
     let e = |x: mcap::McapError| BagError::Write {
         path: path.to_path_buf(),
@@ -218,7 +241,7 @@ fn write_mcap(
         .add_schema(
             "nav_msgs/msg/Odometry",
             "ros2msg",
-            odometry_schema().as_bytes(),
+            Kind::Odometry.definition().as_bytes(),
         )
         .map_err(e)?;
     let sl = w
@@ -247,8 +270,31 @@ fn write_mcap(
             w.write_to_known_channel(&header, d).map_err(e)?;
         }
     }
+    write_inputs(&mut w, inputs, &meta).map_err(e)?;
     w.finish().map_err(e)?;
     Ok(counts)
+}
+
+/// The passed-through topics, each with its schema and its messages.
+fn write_inputs<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    inputs: &[Passthrough],
+    meta: &BTreeMap<String, String>,
+) -> Result<(), mcap::McapError> {
+    for p in inputs {
+        let sid = w.add_schema(&p.type_name, "ros2msg", &p.schema)?;
+        let id = w.add_channel(sid, &p.topic, "cdr", meta)?;
+        for (k, (t, data)) in p.messages.iter().enumerate() {
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: k as u32 + 1,
+                log_time: *t,
+                publish_time: *t,
+            };
+            w.write_to_known_channel(&header, data)?;
+        }
+    }
+    Ok(())
 }
 
 /// One row's four messages, in [`TOPICS`] order.
@@ -294,12 +340,32 @@ fn row_messages(
 }
 
 /// rosbag2's `metadata.yaml` (version 5: what Humble and later play).
-fn metadata(file: &str, counts: &[usize; 4], est: &Estimation, origin_ns: i64) -> String {
-    let start = origin_ns + est.rows.first().map_or(0, |r| (r.t * 1e9).round() as i64);
-    let end = origin_ns + est.rows.last().map_or(0, |r| (r.t * 1e9).round() as i64);
-    let total: usize = counts.iter().sum();
+fn metadata(
+    file: &str,
+    counts: &[usize; 4],
+    est: &Estimation,
+    origin_ns: i64,
+    inputs: &[Passthrough],
+) -> String {
+    let times = inputs
+        .iter()
+        .flat_map(|p| p.messages.iter().map(|m| m.0 as i64));
+    let first = origin_ns + est.rows.first().map_or(0, |r| (r.t * 1e9).round() as i64);
+    let last = origin_ns + est.rows.last().map_or(0, |r| (r.t * 1e9).round() as i64);
+    let (start, end) = times.fold((first, last), |(a, b), t| (a.min(t), b.max(t)));
+    let mut all: Vec<(&str, &str, usize)> = TOPICS
+        .iter()
+        .zip(counts)
+        .map(|((t, ty), n)| (*t, *ty, *n))
+        .collect();
+    all.extend(
+        inputs
+            .iter()
+            .map(|p| (p.topic.as_str(), p.type_name.as_str(), p.messages.len())),
+    );
+    let total: usize = all.iter().map(|a| a.2).sum();
     let mut topics = String::new();
-    for ((topic, ty), n) in TOPICS.iter().zip(counts) {
+    for (topic, ty, n) in all {
         let qos = QOS
             .replace('\n', "\n        ")
             .trim_end()

@@ -279,3 +279,41 @@ def test_tune_on_a_bag_fits_what_it_fits_on_the_csv_log(wmr_bin, exported, tmp_p
     assert on_bag.returncode == 0 and on_csv.returncode == 0, on_bag.stderr + on_csv.stderr
     fit = lambda out: [l for l in out.stdout.splitlines() if "=" in l]  # noqa: E731
     assert fit(on_bag) and fit(on_bag) == fit(on_csv)
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3])
+def test_bag_out_inputs_passes_the_recorded_topics_through(wmr_bin, exported, tmp_path, storage):
+    """`--bag-out-inputs` copies the mapped topics as recorded: the same
+    bytes, decoded by mcap-ros2-support through the schema in the bag (the
+    recording's own for MCAP, the built-in definition for sqlite3)."""
+    _, cols = exported
+    src = write_bag(tmp_path / "in", cols, Stores.ROS2_HUMBLE, storage)
+    out = tmp_path / "out-bag"
+    estimate(wmr_bin, src, tmp_path / "est", *TOPICS, "--bag-out", out, "--bag-out-inputs")
+    from rosbags.rosbag2 import Reader
+    recorded, passed = {}, {}
+    with Reader(src) as rd:
+        for conn, t, raw in rd.messages():
+            recorded.setdefault(conn.topic, []).append((t, bytes(raw)))
+    with Reader(out) as rd:
+        for conn, t, raw in rd.messages():
+            if not conn.topic.startswith("/wmr/"):
+                passed.setdefault(conn.topic, []).append((t, bytes(raw)))
+    assert set(passed) == {"/joint_states", "/mocap/pose", "/camera/twist"}
+    for topic, msgs in passed.items():
+        assert sorted(msgs) == sorted(recorded[topic]), topic
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(next(out.glob("*.mcap")), "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        js = [m for _, _, _, m in r.iter_decoded_messages(topics=["/joint_states"])]
+        tw = [m for _, _, _, m in r.iter_decoded_messages(topics=["/camera/twist"])]
+    wheels = cols["omega_l"][~np.isnan(cols["omega_l"])]
+    assert np.array_equal(np.sort([m.velocity[0] for m in js]), np.sort(wheels))
+    assert len(tw) == np.count_nonzero(~np.isnan(cols["vx"]))
+    # A CSV log has no topics to pass through.
+    log, _ = exported
+    r = wmr(wmr_bin, "estimate", log, "--scenario", "paper-line", "--out", tmp_path / "e3",
+            "--no-plots", "--bag-out", tmp_path / "b3", "--bag-out-inputs")
+    assert r.returncode != 0 and "CSV log" in r.stderr
+    assert not (tmp_path / "b3").exists() and not (tmp_path / "e3").exists()

@@ -104,6 +104,26 @@ pub fn read_log_with_origin(path: &Path, bag: &BagArgs) -> Result<(RobotLog, i64
     Ok((RobotLog::read(path)?, 0))
 }
 
+/// With `pass`, the mapped topics of the bag at `path` as recorded (for
+/// `--bag-out-inputs`; a CSV log has none to pass).
+pub fn inputs(
+    path: &Path,
+    bag: &BagArgs,
+    pass: bool,
+) -> Result<Vec<wmr_bag::write::Passthrough>, Error> {
+    if !pass {
+        return Ok(Vec::new());
+    }
+    if !is_bag(path) {
+        return Err(format!(
+            "--bag-out-inputs: {} is a CSV log, not a bag",
+            path.display()
+        )
+        .into());
+    }
+    Ok(wmr_bag::write::inputs(path, &bag.mapping())?)
+}
+
 /// `wmr log from-bag`.
 #[derive(Args, Debug)]
 pub struct FromBagArgs {

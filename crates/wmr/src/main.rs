@@ -161,6 +161,10 @@ struct EstimateArgs {
     /// smoothed (docs/ros2.md).
     #[arg(long, value_name = "DIR")]
     bag_out: Option<PathBuf>,
+    /// With --bag-out, also copy the mapped input topics into that bag, as
+    /// recorded.
+    #[arg(long, requires = "bag_out")]
+    bag_out_inputs: bool,
     /// Skip the SVG/PNG plots.
     #[arg(long)]
     no_plots: bool,
@@ -577,6 +581,7 @@ fn estimate(a: EstimateArgs) -> Result<(), Error> {
     let sc = load(&a.scenario, &a.overrides)?;
     let kind = parse_filter(&a.filter)?;
     let (log, origin) = bag::read_log_with_origin(&a.log, &a.bag)?;
+    let inputs = bag::inputs(&a.log, &a.bag, a.bag_out_inputs)?;
     let truth = a.truth.as_deref().map(TruthRow::read).transpose()?;
     let bar = bar(log.samples.len() as u64, "rows");
     let est = wmr_logs::estimate::estimate(&sc, kind, &log, &mut |n| bar.set_position(n as u64));
@@ -605,7 +610,15 @@ fn estimate(a: EstimateArgs) -> Result<(), Error> {
         Ok(())
     })?;
     if let Some(b) = &a.bag_out {
-        wmr_bag::write::write_estimate(b, overwrite(a.force), &est, &log, &sc.robot, origin)?;
+        wmr_bag::write::write_estimate(
+            b,
+            overwrite(a.force),
+            &est,
+            &log,
+            &sc.robot,
+            origin,
+            &inputs,
+        )?;
     }
     let last = est.rows.last();
     println!(
