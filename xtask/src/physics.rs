@@ -21,7 +21,7 @@ mod data;
 mod figures;
 mod report;
 
-use data::{ARMS, Run, STUDIES};
+use data::{Run, STUDIES};
 use report::{Cell, Claim, cells, pays, verdicts, wins};
 
 /// `--check`'s relative tolerance on every number of `runs.csv`. MuJoCo
@@ -251,6 +251,5 @@ fn readme(runs: &[Run], seeds: u64) -> String {
         }
         s += "\n";
     }
-    let _ = ARMS;
     s + include_str!("physics/footer.md")
 }

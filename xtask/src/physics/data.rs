@@ -46,15 +46,17 @@ fn err(path: &Path, e: impl std::fmt::Display) -> String {
     format!("{}: {e}", path.display())
 }
 
+/// A CSV file and its header.
+fn open(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), String> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| err(path, e))?;
+    let head = r.headers().map_err(|e| err(path, e))?;
+    let head = head.iter().map(str::to_string).collect();
+    Ok((r, head))
+}
+
 /// `runs.csv` (the study's, with `wall_s`, or the committed one without).
 pub fn read_runs(path: &Path) -> Result<Vec<Run>, String> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| err(path, e))?;
-    let head: Vec<String> = r
-        .headers()
-        .map_err(|e| err(path, e))?
-        .iter()
-        .map(str::to_string)
-        .collect();
+    let (mut r, head) = open(path)?;
     let mut out = Vec::new();
     for rec in r.records() {
         let rec = rec.map_err(|e| err(path, e))?;
@@ -89,13 +91,7 @@ pub type Trace = BTreeMap<String, Vec<f64>>;
 
 /// `trace_<study>.csv`: each arm's columns.
 pub fn read_trace(path: &Path) -> Result<BTreeMap<String, Trace>, String> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| err(path, e))?;
-    let head: Vec<String> = r
-        .headers()
-        .map_err(|e| err(path, e))?
-        .iter()
-        .map(str::to_string)
-        .collect();
+    let (mut r, head) = open(path)?;
     let mut out: BTreeMap<String, Trace> = BTreeMap::new();
     for rec in r.records() {
         let rec = rec.map_err(|e| err(path, e))?;

@@ -359,7 +359,6 @@ class _Loop:
         self.filter = SlipFilter(spec, filter, channels=self.sensors.channels, set=fields)
         self.reference = Reference(spec, set=fields)
         self.controller = Controller(spec, set=fields)
-        self.blind = fields.get("estimator.q[3]") == 0.0 and fields.get("estimator.p0[3]") == 1e-12
         self.data = self.mj.MjData(bed.model)
         bed._start(self.data)
         self.q_prev = bed._encoders(self.data)
