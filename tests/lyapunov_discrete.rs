@@ -27,6 +27,12 @@ fn run(
     cfg: ControllerConfig,
     steps: usize,
 ) -> (Vec<f64>, f64) {
+    // The law's V (eqs 40–46): parking holds the heading at the goal and
+    // leaves eq 40's e₃ term alone, so it is outside this argument (R29).
+    let cfg = ControllerConfig {
+        parking: None,
+        ..cfg
+    };
     let mut ctl = UnifiedController::new(cfg).unwrap();
     let mut pose = start;
     let mut vs = Vec::with_capacity(steps);

@@ -27,7 +27,7 @@ pub const REALISTIC: Actuator = Actuator {
 };
 
 /// A sluggish actuator (ours): the same lag, 40 rad/s² (5 m/s², 0 to ω_max
-/// in 1 s). Beyond what the default gains are tuned for (R24).
+/// in 1 s). The repaired law's gains are scheduled to it (R29).
 pub const SLUGGISH: Actuator = Actuator {
     time_constant: 0.05,
     accel_limit: Some(40.0),
@@ -309,11 +309,10 @@ impl Target {
     }
 }
 
-/// The verdicts: every target on every row of the repaired default with
-/// the ideal and the realistic actuator.
+/// The verdicts: every target on every row of the repaired default.
 pub fn verdicts(rows: &[Row]) -> Vec<Check> {
     rows.iter()
-        .filter(|r| r.arm == Arm::FeedForward && r.drive != Drive::Sluggish)
+        .filter(|r| r.arm == Arm::FeedForward)
         .flat_map(|r| {
             Target::ALL.into_iter().map(move |target| {
                 let (value, holds) = target.check(r);
@@ -350,7 +349,9 @@ pub fn markdown(rows: &[Row], checks: &[Check], seeds: usize) -> String {
         s,
         "The same {seeds} seeds with the AUKF, each controller with the ideal actuator, with a realistic one ({}) and with a \
          sluggish one ({}); both ours, the paper gives none. The controller knows the actuator's acceleration limit (it \
-         limits its own commands to it, as it does to ω_max) but not the lag. Smoothness is of the wheel *commands*: the larger wheel's mean and max |ω(k+1) − ω(k)| per \
+         limits its own commands to it, as it does to ω_max) and its lag: the safety filter (on, the default) predicts \
+         with both, and the repaired law's gains and the reference's clock are scheduled to them (R29; every law with \
+         and without the filter on four drives: [`safety/README.md`](safety/README.md)). Smoothness is of the wheel *commands*: the larger wheel's mean and max |ω(k+1) − ω(k)| per \
          20 ms step and the total variation of both; the errors are of the true position (estimation error included). \
          Settling is to the 0.5 % band of the initial error (`settle_fraction`), counted outside the detection region; \
          the paper's figures are from its experiments (section 5.2) and are shown for comparison only. All values are \
@@ -401,8 +402,7 @@ fn targets_markdown(checks: &[Check]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "\nTargets for the repaired default (ideal and realistic actuator; the sluggish one is beyond what the default gains \
-         are tuned for, R24):\n"
+        "\nTargets for the repaired default (every actuator; its gains are scheduled to the sluggish one, R29):\n"
     );
     let _ = writeln!(s, "| study | actuator | target | value | holds |");
     let _ = writeln!(s, "|---|---|---|---|---|");

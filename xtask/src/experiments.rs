@@ -424,7 +424,7 @@ pub fn draw(dir: &Path, figure: &str, t: &Traces) -> Result<(), String> {
             .rows
             .iter()
             .map(|r| {
-                let p = sc.reference.sample(r.t);
+                let p = sc.timed_reference().sample(r.t);
                 (p.x, p.y)
             })
             .collect(),

@@ -19,6 +19,7 @@ mod physics;
 mod python;
 mod real;
 mod reproduce;
+mod safety;
 mod sensitivity;
 mod structure;
 mod verdict;
@@ -62,6 +63,9 @@ enum Task {
     /// The closed loop on MuJoCo (a plant nobody here wrote): builds the
     /// venv with MuJoCo 4.0.1, runs the studies, writes docs/results/physics/.
     Physics(physics::Args),
+    /// Every law with and without the safety filter on four drives, on
+    /// both paper studies and both experiments, into docs/results/safety/.
+    Safety(safety::Args),
 }
 
 fn main() -> ExitCode {
@@ -75,6 +79,7 @@ fn main() -> ExitCode {
         Task::Structure(a) => structure::run(&a),
         Task::Real(a) => real::run(&a),
         Task::Physics(a) => physics::run(&a),
+        Task::Safety(a) => safety::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

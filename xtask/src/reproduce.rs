@@ -33,7 +33,7 @@ use wmr_viz::plots::{HLine, Series, chart, palette};
 use crate::paper::{PAPER_TABLE1, PAPER_TABLE2, PaperTable};
 use crate::paths::project_root;
 use crate::verdict::Verdict;
-use crate::{claims, controllers, experiments, logs, sensitivity};
+use crate::{claims, controllers, experiments, logs, safety, sensitivity};
 
 struct Study {
     builtin: &'static str,
@@ -509,7 +509,7 @@ fn failures_section(results: &Results<'_>) -> String {
             let m = Metrics::of(&r.scenario, log);
             let gap = log.rows.last().map_or(f64::NAN, |row| {
                 use unified_control::Trajectory;
-                let rs = r.scenario.reference.sample(row.t);
+                let rs = r.scenario.timed_reference().sample(row.t);
                 (row.x - rs.x).hypot(row.y - rs.y)
             });
             let _ = writeln!(
@@ -760,6 +760,7 @@ struct Computed {
     log_verdicts: Vec<logs::LogVerdict>,
     sens_seeds: usize,
     sens_rows: Vec<sensitivity::Row>,
+    safety_rows: Vec<safety::Row>,
 }
 
 fn compute_all(quick: bool, seeds: usize) -> Result<Computed, String> {
@@ -795,7 +796,9 @@ fn compute_all(quick: bool, seeds: usize) -> Result<Computed, String> {
         &PAPER_TABLE2,
         sens_seeds,
     )?);
+    let safety_rows = safety::compute_all(seeds)?;
     Ok(Computed {
+        safety_rows,
         seeds,
         results,
         control_rows,
@@ -834,6 +837,10 @@ impl Computed {
                    The settings the paper leaves open (the slip states' Q, the sensor noise, the slip \
                    noise) crossed with eight readings of its \"max\" and \"mean\" errors, against Tables \
                    1–2: [sensitivity.md](sensitivity.md); figures in `sensitivity/`.\n\
+                   \n## Safe under real motors\n\n\
+                   Every law with and without the safety filter on four drives from ideal to \
+                   100 ms / 20 rad/s², on both paper studies and both experiments, with the targets \
+                   of the safety issue: [safety/README.md](safety/README.md) (R29).\n\
                    \n## A real robot's log (UTIAS Lost in the Woods)\n\n\
                    Does estimating slip pay on a real robot? Every filter and slip model against \
                    slip-blind through camera outages of 1, 3 and 10 s, with the verdict in one line \
@@ -851,6 +858,7 @@ impl Computed {
             out.join("experiments.csv"),
             experiments::csv(&self.exp_rows),
         ));
+        files.extend(safety::files(&out.join("safety"), &self.safety_rows, seeds));
         files
     }
 

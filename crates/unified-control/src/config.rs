@@ -167,6 +167,19 @@ pub struct DiscreteBarrier {
     pub gamma: f64,
 }
 
+/// The gain schedule's floor on the feedback speed (m/s): `k₁` is lowered
+/// so that `v̄ = r a_max / k₁` is at least this (R29, measured: 0.25 m/s
+/// closes the start's 2.8 m too slowly).
+pub const SCHEDULE_MIN_FEEDBACK: f64 = 0.5;
+/// The gain schedule's tolerance (R29, measured): a drive whose
+/// `r a_max` is at least `k₁ v̄` over this keeps the gains (the realistic
+/// 100 rad/s² gives 12.5 m/s² against the default's 15: within it).
+pub const SCHEDULE_ACCEL_SHARE: f64 = 1.2;
+/// [`ControllerConfig::drive_speed`]'s `r a_max` times this (s; R29).
+pub const DRIVE_SPEED_TIME: f64 = 0.4;
+/// [`ControllerConfig::drive_speed`]'s this over τ (m; R29).
+pub const DRIVE_SPEED_LENGTH: f64 = 0.1;
+
 /// Everything the controller needs that does not change from step to step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -190,6 +203,13 @@ pub struct ControllerConfig {
     /// `a_max T_s` per step, after saturation, and the guards predict with
     /// the limited command. `None` (default): no limit.
     pub wheel_accel_limit: Option<f64>,
+    /// The motors' lag τ (s) as the controller knows it (0: none): the
+    /// safety filter predicts with it, and [`schedule`](Self::schedule)
+    /// slows the feed-forward law's position loop to it.
+    pub wheel_time_constant: f64,
+    /// Schedule the feed-forward law's gains to the drive
+    /// ([`scheduled`](Self::scheduled)); default on.
+    pub schedule: bool,
     /// Saturation policy.
     pub saturation: Saturation,
     /// Sampling period T_s (the paper: 0.02 s).
@@ -210,6 +230,41 @@ pub struct ControllerConfig {
     /// `V` — the discrete counterpart of eq 46, which the continuous law
     /// alone does not give at `k₁ T_s = 1`.
     pub lyapunov_guard: bool,
+    /// Stop at a standing reference once within reach ([`Parking`]);
+    /// `None`: track the goal's direction to the last millimetre (θ_r is
+    /// then noise, and the wheels chatter).
+    pub parking: Option<Parking>,
+}
+
+/// The point stabiliser at a standing reference (`ż_r = 0`): within
+/// `radius` of the goal (`‖E‖`) the robot stops turning and closes the
+/// along-track error alone, `v = −k (E·d − tol)₊ /‖d‖` with a soft dead band
+/// `tolerance`, until `‖E‖ > release` (hysteresis). `θ_r = ∠w` is the
+/// direction of a vector that goes to zero at the goal, so near it θ_r is
+/// the estimate's noise and the heading loop chatters; freezing the heading
+/// is how point stabilisers and navigation stacks stop (e.g. ROS
+/// navigation's `xy_goal_tolerance`, Siegwart & Nourbakhsh's
+/// goal-tolerance discussion). R29.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct Parking {
+    /// `‖E‖` within which the heading is held (m).
+    pub radius: f64,
+    /// `‖E‖` at which a parked robot tracks again (m), ≥ `radius`.
+    pub release: f64,
+    /// The along-track error left uncorrected (m): the soft dead band that
+    /// keeps the estimate's noise off the wheels.
+    pub tolerance: f64,
+}
+
+impl Parking {
+    /// 5 cm to hold the heading, 10 cm to track again, a 5 mm dead band.
+    pub const DEFAULT: Parking = Parking {
+        radius: 0.05,
+        release: 0.1,
+        tolerance: 0.005,
+    };
 }
 
 impl Default for ControllerConfig {
@@ -218,7 +273,8 @@ impl Default for ControllerConfig {
     /// `v̄ = 1.5 m/s`, [`ThetaRate::Model`], the paper's geometry (r = 0.125,
     /// b = 0.5) and T_s = 0.02 s, `ω_max = 40 rad/s` per wheel with
     /// scale-both saturation, the forward sign convention, `‖·‖ < 1e-9`
-    /// singular, slip margin 0.05, barrier γ = 0.5, Lyapunov step guard on.
+    /// singular, slip margin 0.05, barrier γ = 0.5, Lyapunov step guard on,
+    /// [`Parking::DEFAULT`].
     fn default() -> Self {
         Self {
             law: Law::FeedForward,
@@ -231,6 +287,8 @@ impl Default for ControllerConfig {
                 right: 40.0,
             },
             wheel_accel_limit: None,
+            wheel_time_constant: 0.0,
+            schedule: true,
             saturation: Saturation::ScaleBoth,
             ts: 0.02,
             convention: SignConvention::Forward,
@@ -239,6 +297,7 @@ impl Default for ControllerConfig {
             slip_margin: 0.05,
             barrier: Some(DiscreteBarrier { gamma: 0.5 }),
             lyapunov_guard: true,
+            parking: Some(Parking::DEFAULT),
         }
     }
 }
@@ -256,6 +315,84 @@ impl ControllerConfig {
             theta_rate: ThetaRate::BackwardDifference,
             ..Self::default()
         }
+    }
+
+    /// The configuration the controller runs: for the feed-forward law with
+    /// [`schedule`](Self::schedule) on, the position loop slowed to the
+    /// drive the controller knows (R29):
+    ///
+    /// - `k₁ ≤ 1/(2τ)`: the position loop's time constant is at least twice
+    ///   the motors' lag;
+    /// - where the feedback's acceleration demand `k₁ v̄` (its speed changes
+    ///   at up to `k₁` times itself) exceeds [`SCHEDULE_ACCEL_SHARE`] times
+    ///   what the wheels give at their limit, `r a_max`: `v̄ = r a_max / k₁`,
+    ///   with `k₁` lowered first so that `v̄` stays at least
+    ///   [`SCHEDULE_MIN_FEEDBACK`].
+    ///
+    /// Without a lag or a limit the gains are unchanged, so the ideal
+    /// actuator runs the repaired law as before.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use unified_control::ControllerConfig;
+    /// let c = ControllerConfig { wheel_accel_limit: Some(40.0), wheel_time_constant: 0.05,
+    ///     ..ControllerConfig::default() };
+    /// let s = c.scheduled();
+    /// // 0.125 m · 40 rad/s² / 10 s⁻¹ = 0.5 m/s; k₁ = 10 ≤ 1/(2 · 0.05).
+    /// assert_eq!((s.gains.k1, s.feedback_limit), (10.0, Some(0.5)));
+    /// // The realistic 100 rad/s² keeps the default gains.
+    /// let r = ControllerConfig { wheel_accel_limit: Some(100.0), ..c }.scheduled();
+    /// assert_eq!((r.gains.k1, r.feedback_limit), (10.0, Some(1.5)));
+    /// assert_eq!(ControllerConfig::default().scheduled(), ControllerConfig::default());
+    /// ```
+    ///
+    /// # References
+    ///
+    /// `docs/reproduction.md` R24 and R29.
+    pub fn scheduled(&self) -> ControllerConfig {
+        if !(self.schedule && self.law == Law::FeedForward) {
+            return *self;
+        }
+        let mut c = *self;
+        if self.wheel_time_constant > 0.0 {
+            c.gains.k1 = c.gains.k1.min(0.5 / self.wheel_time_constant);
+        }
+        if let (Some(a), Some(v)) = (self.wheel_accel_limit, c.feedback_limit) {
+            let drive = self.robot.r * a;
+            if c.gains.k1 * v > SCHEDULE_ACCEL_SHARE * drive {
+                c.gains.k1 = c.gains.k1.min(drive / SCHEDULE_MIN_FEEDBACK);
+                c.feedback_limit = Some(v.min(drive / c.gains.k1));
+            }
+        }
+        c
+    }
+
+    /// The speed (m/s) of a reference this drive can follow, obstacles and
+    /// detours included: `min(r a_max · 0.4 s, 0.1 m / τ)` (∞ for the ideal
+    /// drive). The two constants are measured (R29): the repaired law
+    /// follows the paper's 2 m/s references on drives with 40 rad/s² and
+    /// 50 ms, and loses them on 20 rad/s² or 100 ms.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use unified_control::ControllerConfig;
+    /// let weak = ControllerConfig { wheel_accel_limit: Some(20.0), wheel_time_constant: 0.1,
+    ///     ..ControllerConfig::default() };
+    /// assert!((weak.drive_speed() - 1.0).abs() < 1e-12);
+    /// assert_eq!(ControllerConfig::default().drive_speed(), f64::INFINITY);
+    /// ```
+    pub fn drive_speed(&self) -> f64 {
+        let accel = self
+            .wheel_accel_limit
+            .map_or(f64::INFINITY, |a| self.robot.r * a * DRIVE_SPEED_TIME);
+        let lag = if self.wheel_time_constant > 0.0 {
+            DRIVE_SPEED_LENGTH / self.wheel_time_constant
+        } else {
+            f64::INFINITY
+        };
+        accel.min(lag)
     }
 
     /// Check every parameter.
@@ -293,6 +430,11 @@ impl ControllerConfig {
         {
             return Err(ControlError::InvalidConfig("wheel_accel_limit must be > 0"));
         }
+        if !(self.wheel_time_constant.is_finite() && self.wheel_time_constant >= 0.0) {
+            return Err(ControlError::InvalidConfig(
+                "wheel_time_constant must be finite and >= 0",
+            ));
+        }
         if let Some(v) = self.feedback_limit
             && !pos(v)
         {
@@ -302,6 +444,17 @@ impl ControllerConfig {
         if !(pos(k.kx) && pos(k.ky) && pos(k.ktheta)) {
             return Err(ControlError::InvalidConfig(
                 "kanayama gains kx, ky, ktheta must be > 0",
+            ));
+        }
+        if let Some(p) = self.parking
+            && !(pos(p.radius)
+                && p.release.is_finite()
+                && p.release >= p.radius
+                && p.tolerance.is_finite()
+                && p.tolerance >= 0.0)
+        {
+            return Err(ControlError::InvalidConfig(
+                "parking radius must be > 0, release >= radius and tolerance >= 0",
             ));
         }
         if let Some(b) = self.barrier
@@ -373,4 +526,7 @@ pub struct ControlOutput {
     pub v_ob: f64,
     /// `V = ½(e₁² + e₂² + e₃²) + V_ob` (eq 40).
     pub lyapunov: f64,
+    /// Whether the robot is parking at a standing reference ([`Parking`]):
+    /// the heading is held and only the along-track error is closed.
+    pub parked: bool,
 }

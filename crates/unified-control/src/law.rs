@@ -15,6 +15,11 @@ use crate::equations::{
 use crate::error::ControlError;
 use wmr_slip::wrap_angle as wrap;
 
+/// The time constant (s) of the low-pass on the rate of the slip offset
+/// `atan δ̂` (R29): long enough to keep the estimate's step-to-step noise
+/// off the wheels, short against the slip's changes.
+pub const SLIP_RATE_TIME: f64 = 0.5;
+
 /// What the configured law asks for at one state (shared by the discrete
 /// controller, its guards and the continuous-time [`lyapunov`](crate::lyapunov)
 /// module).
@@ -126,6 +131,23 @@ impl ControllerConfig {
         }
     }
 
+    /// The parking `v = −k (E·d − tol)₊ /‖d‖` along the held heading
+    /// ([`Parking`](crate::Parking)), bounded like the law's feedback.
+    fn park_v(&self, p: &crate::Parking, pose: &Pose, slip: &SlipParams, big_e: [f64; 2]) -> f64 {
+        let (s, c) = libm::sincos(pose.theta);
+        let d = [c + slip.delta * s, s - slip.delta * c];
+        let norm = libm::hypot(d[0], d[1]);
+        let along = (big_e[0] * d[0] + big_e[1] * d[1]) / norm;
+        let shrunk = libm::copysign((along.abs() - p.tolerance).max(0.0), along);
+        let k = match self.law {
+            Law::Kanayama => self.kanayama.kx,
+            _ => self.gains.k1,
+        };
+        let speed = k * shrunk;
+        let speed = self.feedback_limit.map_or(speed, |m| speed.clamp(-m, m));
+        -speed / norm
+    }
+
     /// The vector whose direction sets `θ_r` (for [`ThetaRate::ErrorDifference`]).
     fn direction_vector(&self, p: &LawPoint) -> [f64; 2] {
         match self.law {
@@ -168,6 +190,12 @@ pub struct UnifiedController {
     prev_dir: Option<[f64; 2]>,
     /// The wheel command of the previous step.
     prev_wheels: Option<WheelSpeeds>,
+    /// Whether the robot was parked at the previous step.
+    parked: bool,
+    /// The slip estimate's δ̂ of the previous step.
+    prev_delta: Option<f64>,
+    /// The low-passed rate of `atan δ̂`.
+    slip_rate: f64,
 }
 
 impl UnifiedController {
@@ -179,14 +207,17 @@ impl UnifiedController {
     pub fn new(config: ControllerConfig) -> Result<Self, ControlError> {
         config.validate()?;
         Ok(Self {
-            config,
+            config: config.scheduled(),
             prev_theta_r: None,
             prev_dir: None,
             prev_wheels: None,
+            parked: false,
+            prev_delta: None,
+            slip_rate: 0.0,
         })
     }
 
-    /// The configuration.
+    /// The configuration it runs ([`ControllerConfig::scheduled`]).
     pub fn config(&self) -> &ControllerConfig {
         &self.config
     }
@@ -196,6 +227,25 @@ impl UnifiedController {
         self.prev_theta_r = None;
         self.prev_dir = None;
         self.prev_wheels = None;
+        self.parked = false;
+        self.prev_delta = None;
+        self.slip_rate = 0.0;
+    }
+
+    /// Whether the robot parks this step ([`Parking`](crate::Parking)).
+    fn parks(&self, reference: &Reference, big_e: [f64; 2]) -> bool {
+        let Some(p) = self.config.parking else {
+            return false;
+        };
+        let reach = if self.parked { p.release } else { p.radius };
+        reference.is_frozen() && libm::hypot(big_e[0], big_e[1]) <= reach
+    }
+
+    /// Record the wheel command actually sent when something after the law
+    /// (a [`SafetyFilter`](crate::SafetyFilter)) changed it: the rate limit
+    /// of the next step starts from it.
+    pub fn sent(&mut self, wheels: &WheelSpeeds) {
+        self.prev_wheels = Some(*wheels);
     }
 
     /// One control step from the estimated pose and slip.
@@ -233,6 +283,11 @@ impl UnifiedController {
             self.theta_rate(unwrapped, dir, pose, slip, v, &point, reference, obstacles)?
         };
         let omega = c.law_omega(pose, slip, &point, e3, rate);
+        let parked = self.parks(reference, point.terms.big_e);
+        let (v, omega) = match c.parking {
+            Some(p) if parked => (c.park_v(&p, pose, slip, point.terms.big_e), 0.0),
+            _ => (v, omega),
+        };
         let command = BodyVelocity { v, omega };
         let realiser = Realiser::new(c, slip, self.prev_wheels)?;
         let v0 = eq40_lyapunov(point.terms.e, e3, point.terms.v_ob);
@@ -245,7 +300,7 @@ impl UnifiedController {
             obstacles,
             v0,
         };
-        let (barrier_scale, omega) = if singular {
+        let (barrier_scale, omega) = if singular || parked {
             (1.0, omega)
         } else {
             step.guard(v, omega, || c.law_omega(pose, slip, &point, e3, 0.0))
@@ -255,6 +310,9 @@ impl UnifiedController {
         self.prev_theta_r = Some(unwrapped);
         self.prev_dir = Some(dir);
         self.prev_wheels = Some(wheels);
+        self.parked = parked;
+        self.slip_rate = self.filtered_slip_rate(slip);
+        self.prev_delta = Some(slip.delta);
         Ok(ControlOutput {
             e: [point.terms.e[0], point.terms.e[1], e3],
             big_e: point.terms.big_e,
@@ -270,7 +328,30 @@ impl UnifiedController {
             region: point.terms.region,
             v_ob: point.terms.v_ob,
             lyapunov: v0,
+            parked,
         })
+    }
+
+    /// The rate of the feed-forward law's slip offset `atan δ̂` in
+    /// `θ_r = ∠w + atan δ̂` (R23), by a backward difference of the
+    /// estimate: the part of `θ̇_r` the model's `Ė` does not hold, and the
+    /// heading's lag behind a fast-changing slip without it (R29).
+    fn filtered_slip_rate(&self, slip: &SlipParams) -> f64 {
+        let c = &self.config;
+        match (c.law, self.prev_delta) {
+            (Law::FeedForward, Some(d)) => {
+                let raw = (libm::atan(slip.delta) - libm::atan(d)) / c.ts;
+                let a = c.ts / (c.ts + SLIP_RATE_TIME);
+                self.slip_rate + a * (raw - self.slip_rate)
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// [`filtered_slip_rate`](Self::filtered_slip_rate) where the
+    /// configured `θ̂̇_r` uses it.
+    fn slip_offset_rate(&self, slip: &SlipParams) -> f64 {
+        self.filtered_slip_rate(slip)
     }
 
     /// `θ̂̇_r` by the configured [`ThetaRate`].
@@ -296,7 +377,7 @@ impl UnifiedController {
                 let zdot = pose_rate(pose, slip, &BodyVelocity { v, omega: 0.0 });
                 let hessian = Obstacles(obstacles).hessian(pose.x, pose.y)?;
                 let edot = eq28_big_e_rate([zdot.x, zdot.y], reference, &hessian);
-                c.law_rate(reference, point, edot)
+                c.law_rate(reference, point, edot) + self.slip_offset_rate(slip)
             }
             _ => 0.0,
         })

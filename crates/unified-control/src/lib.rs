@@ -19,7 +19,10 @@
 //!   moving);
 //! - an optional discrete-time barrier against tunnelling through the
 //!   avoidance radius ([`DiscreteBarrier`]);
-//! - the Lyapunov function and its derivative ([`lyapunov`]).
+//! - the Lyapunov function and its derivative ([`lyapunov`]);
+//! - a safety filter behind any law ([`SafetyFilter`]): the closest wheel
+//!   command from which the robot can still stop outside every avoidance
+//!   region under the drive's lag and acceleration limit (R29).
 //!
 //! `no_std`.
 //!
@@ -49,11 +52,16 @@ mod error;
 mod law;
 pub mod lyapunov;
 mod reference;
+mod safety;
 
 pub use config::{
-    ControlOutput, ControllerConfig, DiscreteBarrier, Gains, KanayamaGains, Law, Reference,
+    ControlOutput, ControllerConfig, DRIVE_SPEED_LENGTH, DRIVE_SPEED_TIME, DiscreteBarrier, Gains,
+    KanayamaGains, Law, Parking, Reference, SCHEDULE_ACCEL_SHARE, SCHEDULE_MIN_FEEDBACK,
     SignConvention, ThetaRate,
 };
 pub use error::ControlError;
 pub use law::UnifiedController;
-pub use reference::{DetectionPolicy, RefSample, ReferenceGovernor, Trajectory, UnicycleReference};
+pub use reference::{
+    DetectionPolicy, RefSample, ReferenceGovernor, Stop, TimeScaled, Trajectory, UnicycleReference,
+};
+pub use safety::{Belief, Filtered, Guarded, SafetyFilter, SafetyMargins, WheelLaw};

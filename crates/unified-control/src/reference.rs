@@ -105,6 +105,89 @@ impl Trajectory for UnicycleReference {
     }
 }
 
+/// A trajectory run on its own clock `τ(t)`: at a constant `rate`
+/// (`τ̇ = rate ≤ 1` slows the whole reference along the same path, the
+/// time scaling that fits a reference to a weak drive), and, with a
+/// [`Stop`], slowing smoothly to a standstill. The velocity is `τ̇ ż_r(τ)`
+/// and the acceleration `τ̇² z̈_r(τ) + τ̈ ż_r(τ)`.
+///
+/// # Example
+///
+/// ```
+/// use unified_control::{Stop, TimeScaled, Trajectory, UnicycleReference};
+/// let line = UnicycleReference { x0: 0.0, y0: 0.0, theta0: 0.0, v: 2.0, omega: 0.0 };
+/// let half = TimeScaled { base: line, rate: 0.5, stop: None };
+/// assert_eq!((half.sample(4.0).x, half.sample(4.0).xdot), (4.0, 1.0));
+/// // Braking from t = 1 s over 2 s: it covers 2 m more (the mean speed 1 m/s) and stands.
+/// let parks = TimeScaled { base: line, rate: 1.0, stop: Some(Stop { at: 1.0, over: 2.0 }) };
+/// let end = parks.sample(10.0);
+/// assert!((end.x - 4.0).abs() < 1e-12 && end.xdot == 0.0);
+/// ```
+///
+/// # References
+///
+/// Time scaling of a reference: Hollerbach, "Dynamic scaling of
+/// manipulator trajectories", 1984; `docs/reproduction.md` R29.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeScaled<T> {
+    /// The trajectory on its own clock.
+    pub base: T,
+    /// `τ̇` before any stop, in (0, 1].
+    pub rate: f64,
+    /// Where the reference slows to a standstill, if it does.
+    pub stop: Option<Stop>,
+}
+
+/// A smooth stop: from time `at` the clock's rate falls as
+/// `½(1 + cos(π (t − at)/over))` to zero at `at + over`, then the
+/// reference stands.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct Stop {
+    /// When the braking begins (s, time of the run).
+    pub at: f64,
+    /// How long it lasts (s, > 0).
+    pub over: f64,
+}
+
+impl<T: Trajectory> TimeScaled<T> {
+    /// `(τ, τ̇, τ̈)` at time `t`.
+    fn clock(&self, t: f64) -> (f64, f64, f64) {
+        let k = self.rate;
+        let Some(Stop { at, over }) = self.stop else {
+            return (k * t, k, 0.0);
+        };
+        if t <= at {
+            return (k * t, k, 0.0);
+        }
+        let u = ((t - at) / over).min(1.0);
+        let pi = core::f64::consts::PI;
+        // ∫ ½(1 + cos(π u')) over dt = over · (u + sin(π u)/π)/2.
+        let tau = k * (at + over * 0.5 * (u + libm::sin(pi * u) / pi));
+        if u >= 1.0 {
+            return (tau, 0.0, 0.0);
+        }
+        let rate = k * 0.5 * (1.0 + libm::cos(pi * u));
+        let accel = -k * 0.5 * pi / over * libm::sin(pi * u);
+        (tau, rate, accel)
+    }
+}
+
+impl<T: Trajectory> Trajectory for TimeScaled<T> {
+    fn sample(&self, t: f64) -> RefSample {
+        let (tau, rate, accel) = self.clock(t);
+        let b = self.base.sample(tau);
+        RefSample {
+            xdot: rate * b.xdot,
+            ydot: rate * b.ydot,
+            xddot: rate * rate * b.xddot + accel * b.xdot,
+            yddot: rate * rate * b.yddot + accel * b.ydot,
+            ..b
+        }
+    }
+}
+
 /// What the reference does while the robot is inside a detection region.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -266,6 +349,41 @@ mod tests {
 
     /// The closed-form velocity and acceleration of the unicycle reference
     /// match central differences of its position and velocity.
+    #[test]
+    fn the_time_scaled_reference_matches_finite_differences() {
+        let circle = UnicycleReference {
+            x0: 1.0,
+            y0: -2.0,
+            theta0: 0.3,
+            v: 2.0,
+            omega: 0.4,
+        };
+        let tr = TimeScaled {
+            base: circle,
+            rate: 0.7,
+            stop: Some(Stop { at: 3.0, over: 4.0 }),
+        };
+        let h = 1e-5;
+        for t in [0.5, 3.5, 5.0, 6.9, 8.0] {
+            let (a, b, c) = (tr.sample(t - h), tr.sample(t), tr.sample(t + h));
+            assert!(((c.x - a.x) / (2.0 * h) - b.xdot).abs() < 1e-7, "{t}");
+            assert!(((c.y - a.y) / (2.0 * h) - b.ydot).abs() < 1e-7, "{t}");
+            assert!(
+                ((c.xdot - a.xdot) / (2.0 * h) - b.xddot).abs() < 1e-6,
+                "{t}"
+            );
+            assert!(
+                ((c.ydot - a.ydot) / (2.0 * h) - b.yddot).abs() < 1e-6,
+                "{t}"
+            );
+        }
+        let (end, later) = (tr.sample(7.0), tr.sample(30.0));
+        assert_eq!(
+            (end.x, end.y, end.xdot, end.ydot),
+            (later.x, later.y, 0.0, 0.0)
+        );
+    }
+
     #[test]
     fn velocity_and_acceleration_match_finite_differences() {
         let c = UnicycleReference {

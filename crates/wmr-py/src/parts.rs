@@ -278,18 +278,27 @@ impl Controller {
 
     /// The command for the state `x` (`[x, y, θ, i_R, i_L, δ]`, or a pose
     /// with no slip) tracking `reference` (a `Reference.at` dict) among the
-    /// known `obstacles` (indices; default all): `omega_l`, `omega_r`, and
+    /// known `obstacles` (indices; default all), with the estimate's
+    /// variances `var` (`[x, y, θ, i_R, i_L, δ]`; default zeros) for the
+    /// safety filter: `omega_l`, `omega_r`, `safety_active`, and
     /// `collision` (the estimate inside an avoidance region: stopped
     /// wheels); otherwise also `v`, `omega`, `theta_r`, `e` (e₁, e₂, e₃),
     /// `saturated`, `rate_limited`, `barrier_scale`, `v_ob`, `lyapunov`.
-    #[pyo3(signature = (x, reference, obstacles = None))]
+    #[pyo3(signature = (x, reference, obstacles = None, var = None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         x: Vec<f64>,
         reference: &Bound<'py, PyDict>,
         obstacles: Option<Vec<usize>>,
+        var: Option<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let var: [f64; 6] = match var {
+            None => [0.0; 6],
+            Some(v) => v
+                .try_into()
+                .map_err(|v: Vec<f64>| invalid("var", format!("has {} entries, not 6", v.len())))?,
+        };
         let pose = pose_of(&x)?;
         let slip = if x.len() == 6 {
             SlipParams {
@@ -302,10 +311,14 @@ impl Controller {
         };
         let r = reference_of(reference)?;
         let known = known(self.ctl.obstacles(), obstacles)?;
-        let c = self.ctl.command(&pose, &slip, &r, &known).map_err(err)?;
+        let c = self
+            .ctl
+            .command(&pose, &slip, &var, &r, &known)
+            .map_err(err)?;
         let d = PyDict::new(py);
         d.set_item("omega_l", c.wheels.left)?;
         d.set_item("omega_r", c.wheels.right)?;
+        d.set_item("safety_active", c.safety.is_some_and(|s| s.active))?;
         d.set_item("collision", c.out.is_none())?;
         if let Some(o) = c.out {
             d.set_item("v", o.command.v)?;

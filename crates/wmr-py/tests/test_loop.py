@@ -88,6 +88,12 @@ def test_the_parts_refuse_bad_input():
         ref.at(float("nan"), [0.0, 0.0, 0.0])
     with pytest.raises(wmr.WmrError):
         ctl.step([0.0, 0.0, float("nan")], r)
+    # The safety filter's variances: six of them, finite.
+    with pytest.raises(wmr.WmrError, match="var"):
+        ctl.step([0.0, 0.0, 0.0], r, var=[0.0] * 5)
+    with pytest.raises(wmr.WmrError, match="safety"):
+        ctl.step([0.0, 0.0, 0.0], r, var=[float("nan")] * 6)
+    assert ctl.step([0.0, 0.0, 0.0], r, var=[1e-4] * 6)["safety_active"] is False
     plant = wmr.Plant("paper-line")
     plant.sense()
     with pytest.raises(wmr.WmrError, match="step 0"):

@@ -6,8 +6,8 @@ use ukf_adaptive::{
 };
 use ukf_core::{CholeskyPolicy, FilterOptions, SigmaFamily, SigmaRedraw};
 use unified_control::{
-    ControllerConfig, DetectionPolicy, DiscreteBarrier, Gains, KanayamaGains, Law, SignConvention,
-    ThetaRate, UnicycleReference,
+    ControllerConfig, DetectionPolicy, DiscreteBarrier, Gains, KanayamaGains, Law, Parking,
+    SafetyMargins, SignConvention, Stop, ThetaRate, TimeScaled, UnicycleReference,
 };
 use wmr_slip::{
     Actuator, Gearmotor, Integrator, Patch, Pose, Robot, Saturation, SlipBounds, SlipDynamics,
@@ -223,6 +223,46 @@ impl Default for Sensors {
     }
 }
 
+/// The reference's clock (`unified_control::TimeScaled`, R29): its rate,
+/// and where it slows to a stop.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceTiming {
+    /// The clock's rate in (0, 1], or `"auto"` (default): slowed to the
+    /// speed the `[actuator]` can follow
+    /// (`ControllerConfig::drive_speed`; 1 for the ideal drive).
+    pub rate: RateSpec,
+    /// Slow to a standstill from `at` over `over` seconds; omitted: never.
+    pub stop: Option<Stop>,
+}
+
+impl Default for ReferenceTiming {
+    fn default() -> Self {
+        Self {
+            rate: RateSpec::Auto(Auto::Auto),
+            stop: None,
+        }
+    }
+}
+
+/// A clock rate, or `"auto"`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RateSpec {
+    /// `rate = 0.5`.
+    Fixed(f64),
+    /// `rate = "auto"`.
+    Auto(Auto),
+}
+
+/// The word `"auto"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Auto {
+    /// Chosen from the drive.
+    Auto,
+}
+
 /// The discrete barrier of a scenario: its γ, or `"none"`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -287,6 +327,78 @@ pub struct ControllerSpec {
     pub barrier_gamma: BarrierSpec,
     /// Lyapunov step guard with a frozen reference.
     pub lyapunov_guard: bool,
+    /// Schedule the feed-forward law's gains to the `[actuator]` (R29).
+    pub schedule: bool,
+    /// The safety filter behind the law (R29).
+    pub safety: SafetySpec,
+    /// The goal tolerance at a standing reference (R29).
+    pub parking: ParkingSpec,
+}
+
+/// The goal tolerance at a standing reference (`unified_control::Parking`,
+/// R29). Omitted fields get the library's [`Parking::DEFAULT`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParkingSpec {
+    /// Whether the robot parks (default: on).
+    pub enabled: bool,
+    /// `‖E‖` within which the heading is held (m).
+    pub radius: f64,
+    /// `‖E‖` at which it tracks again (m).
+    pub release: f64,
+    /// The along-track dead band (m).
+    pub tolerance: f64,
+}
+
+impl Default for ParkingSpec {
+    fn default() -> Self {
+        let p = ControllerConfig::default()
+            .parking
+            .unwrap_or(Parking::DEFAULT);
+        Self {
+            enabled: ControllerConfig::default().parking.is_some(),
+            radius: p.radius,
+            release: p.release,
+            tolerance: p.tolerance,
+        }
+    }
+}
+
+/// The safety filter behind the law (`unified_control::SafetyFilter`,
+/// R29): it knows the scenario's `[actuator]` (lag and acceleration limit),
+/// `controller.omega_max` and `ts`. Omitted fields get the library's
+/// [`SafetyMargins::default`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetySpec {
+    /// Whether the filter runs (default: on).
+    pub enabled: bool,
+    /// Clearance kept beyond the braking distance (m).
+    pub margin: f64,
+    /// Position and slip uncertainty, in standard deviations of the
+    /// estimate.
+    pub sigmas: f64,
+}
+
+impl Default for SafetySpec {
+    fn default() -> Self {
+        let m = SafetyMargins::default();
+        Self {
+            enabled: true,
+            margin: m.margin,
+            sigmas: m.sigmas,
+        }
+    }
+}
+
+impl SafetySpec {
+    /// The library's margins with these values.
+    pub fn margins(&self) -> SafetyMargins {
+        SafetyMargins {
+            margin: self.margin,
+            sigmas: self.sigmas,
+        }
+    }
 }
 
 impl Default for ControllerSpec {
@@ -305,6 +417,9 @@ impl Default for ControllerSpec {
             detection_policy: DetectionPolicy::default(),
             barrier_gamma: BarrierSpec::from_config(c.barrier),
             lyapunov_guard: c.lyapunov_guard,
+            schedule: c.schedule,
+            safety: SafetySpec::default(),
+            parking: ParkingSpec::default(),
         }
     }
 }
@@ -642,14 +757,18 @@ pub struct Scenario {
     /// Robot geometry; omitted: the paper's ([`Robot::PAPER`]).
     #[serde(default = "paper_robot")]
     pub robot: Robot,
-    /// Each wheel's actuator (the plant's; the controller does not know
-    /// it). Omitted: ideal.
+    /// Each wheel's actuator (the plant's; the controller knows its
+    /// acceleration limit and lag: R24, R29). Omitted: ideal.
     #[serde(default)]
     pub actuator: Actuator,
     /// True initial pose.
     pub initial: Pose,
     /// Reference robot (eq 25).
     pub reference: UnicycleReference,
+    /// The reference's clock: slowed to the drive, and a stop (R29).
+    /// Omitted: `rate = "auto"`, no stop.
+    #[serde(default)]
+    pub reference_timing: ReferenceTiming,
     /// The drive motors and their gear (the plant clamps the wheels to its
     /// limit; `controller.omega_max` may not exceed it). Omitted: none.
     #[serde(default)]
@@ -804,6 +923,24 @@ impl Scenario {
         }
     }
 
+    /// The reference on its clock: the rate (`"auto"`: 1, or the drive's
+    /// speed over the reference's, [`ControllerConfig::drive_speed`]) and
+    /// the stop.
+    pub fn timed_reference(&self) -> TimeScaled<UnicycleReference> {
+        let rate = match self.reference_timing.rate {
+            RateSpec::Fixed(r) => r,
+            RateSpec::Auto(Auto::Auto) => {
+                let speed = self.controller_config().drive_speed();
+                (speed / self.reference.v.abs()).min(1.0)
+            }
+        };
+        TimeScaled {
+            base: self.reference,
+            rate,
+            stop: self.reference_timing.stop,
+        }
+    }
+
     /// The controller configuration.
     pub fn controller_config(&self) -> ControllerConfig {
         let c = &self.controller;
@@ -822,12 +959,20 @@ impl Scenario {
             // The controller knows its motors' acceleration limit, as it
             // knows ω_max (the lag it does not model).
             wheel_accel_limit: self.actuator.accel_limit,
+            // And, for the safety filter and the gain schedule, its lag (R29).
+            wheel_time_constant: self.actuator.time_constant,
+            schedule: c.schedule,
             saturation: c.saturation,
             ts: self.ts,
             convention: c.convention,
             theta_rate: c.theta_rate,
             barrier: c.barrier_gamma.to_config(),
             lyapunov_guard: c.lyapunov_guard,
+            parking: c.parking.enabled.then_some(Parking {
+                radius: c.parking.radius,
+                release: c.parking.release,
+                tolerance: c.parking.tolerance,
+            }),
             ..ControllerConfig::default()
         }
     }

@@ -5,10 +5,11 @@
 
 use avoidance_potential::{Obstacle, Obstacles};
 use unified_control::{
-    ControlOutput, ControllerConfig, Reference, ReferenceGovernor, UnicycleReference,
-    UnifiedController,
+    Belief, ControlOutput, ControllerConfig, Filtered, Reference, ReferenceGovernor, SafetyFilter,
+    TimeScaled, UnicycleReference, UnifiedController,
 };
-use wmr_slip::{Pose, SlipParams, WheelSpeeds};
+use wmr_slip::filter::idx;
+use wmr_slip::{Actuator, Pose, SlipParams, WheelSpeeds};
 
 use crate::config::Scenario;
 use crate::error::{Problem, ScenarioError, StepFailure};
@@ -32,14 +33,15 @@ use crate::error::{Problem, ScenarioError, StepFailure};
 /// - Cui et al., eq 25 and Assumption 4.
 #[derive(Clone, Debug)]
 pub struct ScenarioReference {
-    governor: ReferenceGovernor<UnicycleReference>,
+    governor: ReferenceGovernor<TimeScaled<UnicycleReference>>,
 }
 
 impl ScenarioReference {
-    /// The reference of `sc` with its `controller.detection_policy`.
+    /// The reference of `sc` on its clock (`reference_timing`) with its
+    /// `controller.detection_policy`.
     pub fn new(sc: &Scenario) -> Self {
         Self {
-            governor: ReferenceGovernor::new(sc.reference, sc.controller.detection_policy),
+            governor: ReferenceGovernor::new(sc.timed_reference(), sc.controller.detection_policy),
         }
     }
 
@@ -66,11 +68,15 @@ pub struct Command {
     /// Everything the law computed; none when the estimate lies inside an
     /// avoidance region (`d < l`, a predicted collision).
     pub out: Option<ControlOutput>,
+    /// What the safety filter did (none when the scenario has it off);
+    /// [`wheels`](Self::wheels) is its output.
+    pub safety: Option<Filtered>,
 }
 
 /// The scenario's controller: its law and gains, the obstacles and their
 /// potential (eqs 21–24), the guards, saturation and rate limits (eqs
-/// 26–34), fed the estimated pose and slip once per tick.
+/// 26–34), and the safety filter behind the law (R29), fed the estimated
+/// pose and slip with their variances once per tick.
 ///
 /// # Example
 ///
@@ -80,19 +86,24 @@ pub struct Command {
 /// let (mut ctl, mut r) = (Controller::new(&sc)?, ScenarioReference::new(&sc));
 /// let at = r.at(0.0, &sc.initial, ctl.obstacles());
 /// let obstacles = ctl.obstacles().to_vec();
-/// let c = ctl.command(&sc.initial, &wmr_slip::SlipParams::NONE, &at, &obstacles)?;
+/// let c = ctl.command(&sc.initial, &wmr_slip::SlipParams::NONE, &[0.0; 6], &at, &obstacles)?;
 /// assert!(c.wheels.left.abs() <= sc.controller.omega_max);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 ///
 /// # References
 ///
-/// - Cui et al., eqs 21–34.
+/// - Cui et al., eqs 21–34; `docs/reproduction.md` R29 (the safety filter).
 #[derive(Clone, Debug)]
 pub struct Controller {
-    cfg: ControllerConfig,
     ctl: UnifiedController,
     obstacles: Vec<Obstacle>,
+    safety: Option<SafetyFilter>,
+    /// The drive the safety filter predicts the wheels with.
+    actuator: Actuator,
+    /// The wheels' speeds as the drive model predicts them from the
+    /// commands sent (the plant starts at rest).
+    wheels: WheelSpeeds,
 }
 
 impl Controller {
@@ -102,19 +113,30 @@ impl Controller {
     ///
     /// [`ScenarioError::Invalid`] naming `controller` or the obstacle.
     pub fn new(sc: &Scenario) -> Result<Self, ScenarioError> {
-        let cfg = sc.controller_config();
-        let ctl = UnifiedController::new(cfg)
+        let ctl = UnifiedController::new(sc.controller_config())
             .map_err(|e| ScenarioError::invalid("controller", Problem::Control(e)))?;
+        let safety = sc.controller.safety;
+        let safety = safety
+            .enabled
+            .then(|| {
+                let omega = sc.controller.omega_max;
+                SafetyFilter::new(sc.actuator, sc.ts, omega, sc.robot.r, safety.margins())
+            })
+            .transpose()
+            .map_err(|e| ScenarioError::invalid("controller.safety", Problem::Control(e)))?;
         Ok(Self {
-            cfg,
             ctl,
             obstacles: sc.obstacles()?,
+            safety,
+            actuator: sc.actuator,
+            wheels: WheelSpeeds::default(),
         })
     }
 
-    /// The controller's configuration.
+    /// The controller's configuration, as it runs
+    /// ([`ControllerConfig::scheduled`]).
     pub fn config(&self) -> &ControllerConfig {
-        &self.cfg
+        self.ctl.config()
     }
 
     /// The scenario's obstacles.
@@ -122,8 +144,9 @@ impl Controller {
         &self.obstacles
     }
 
-    /// The command for the estimated `pose` and `slip` tracking `reference`
-    /// among the `known` obstacles.
+    /// The command for the estimated `pose` and `slip` (with the filter's
+    /// variances `var`, in [`idx`] order) tracking `reference` among the
+    /// `known` obstacles.
     ///
     /// # Errors
     ///
@@ -133,19 +156,52 @@ impl Controller {
         &mut self,
         pose: &Pose,
         slip: &SlipParams,
+        var: &[f64; 6],
         reference: &Reference,
         known: &[Obstacle],
     ) -> Result<Command, StepFailure> {
-        match self.ctl.step(pose, slip, reference, known) {
-            Ok(out) => Ok(Command {
-                wheels: out.wheels,
-                out: Some(out),
-            }),
-            Err(unified_control::ControlError::Collision { .. }) => Ok(Command {
-                wheels: WheelSpeeds::default(),
-                out: None,
-            }),
-            Err(e) => Err(StepFailure::Controller(e)),
+        if var.iter().any(|v| !v.is_finite()) {
+            let e = unified_control::ControlError::NonFinite(
+                "the estimate's variances (safety filter)",
+            );
+            return Err(StepFailure::Controller(e));
         }
+        let (nominal, out) = match self.ctl.step(pose, slip, reference, known) {
+            Ok(out) => (out.wheels, Some(out)),
+            Err(unified_control::ControlError::Collision { .. }) => (WheelSpeeds::default(), None),
+            Err(e) => return Err(StepFailure::Controller(e)),
+        };
+        let safety = match &self.safety {
+            Some(f) => {
+                let sd = |i: usize| var[i].max(0.0).sqrt();
+                let belief = Belief::new(
+                    pose.x,
+                    pose.y,
+                    self.wheels,
+                    [sd(idx::X), sd(idx::Y)],
+                    slip,
+                    [sd(idx::I_L), sd(idx::I_R), sd(idx::DELTA)],
+                    f.margins().sigmas,
+                );
+                Some(
+                    f.filter(&belief, &nominal, known)
+                        .map_err(StepFailure::Controller)?,
+                )
+            }
+            None => None,
+        };
+        let wheels = safety.map_or(nominal, |s| s.wheels);
+        if safety.is_some_and(|s| s.active) {
+            self.ctl.sent(&wheels);
+        }
+        self.wheels = self
+            .actuator
+            .step(&self.wheels, &wheels, self.ctl.config().ts)
+            .map_err(StepFailure::Actuator)?;
+        Ok(Command {
+            wheels,
+            out,
+            safety,
+        })
     }
 }

@@ -341,6 +341,14 @@ pub enum Problem {
     StartEnclosed(f64),
     /// `omega_max` exceeds the drive's wheel-speed limit (rad/s).
     AboveDriveLimit(f64),
+    /// The reference needs a wheel faster than `controller.omega_max`,
+    /// even without slip (`(|v_r| + |ω_r| b/2)/r`).
+    BeyondWheels {
+        /// The wheel speed the reference needs (rad/s).
+        needed: f64,
+        /// `controller.omega_max` (rad/s).
+        limit: f64,
+    },
     /// Two streams of one kind, where a robot log has one column group per
     /// kind.
     TwoStreamsOfOneKind,
@@ -460,6 +468,11 @@ impl Problem {
             Problem::AboveDriveLimit(limit) => {
                 write!(f, "exceeds the drive's wheel-speed limit {limit:.4} rad/s")
             }
+            Problem::BeyondWheels { needed, limit } => write!(
+                f,
+                "needs a wheel at {needed:.4} rad/s even without slip, beyond \
+                 controller.omega_max = {limit} rad/s ((|v| + |omega| b/2)/r)"
+            ),
             _ => Ok(()),
         }
     }
@@ -558,6 +571,10 @@ mod tests {
             },
             Problem::StartEnclosed(0.1),
             Problem::AboveDriveLimit(40.0),
+            Problem::BeyondWheels {
+                needed: 50.0,
+                limit: 40.0,
+            },
             Problem::TwoStreamsOfOneKind,
             Problem::Zero,
             Problem::Needs("--out"),

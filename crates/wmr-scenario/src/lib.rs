@@ -65,11 +65,11 @@ mod sim;
 mod validate;
 
 pub use config::{
-    AdaptiveSpec, BUILTINS, BarrierSpec, ControllerSpec, EXP_CIRCLE, EXP_LINE, EstimatorSpec,
+    AdaptiveSpec, Auto, BUILTINS, BarrierSpec, ControllerSpec, EXP_CIRCLE, EXP_LINE, EstimatorSpec,
     Fault, FilterForm, MAX_FILE_BYTES, MAX_ITEMS, MAX_LATENCY_STEPS, MAX_STEPS, MAX_VERTICES,
-    MAX_WINDOW, MetricsSpec, NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE, Scenario,
-    SensorKind, SensorStream, Sensors, SettleReference, SlipModel, SlipModelSpec, StreamKind,
-    UltrasonicSpec, Wheel,
+    MAX_WINDOW, MetricsSpec, NoBarrier, ObstacleSpec, PAPER_CIRCLE, PAPER_LINE, ParkingSpec,
+    RateSpec, ReferenceTiming, SafetySpec, Scenario, SensorKind, SensorStream, Sensors,
+    SettleReference, SlipModel, SlipModelSpec, StreamKind, UltrasonicSpec, Wheel,
 };
 pub use control::{Command, Controller, ScenarioReference};
 pub use error::{IoCause, Problem, Quantity, ScenarioError, StepFailure};
@@ -81,3 +81,4 @@ pub use plant::{Plant, Sensed};
 pub use runlog::{LogRow, Region, RunLog};
 pub use sensing::Arrival;
 pub use sim::{Observer, StepView, simulate, simulate_observed};
+pub use validate::{NEAR_LIMIT, NearLimit};

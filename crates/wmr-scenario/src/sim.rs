@@ -207,7 +207,9 @@ impl<'a> ClosedLoop<'a> {
             None => &self.obstacles,
         };
         let reference = self.reference.at(t, &est.pose, known);
-        let command = self.ctl.command(&est.pose, &est.slip, &reference, known)?;
+        let command = self
+            .ctl
+            .command(&est.pose, &est.slip, &est.var, &reference, known)?;
         if command.out.is_none() {
             self.estimate_collisions += 1;
         }

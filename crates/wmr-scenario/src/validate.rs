@@ -11,6 +11,35 @@ use crate::error::{Problem, Quantity, ScenarioError};
 
 type Checked = Result<(), ScenarioError>;
 
+/// A reference that needs this fraction of `omega_max` or more gets a
+/// warning ([`Scenario::warnings`]).
+pub const NEAR_LIMIT: f64 = 0.9;
+
+/// A reference that touches the wheels' limit ([`Scenario::warnings`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NearLimit {
+    /// The field that needs most of it.
+    pub field: &'static str,
+    /// The wheel speed the reference needs without slip (rad/s).
+    pub needed: f64,
+    /// `controller.omega_max` (rad/s).
+    pub limit: f64,
+}
+
+impl core::fmt::Display for NearLimit {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "`{}`: the reference needs {:.2} rad/s of a wheel without slip, {:.0} % of \
+             controller.omega_max = {} rad/s: little is left to correct errors and slip",
+            self.field,
+            self.needed,
+            100.0 * self.needed / self.limit,
+            self.limit
+        )
+    }
+}
+
 fn fail(field: impl Into<String>, problem: Problem) -> Checked {
     Err(ScenarioError::invalid(field, problem))
 }
@@ -94,6 +123,7 @@ impl Scenario {
         self.controller_config()
             .validate()
             .map_err(|e| ScenarioError::invalid("controller", Problem::Control(e)))?;
+        self.validate_feasible()?;
         self.validate_estimator()?;
         self.validate_adaptive()?;
         self.validate_metrics()
@@ -159,7 +189,17 @@ impl Scenario {
             ("reference.theta0", r.theta0),
             ("reference.v", r.v),
             ("reference.omega", r.omega),
-        ])
+        ])?;
+        if let crate::config::RateSpec::Fixed(rate) = self.reference_timing.rate
+            && !(rate > 0.0 && rate <= 1.0)
+        {
+            return fail("reference_timing.rate", Problem::NotInUnit(rate));
+        }
+        if let Some(stop) = self.reference_timing.stop {
+            finite(&[("reference_timing.stop.at", stop.at)])?;
+            positive("reference_timing.stop.over", stop.over)?;
+        }
+        Ok(())
     }
 
     /// The start's sanity: neither the robot nor the reference may start
@@ -340,6 +380,57 @@ impl Scenario {
             return fail("controller.omega_max", Problem::AboveDriveLimit(limit));
         }
         Ok(())
+    }
+
+    /// The wheel speed the reference needs without slip,
+    /// `(|v_r| + |ω_r| b/2)/r` (rad/s), and the field that needs most of
+    /// it.
+    pub fn reference_wheel_speed(&self) -> (f64, &'static str) {
+        let (r, b) = (self.robot.r, self.robot.b);
+        let (v, w) = (self.reference.v.abs(), self.reference.omega.abs() * b * 0.5);
+        let field = if v >= w {
+            "reference.v"
+        } else {
+            "reference.omega"
+        };
+        ((v + w) / r, field)
+    }
+
+    /// The reference within the wheels: rejected when it needs more than
+    /// `controller.omega_max` even without slip.
+    fn validate_feasible(&self) -> Checked {
+        let (needed, field) = self.reference_wheel_speed();
+        let limit = self.controller.omega_max;
+        if needed > limit {
+            return fail(field, Problem::BeyondWheels { needed, limit });
+        }
+        Ok(())
+    }
+
+    /// What a valid scenario may still get wrong: a reference whose wheels
+    /// come within 10 % of `controller.omega_max` (no room left to correct
+    /// an error or the slip).
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// let mut sc = wmr_scenario::Scenario::builtin("paper-line")?;
+    /// assert!(sc.warnings().is_empty());
+    /// sc.reference.v = 4.9; // 39.2 rad/s of the 40
+    /// assert_eq!(sc.warnings()[0].field, "reference.v");
+    /// # Ok::<(), wmr_scenario::ScenarioError>(())
+    /// ```
+    pub fn warnings(&self) -> Vec<NearLimit> {
+        let (needed, field) = self.reference_wheel_speed();
+        let limit = self.controller.omega_max;
+        let near = needed >= NEAR_LIMIT * limit && needed <= limit;
+        near.then_some(NearLimit {
+            field,
+            needed,
+            limit,
+        })
+        .into_iter()
+        .collect()
     }
 
     /// The single-sensor kinds' standard deviations.

@@ -139,7 +139,7 @@ impl Panels<'_> {
 
     /// Panel `(a)`: the reference and each run's path, with the obstacles.
     fn trajectory(&self) -> Result<(), VizError> {
-        let rf = self.sc.reference;
+        let rf = self.sc.timed_reference();
         let rows = &self.first.log.rows;
         let reference: Vec<(f64, f64)> = rows
             .iter()

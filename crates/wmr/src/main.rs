@@ -406,6 +406,9 @@ fn load(scenario: &str, o: &Overrides) -> Result<Scenario, Error> {
         };
     }
     sc.validate()?;
+    for w in sc.warnings() {
+        eprintln!("warning: {w}");
+    }
     Ok(sc)
 }
 
