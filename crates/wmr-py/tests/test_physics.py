@@ -100,6 +100,10 @@ def test_bad_input_is_a_wmr_error(tmp_path):
         physics.Testbed().run(law="pid")
     with pytest.raises(wmr.WmrError, match="slip_model"):
         physics.Testbed().run(slip_model="magic")
+    with pytest.raises(wmr.WmrError, match="drive"):
+        physics.Testbed().run(drive={"accel_limit": 10.0})
+    with pytest.raises(wmr.WmrError, match="actuator"):
+        physics.Testbed().run(drive={"time_constant": -1.0, "accel_limit": 10.0}, duration=0.1)
     # A servo a billion times too stiff for Euler at 1 ms blows up.
     stiff = tmp_path / "stiff.xml"
     stiff.write_text(text.replace('kv="5" forcerange="-10 10"', 'kv="1e9"'))

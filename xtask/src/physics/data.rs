@@ -14,13 +14,15 @@ pub const STUDIES: [&str; 5] = [
 ];
 
 /// The arms (filter and controller), in table order.
-pub const ARMS: [&str; 6] = [
+pub const ARMS: [&str; 8] = [
     "aukf",
     "ukf",
     "slip-blind ukf",
     "aukf, paper's slip model",
     "aukf, printed law",
     "aukf, kanayama",
+    "aukf, drive known: motors",
+    "aukf, drive known: motors on ice",
 ];
 
 /// One MuJoCo run's summary.

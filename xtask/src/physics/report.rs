@@ -97,6 +97,9 @@ pub enum Claim {
     /// above [`SLIP_PRESENT`]), the AUKF's mean pose RMSE is below the
     /// slip-blind UKF's.
     SlipAwarePays,
+    /// With the drive known to the controller, motors and ice (the safety
+    /// filter's model, R29), no run of any study collides.
+    SafeOnKnownDrive,
 }
 
 impl Claim {
@@ -111,6 +114,9 @@ impl Claim {
             }
             Claim::SlipAwarePays => {
                 "where the plant slips under the slip-blind loop (its physics slip RMS above 0.05), the AUKF's mean pose RMSE is below the slip-blind UKF's"
+            }
+            Claim::SafeOnKnownDrive => {
+                "with the drive known to the safety filter (the motors and μ = 0.2's grip), no collision in any run"
             }
         }
     }
@@ -161,10 +167,16 @@ pub fn verdicts(runs: &[Run]) -> Vec<Verdict<Claim>> {
         let (present, better) = pays(runs, s);
         !present || better
     });
+    let on_ice = runs
+        .iter()
+        .filter(|r| r.arm == "aukf, drive known: motors on ice");
+    let mut on_ice = on_ice.peekable();
+    let safe = on_ice.peek().is_some() && on_ice.all(|r| r.get("collided") < 0.5);
     vec![
         Verdict::new(Claim::NoCollision, !collided, ()),
         Verdict::new(Claim::FinalError2cm, within, ()),
         Verdict::new(Claim::SlipAwarePays, pays, ()),
+        Verdict::new(Claim::SafeOnKnownDrive, safe, ()),
     ]
 }
 
@@ -200,6 +212,7 @@ mod tests {
             ok("paper-line", "slip-blind ukf", 0, 0.01, 0.02),
             ok("paper-circle", "aukf", 0, 0.015, 0.01),
             ok("paper-circle", "slip-blind ukf", 0, 0.01, 0.02),
+            ok("slip-rich", "aukf, drive known: motors on ice", 0, 1.0, 0.1),
         ];
         assert!(verdicts(&runs).iter().all(|v| v.holds));
         // One seed 3 cm off; the blind filter better on the circle; a
@@ -215,8 +228,19 @@ mod tests {
         let v = verdicts(&runs);
         assert_eq!(
             v.iter().map(|v| v.holds).collect::<Vec<_>>(),
-            [true, false, false]
+            [true, false, false, true]
         );
+        // A collision with the drive known fails the filter's claim, and
+        // without such runs it is not claimed.
+        let mut ice = runs.clone();
+        ice[4].values.insert("collided".into(), 1.0);
+        assert!(!verdicts(&ice)[3].holds);
+        let none: Vec<Run> = runs
+            .iter()
+            .filter(|r| !r.arm.contains("ice"))
+            .cloned()
+            .collect();
+        assert!(!verdicts(&none)[3].holds);
         runs.push(run("slip-rich", "ukf", 0, &[("collided", 1.0)]));
         assert!(!verdicts(&runs)[0].holds);
         assert_eq!(wins(&runs, "paper-line"), (1, 1));
@@ -225,6 +249,7 @@ mod tests {
         runs[3].values.insert("slip_rms".into(), 0.01);
         assert!(verdicts(&runs)[2].holds);
         let c = cell(&runs, "paper-circle", "aukf").unwrap();
+        assert_eq!(runs[4].arm, "aukf, drive known: motors on ice");
         assert_eq!((c.runs, c.within_2cm, c.final_error.2), (1, 0, 0.03));
     }
 }

@@ -42,6 +42,17 @@ LAWS = {
     "kanayama": {"controller.law": "kanayama"},
 }
 
+#: The packaged robot's drive as the controller's `[actuator]` (R29,
+#: docs/physics.md): a velocity servo kv = 5 N·m·s/rad with ±10 N·m on a
+#: wheel that moves J ≈ 0.215 kg·m² (armature 0.05, the tyre 0.0094 and
+#: half the 20 kg robot at r = 0.125 m: 0.156), so τ = J/kv ≈ 0.043 s and
+#: a_max = 10/J ≈ 46.5 rad/s².
+MOTORS = {"time_constant": 0.043, "accel_limit": 46.5}
+
+#: The same motors where the grip, not the torque, limits braking: μ = 0.2
+#: (the slip-rich tiles) allows μ g / r ≈ 15.7 rad/s² of wheel-speed change.
+MOTORS_ON_ICE = {"time_constant": 0.043, "accel_limit": 15.7}
+
 #: The library's slip model for a physical robot (docs/reproduction.md R27):
 #: Gauss–Markov slip driven by wheel travel and the guarded AUKF, as the
 #: ``set`` fields of the library's defaults. ``Testbed.run`` uses it unless
@@ -275,21 +286,30 @@ class Testbed:
         return q
 
     def run(self, filter="aukf", seed=0, law="repaired", slip_blind=False, duration=None,
-            slip_model="library"):
+            slip_model="library", drive=None):
         """One closed loop: the scenario's filter (``"ukf"``, ``"aukf"``, any
         scheme; ``slip_blind`` freezes its slip at zero) with the library's
         slip model (``slip_model="library"``, ``LIBRARY_SLIP``) or the
         scenario's own (``"scenario"``), ``law`` (one of ``LAWS``) and sensor
         noise seeded by ``seed``, for the scenario's duration (or
-        ``duration`` s). Returns numpy columns, one row per control tick
-        (see ``docs/physics.md``)."""
+        ``duration`` s). ``drive`` (``MOTORS``, ``MOTORS_ON_ICE`` or a dict
+        with ``time_constant`` and ``accel_limit``) is the drive the
+        controller and its reference know: the safety filter, the gain
+        schedule and the reference's clock use it (R29); default: the
+        scenario's. Returns numpy columns, one row per control tick (see
+        ``docs/physics.md``)."""
         if law not in LAWS:
             raise WmrError(f"law `{law}`: one of {', '.join(LAWS)}")
         if slip_model not in ("library", "scenario"):
             raise WmrError(f"slip_model `{slip_model}`: \"library\" or \"scenario\"")
         model = LIBRARY_SLIP if slip_model == "library" else {}
         fields = {**model, **self.set, **LAWS[law], **(SLIP_BLIND if slip_blind else {})}
-        loop = _Loop(self, filter, fields, seed)
+        knows = dict(fields)
+        if drive is not None:
+            if set(drive) != {"time_constant", "accel_limit"}:
+                raise WmrError("drive: a dict with `time_constant` and `accel_limit`")
+            knows.update({f"actuator.{k}": float(v) for k, v in drive.items()})
+        loop = _Loop(self, filter, (fields, knows), seed)
         steps = int(round((self.sc["duration"] if duration is None else duration) / self.sc["ts"]))
         if steps < 1 or steps > 10_000_000:
             raise WmrError(f"duration: {steps} control steps (1 to 10 000 000)")
@@ -355,10 +375,11 @@ class _Loop:
     def __init__(self, bed, filter, fields, seed):
         self.bed, self.mj = bed, bed.mujoco
         spec = bed.scenario_spec
+        fields, knows = fields
         self.sensors = _Sensors(bed.sc, seed)
         self.filter = SlipFilter(spec, filter, channels=self.sensors.channels, set=fields)
-        self.reference = Reference(spec, set=fields)
-        self.controller = Controller(spec, set=fields)
+        self.reference = Reference(spec, set=knows)
+        self.controller = Controller(spec, set=knows)
         self.data = self.mj.MjData(bed.model)
         bed._start(self.data)
         self.q_prev = bed._encoders(self.data)
@@ -379,7 +400,7 @@ class _Loop:
         est = self.filter.step(t, enc[0], enc[1], **readings)
         x = est["x"]
         r = self.reference.at(t, x)
-        c = self.controller.step(x, r)
+        c = self.controller.step(x, r, var=[float(v) for v in np.diag(est["P"])])
         d.ctrl[bed.actuators[0]], d.ctrl[bed.actuators[1]] = c["omega_l"], c["omega_r"]
         self._record(k, t, pose, est, r, c, readings)
         self.mj.mj_step(bed.model, d, nstep=bed.substeps)

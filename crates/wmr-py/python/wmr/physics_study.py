@@ -27,15 +27,19 @@ STUDIES = (
     ("slip-rich", os.path.join("xtask", "physics", "slip-rich.toml")),
 )
 
-#: (arm, filter, slip_blind, law, slip model).
+#: (arm, filter, slip_blind, law, slip model, the drive the controller knows).
 ARMS = (
-    ("aukf", "aukf", False, "repaired", "library"),
-    ("ukf", "ukf", False, "repaired", "library"),
-    ("slip-blind ukf", "ukf", True, "repaired", "library"),
-    ("aukf, paper's slip model", "aukf", False, "repaired", "scenario"),
-    ("aukf, printed law", "aukf", False, "printed", "library"),
-    ("aukf, kanayama", "aukf", False, "kanayama", "library"),
+    ("aukf", "aukf", False, "repaired", "library", None),
+    ("ukf", "ukf", False, "repaired", "library", None),
+    ("slip-blind ukf", "ukf", True, "repaired", "library", None),
+    ("aukf, paper's slip model", "aukf", False, "repaired", "scenario", None),
+    ("aukf, printed law", "aukf", False, "printed", "library", None),
+    ("aukf, kanayama", "aukf", False, "kanayama", "library", None),
+    ("aukf, drive known: motors", "aukf", False, "repaired", "library", "motors"),
+    ("aukf, drive known: motors on ice", "aukf", False, "repaired", "library", "ice"),
 )
+
+_DRIVES = {None: None, "motors": physics.MOTORS, "ice": physics.MOTORS_ON_ICE}
 
 TRACE = ("t", "x", "y", "ref_x", "ref_y", "e", "pose_err", "i_l", "i_r", "delta",
          "est_i_l", "est_i_r", "est_delta", "sd_i_l", "sd_i_r", "sd_delta",
@@ -51,12 +55,13 @@ def _bed(scenario):
 
 
 def _one(job):
-    study, scenario, arm, filt, blind, law, model, seed = job
+    study, scenario, arm, filt, blind, law, model, drive, seed = job
     start = time.perf_counter()
-    run = _bed(scenario).run(filt, seed=seed, law=law, slip_blind=blind, slip_model=model)
+    run = _bed(scenario).run(filt, seed=seed, law=law, slip_blind=blind, slip_model=model,
+                             drive=_DRIVES[drive])
     s = physics.summary(run)
     s["wall"] = time.perf_counter() - start
-    trace = run if (seed == 0 and law == "repaired") else None
+    trace = run if (seed == 0 and law == "repaired" and drive is None) else None
     return (study, arm, seed), s, trace
 
 
@@ -74,8 +79,8 @@ def main(argv=None):
     ap.add_argument("--study", action="append", help="only these studies")
     a = ap.parse_args(argv)
     studies = [s for s in STUDIES if not a.study or s[0] in a.study]
-    jobs = [(st, sc, arm, f, b, law, model, seed) for st, sc in studies
-            for arm, f, b, law, model in ARMS for seed in range(a.seeds)]
+    jobs = [(st, sc, arm, f, b, law, model, drive, seed) for st, sc in studies
+            for arm, f, b, law, model, drive in ARMS for seed in range(a.seeds)]
     os.makedirs(a.out, exist_ok=True)
     start = time.perf_counter()
     with multiprocessing.Pool(max(1, a.jobs)) as pool:
