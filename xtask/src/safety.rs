@@ -7,7 +7,7 @@
 //! verdicts of the safety issue's targets). `--check` recomputes and fails
 //! on any difference.
 //!
-//! The computation gives typed rows and verdicts; [`markdown`] and [`csv`]
+//! The computation gives typed rows and verdicts; [`markdown`] and [`csv()`]
 //! only format them.
 
 use std::fmt::Write as _;
