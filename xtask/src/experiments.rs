@@ -18,6 +18,7 @@ use wmr_viz::plots::{HLine, Series, chart, palette};
 
 use crate::controllers::Arm;
 use crate::paper::paper_settling;
+use crate::settling::{self, ReadingClaim, ReadingRow};
 use crate::verdict::{Verdict, held};
 
 /// An experiment and its figure.
@@ -146,6 +147,8 @@ pub struct Row {
     pub mean_step: Summary,
     /// Fraction of steps with a saturated wheel.
     pub saturation: Summary,
+    /// Claim (d) read every way ([`crate::settling`]).
+    pub readings: Vec<ReadingRow>,
 }
 
 fn of_settled(xs: Vec<f64>) -> Option<Summary> {
@@ -182,6 +185,7 @@ impl Row {
             final_error: s(|m| m.final_position_error),
             mean_step: s(|m| m.control.mean_abs_step),
             saturation: s(|m| m.saturation_fraction),
+            readings: settling::summarise(ms),
         }
     }
 }
@@ -265,6 +269,35 @@ pub fn verdicts(rows: &[Row]) -> Vec<Verdict<Claim>> {
     out
 }
 
+/// Claim (d)'s readings on the printed and the repaired law with the AUKF
+/// on the camera, one list per experiment (the same readings in the same
+/// order in each).
+pub fn reading_verdicts(rows: &[Row]) -> Vec<Vec<Verdict<ReadingClaim, ReadingRow>>> {
+    let mut out = Vec::new();
+    for e in &EXPERIMENTS {
+        let Some(paper) = paper_settling(e.builtin) else {
+            continue;
+        };
+        let mut v = Vec::new();
+        for arm in [Arm::FeedForward, Arm::Printed] {
+            let of =
+                |r: &&Row| r.study == e.builtin && r.arm == arm && r.sensing == Sensing::Camera;
+            if let Some(r) = rows.iter().find(of) {
+                v.extend(settling::verdicts(
+                    r.study,
+                    r.arm.label(),
+                    paper,
+                    &r.readings,
+                ));
+            }
+        }
+        if !v.is_empty() {
+            out.push(v);
+        }
+    }
+    out
+}
+
 fn time_text(t: Option<f64>) -> String {
     t.map_or("never".into(), |t| format!("{t:.2}"))
 }
@@ -280,6 +313,7 @@ fn settled_text(s: &Option<Summary>, n: usize, runs: usize) -> String {
 /// The experiments' section of `docs/results/README.md`.
 pub fn markdown(rows: &[Row], verdicts: &[Verdict<Claim>], seeds: usize) -> String {
     let mut s = String::new();
+    let dwell = Scenario::builtin(EXPERIMENTS[0].builtin).map_or(0.0, |sc| sc.metrics.settle_dwell);
     let _ = writeln!(
         s,
         "## Experiments of section 5.2 as simulated testbeds (Figs 8–9)\n\n\
@@ -291,7 +325,8 @@ pub fn markdown(rows: &[Row], verdicts: &[Verdict<Claim>], seeds: usize) -> Stri
          [`docs/reproduction.md`](../reproduction.md). Figures: [`fig8/`](fig8/), [`fig9/`](fig9/); CSV: \
          [`experiments.csv`](experiments.csv).\n\n\
          Settling is the first time after which the true position error stays within 0.5 % of its peak before the robot \
-         first enters a detection region (the start and the sand, not the obstacle; `settle_reference = \"before_obstacle\"`). \
+         first enters a detection region (the start and the sand, not the obstacle; `settle_reference = \"before_obstacle\"`), \
+         for at least {dwell} s before that (`settle_dwell`; a run inside the band only on its last samples has not settled). \
          Times are seed 0, and the mean ± 95 % CI over the {seeds} seeds of the runs that settle. The paper's times are \
          from its hardware experiments, shown for comparison only.\n"
     );
@@ -320,7 +355,9 @@ pub fn markdown(rows: &[Row], verdicts: &[Verdict<Claim>], seeds: usize) -> Stri
             100.0 * r.saturation.mean,
         );
     }
-    s + &claims_markdown(verdicts) + &settling_markdown(rows)
+    s + &claims_markdown(verdicts)
+        + &settling_markdown(rows)
+        + &settling::markdown(&reading_verdicts(rows), dwell)
 }
 
 /// The claims' table and count.
@@ -461,23 +498,73 @@ pub fn draw(dir: &Path, figure: &str, t: &Traces) -> Result<(), String> {
         true,
     )
     .map_err(err)?;
+    errors_panels(dir, figure, t)
+}
+
+/// A vertical dashed line at `x` over `ys`, as a series (for a time mark).
+fn vline(label: String, x: f64, ys: (f64, f64), color: plotters::style::RGBColor) -> Series {
+    Series {
+        label,
+        points: vec![(x, ys.0), (x, ys.1)],
+        color,
+        dashed: true,
+    }
+}
+
+/// Panels (b) position errors, with the 0.5 % band and the settling time,
+/// and (c) the heading error, each unit on its own axis.
+fn errors_panels(dir: &Path, figure: &str, t: &Traces) -> Result<(), String> {
     let log = &t.repaired;
+    let m = Metrics::of(&t.scenario, log);
     let series = |label: &str, f: fn(&wmr_scenario::LogRow) -> f64, color| Series {
         label: label.into(),
         points: log.rows.iter().map(|r| (r.t, f(r))).collect(),
         color,
         dashed: false,
     };
+    let mut position = vec![
+        series("e1 = x - x_r", |r| r.e1, palette::UKF),
+        series("e2 = y - y_r", |r| r.e2, palette::AUKF),
+        series("|e| = |(e1, e2)|", |r| r.e1.hypot(r.e2), palette::TRUTH),
+    ];
+    let span = position
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .fold((0.0f64, 0.0f64), |(a, b), y| (a.min(y), b.max(y)));
+    let band = m.settle_band;
+    let settled = match m.settling_time_fraction {
+        Some(ts) => {
+            position.push(vline(
+                format!("settled: {ts:.2} s"),
+                ts,
+                span,
+                palette::FAIL2,
+            ));
+            format!("settles in {ts:.2} s")
+        }
+        None => "never settles".into(),
+    };
     chart(
         &dir.join("b_tracking_errors"),
-        &format!("{figure} (b) tracking errors, repaired law (seed 0, AUKF)"),
+        &format!("{figure} (b) position errors, repaired law (seed 0, AUKF; {settled})"),
         "t (s)",
-        "e1, e2 (m); e3 (rad)",
-        &[
-            series("e1 = x - x_r (m)", |r| r.e1, palette::UKF),
-            series("e2 = y - y_r (m)", |r| r.e2, palette::AUKF),
-            series("e3 = theta - theta_r (rad)", |r| r.e3, palette::FAIL),
-        ],
+        "error (m)",
+        &position,
+        &[HLine {
+            label: format!("0.5 % band: {band:.4} m"),
+            y: band,
+            color: palette::FAIL,
+        }],
+        &[],
+        false,
+    )
+    .map_err(err)?;
+    chart(
+        &dir.join("c_heading_error"),
+        &format!("{figure} (c) heading error, repaired law (seed 0, AUKF)"),
+        "t (s)",
+        "e3 = theta - theta_r (rad)",
+        &[series("e3", |r| r.e3, palette::AUKF)],
         &[HLine {
             label: "0".into(),
             y: 0.0,
@@ -514,6 +601,7 @@ mod tests {
             final_error: s(0.01),
             mean_step: s(0.5),
             saturation: s(0.0),
+            readings: Vec::new(),
         }
     }
 

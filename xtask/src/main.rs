@@ -16,11 +16,14 @@ mod logs;
 mod paper;
 mod paths;
 mod physics;
+#[cfg(test)]
+mod provenance;
 mod python;
 mod real;
 mod reproduce;
 mod safety;
 mod sensitivity;
+mod settling;
 mod structure;
 mod verdict;
 

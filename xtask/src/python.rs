@@ -3,6 +3,9 @@
 //! (made with the machine's `python3 -m venv` if missing), with its test
 //! extras (pytest, FilterPy and pandas, from PyPI), and run its pytest suite.
 //!
+//! FilterPy 2.0.0, the current release, goes beside the extras' 1.4.5 in
+//! its own directory, so the agreement tests run against both.
+//!
 //! The install is exactly the README's `pip install ./crates/wmr-py`
 //! (maturin as the PEP 517 backend, fetched by pip), so CI checks that a
 //! fresh machine can install it. Later runs rebuild incrementally (the wheel
@@ -64,12 +67,32 @@ pub fn venv() -> Result<PathBuf, String> {
     Ok(py)
 }
 
+/// The FilterPy release beside the test extras' 1.4.5: the current one,
+/// which redraws the sigma points after the prediction.
+const FILTERPY_2: &str = "filterpy==2.0.0";
+
+/// FilterPy 2.0.0 in its own directory of the environment (`pip install
+/// --target`; one release per environment is all pip allows): the
+/// directory, made once.
+fn filterpy_2(py: &Path) -> Result<PathBuf, String> {
+    let dir = project_root().join("target/python-venv/peers/filterpy-2.0.0");
+    if !dir.join("filterpy").exists() {
+        run(Command::new(py)
+            .args(["-m", "pip", "install", "--quiet", "--no-deps", "--target"])
+            .arg(&dir)
+            .arg(FILTERPY_2))?;
+    }
+    Ok(dir)
+}
+
 pub fn run_task(pytest_args: &[String]) -> Result<(), String> {
     let root = project_root();
     let py = venv()?;
+    let filterpy_2 = filterpy_2(&py)?;
     run(Command::new(&py)
         .args(["-m", "pytest", "-q"])
         .arg(root.join("crates/wmr-py/tests"))
         .args(pytest_args)
+        .env("WMR_FILTERPY_2", filterpy_2)
         .current_dir(&root))
 }

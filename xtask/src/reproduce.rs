@@ -67,6 +67,13 @@ fn as_printed(sc: &Scenario) -> Scenario {
     s
 }
 
+/// The label of the consistent split's arm (issue 26): Q and R both
+/// adapted (the printed AUKF's `target = "both"`, as unguarded), Q from the
+/// innovations (`Q = K C_ν Kᵀ`) and R from the residuals (`R = C_ε + H P⁺
+/// Hᵀ`, without eq 19's bias, R8): Mohamed & Schwarz's residual-based
+/// scheme, [`Estimator::Residual`].
+const CONSISTENT: &str = "AUKF, consistent split (Q from innovations, R from residuals)";
+
 /// Assumption 4 as printed: the reference frozen inside the detection region.
 fn paper_freeze(sc: &Scenario) -> Scenario {
     let mut s = sc.clone();
@@ -116,6 +123,10 @@ fn compute(study: &Study, seeds: usize) -> Result<StudyResult, String> {
             label: "AUKF as printed (Q and R adapted)",
             mc: monte_carlo(&printed, Estimator::Aukf, 0, seeds, 0, &none).map_err(err)?,
         },
+        Arm {
+            label: CONSISTENT,
+            mc: monte_carlo(&printed, Estimator::Residual, 0, seeds, 0, &none).map_err(err)?,
+        },
     ];
     Ok(StudyResult {
         scenario: sc,
@@ -128,6 +139,15 @@ fn compute(study: &Study, seeds: usize) -> Result<StudyResult, String> {
 }
 
 type Pick = fn(&Metrics) -> f64;
+
+/// The errors of one parameter in a run's metrics.
+fn param_errors(param: &str) -> fn(&Metrics) -> &wmr_scenario::ErrorStats {
+    match param {
+        "i_L" => |m| &m.i_l.vs_nominal,
+        "i_R" => |m| &m.i_r.vs_nominal,
+        _ => |m| &m.delta.vs_nominal,
+    }
+}
 
 fn param_picks(param: &str) -> (Pick, Pick) {
     match param {
@@ -151,6 +171,13 @@ struct Row {
     seed0: (f64, f64),
     mc_max: Summary,
     mc_mean: Summary,
+    /// |mean_k e_k| per run (the reading `sensitivity.md` finds closest
+    /// to the paper's "absolute mean error").
+    mc_abs_mean: Summary,
+    mc_rmse: Summary,
+    /// max_k (ê − s) and max_k (s − ê) per run.
+    mc_over: Summary,
+    mc_under: Summary,
     paper: (f64, f64),
 }
 
@@ -166,14 +193,89 @@ fn rows(study: &Study, r: &StudyResult) -> Vec<Row> {
                 (&r.aukf0, &r.arms[1])
             };
             let m0 = Metrics::of(&r.scenario, log);
+            let errs = param_errors(param);
+            let over = |f: fn(&wmr_scenario::ErrorStats) -> f64| {
+                Summary::of(&arm.mc.runs.iter().map(|m| f(errs(m))).collect::<Vec<_>>())
+            };
             Row {
                 filter,
                 param,
                 seed0: (fmax(&m0), fmean(&m0)),
                 mc_max: summary(&arm.mc, fmax),
                 mc_mean: summary(&arm.mc, fmean),
+                mc_abs_mean: over(|e| e.signed_mean.abs()),
+                mc_rmse: over(|e| e.rmse),
+                mc_over: over(|e| e.max_over),
+                mc_under: over(|e| e.max_under),
                 paper: (pmax, pmean),
             }
+        })
+        .collect()
+}
+
+/// A reading of the paper's "absolute mean error" compared with its
+/// table: ours over the paper's, as the geometric mean over the table's
+/// entries and the largest factor either way, and for how many parameters
+/// our AUKF is below our UKF (the paper's is for all three).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct MeanReading {
+    name: &'static str,
+    ratio: f64,
+    worst: f64,
+    order: usize,
+}
+
+/// A value of a table row.
+type RowPick = fn(&Row) -> f64;
+
+fn mean_readings(rows: &[Row]) -> Vec<MeanReading> {
+    let picks: [(&'static str, RowPick); 3] = [
+        ("mean |e|", |r| r.mc_mean.mean),
+        ("|mean e|", |r| r.mc_abs_mean.mean),
+        ("RMSE", |r| r.mc_rmse.mean),
+    ];
+    picks
+        .iter()
+        .map(|&(name, f)| {
+            let logs: Vec<f64> = rows.iter().map(|r| (f(r) / r.paper.1).ln()).collect();
+            let n = logs.len().max(1) as f64;
+            let order = rows
+                .iter()
+                .filter(|a| a.filter == "AUKF")
+                .filter(|a| {
+                    rows.iter()
+                        .any(|u| u.filter == "UKF" && u.param == a.param && f(a) < f(u))
+                })
+                .count();
+            MeanReading {
+                name,
+                ratio: (logs.iter().sum::<f64>() / n).exp(),
+                worst: logs.iter().map(|l| l.abs()).fold(0.0, f64::max).exp(),
+                order,
+            }
+        })
+        .collect()
+}
+
+/// i_R's max over i_L's, per filter, under each reading of "max", and the
+/// paper's: `(reading, [UKF, AUKF])`. Both steps are 0.15 in size, so a
+/// reading symmetric in the wheels gives about 1 (the paper's is 0.26–0.35).
+fn max_asymmetry(rows: &[Row]) -> Vec<(&'static str, [f64; 2])> {
+    let picks: [(&'static str, RowPick); 4] = [
+        ("the paper's", |r| r.paper.0),
+        ("max |e|", |r| r.mc_max.mean),
+        ("max (ê − s)", |r| r.mc_over.mean),
+        ("max (s − ê)", |r| r.mc_under.mean),
+    ];
+    let of = |filter: &str, p: &str| rows.iter().find(|r| r.filter == filter && r.param == p);
+    picks
+        .iter()
+        .map(|&(name, f)| {
+            let ratio = |filter| match (of(filter, "i_R"), of(filter, "i_L")) {
+                (Some(r), Some(l)) => f(r) / f(l),
+                _ => f64::NAN,
+            };
+            (name, [ratio("UKF"), ratio("AUKF")])
         })
         .collect()
 }
@@ -189,41 +291,69 @@ fn table_md(study: &Study, rows: &[Row], seeds: usize) -> String {
     let _ = writeln!(
         s,
         "Errors are against the noise-free nominal slip, over every step of the run: **max** = max_k |ê_k − s_k|, \
-         **mean** = mean_k |ê_k − s_k|. \"seed 0\" is one run; \"MC\" is the mean ± 95 % CI (Student t) over {seeds} seeds \
-         (0..{seeds}). The last two columns are the paper's printed values, for comparison only.\n"
+         **mean |e|** = mean_k |ê_k − s_k|, **|mean e|** = |mean_k (ê_k − s_k)|, **RMSE** = √(mean_k (ê_k − s_k)²), each \
+         per run. \"seed 0\" is one run; \"MC\" is the mean ± 95 % CI (Student t) over {seeds} seeds (0..{seeds}). The \
+         last two columns are the paper's printed values, for comparison only.\n"
     );
     let _ = writeln!(
         s,
-        "| filter | parameter | max, seed 0 | mean, seed 0 | max, MC mean ± 95% CI | mean, MC mean ± 95% CI | max (paper) | mean (paper) |"
+        "| filter | parameter | max, seed 0 | mean \\|e\\|, seed 0 | max, MC | mean \\|e\\|, MC | \\|mean e\\|, MC | RMSE, MC | max (paper) | mean (paper) |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    let pm = |x: &Summary| format!("{:.4} ± {:.4}", x.mean, x.ci95);
     for r in rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {:.4} | {:.4} | {:.4} ± {:.4} | {:.4} ± {:.4} | {:.4} | {:.4} |",
+            "| {} | {} | {:.4} | {:.4} | {} | {} | {} | {} | {:.4} | {:.4} |",
             r.filter,
             r.param,
             r.seed0.0,
             r.seed0.1,
-            r.mc_max.mean,
-            r.mc_max.ci95,
-            r.mc_mean.mean,
-            r.mc_mean.ci95,
+            pm(&r.mc_max),
+            pm(&r.mc_mean),
+            pm(&r.mc_abs_mean),
+            pm(&r.mc_rmse),
             r.paper.0,
             r.paper.1
         );
+    }
+    let _ = writeln!(
+        s,
+        "\nEach reading of the paper's \"absolute mean error\" against its column (ours over the paper's: the geometric \
+         mean over the {} entries, and the largest factor either way; order: for how many parameters our AUKF is below our \
+         UKF, as the paper's is for all three):\n\n| reading | ratio | worst factor | order |\n|---|---|---|---|",
+        rows.len()
+    );
+    for m in mean_readings(rows) {
+        let _ = writeln!(
+            s,
+            "| {} | {:.2} | {:.2} | {}/3 |",
+            m.name.replace('|', "\\|"),
+            m.ratio,
+            m.worst,
+            m.order
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nThe paper's i_R max is below i_R's 0.15 step. Both parameters step by 0.15 at the abrupt change (i_L up, \
+         i_R down), so a reading symmetric in the wheels gives i_R's max about equal to i_L's; the paper's is a \
+         quarter to a third of it. i_R max over i_L max (MC means):\n\n| reading | UKF | AUKF |\n|---|---|---|"
+    );
+    for (name, [u, a]) in max_asymmetry(rows) {
+        let _ = writeln!(s, "| {} | {u:.2} | {a:.2} |", name.replace('|', "\\|"));
     }
     s
 }
 
 fn table_csv(rows: &[Row], seeds: usize) -> String {
     let mut s = String::from(
-        "filter,parameter,max_seed0,mean_seed0,max_mc_mean,max_mc_ci95,mean_mc_mean,mean_mc_ci95,mc_seeds,max_paper,mean_paper\n",
+        "filter,parameter,max_seed0,mean_seed0,max_mc_mean,max_mc_ci95,mean_mc_mean,mean_mc_ci95,abs_mean_mc_mean,abs_mean_mc_ci95,rmse_mc_mean,rmse_mc_ci95,mc_seeds,max_paper,mean_paper\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{}",
+            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{}",
             r.filter,
             r.param,
             r.seed0.0,
@@ -232,6 +362,10 @@ fn table_csv(rows: &[Row], seeds: usize) -> String {
             r.mc_max.ci95,
             r.mc_mean.mean,
             r.mc_mean.ci95,
+            r.mc_abs_mean.mean,
+            r.mc_abs_mean.ci95,
+            r.mc_rmse.mean,
+            r.mc_rmse.ci95,
             seeds,
             r.paper.0,
             r.paper.1
@@ -258,7 +392,9 @@ fn readme(results: &Results<'_>, seeds: usize) -> String {
     let c3 = claims::aukf_beats_ukf(&plain);
     s += &claim1_section(results, &c1);
     s += &claim2_section(results, &c2);
-    s += &claim3_section(&entries, &c3);
+    let split = consistent_entries(results);
+    let c3_split = claims::aukf_beats_ukf(&split);
+    s += &claim3_section(&entries, &c3, (&split, &c3_split));
     let held = usize::from(c1.holds) + usize::from(c2.holds) + usize::from(c3.holds);
     let _ = writeln!(s, "## Summary\n");
     let _ = writeln!(
@@ -306,7 +442,9 @@ fn readme_header(seeds: usize) -> String {
     let _ = writeln!(
         s,
         "\"AUKF\" is the paper's covariance matching (eqs 19–20, window 100, mean over the window, residual signal) adapting **R**; \
-         \"AUKF as printed\" also adapts **Q** by `Q = K C Kᵀ`, which diverges (R18 in `docs/reproduction.md`).\n"
+         \"AUKF as printed\" also adapts **Q** by `Q = K C Kᵀ`, which diverges (R18 in `docs/reproduction.md`); \
+         \"consistent split\" adapts both, Q from the innovations (`Q = K C_ν Kᵀ`) and R from the residuals \
+         (`R = C_ε + H P⁺ Hᵀ`, eq 19 without its bias, R8), equally unguarded.\n"
     );
     s
 }
@@ -389,7 +527,7 @@ fn claim2_section(results: &Results<'_>, v: &Verdict<claims::Claim>) -> String {
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for (study, r, _) in results {
         for arm in &r.arms {
-            s += &claim2_row(study, r, arm);
+            s += &claim2_row(study, arm);
         }
     }
     let _ = writeln!(
@@ -402,7 +540,7 @@ fn claim2_section(results: &Results<'_>, v: &Verdict<claims::Claim>) -> String {
     s
 }
 
-fn claim2_row(study: &Study, r: &StudyResult, arm: &Arm) -> String {
+fn claim2_row(study: &Study, arm: &Arm) -> String {
     let fin = summary(&arm.mc, |m| m.final_position_error);
     let rmse = summary(&arm.mc, |m| m.tracking_rmse_outside);
     let runs = &arm.mc.runs;
@@ -414,12 +552,8 @@ fn claim2_row(study: &Study, r: &StudyResult, arm: &Arm) -> String {
         .iter()
         .filter(|m| m.settling_time_fraction.is_some())
         .count();
-    let log0 = match arm.label {
-        "UKF" => &r.ukf0,
-        "AUKF" => &r.aukf0,
-        _ => &r.printed0,
-    };
-    let m0 = Metrics::of(&r.scenario, log0);
+    // Seed 0 is the Monte Carlo's first run (the same run as the figures').
+    let seed0 = runs.first().and_then(|m| m.settling_time_abs);
     format!(
         "| {} | {} | {:.4} ± {:.4} | {:.4} | {s_abs} of {n} | {s_frac} of {n} | {} |\n",
         study.builtin,
@@ -427,7 +561,7 @@ fn claim2_row(study: &Study, r: &StudyResult, arm: &Arm) -> String {
         fin.mean,
         fin.ci95,
         rmse.mean,
-        fmt_opt(m0.settling_time_abs),
+        fmt_opt(seed0),
         n = runs.len()
     )
 }
@@ -456,7 +590,37 @@ fn entries<'a>(
 
 type Entries<'a> = [(&'a str, &'static str, &'static str, claims::Entry)];
 
-fn claim3_section(entries: &Entries<'_>, v: &Verdict<claims::Claim, claims::Wins>) -> String {
+/// The entries of claim 3 with the consistent split in the AUKF's place
+/// (in the order of [`entries`]).
+fn consistent_entries(results: &Results<'_>) -> Vec<claims::Entry> {
+    let mut out = Vec::new();
+    for (_, r, rows) in results {
+        let Some(arm) = r.arms.iter().find(|a| a.label == CONSISTENT) else {
+            continue;
+        };
+        for p in ["i_L", "i_R", "delta"] {
+            let (fmax, fmean) = param_picks(p);
+            if let Some(u) = rows.iter().find(|r| r.filter == "UKF" && r.param == p) {
+                for (ukf, pick) in [(u.mc_max, fmax), (u.mc_mean, fmean)] {
+                    let aukf = summary(&arm.mc, pick);
+                    out.push(claims::Entry { ukf, aukf });
+                }
+            }
+        }
+    }
+    out
+}
+
+type Judged<'a> = (
+    &'a [claims::Entry],
+    &'a Verdict<claims::Claim, claims::Wins>,
+);
+
+fn claim3_section(
+    entries: &Entries<'_>,
+    v: &Verdict<claims::Claim, claims::Wins>,
+    (split, vs): Judged<'_>,
+) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -468,14 +632,22 @@ fn claim3_section(entries: &Entries<'_>, v: &Verdict<claims::Claim, claims::Wins
     );
     let _ = writeln!(
         s,
-        "| study | parameter | entry | UKF | AUKF | AUKF smaller | CIs separate |"
+        "| study | parameter | entry | UKF | AUKF | AUKF smaller | CIs separate | consistent split | split smaller | CIs separate |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     let yes = |b: bool| if b { "yes" } else { "no" };
-    for (study, p, entry, e) in entries {
+    for (k, (study, p, entry, e)) in entries.iter().enumerate() {
+        let c = split.get(k).map_or("— | — | —".to_string(), |c| {
+            format!(
+                "{:.4} | {} | {}",
+                c.aukf.mean,
+                yes(c.aukf_smaller()),
+                yes(c.separate())
+            )
+        });
         let _ = writeln!(
             s,
-            "| {study} | {p} | {entry} | {:.4} | {:.4} | {} | {} |",
+            "| {study} | {p} | {entry} | {:.4} | {:.4} | {} | {} | {c} |",
             e.ukf.mean,
             e.aukf.mean,
             yes(e.aukf_smaller()),
@@ -487,6 +659,17 @@ fn claim3_section(entries: &Entries<'_>, v: &Verdict<claims::Claim, claims::Wins
         s,
         "\n**{}**: the AUKF is smaller on {wins} of {total} entries.\n",
         holds_word(v.holds)
+    );
+    let claims::Wins { wins, total } = vs.evidence;
+    let _ = writeln!(
+        s,
+        "The consistent split ({CONSISTENT}; shown, not judged: the AUKF of the claim is our default) is smaller than \
+         the UKF on {wins} of {total} entries ({}); its collisions and final errors are in claims 1 and 2.\n",
+        if vs.holds {
+            "it would hold"
+        } else {
+            "it would not hold either"
+        }
     );
     s
 }
@@ -835,7 +1018,7 @@ impl Computed {
                 + &logs_section(&self.log_verdicts, self.log_seeds)
                 + "\n## Tables 1–2 explained by a sweep\n\n\
                    The settings the paper leaves open (the slip states' Q, the sensor noise, the slip \
-                   noise) crossed with eight readings of its \"max\" and \"mean\" errors, against Tables \
+                   noise) crossed with six readings of its \"mean\" error and six of its \"max\", against Tables \
                    1–2: [sensitivity.md](sensitivity.md); figures in `sensitivity/`.\n\
                    \n## Safe under real motors\n\n\
                    Every law with and without the safety filter on four drives from ideal to \
@@ -910,5 +1093,68 @@ impl Computed {
             logs::draw(&dir, t)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(filter: &'static str, param: &'static str, ours: [f64; 3], paper: f64) -> Row {
+        let s = |x: f64| Summary::of(&[x, x]);
+        Row {
+            filter,
+            param,
+            seed0: (0.0, 0.0),
+            mc_max: s(0.0),
+            mc_mean: s(ours[0]),
+            mc_abs_mean: s(ours[1]),
+            mc_rmse: s(ours[2]),
+            mc_over: s(0.0),
+            mc_under: s(0.0),
+            paper: (0.0, paper),
+        }
+    }
+
+    #[test]
+    fn mean_readings_are_geometric_ratios_to_the_papers_column() {
+        let rows = [
+            row("UKF", "i_L", [2.0, 0.5, 4.0], 1.0),
+            row("AUKF", "i_L", [8.0, 0.125, 4.0], 2.0),
+        ];
+        let m = mean_readings(&rows);
+        assert_eq!(
+            m.iter().map(|m| m.name).collect::<Vec<_>>(),
+            ["mean |e|", "|mean e|", "RMSE"]
+        );
+        // mean |e|: factors 2 and 4: geometric mean √8, worst 4; the AUKF
+        // is above the UKF.
+        approx::assert_abs_diff_eq!(m[0].ratio, 8f64.sqrt(), epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(m[0].worst, 4.0, epsilon = 1e-12);
+        assert_eq!(m[0].order, 0);
+        // |mean e|: factors 1/2 and 1/16: worst is 16 either way; AUKF below.
+        approx::assert_abs_diff_eq!(m[1].worst, 16.0, epsilon = 1e-9);
+        assert_eq!(m[1].order, 1);
+        // RMSE: equal, not below.
+        assert_eq!(m[2].order, 0);
+    }
+
+    #[test]
+    fn max_asymmetry_is_i_r_over_i_l_per_filter() {
+        let mut rows = [
+            row("UKF", "i_L", [0.0; 3], 1.0),
+            row("UKF", "i_R", [0.0; 3], 1.0),
+            row("AUKF", "i_L", [0.0; 3], 1.0),
+        ];
+        rows[0].paper.0 = 0.2;
+        rows[1].paper.0 = 0.05;
+        rows[0].mc_over = Summary::of(&[0.1, 0.1]);
+        rows[1].mc_over = Summary::of(&[0.3, 0.3]);
+        let a = max_asymmetry(&rows);
+        assert_eq!(a[0].0, "the paper's");
+        approx::assert_abs_diff_eq!(a[0].1[0], 0.25, epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(a[2].1[0], 3.0, epsilon = 1e-12);
+        // No AUKF i_R row: no ratio, not a made-up one.
+        assert!(a[0].1[1].is_nan());
     }
 }

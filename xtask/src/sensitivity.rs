@@ -43,6 +43,14 @@ pub enum Reading {
     MaxNominal,
     /// max |e| against the noisy slip.
     MaxTruth,
+    /// max (ê − s) against the nominal slip: the largest overestimate.
+    OverNominal,
+    /// max (s − ê) against the nominal slip: the largest underestimate.
+    UnderNominal,
+    /// max (ê − s) against the noisy slip.
+    OverTruth,
+    /// max (s − ê) against the noisy slip.
+    UnderTruth,
 }
 
 impl Reading {
@@ -56,7 +64,16 @@ impl Reading {
         Reading::RmseTruth,
     ];
     /// The readings of its "maximum absolute error".
-    pub const MAXES: [Reading; 2] = [Reading::MaxNominal, Reading::MaxTruth];
+    /// The signed ones are there for the paper's i_R max, below the 0.15
+    /// step of i_R at the abrupt change.
+    pub const MAXES: [Reading; 6] = [
+        Reading::MaxNominal,
+        Reading::MaxTruth,
+        Reading::OverNominal,
+        Reading::UnderNominal,
+        Reading::OverTruth,
+        Reading::UnderTruth,
+    ];
 
     /// The label in a Markdown table (pipes escaped).
     pub fn cell(self) -> String {
@@ -74,6 +91,10 @@ impl Reading {
             Reading::RmseTruth => "RMSE, noisy",
             Reading::MaxNominal => "max |e|, nominal",
             Reading::MaxTruth => "max |e|, noisy",
+            Reading::OverNominal => "max (ê − s), nominal",
+            Reading::UnderNominal => "max (s − ê), nominal",
+            Reading::OverTruth => "max (ê − s), noisy",
+            Reading::UnderTruth => "max (s − ê), noisy",
         }
     }
 
@@ -93,6 +114,10 @@ impl Reading {
             Reading::RmseTruth => e.vs_truth.rmse,
             Reading::MaxNominal => e.vs_nominal.max_abs,
             Reading::MaxTruth => e.vs_truth.max_abs,
+            Reading::OverNominal => e.vs_nominal.max_over,
+            Reading::UnderNominal => e.vs_nominal.max_under,
+            Reading::OverTruth => e.vs_truth.max_over,
+            Reading::UnderTruth => e.vs_truth.max_under,
         }
     }
 }
@@ -367,19 +392,14 @@ fn cells_markdown(cells: &[&Row]) -> String {
 ///
 /// A drawing error.
 pub fn draw(dir: &Path, rows: &[Row]) -> Result<(), String> {
-    let colors = [
-        palette::UKF,
-        palette::AUKF,
-        palette::AVOID,
-        palette::FAIL,
-        palette::FAIL2,
-        palette::DETECT,
-    ];
+    // Three colours for mean |e|, |mean e| and RMSE; against the noisy
+    // slip dashed.
+    let colors = [palette::UKF, palette::AUKF, palette::FAIL];
     for study in ["paper-line", "paper-circle"] {
         let series: Vec<Series> = Reading::MEANS
             .iter()
-            .zip(colors)
-            .map(|(reading, color)| Series {
+            .enumerate()
+            .map(|(k, reading)| Series {
                 label: reading.label().to_string(),
                 points: rows
                     .iter()
@@ -391,8 +411,8 @@ pub fn draw(dir: &Path, rows: &[Row]) -> Result<(), String> {
                     })
                     .map(|r| (r.setting.q_slip.log10(), r.geomean().log10()))
                     .collect(),
-                color,
-                dashed: false,
+                color: colors[k % 3],
+                dashed: k >= 3,
             })
             .collect();
         let line = [wmr_viz::plots::HLine {
@@ -405,7 +425,9 @@ pub fn draw(dir: &Path, rows: &[Row]) -> Result<(), String> {
                 "sensitivity_{}",
                 study.trim_start_matches("paper-")
             )),
-            &format!("{study}: ours / the paper's \"mean\" (geometric mean, 6 entries)"),
+            &format!(
+                "{study}: ours / the paper's \"mean\" (6 entries; sensor noise x1, slip noise 1/30)"
+            ),
             "log10 Q of the slip states",
             "log10 (ours / paper's)",
             &series,

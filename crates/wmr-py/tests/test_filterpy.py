@@ -1,6 +1,11 @@
 """The UKF against FilterPy's UnscentedKalmanFilter (the peer, from PyPI)
-on the same slip model, sigma points, noise and data."""
+on the same slip model, sigma points, noise and data, in both of its
+releases: 1.4.5 reuses the propagated sigma points in the update (our
+`estimator.redraw = "Reuse"`), 2.0.0 redraws them from the prior after the
+prediction (our default, `"Redraw"`)."""
 
+import os
+import sys
 import time
 
 import numpy as np
@@ -10,6 +15,49 @@ import wmr
 from conftest import SETTINGS, euler, simulated_log, wrap
 
 filterpy = pytest.importorskip("filterpy.kalman")
+
+
+def _filterpy_modules():
+    return {k: v for k, v in sys.modules.items() if k == "filterpy" or k.startswith("filterpy.")}
+
+
+def load_filterpy_from(path):
+    """FilterPy's `kalman` module and version from a `pip install --target`
+    directory, beside the installed release: its modules are imported
+    afresh from `path` and the installed ones put back afterwards (each
+    release's functions keep the modules they were imported with)."""
+    saved = _filterpy_modules()
+    for k in saved:
+        del sys.modules[k]
+    sys.path.insert(0, path)
+    try:
+        import filterpy as top
+        import filterpy.kalman as kalman
+        return kalman, top.__version__
+    finally:
+        sys.path.remove(path)
+        for k in _filterpy_modules():
+            del sys.modules[k]
+        sys.modules.update(saved)
+
+
+def peer(version):
+    """FilterPy `version` ("1.4.5", installed by the test extras, or
+    "2.0.0", installed by `cargo xtask python` into `$WMR_FILTERPY_2`) and
+    the `estimator.redraw` setting that matches it."""
+    if version == "1.4.5":
+        import filterpy as top
+        assert top.__version__ == "1.4.5", top.__version__
+        return filterpy, "Reuse"
+    path = os.environ.get("WMR_FILTERPY_2")
+    if not path:
+        pytest.skip("FilterPy 2.0.0 not installed (cargo xtask python installs it)")
+    kalman, got = load_filterpy_from(path)
+    assert got == version, got
+    return kalman, "Redraw"
+
+
+VERSIONS = ["1.4.5", "2.0.0"]
 
 
 def mean_with_angle(k):
@@ -31,11 +79,11 @@ def residual_with_angle(k):
     return residual
 
 
-def filterpy_ukf(alpha, beta, kappa, dt):
+def filterpy_ukf(alpha, beta, kappa, dt, kalman=filterpy):
     s = SETTINGS
-    points = filterpy.MerweScaledSigmaPoints(6, alpha=alpha, beta=beta, kappa=kappa,
+    points = kalman.MerweScaledSigmaPoints(6, alpha=alpha, beta=beta, kappa=kappa,
                                              subtract=residual_with_angle(2))
-    f = filterpy.UnscentedKalmanFilter(
+    f = kalman.UnscentedKalmanFilter(
         dim_x=6, dim_z=3, dt=dt, points=points,
         fx=lambda x, dt, u: euler(x, dt, u), hx=lambda x: x[:3],
         x_mean_fn=mean_with_angle(2), z_mean_fn=mean_with_angle(2),
@@ -60,18 +108,22 @@ def run_filterpy(f, log):
     return xs, ps
 
 
-def run_ours(log):
-    f = wmr.SlipFilter("paper-line", filter="ukf", set=SETTINGS)
+def run_ours(log, redraw="Reuse"):
+    settings = dict(SETTINGS, **{"estimator.redraw": redraw})
+    f = wmr.SlipFilter("paper-line", filter="ukf", set=settings)
     pose = np.column_stack([log["x"], log["y"], log["theta"]])
     return f.batch(log["t"], log["omega_l"], log["omega_r"], pose=pose)
 
 
-def test_the_ukf_matches_filterpy_to_1e_9_at_every_step(log):
+@pytest.mark.parametrize("version", VERSIONS)
+def test_the_ukf_matches_filterpy_to_1e_9_at_every_step(log, version):
+    kalman, redraw = peer(version)
     data, _, _ = log
-    ours = run_ours(data)
-    xs, ps = run_filterpy(filterpy_ukf(0.5, 2.0, 1.0, 0.05), data)
+    ours = run_ours(data, redraw)
+    xs, ps = run_filterpy(filterpy_ukf(0.5, 2.0, 1.0, 0.05, kalman), data)
     dx, dp = np.abs(ours["x"] - xs).max(), np.abs(ours["P"] - ps).max()
-    print(f"max |x - x_filterpy| = {dx:.3g}, max |P - P_filterpy| = {dp:.3g}")
+    print(f"FilterPy {version}, {redraw}: max |x - x_filterpy| = {dx:.3g}, "
+          f"max |P - P_filterpy| = {dp:.3g}")
     assert dx < 1e-9
     assert dp < 1e-9
     # The comparison is not vacuous: the state moved, and readings were
@@ -80,18 +132,27 @@ def test_the_ukf_matches_filterpy_to_1e_9_at_every_step(log):
     assert ours["fused"].sum() == 300
 
 
-def test_the_agreement_test_can_fail(log):
-    """A peer with another α (or the other sigma-point reuse) is far off."""
+@pytest.mark.parametrize("version", VERSIONS)
+def test_the_agreement_test_can_fail(log, version):
+    """A peer with another α, or the other sigma-point setting, is far off."""
+    kalman, redraw = peer(version)
     data, _, _ = log
-    ours = run_ours(data)
-    xs, _ = run_filterpy(filterpy_ukf(1.0, 2.0, 1.0, 0.05), data)
+    ours = run_ours(data, redraw)
+    xs, _ = run_filterpy(filterpy_ukf(1.0, 2.0, 1.0, 0.05, kalman), data)
     assert np.abs(ours["x"] - xs).max() > 1e-6
-    redraw = dict(SETTINGS, **{"estimator.redraw": "Redraw"})
-    f = wmr.SlipFilter("paper-line", filter="ukf", set=redraw)
-    pose = np.column_stack([data["x"], data["y"], data["theta"]])
-    other = f.batch(data["t"], data["omega_l"], data["omega_r"], pose=pose)
-    xs, _ = run_filterpy(filterpy_ukf(0.5, 2.0, 1.0, 0.05), data)
+    other = run_ours(data, "Redraw" if redraw == "Reuse" else "Reuse")
+    xs, _ = run_filterpy(filterpy_ukf(0.5, 2.0, 1.0, 0.05, kalman), data)
     assert np.abs(other["x"] - xs).max() > 1e-6
+
+
+def test_the_two_filterpy_releases_differ():
+    """The second release is really another FilterPy, not the first again."""
+    (old, _), (new, _) = peer("1.4.5"), peer("2.0.0")
+    assert old is not new
+    data, _, _ = simulated_log(rows=200)
+    a, _ = run_filterpy(filterpy_ukf(0.5, 2.0, 1.0, 0.05, old), data)
+    b, _ = run_filterpy(filterpy_ukf(0.5, 2.0, 1.0, 0.05, new), data)
+    assert np.abs(a - b).max() > 1e-6
 
 
 def best_of(n, fn):

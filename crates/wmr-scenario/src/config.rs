@@ -725,6 +725,13 @@ pub struct MetricsSpec {
     pub settle_reference: SettleReference,
     /// A second, absolute settling band (m).
     pub settle_abs: f64,
+    /// A finer absolute band (m), read beside `settle_abs` in the settling
+    /// readings ([`Metrics::settling`](crate::Metrics)).
+    pub settle_abs_fine: f64,
+    /// How long (s) the error must stay inside a band for the run to count
+    /// as settled: a run that enters the band less than this before the end
+    /// of the part of the run measured has not settled.
+    pub settle_dwell: f64,
 }
 
 impl Default for MetricsSpec {
@@ -733,6 +740,8 @@ impl Default for MetricsSpec {
             settle_fraction: 0.005,
             settle_reference: SettleReference::default(),
             settle_abs: 0.1,
+            settle_abs_fine: 0.05,
+            settle_dwell: 1.0,
         }
     }
 }

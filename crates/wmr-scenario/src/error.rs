@@ -281,7 +281,7 @@ pub enum Problem {
     },
     /// The duration is shorter than one sampling period.
     ShorterThanStep,
-    /// The settling bands must be > 0.
+    /// The settling bands must be > 0 and the dwell finite and ≥ 0.
     SettlingBands,
     /// `feedback_limit` must be > 0 (or inf for none).
     FeedbackLimit,
@@ -386,7 +386,12 @@ impl fmt::Display for Problem {
             Problem::CeilingBelowFloor => write!(f, "must be finite and above the floor"),
             Problem::OutOfCount { got, max } => write!(f, "must be in 1..={max}, got {got}"),
             Problem::ShorterThanStep => write!(f, "shorter than one sampling period"),
-            Problem::SettlingBands => write!(f, "settling bands must be > 0"),
+            Problem::SettlingBands => {
+                write!(
+                    f,
+                    "settling bands must be > 0 and the dwell finite and >= 0"
+                )
+            }
             Problem::FeedbackLimit => write!(f, "must be > 0 (or inf for none)"),
             Problem::UnknownName(names) => write!(f, "unknown name; one of: {names}"),
             Problem::Zero => write!(f, "must be at least 1"),

@@ -76,7 +76,10 @@ pub use error::{IoCause, Problem, Quantity, ScenarioError, StepFailure};
 pub use estimator::{LogPass, PassStep, log_pass};
 pub use kind::Estimator;
 pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo, summary_text};
-pub use metrics::{ControlQuality, ErrorStats, Metrics, ParamErrors, Summary, WheelSmoothness};
+pub use metrics::{
+    BandKind, ControlQuality, ErrorSource, ErrorStats, Metrics, ParamErrors, SettlingReading,
+    Summary, WheelSmoothness, settling,
+};
 pub use plant::{Plant, Sensed};
 pub use runlog::{LogRow, Region, RunLog};
 pub use sensing::Arrival;

@@ -55,6 +55,13 @@ pub struct LogRow {
     pub ref_x: f64,
     /// Reference y_r.
     pub ref_y: f64,
+    /// The x of the position reading that arrived at this step (a camera
+    /// pose of a multi-rate scenario, or the single sensor's pose): what
+    /// the robot itself could see of its position; none at steps without
+    /// one.
+    pub meas_x: Option<f64>,
+    /// Its y.
+    pub meas_y: Option<f64>,
     /// True e₁ = x − x_r.
     pub e1: f64,
     /// True e₂ = y − y_r.

@@ -10,7 +10,7 @@ use unified_control::Reference;
 use wmr_slip::WheelSpeeds;
 use wmr_slip::filter::idx;
 
-use crate::config::{Scenario, SensorKind};
+use crate::config::{Scenario, SensorKind, StreamKind};
 use crate::control::{Command, Controller, ScenarioReference};
 use crate::error::{ScenarioError, StepFailure};
 use crate::estimator::{Estimate, StepEstimator, make_estimator};
@@ -237,6 +237,7 @@ impl<'a> ClosedLoop<'a> {
         let out = c.command.out;
         let theta_r = out.map_or(truth.theta, |o| o.theta_r);
         let d_ro = obstacles.iter().map(|o| o.distance(truth.x, truth.y));
+        let meas = self.measured_position(s);
         LogRow {
             t: s.t,
             x: truth.x,
@@ -262,6 +263,8 @@ impl<'a> ClosedLoop<'a> {
             var_delta: est.var[idx::DELTA],
             ref_x: r.x,
             ref_y: r.y,
+            meas_x: meas.map(|m| m[0]),
+            meas_y: meas.map(|m| m[1]),
             e1: truth.x - r.x,
             e2: truth.y - r.y,
             e3: wmr_slip::wrap_angle(truth.theta - theta_r),
@@ -287,6 +290,21 @@ impl<'a> ClosedLoop<'a> {
                 1 - est.gated
             },
             gated: est.gated,
+        }
+    }
+
+    /// The position reading that arrived at this step: the single sensor's
+    /// pose, or the first camera pose among the multi-rate arrivals.
+    fn measured_position(&self, s: &Sensed) -> Option<[f64; 2]> {
+        if self.multi() {
+            let streams = &self.sc.sensors.stream;
+            self.plant
+                .arrivals()
+                .iter()
+                .find(|a| streams[a.stream].kind == StreamKind::CameraPose)
+                .map(|a| [a.z[0], a.z[1]])
+        } else {
+            s.pose().map(|p| [p[0], p[1]])
         }
     }
 

@@ -514,7 +514,9 @@ impl Scenario {
 
     /// The settling bands.
     fn validate_metrics(&self) -> Checked {
-        if !(self.metrics.settle_fraction > 0.0 && self.metrics.settle_abs > 0.0) {
+        let m = &self.metrics;
+        let bands = m.settle_fraction > 0.0 && m.settle_abs > 0.0 && m.settle_abs_fine > 0.0;
+        if !(bands && m.settle_dwell >= 0.0 && m.settle_dwell.is_finite()) {
             return fail("metrics", Problem::SettlingBands);
         }
         Ok(())

@@ -290,6 +290,14 @@ fn reading_the_line_obstacle_as_3_4_3_7_keeps_the_robot_off_the_sand() {
         .map(|k| log.rows[k + 1].t)
         .unwrap();
     assert!(back > 7.0, "{back}");
+    // The numbers R25 quotes: the peak error and the time back within 0.1 m.
+    let peak = log
+        .rows
+        .iter()
+        .map(|r| r.e1.hypot(r.e2))
+        .fold(0.0, f64::max);
+    assert!((peak - 5.04).abs() < 0.005, "{peak}");
+    assert!((back - 7.64).abs() < 0.005, "{back}");
     // The printed reading crosses the sand.
     let ours = simulate(&Scenario::builtin("exp-line").unwrap(), Estimator::Aukf, 0).unwrap();
     assert!(ours.rows.iter().any(|r| r.on_patch));
@@ -298,9 +306,14 @@ fn reading_the_line_obstacle_as_3_4_3_7_keeps_the_robot_off_the_sand() {
 #[test]
 fn the_reference_paths_pass_the_obstacles_inside_l_and_outside_l() {
     use unified_control::Trajectory;
-    // R25: the closest approach of each reference to its obstacle, and
-    // when the line's robot first comes within L.
-    for (name, expect) in [("exp-line", 2.12), ("exp-circle", 2.81)] {
+    // R25 (and R19 for the circle study): the closest approach of each
+    // reference to its obstacle, and when the line's robot first comes
+    // within L.
+    for (name, expect) in [
+        ("exp-line", 2.12),
+        ("exp-circle", 2.81),
+        ("paper-circle", 2.98),
+    ] {
         let sc = Scenario::builtin(name).unwrap();
         let o = sc.obstacles[0];
         let closest = (0..=sc.steps())

@@ -124,15 +124,18 @@ struct Panels<'a> {
 }
 
 impl Panels<'_> {
-    /// One series per run of `f` over time.
+    /// One series per run of `f` over time; every run after the first is
+    /// dashed, so a run drawn over an earlier one that it matches leaves
+    /// the earlier one visible between its dashes.
     fn per_run(&self, f: fn(&LogRow) -> f64) -> Vec<Series> {
         self.runs
             .iter()
-            .map(|d| Series {
+            .enumerate()
+            .map(|(k, d)| Series {
                 label: d.label.to_string(),
                 points: ts(d.log, f),
                 color: d.color,
-                dashed: false,
+                dashed: k > 0,
             })
             .collect()
     }
@@ -154,12 +157,12 @@ impl Panels<'_> {
             color: palette::TRUTH,
             dashed: true,
         }];
-        for d in self.runs {
+        for (k, d) in self.runs.iter().enumerate() {
             traj.push(Series {
                 label: format!("robot, {}", d.label),
                 points: d.log.rows.iter().map(|r| (r.x, r.y)).collect(),
                 color: d.color,
-                dashed: false,
+                dashed: k > 0,
             });
         }
         chart(
@@ -229,7 +232,47 @@ impl Panels<'_> {
             dashed: true,
         });
         let title = format!("({}) slip parameter {name} estimation", &stem[..1]);
-        self.series_chart(stem, &title, unit, &s, &[])
+        self.series_chart(stem, &title, unit, &s, &[])?;
+        self.difference(stem, name, est, unit)
+    }
+
+    /// `<stem>_difference`: each later run's estimate minus the first's,
+    /// where the curves of the panel coincide (two runs or more).
+    fn difference(
+        &self,
+        stem: &str,
+        name: &str,
+        est: fn(&LogRow) -> f64,
+        unit: &str,
+    ) -> Result<(), VizError> {
+        let Some((first, rest)) = self.runs.split_first() else {
+            return Ok(());
+        };
+        if rest.is_empty() {
+            return Ok(());
+        }
+        let series: Vec<Series> = rest
+            .iter()
+            .map(|d| Series {
+                label: format!("{} - {}", d.label, first.label),
+                points: d
+                    .log
+                    .rows
+                    .iter()
+                    .zip(&first.log.rows)
+                    .map(|(a, b)| (a.t, est(a) - est(b)))
+                    .collect(),
+                color: d.color,
+                dashed: false,
+            })
+            .collect();
+        let zero = [HLine {
+            label: "0".into(),
+            y: 0.0,
+            color: RGBColor(150, 150, 150),
+        }];
+        let title = format!("({}) {name}: difference of the estimates", &stem[..1]);
+        self.series_chart(&format!("{stem}_difference"), &title, unit, &series, &zero)
     }
 }
 

@@ -6,6 +6,7 @@ use std::sync::OnceLock;
 use plotters::chart::SeriesAnno;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::series::DashedLineSeries;
 
@@ -178,23 +179,24 @@ pub struct Band {
     pub color: RGBColor,
 }
 
-/// Colours used for filters and references.
+/// Colours used for filters and references: the Okabe–Ito palette, which
+/// stays distinct under the common colour-vision deficiencies and in print.
 pub mod palette {
     use plotters::style::RGBColor;
-    /// The UKF.
-    pub const UKF: RGBColor = RGBColor(214, 39, 40);
-    /// The AUKF.
-    pub const AUKF: RGBColor = RGBColor(31, 119, 180);
-    /// Truth / reference.
+    /// The UKF (vermillion).
+    pub const UKF: RGBColor = RGBColor(213, 94, 0);
+    /// The AUKF (blue).
+    pub const AUKF: RGBColor = RGBColor(0, 114, 178);
+    /// Truth / reference (near black).
     pub const TRUTH: RGBColor = RGBColor(40, 40, 40);
-    /// A failing variant shown for comparison.
-    pub const FAIL: RGBColor = RGBColor(255, 127, 14);
-    /// A second failing variant.
-    pub const FAIL2: RGBColor = RGBColor(148, 103, 189);
-    /// Avoidance radius.
+    /// A failing variant shown for comparison (orange).
+    pub const FAIL: RGBColor = RGBColor(230, 159, 0);
+    /// A second failing variant (reddish purple).
+    pub const FAIL2: RGBColor = RGBColor(204, 121, 167);
+    /// Avoidance radius (dark wine).
     pub const AVOID: RGBColor = RGBColor(110, 0, 60);
-    /// Detection radius.
-    pub const DETECT: RGBColor = RGBColor(230, 160, 0);
+    /// Detection radius (bluish green).
+    pub const DETECT: RGBColor = RGBColor(0, 158, 115);
     /// Seven distinct colours for curves of their own (one per filter).
     pub const CYCLE: [RGBColor; 7] = [
         TRUTH,
@@ -202,8 +204,8 @@ pub mod palette {
         AUKF,
         FAIL,
         FAIL2,
-        RGBColor(44, 160, 44),
-        RGBColor(140, 86, 75),
+        DETECT,
+        RGBColor(86, 180, 233),
     ];
 }
 
@@ -230,6 +232,28 @@ fn bounds(series: &[Series], extra: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
         (a - 0.05 * span, b + 0.05 * span)
     };
     (pad(xs), pad(ys))
+}
+
+/// A tick label formatter for an axis spanning `span`: as many decimals as
+/// a tenth of the span needs, and never "-0".
+///
+/// # Example
+///
+/// ```
+/// let f = wmr_viz::plots::tick_format(2.0);
+/// assert_eq!((f(&0.4), f(&-0.00001)), ("0.4".to_string(), "0.0".to_string()));
+/// assert_eq!(wmr_viz::plots::tick_format(0.05)(&0.0125), "0.013");
+/// ```
+pub fn tick_format(span: f64) -> impl Fn(&f64) -> String {
+    let step = (span / 10.0).abs().max(1e-12);
+    let decimals = (-step.log10().floor()).clamp(0.0, 12.0) as usize;
+    move |v: &f64| {
+        let s = format!("{v:.decimals$}");
+        match s.strip_prefix('-') {
+            Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+            _ => s,
+        }
+    }
 }
 
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
@@ -285,6 +309,13 @@ fn ranges(
         extra.push((o.x + o.big_l * o.alpha_c, o.y + o.big_l * o.beta_c));
     }
     let (mut xr, mut yr) = bounds(series, &extra);
+    // Room above the data for the legend (upper right), so that it never
+    // covers a curve: one 20 px row per entry and the box's padding, as a
+    // share of the plotting area's height.
+    let entries = series.len() + hlines.len() + bands.len() + 3 * obstacles.len().min(1);
+    let plot_h = f64::from(h.saturating_sub(110).max(1));
+    let share = ((20.0 * entries as f64 + 24.0) / plot_h).min(0.6);
+    yr.1 += (yr.1 - yr.0) * share / (1.0 - share);
     if equal_aspect {
         let sx = (xr.1 - xr.0) / f64::from(w.max(1));
         let sy = (yr.1 - yr.0) / f64::from(h.max(1));
@@ -377,6 +408,17 @@ where
     Ok(())
 }
 
+/// Give a line's legend entry a sample drawn as the line is: dashed or
+/// solid, 20 px.
+fn legend_sample<DB: DrawingBackend>(anno: &mut SeriesAnno<'_, DB>, dashed: bool, c: RGBColor) {
+    let style = c.stroke_width(2);
+    if dashed {
+        anno.legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 20, y)], 5, 3, style));
+    } else {
+        anno.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+}
+
 /// The horizontal lines (dashed) and the series, with their legends.
 fn draw_lines<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
@@ -390,16 +432,14 @@ where
     for h in hlines {
         let c = h.color;
         let pts = [(xr.0, h.y), (xr.1, h.y)];
-        line(chart, &pts, (xr, yr), Some((8, 6)), c)?
-            .label(h.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        let anno = line(chart, &pts, (xr, yr), Some((8, 6)), c)?.label(h.label.clone());
+        legend_sample(anno, true, c);
     }
     for s in series {
         let c = s.color;
         let dash = s.dashed.then_some((6, 4));
-        line(chart, &s.points, (xr, yr), dash, c)?
-            .label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        let anno = line(chart, &s.points, (xr, yr), dash, c)?.label(s.label.clone());
+        legend_sample(anno, s.dashed, c);
     }
     Ok(())
 }
@@ -428,8 +468,11 @@ where
         .y_label_area_size(64)
         .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(plot_err)?;
+    let (fx, fy) = (tick_format(xr.1 - xr.0), tick_format(yr.1 - yr.0));
     chart
         .configure_mesh()
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .x_desc(labels.0)
         .y_desc(labels.1)
         .label_style(("sans-serif", 14))
