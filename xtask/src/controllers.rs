@@ -11,10 +11,10 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use unified_control::{Gains, Law, ThetaRate};
+use unified_control::{Gains, Law, ThetaRate, Trajectory};
 use wmr_scenario::{Estimator, Metrics, RunLog, Scenario, Summary, monte_carlo, simulate};
 use wmr_slip::Actuator;
-use wmr_viz::plots::{HLine, Series, chart, palette};
+use wmr_viz::plots::{HLine, Series, chart, log_chart, palette};
 
 use crate::verdict::{Verdict, held};
 
@@ -462,14 +462,52 @@ pub fn csv(rows: &[Row]) -> String {
     s
 }
 
-/// Seed-0 paths, wheel commands and tracking errors of every arm.
-pub fn draw(dir: &Path, figure: &str, fig_dir: &str, t: &Traces) -> Result<(), String> {
-    let color = |arm: Arm| match arm {
+/// An arm's colour in the figures.
+fn arm_color(arm: Arm) -> plotters::style::RGBColor {
+    match arm {
         Arm::Printed => palette::FAIL,
         Arm::FeedForward => palette::AUKF,
         Arm::FeedForwardPaperGains => palette::FAIL2,
         Arm::Kanayama => palette::UKF,
-    };
+    }
+}
+
+/// Paths: the default solid and first, the others dashed over it, so that
+/// where they coincide both show; then the reference. `logs` has the
+/// default last.
+fn paths(logs: &[&(Arm, RunLog)], sc: &Scenario) -> Vec<Series> {
+    let mut paths: Vec<Series> = logs
+        .iter()
+        .rev()
+        .map(|(arm, log)| Series {
+            label: arm.label().into(),
+            points: log.rows.iter().map(|r| (r.x, r.y)).collect(),
+            color: arm_color(*arm),
+            dashed: *arm != Arm::FeedForward,
+        })
+        .collect();
+    if let Some((_, log)) = logs.first() {
+        let reference = sc.timed_reference();
+        paths.push(Series {
+            label: "reference".into(),
+            points: log
+                .rows
+                .iter()
+                .map(|r| {
+                    let p = reference.sample(r.t);
+                    (p.x, p.y)
+                })
+                .collect(),
+            color: palette::TRUTH,
+            dashed: true,
+        });
+    }
+    paths
+}
+
+/// Seed-0 paths, wheel commands and tracking errors of every arm.
+pub fn draw(dir: &Path, figure: &str, fig_dir: &str, t: &Traces) -> Result<(), String> {
+    let color = arm_color;
     // The default is drawn last, on top.
     let mut logs: Vec<&(Arm, RunLog)> = t.logs.iter().collect();
     logs.sort_by_key(|(arm, _)| *arm == Arm::FeedForward);
@@ -484,15 +522,7 @@ pub fn draw(dir: &Path, figure: &str, fig_dir: &str, t: &Traces) -> Result<(), S
             })
             .collect()
     };
-    let paths: Vec<Series> = logs
-        .iter()
-        .map(|(arm, log)| Series {
-            label: arm.label().into(),
-            points: log.rows.iter().map(|r| (r.x, r.y)).collect(),
-            color: color(*arm),
-            dashed: false,
-        })
-        .collect();
+    let paths = paths(&logs, &t.scenario);
     chart(
         &dir.join(format!("{fig_dir}_trajectories")),
         &format!("{figure}: paths by controller (seed 0, AUKF)"),
@@ -515,19 +545,18 @@ pub fn draw(dir: &Path, figure: &str, fig_dir: &str, t: &Traces) -> Result<(), S
         false,
     )
     .map_err(err)?;
-    chart(
+    // A log axis: the laws differ by millimetres once they track, beside a
+    // metres-high detour.
+    log_chart(
         &dir.join(format!("{fig_dir}_tracking_error")),
-        &format!("{figure}: position error by controller (seed 0, AUKF)"),
-        "t (s)",
-        "|(e1, e2)| (m)",
+        &format!("{figure}: position error by controller (seed 0, AUKF; log axis)"),
+        ("t (s)", "|(e1, e2)| (m)"),
         &series(|r| r.e1.hypot(r.e2)),
         &[HLine {
             label: "1 cm".into(),
             y: 0.01,
             color: palette::TRUTH,
         }],
-        &[],
-        false,
     )
     .map_err(err)
 }

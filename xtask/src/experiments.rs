@@ -12,9 +12,10 @@ use std::path::Path;
 
 use unified_control::Trajectory;
 use wmr_scenario::{
-    Estimator, Metrics, RunLog, Scenario, SensorStream, StreamKind, Summary, monte_carlo, simulate,
+    BandKind, ErrorSource, Estimator, Metrics, Region, RunLog, Scenario, SensorStream, StreamKind,
+    Summary, monte_carlo, simulate,
 };
-use wmr_viz::plots::{HLine, Series, chart, palette};
+use wmr_viz::plots::{HLine, LOG_FLOOR, Series, chart, log_chart, palette};
 
 use crate::controllers::Arm;
 use crate::paper::paper_settling;
@@ -572,6 +573,81 @@ fn errors_panels(dir: &Path, figure: &str, t: &Traces) -> Result<(), String> {
         }],
         &[],
         false,
+    )
+    .map_err(err)?;
+    log_panel(dir, figure, log, &m)
+}
+
+/// A band's colour in panel (d).
+fn band_color(b: BandKind) -> plotters::style::RGBColor {
+    match b {
+        BandKind::InitialError => palette::FAIL,
+        BandKind::Disturbance => palette::FAIL2,
+        BandKind::Absolute => palette::DETECT,
+        BandKind::AbsoluteFine => palette::CYCLE[6],
+    }
+}
+
+/// Panel (d): ‖e‖ on a log axis, on the true pose, the estimate and the
+/// camera, with every settling band of claim (d) and the estimate's
+/// settling time into each (R25), up to the obstacle.
+fn log_panel(dir: &Path, figure: &str, log: &RunLog, m: &Metrics) -> Result<(), String> {
+    let mut series: Vec<Series> = [
+        (ErrorSource::Measurement, palette::CYCLE[4]),
+        (ErrorSource::Estimate, palette::AUKF),
+        (ErrorSource::Truth, palette::TRUTH),
+    ]
+    .into_iter()
+    .map(|(source, color)| Series {
+        label: format!("|e| on the {}", settling::source_text(source)),
+        points: log
+            .rows
+            .iter()
+            .filter_map(|r| Some((r.t, source.error(r)?)))
+            .collect(),
+        color,
+        dashed: false,
+    })
+    .collect();
+    let ys = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .filter(|&y| y > 0.0)
+        .fold((f64::INFINITY, LOG_FLOOR), |(a, b), y| (a.min(y), b.max(y)));
+    let mut hlines = Vec::new();
+    for r in m
+        .settling
+        .iter()
+        .filter(|r| r.source == ErrorSource::Estimate)
+    {
+        let Some(band) = r.band else { continue };
+        let color = band_color(r.band_kind);
+        let name = settling::band_text(r.band_kind);
+        let when = match r.time {
+            Some(ts) => {
+                series.push(vline(String::new(), ts, ys, color));
+                format!("settles {ts:.2} s")
+            }
+            None => "never".into(),
+        };
+        hlines.push(HLine {
+            label: format!("{name} ({:.2} mm): {when}", 1e3 * band),
+            y: band,
+            color,
+        });
+    }
+    if let Some(at) = log.rows.iter().find(|r| r.region != Region::Outside) {
+        let label = format!("detection region entered: {:.2} s", at.t);
+        series.push(vline(label, at.t, ys, palette::AVOID));
+    }
+    log_chart(
+        &dir.join("d_error_log"),
+        &format!(
+            "{figure} (d) |e| and claim (d)'s bands, with when the estimate settles (seed 0, AUKF)"
+        ),
+        ("t (s)", "|e| (m)"),
+        &series,
+        &hlines,
     )
     .map_err(err)
 }

@@ -1,5 +1,5 @@
 //! Where the numbers of `docs/reproduction.md` come from: each decimal
-//! number with three significant digits or more must be found, at the
+//! number with two significant digits or more must be found, at the
 //! precision it is printed with, in the results `cargo xtask reproduce`
 //! writes (and `--check` keeps fresh), in the paper or the scenario files
 //! (inputs), or in a test (a `tests/` file or a `#[cfg(test)]` module); a
@@ -34,7 +34,8 @@ pub struct Coverage {
     pub uncovered: Vec<(usize, String)>,
 }
 
-/// The decimal numbers of `text` with at least three significant digits,
+/// The decimal numbers of `text` with at least two significant digits
+/// (a one-digit decimal such as 0.5 or 0.1 is a setting, not a result),
 /// with their 1-based line numbers.
 pub fn numbers(text: &str) -> Vec<(usize, String)> {
     let mut out = Vec::new();
@@ -52,7 +53,7 @@ pub fn numbers(text: &str) -> Vec<(usize, String)> {
                 let glued = i < b.len() && b[i].is_ascii_alphabetic();
                 let digits = tok.replace('.', "");
                 let significant = digits.trim_start_matches('0').len();
-                if tok.contains('.') && !glued && significant >= 3 && tok.matches('.').count() == 1
+                if tok.contains('.') && !glued && significant >= 2 && tok.matches('.').count() == 1
                 {
                     out.push((k + 1, tok.to_string()));
                 }
@@ -176,10 +177,10 @@ mod tests {
     use crate::paths::project_root;
 
     #[test]
-    fn numbers_are_decimals_of_three_significant_digits() {
-        let text = "a 0.0449 m, 2.5 s, 12.3 mm, 1e-9, v2.0.1, x1.5, 0.05\nthen 25.6 ± 1.3.";
+    fn numbers_are_decimals_of_two_significant_digits() {
+        let text = "a 0.0449 m, 2.5 s, 12.3 mm, 1e-9, v2.0.1, x1.5, 0.05, 0.5\nthen 25.6 ± 1.3.";
         let got: Vec<String> = numbers(text).into_iter().map(|n| n.1).collect();
-        assert_eq!(got, ["0.0449", "12.3", "25.6"]);
+        assert_eq!(got, ["0.0449", "2.5", "12.3", "25.6", "1.3"]);
         assert_eq!(numbers("\n7.64")[0].0, 2);
     }
 

@@ -28,7 +28,7 @@ use wmr_scenario::{
     Estimator, Metrics, MonteCarlo, RunLog, Scenario, Summary, monte_carlo, simulate,
 };
 use wmr_viz::figures::{Drawn, draw_panels};
-use wmr_viz::plots::{HLine, Series, chart, palette};
+use wmr_viz::plots::{HLine, Series, chart, log_chart, palette};
 
 use crate::paper::{PAPER_TABLE1, PAPER_TABLE2, PaperTable};
 use crate::paths::project_root;
@@ -436,7 +436,7 @@ fn readme_header(seeds: usize) -> String {
     );
     let _ = writeln!(
         s,
-        "- The experiments of section 5.2 as simulated testbeds: Fig. 8 (line) and Fig. 9 (circle) panels (a) and (b): \
+        "- The experiments of section 5.2 as simulated testbeds: Fig. 8 (line) and Fig. 9 (circle) panels (a) trajectory, (b) position errors, (c) heading error and (d) ‖e‖ on a log axis with claim (d)'s bands: \
          [`fig8/`](fig8/), [`fig9/`](fig9/); settling and collisions: the last section below, [`experiments.csv`](experiments.csv).\n"
     );
     let _ = writeln!(
@@ -780,36 +780,35 @@ fn draw_estimation_errors(dir: &Path, study: &Study, r: &StudyResult) -> Result<
             .map(|row| (row.t, (row.est_x - row.x).hypot(row.est_y - row.y)))
             .collect::<Vec<_>>()
     };
+    // The default drawn last, over the printed one until that parts.
     let series = vec![
-        Series {
-            label: "AUKF (default)".into(),
-            points: est_err(&r.aukf0),
-            color: palette::AUKF,
-            dashed: false,
-        },
         Series {
             label: "AUKF as printed".into(),
             points: est_err(&r.printed0),
             color: palette::FAIL2,
             dashed: false,
         },
+        Series {
+            label: "AUKF (default)".into(),
+            points: est_err(&r.aukf0),
+            color: palette::AUKF,
+            dashed: false,
+        },
     ];
-    chart(
+    // A log axis: the default's millimetres beside the printed one's metres.
+    log_chart(
         &dir.join(format!("{}_estimation_error", study.fig_dir)),
         &format!(
-            "{}: position estimation error, default vs as printed",
+            "{}: position estimation error, default vs as printed (log axis)",
             study.figure
         ),
-        "t (s)",
-        "|estimated - true position| (m)",
+        ("t (s)", "|estimated - true position| (m)"),
         &series,
         &[HLine {
-            label: "0".into(),
-            y: 0.0,
+            label: "1 cm".into(),
+            y: 0.01,
             color: palette::TRUTH,
         }],
-        &[],
-        false,
     )
     .map_err(err)
 }

@@ -98,6 +98,57 @@ pub fn clip_polyline(points: &[(f64, f64)], x: (f64, f64), y: (f64, f64)) -> Vec
     runs
 }
 
+/// The plotting area's size in pixels, roughly (a 900 × 560 chart less its
+/// margins), for judging turns as drawn.
+const PLOT_PX: (f64, f64) = (800.0, 460.0);
+
+/// Split a polyline at every vertex where it turns back by more than 120°
+/// as drawn (in pixels of a chart over `(x, y)`), so that each piece is
+/// drawn on its own.
+///
+/// plotters' bitmap backend joins the segments of a line wider than 1 px
+/// with unbounded mitres, so a spike that turns back sharply overshoots
+/// far past the chart (plotters issue #549). Pieces without such a turn
+/// have mitres at most twice the width; the points are unchanged: the
+/// pieces share their end points and together are the polyline.
+///
+/// # Example
+///
+/// ```
+/// use wmr_viz::plots::split_at_sharp_turns;
+/// // Up and straight back down: split at the peak.
+/// let pieces = split_at_sharp_turns(vec![(0.0, 0.0), (0.01, 1.0), (0.02, 0.0)], ((0.0, 1.0), (0.0, 1.0)));
+/// assert_eq!(pieces, vec![vec![(0.0, 0.0), (0.01, 1.0)], vec![(0.01, 1.0), (0.02, 0.0)]]);
+/// ```
+pub fn split_at_sharp_turns(
+    run: Vec<(f64, f64)>,
+    (x, y): ((f64, f64), (f64, f64)),
+) -> Vec<Vec<(f64, f64)>> {
+    let scale = (
+        PLOT_PX.0 / (x.1 - x.0).max(f64::MIN_POSITIVE),
+        PLOT_PX.1 / (y.1 - y.0).max(f64::MIN_POSITIVE),
+    );
+    let px = |a: (f64, f64), b: (f64, f64)| ((b.0 - a.0) * scale.0, (b.1 - a.1) * scale.1);
+    let mut pieces = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    for (k, &p) in run.iter().enumerate() {
+        current.push(p);
+        if k == 0 || k + 1 == run.len() {
+            continue;
+        }
+        let (u, v) = (px(run[k - 1], p), px(p, run[k + 1]));
+        let dot = u.0 * v.0 + u.1 * v.1;
+        let norms = u.0.hypot(u.1) * v.0.hypot(v.1);
+        if dot < -0.5 * norms {
+            pieces.push(std::mem::replace(&mut current, vec![p]));
+        }
+    }
+    if !current.is_empty() {
+        pieces.push(current);
+    }
+    pieces
+}
+
 /// Liang–Barsky: the part of segment `a`–`b` inside the rectangle, if any.
 fn clip_segment(
     a: (f64, f64),
@@ -256,6 +307,52 @@ pub fn tick_format(span: f64) -> impl Fn(&f64) -> String {
     }
 }
 
+/// How the y axis maps values to heights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    /// Linear: the value itself.
+    Linear,
+    /// Base-10 logarithmic: for errors spanning decades (a 0.7 mm band
+    /// beside a 1 m detour). Values at or below zero are drawn at the floor
+    /// [`LOG_FLOOR`].
+    Log10,
+}
+
+/// The width (px) of the legend beside a [`Scale::Log10`] chart: a log
+/// axis has no empty decade above the data to hold it.
+const LEGEND_PX: u32 = 340;
+
+/// The smallest value a [`Scale::Log10`] axis shows.
+pub const LOG_FLOOR: f64 = 1e-5;
+
+/// A tick label formatter for a [`Scale::Log10`] axis, whose coordinate is
+/// `log10(value)`: the value, "1e-3" at a decade and two significant digits
+/// between.
+///
+/// # Example
+///
+/// ```
+/// let f = wmr_viz::plots::log_tick_format();
+/// assert_eq!((f(&-3.0), f(&0.0), f(&-2.5)), ("1e-3".into(), "1e0".into(), "3.2e-3".into()));
+/// ```
+pub fn log_tick_format() -> impl Fn(&f64) -> String {
+    |v: &f64| {
+        if (v - v.round()).abs() < 1e-9 {
+            format!("1e{}", v.round() as i64)
+        } else {
+            format!("{:.1e}", 10f64.powf(*v))
+        }
+    }
+}
+
+fn log10_floored(y: f64) -> f64 {
+    if y.is_nan() {
+        y
+    } else {
+        y.max(LOG_FLOOR).log10()
+    }
+}
+
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Draw `points` clipped to the chart ([`clip_polyline`]), solid or with
@@ -271,7 +368,15 @@ fn line<'a, 'b, DB: DrawingBackend + 'a>(
 where
     DB::ErrorType: 'static,
 {
-    let mut runs = clip_polyline(points, xr, yr).into_iter();
+    let clipped = clip_polyline(points, xr, yr);
+    let mut runs: Box<dyn Iterator<Item = Vec<(f64, f64)>>> = match dash {
+        Some(_) => Box::new(clipped.into_iter()),
+        None => Box::new(
+            clipped
+                .into_iter()
+                .flat_map(|run| split_at_sharp_turns(run, (xr, yr))),
+        ),
+    };
     let first = runs.next().unwrap_or_default();
     let style = color.stroke_width(2);
     for run in runs {
@@ -298,7 +403,7 @@ fn ranges(
     bands: &[Band],
     hlines: &[HLine],
     obstacles: &[ObstacleSpec],
-    equal_aspect: bool,
+    (equal_aspect, scale): (bool, Scale),
 ) -> Range2 {
     let mut extra: Vec<(f64, f64)> = hlines.iter().map(|h| (f64::NAN, h.y)).collect();
     for b in bands {
@@ -309,10 +414,18 @@ fn ranges(
         extra.push((o.x + o.big_l * o.alpha_c, o.y + o.big_l * o.beta_c));
     }
     let (mut xr, mut yr) = bounds(series, &extra);
+    if scale == Scale::Log10 {
+        // The legend stands beside the chart ([`LEGEND_PX`]).
+        return (xr, yr);
+    }
     // Room above the data for the legend (upper right), so that it never
     // covers a curve: one 20 px row per entry and the box's padding, as a
     // share of the plotting area's height.
-    let entries = series.len() + hlines.len() + bands.len() + 3 * obstacles.len().min(1);
+    let labelled = |l: &str| usize::from(!l.is_empty());
+    let entries = series.iter().map(|s| labelled(&s.label)).sum::<usize>()
+        + hlines.iter().map(|h| labelled(&h.label)).sum::<usize>()
+        + bands.len()
+        + 3 * obstacles.len().min(1);
     let plot_h = f64::from(h.saturating_sub(110).max(1));
     let share = ((20.0 * entries as f64 + 24.0) / plot_h).min(0.6);
     yr.1 += (yr.1 - yr.0) * share / (1.0 - share);
@@ -419,7 +532,58 @@ fn legend_sample<DB: DrawingBackend>(anno: &mut SeriesAnno<'_, DB>, dashed: bool
     }
 }
 
-/// The horizontal lines (dashed) and the series, with their legends.
+/// The legend in the strip right of the chart, from pixel column `x0`:
+/// the lines (dashed), then the labelled series, one 20 px row each.
+fn side_legend<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    x0: u32,
+    hlines: &[HLine],
+    series: &[Series],
+) -> Result<(), VizError>
+where
+    DB::ErrorType: 'static,
+{
+    let x = i32::try_from(x0).unwrap_or(0) + 4;
+    let entries = hlines
+        .iter()
+        .map(|h| (h.label.as_str(), true, h.color))
+        .chain(series.iter().map(|s| (s.label.as_str(), s.dashed, s.color)))
+        .filter(|e| !e.0.is_empty());
+    for (k, (label, dashed, c)) in entries.enumerate() {
+        let y = 52 + 20 * i32::try_from(k).unwrap_or(0);
+        let style = c.stroke_width(2);
+        let ends = vec![(x, y), (x + 20, y)];
+        if dashed {
+            root.draw(&DashedPathElement::new(ends, 5, 3, style))
+        } else {
+            root.draw(&PathElement::new(ends, style))
+        }
+        .map_err(plot_err)?;
+        root.draw(&Text::new(
+            label.to_string(),
+            (x + 28, y - 8),
+            ("sans-serif", 14).into_font(),
+        ))
+        .map_err(plot_err)?;
+    }
+    Ok(())
+}
+
+/// A legend entry for a line, unless its label is empty (a line that
+/// another entry names, such as a time mark).
+fn labelled<DB: DrawingBackend>(
+    anno: &mut SeriesAnno<'_, DB>,
+    label: &str,
+    dashed: bool,
+    c: RGBColor,
+) {
+    if !label.is_empty() {
+        legend_sample(anno.label(label), dashed, c);
+    }
+}
+
+/// The horizontal lines (dashed) and the series, with their legends (a
+/// line with an empty label has none).
 fn draw_lines<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     hlines: &[HLine],
@@ -432,14 +596,14 @@ where
     for h in hlines {
         let c = h.color;
         let pts = [(xr.0, h.y), (xr.1, h.y)];
-        let anno = line(chart, &pts, (xr, yr), Some((8, 6)), c)?.label(h.label.clone());
-        legend_sample(anno, true, c);
+        let anno = line(chart, &pts, (xr, yr), Some((8, 6)), c)?;
+        labelled(anno, &h.label, true, c);
     }
     for s in series {
         let c = s.color;
         let dash = s.dashed.then_some((6, 4));
-        let anno = line(chart, &s.points, (xr, yr), dash, c)?.label(s.label.clone());
-        legend_sample(anno, s.dashed, c);
+        let anno = line(chart, &s.points, (xr, yr), dash, c)?;
+        labelled(anno, &s.label, s.dashed, c);
     }
     Ok(())
 }
@@ -453,22 +617,35 @@ fn draw<DB: DrawingBackend>(
     bands: &[Band],
     hlines: &[HLine],
     obstacles: &[ObstacleSpec],
-    equal_aspect: bool,
+    (equal_aspect, scale): (bool, Scale),
 ) -> Result<(), VizError>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(plot_err)?;
     let dims = root.dim_in_pixel();
-    let (xr, yr) = ranges(dims, series, bands, hlines, obstacles, equal_aspect);
+    let (xr, yr) = ranges(
+        dims,
+        series,
+        bands,
+        hlines,
+        obstacles,
+        (equal_aspect, scale),
+    );
+    let beside = if scale == Scale::Log10 { LEGEND_PX } else { 0 };
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(12)
+        .margin_right(12 + beside)
         .x_label_area_size(44)
         .y_label_area_size(64)
         .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(plot_err)?;
-    let (fx, fy) = (tick_format(xr.1 - xr.0), tick_format(yr.1 - yr.0));
+    let fx = tick_format(xr.1 - xr.0);
+    let fy: Box<dyn Fn(&f64) -> String> = match scale {
+        Scale::Linear => Box::new(tick_format(yr.1 - yr.0)),
+        Scale::Log10 => Box::new(log_tick_format()),
+    };
     chart
         .configure_mesh()
         .x_label_formatter(&fx)
@@ -483,14 +660,18 @@ where
     draw_obstacles(&mut chart, obstacles, (xr, yr))?;
     draw_bands(&mut chart, bands, (xr, yr))?;
     draw_lines(&mut chart, hlines, series, (xr, yr))?;
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(plot_err)?;
+    if beside > 0 {
+        side_legend(&root, dims.0.saturating_sub(beside), hlines, series)?;
+    } else {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(plot_err)?;
+    }
     root.present().map_err(plot_err)?;
     Ok(())
 }
@@ -519,7 +700,51 @@ pub fn chart(
         &[],
         hlines,
         obstacles,
-        equal_aspect,
+        (equal_aspect, Scale::Linear),
+    )
+}
+
+/// A chart on a [`Scale::Log10`] y axis, as `base.svg` and `base.png`
+/// (1240 × 560 px, the legend beside the data):
+/// each series and line drawn at `log10(max(y, LOG_FLOOR))`.
+///
+/// # Errors
+///
+/// [`VizError::Plot`] (no font, a drawing error).
+pub fn log_chart(
+    base: &Path,
+    title: &str,
+    labels: (&str, &str),
+    series: &[Series],
+    hlines: &[HLine],
+) -> Result<(), VizError> {
+    let series: Vec<Series> = series
+        .iter()
+        .map(|s| Series {
+            points: s
+                .points
+                .iter()
+                .map(|&(x, y)| (x, log10_floored(y)))
+                .collect(),
+            ..s.clone()
+        })
+        .collect();
+    let hlines: Vec<HLine> = hlines
+        .iter()
+        .map(|h| HLine {
+            y: log10_floored(h.y),
+            ..h.clone()
+        })
+        .collect();
+    both(
+        base,
+        title,
+        labels,
+        &series,
+        &[],
+        &hlines,
+        &[],
+        (false, Scale::Log10),
     )
 }
 
@@ -535,7 +760,16 @@ pub fn band_chart(
     series: &[Series],
     bands: &[Band],
 ) -> Result<(), VizError> {
-    both(base, title, labels, series, bands, &[], &[], false)
+    both(
+        base,
+        title,
+        labels,
+        series,
+        bands,
+        &[],
+        &[],
+        (false, Scale::Linear),
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -547,10 +781,14 @@ fn both(
     bands: &[Band],
     hlines: &[HLine],
     obstacles: &[ObstacleSpec],
-    equal_aspect: bool,
+    axes: (bool, Scale),
 ) -> Result<(), VizError> {
     ensure_font()?;
-    let size = (900, 560);
+    // A log chart is wider by its legend beside it.
+    let size = match axes.1 {
+        Scale::Linear => (900, 560),
+        Scale::Log10 => (900 + LEGEND_PX, 560),
+    };
     let svg = base.with_extension("svg");
     draw(
         SVGBackend::new(&svg, size).into_drawing_area(),
@@ -560,7 +798,7 @@ fn both(
         bands,
         hlines,
         obstacles,
-        equal_aspect,
+        axes,
     )?;
     let png = base.with_extension("png");
     draw(
@@ -571,7 +809,7 @@ fn both(
         bands,
         hlines,
         obstacles,
-        equal_aspect,
+        axes,
     )
 }
 
@@ -652,7 +890,50 @@ mod tests {
         assert!(y0 < 2.0 && y1 > 15.0, "{y0} {y1}");
     }
 
+    /// The turn between consecutive segments as drawn (cosine).
+    fn turn_cos(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> f64 {
+        let u = (
+            (b.0 - a.0) * PLOT_PX.0 / 10.0,
+            (b.1 - a.1) * PLOT_PX.1 / 2.0,
+        );
+        let v = (
+            (c.0 - b.0) * PLOT_PX.0 / 10.0,
+            (c.1 - b.1) * PLOT_PX.1 / 2.0,
+        );
+        (u.0 * v.0 + u.1 * v.1) / (u.0.hypot(u.1) * v.0.hypot(v.1))
+    }
+
     proptest! {
+        /// The pieces are the polyline: joined at their shared ends they
+        /// give back every point in order; no piece turns back by more
+        /// than 120°, and a split happens only where the line does.
+        #[test]
+        fn pieces_rejoin_to_the_line_and_have_no_sharp_turn(
+            ys in proptest::collection::vec(-1.0f64..1.0, 1..60),
+        ) {
+            let pts: Vec<(f64, f64)> =
+                ys.iter().enumerate().map(|(i, &y)| (i as f64 * 0.1, y)).collect();
+            let pieces = split_at_sharp_turns(pts.clone(), (X, Y));
+            let mut joined = pieces[0].clone();
+            for w in pieces.windows(2) {
+                prop_assert_eq!(w[0].last(), w[1].first());
+                joined.extend_from_slice(&w[1][1..]);
+            }
+            prop_assert_eq!(&joined, &pts);
+            for piece in &pieces {
+                for w in piece.windows(3) {
+                    prop_assert!(turn_cos(w[0], w[1], w[2]) >= -0.5 - 1e-12);
+                }
+            }
+            for w in pieces.windows(2) {
+                let k = w[0].len();
+                let n = w[0].len() + w[1].len();
+                prop_assert!(k >= 2 && n >= 4);
+                let (a, b, c) = (w[0][k - 2], w[0][k - 1], w[1][1]);
+                prop_assert!(turn_cos(a, b, c) < -0.5);
+            }
+        }
+
         /// Every clipped point is inside the chart and on the original
         /// polyline, and a polyline wholly inside comes back unchanged.
         #[test]
