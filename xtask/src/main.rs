@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bench_check;
 mod bench_plot;
 mod callgrind;
 mod ci;
@@ -41,6 +42,9 @@ enum Task {
     /// their settling table, the robot-log study and the sensitivity sweep
     /// against Tables 1-2, into docs/results/.
     Reproduce(reproduce::Args),
+    /// The default, native and x86-64-v3 builds of a predict+update side by
+    /// side; fails if one is over 10 % slower than the default.
+    BenchCheck(bench_check::Args),
     /// After `cargo bench -p ukf-core --bench scaling`: docs/perf/scaling.{md,svg,png}.
     BenchPlot,
     /// Instructions per ukf-core predict+update (valgrind), per filter form.
@@ -74,6 +78,7 @@ enum Task {
 fn main() -> ExitCode {
     let result = match Cli::parse().task {
         Task::Reproduce(a) => reproduce::run(&a),
+        Task::BenchCheck(a) => bench_check::run(&a),
         Task::BenchPlot => bench_plot::run(),
         Task::Callgrind => callgrind::run(),
         Task::Fuzz(a) => fuzz::run(&a),

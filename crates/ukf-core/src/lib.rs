@@ -105,7 +105,7 @@ mod error;
 mod filter;
 mod finite;
 mod likelihood;
-mod math;
+pub mod math;
 mod model;
 mod options;
 mod record;

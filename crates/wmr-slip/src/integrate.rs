@@ -91,7 +91,7 @@ impl Integrator {
             Integrator::Exact => {
                 // Motion along ψ = θ − α at speed s = v √(1 + δ²).
                 let alpha = slip.alpha();
-                let s = body.v * libm::sqrt(1.0 + slip.delta * slip.delta);
+                let s = body.v * ukf_core::math::sqrt(1.0 + slip.delta * slip.delta);
                 let psi = pose.theta - alpha;
                 let w = body.omega;
                 let (dx, dy) = if (w * dt).abs() < 1e-9 {
