@@ -589,8 +589,9 @@ fn band_color(b: BandKind) -> plotters::style::RGBColor {
 }
 
 /// Panel (d): ‖e‖ on a log axis, on the true pose, the estimate and the
-/// camera, with every settling band of claim (d) and the estimate's
-/// settling time into each (R25), up to the obstacle.
+/// camera, over the whole run, with every settling band of claim (d), the
+/// estimate's settling time into each (R25; settling is read before the
+/// obstacle) and the time the robot enters the detection region.
 fn log_panel(dir: &Path, figure: &str, log: &RunLog, m: &Metrics) -> Result<(), String> {
     let mut series: Vec<Series> = [
         (ErrorSource::Measurement, palette::CYCLE[4]),
