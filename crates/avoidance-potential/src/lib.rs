@@ -389,6 +389,42 @@ impl Obstacles<'_> {
     }
 }
 
+/// The square root, correctly rounded, encoded for the target CPU, as
+/// `ukf_core::math::sqrt` (this crate stays a leaf): libm's x86 `sqrt` is
+/// inline assembly emitting the legacy SSE `sqrtsd`, which in an AVX build
+/// (`-C target-cpu=native`) paid a transition on every distance
+/// (`docs/performance.md`). Every path gives the same bits.
+#[inline]
 fn sqrt(x: f64) -> f64 {
-    libm::sqrt(x)
+    #[cfg(feature = "std")]
+    {
+        x.sqrt()
+    }
+    #[cfg(all(not(feature = "std"), target_arch = "x86_64"))]
+    {
+        use core::arch::x86_64::{_mm_cvtsd_f64, _mm_set_sd, _mm_sqrt_pd};
+        // SAFETY: SSE2 is part of the x86-64 baseline; no memory is touched.
+        unsafe { _mm_cvtsd_f64(_mm_sqrt_pd(_mm_set_sd(x))) }
+    }
+    #[cfg(all(not(feature = "std"), not(target_arch = "x86_64")))]
+    {
+        libm::sqrt(x)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The square root gives libm's bits (both are correctly rounded), so
+    /// the switch away from libm's assembly moved no result.
+    #[test]
+    fn the_square_root_is_libms_bit_for_bit() {
+        let mut x = 1e-300_f64;
+        while x < 1e300 {
+            for y in [x, x * 1.000_000_1, x * 3.7, x * 9.999] {
+                assert_eq!(super::sqrt(y).to_bits(), libm::sqrt(y).to_bits(), "{y}");
+            }
+            x *= 7.3;
+        }
+        assert!(super::sqrt(-1.0).is_nan());
+    }
 }
