@@ -12,10 +12,9 @@
 //! The computation gives typed [`Timing`]s and [`Verdict`]s; [`markdown`]
 //! only formats them.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::paths::project_root;
 use crate::verdict::Verdict;
 
 /// How much slower than the default a build may be (10 %).
@@ -93,7 +92,7 @@ pub enum Claim {
     SameResult(Build),
 }
 
-/// The evidence: the build's best, the default's best, their ratio.
+/// The evidence: the build's best and the default's best.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Evidence {
     /// The build's best ns per step.
@@ -102,7 +101,8 @@ pub struct Evidence {
     pub default_ns: f64,
 }
 
-/// The verdicts on the timings (the first is the default's).
+/// The verdicts on the timings: two per build other than the default (none
+/// without the default's timing).
 pub fn verdicts(timings: &[Timing]) -> Vec<Verdict<Claim, Evidence>> {
     let Some(base) = timings.iter().find(|t| t.build == Build::Default) else {
         return Vec::new();
@@ -140,34 +140,10 @@ pub fn parse(line: &str) -> Option<(f64, String)> {
 }
 
 fn build(b: Build) -> Result<PathBuf, String> {
-    let root = project_root();
-    let (flags, dir) = b.flags();
-    let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(&root).args([
-        "build",
-        "--release",
-        "-p",
-        "ukf-core",
-        "--example",
-        "step_loop",
-    ]);
-    if !flags.is_empty() {
-        cmd.env("RUSTFLAGS", flags)
-            .env("CARGO_TARGET_DIR", root.join("target").join(dir));
-    }
-    let status = cmd.status().map_err(|e| format!("cargo build: {e}"))?;
-    if !status.success() {
-        return Err(format!("cargo build of step_loop ({}) failed", b.label()));
-    }
-    let sub = if flags.is_empty() {
-        "release".into()
-    } else {
-        format!("{dir}/release")
-    };
-    Ok(root.join("target").join(sub).join("examples/step_loop"))
+    crate::callgrind::build_example("ukf-core", "step_loop", b.flags())
 }
 
-fn time(exe: &PathBuf, steps: u64) -> Result<(f64, String), String> {
+fn time(exe: &Path, steps: u64) -> Result<(f64, String), String> {
     let out = Command::new(exe)
         .args([steps.to_string(), "additive".into()])
         .output()

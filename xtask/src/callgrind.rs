@@ -101,18 +101,37 @@ pub fn markdown_overheads(counts: &[Count]) -> String {
     s
 }
 
-/// Build an example of a package in release; its path.
-fn build(package: &str, example: &str) -> Result<std::path::PathBuf, String> {
+/// Build an example of a package in release with `rustflags` (empty: the
+/// default target), into `target/` or, with flags, `target/<dir>/`; its
+/// path. The caller's own `RUSTFLAGS` are not passed on, so the default
+/// build is the default whatever the shell sets.
+pub(crate) fn build_example(
+    package: &str,
+    example: &str,
+    (rustflags, dir): (&str, &str),
+) -> Result<std::path::PathBuf, String> {
     let root = project_root();
-    let status = Command::new(env!("CARGO"))
-        .current_dir(&root)
+    let mut cmd = Command::new(env!("CARGO"));
+    cmd.current_dir(&root)
         .args(["build", "--release", "-p", package, "--example", example])
-        .status()
-        .map_err(|e| format!("cargo build: {e}"))?;
+        .env_remove("CARGO_ENCODED_RUSTFLAGS")
+        .env_remove("RUSTFLAGS");
+    let target = if rustflags.is_empty() {
+        root.join("target")
+    } else {
+        let t = root.join("target").join(dir);
+        cmd.env("RUSTFLAGS", rustflags).env("CARGO_TARGET_DIR", &t);
+        t
+    };
+    let status = cmd.status().map_err(|e| format!("cargo build: {e}"))?;
     if !status.success() {
         return Err(format!("cargo build of the {example} example failed"));
     }
-    Ok(root.join("target/release/examples").join(example))
+    Ok(target.join("release/examples").join(example))
+}
+
+fn build(package: &str, example: &str) -> Result<std::path::PathBuf, String> {
+    build_example(package, example, ("", ""))
 }
 
 /// Count every case of an example.

@@ -507,13 +507,12 @@ fn paths(logs: &[&(Arm, RunLog)], sc: &Scenario) -> Vec<Series> {
 
 /// Seed-0 paths, wheel commands and tracking errors of every arm.
 pub fn draw(dir: &Path, figure: &str, fig_dir: &str, t: &Traces) -> Result<(), String> {
-    let color = arm_color;
     // The default is drawn last, on top.
     let mut logs: Vec<&(Arm, RunLog)> = t.logs.iter().collect();
     logs.sort_by_key(|(arm, _)| *arm == Arm::FeedForward);
     let series = |f: fn(&wmr_scenario::LogRow) -> f64| -> Vec<Series> {
         logs.iter()
-            .map(|(arm, log)| (arm, log, color(*arm)))
+            .map(|(arm, log)| (arm, log, arm_color(*arm)))
             .map(|(arm, log, color)| Series {
                 label: arm.label().into(),
                 points: log.rows.iter().map(|r| (r.t, f(r))).collect(),

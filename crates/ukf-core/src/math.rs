@@ -58,9 +58,9 @@ pub(crate) fn ln(x: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    /// The square root is correctly rounded whichever path computes it: it
-    /// equals libm's (also correctly rounded) bit for bit, and its square
-    /// brackets x within one ulp.
+    /// The square root equals libm's (both are correctly rounded) bit for
+    /// bit over 1e-300..1e300, and takes the special values as IEEE 754
+    /// does.
     #[test]
     fn the_square_root_is_libms_bit_for_bit() {
         let mut x = 1e-300_f64;
