@@ -71,7 +71,7 @@ fn main() {
     };
     let el = t.elapsed();
     println!(
-        "{form}: {steps} steps, {:.3} µs/step (checksum {acc:.6})",
+        "{form}: {steps} steps, {:.3} µs/step (checksum {acc})",
         el.as_secs_f64() * 1e6 / steps.max(1) as f64
     );
 }

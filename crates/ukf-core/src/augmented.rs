@@ -6,7 +6,7 @@ use crate::chol::{Repair, check_spd, lower_factor, psd_with_sqrt, symmetrize};
 use crate::correct::correct;
 use crate::error::{Quantity, UkfError};
 use crate::filter::{
-    Base, Prior, Update, additive_update, check_predict, check_update, commit_prior,
+    Base, Prior, Update, additive_update, check_predict, check_update, commit_prior, fill_prior,
     impl_sigma_filter, pick_noise,
 };
 use crate::finite::{check_finite, check_finite_mat};
@@ -255,8 +255,8 @@ impl<
         dt: f64,
     ) -> Result<&StepRecord<N, M>, UkfError> {
         check_predict(u, dt)?;
-        let (xm, pm, q, repair) = self.k.predict_noisy(f, u, dt)?;
-        Ok(commit_prior(&mut self.records, xm, pm, q, repair))
+        let repair = fill_prior(self.records.pending(), self.k.predict_noisy(f, u, dt)?);
+        Ok(commit_prior(&mut self.records, repair))
     }
 
     /// Measurement update `𝒴ᵢ = h(𝒳ˣᵢ, u, 𝒳ᵛᵢ)`, `P_yy = Σ Wᶜ dz dzᵀ` (no
@@ -388,7 +388,7 @@ where
         let pm = spread;
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         check_finite_mat(&pm, Quantity::StateCovariance)?;
-        self.base.install_prior(xm, &prop);
+        self.base.install_prior(xm, &mut prop);
         self.p = pm;
         self.noise_v = pts.fixed_rows::<V>(N + W).into_owned();
         Ok((xm, pm, embed(&self.q), repair))
@@ -446,6 +446,7 @@ where
             &b.x,
             &self.p,
             &pts,
+            &mut SMatrix::zeros(),
             &ys,
             w,
             z,
@@ -482,7 +483,8 @@ where
         H: MeasurementModel<N, K, U> + ?Sized,
     {
         let (pts, repair) = self.state_points()?;
-        additive_update(&self.base, &self.p, &pts, repair, &mut up)?;
+        let mut dx = SMatrix::zeros();
+        additive_update(&self.base, &self.p, &pts, &mut dx, repair, &mut up)?;
         self.install_posterior(up.rec);
         Ok(())
     }
@@ -501,13 +503,17 @@ impl<const N: usize, const M: usize, const NA: usize, const S: usize, X> Augment
 where
     X: Manifold<N>,
 {
-    pub(crate) fn predict<const U: usize, F: ProcessModel<N, U> + ?Sized>(
+    pub(crate) fn predict_into<const U: usize, F: ProcessModel<N, U> + ?Sized>(
         &mut self,
         f: &F,
         u: &SVector<f64, U>,
         dt: f64,
-    ) -> Result<Prior<N>, UkfError> {
-        self.predict_noisy(&AdditiveNoise(f), u, dt)
+        rec: &mut StepRecord<N, M>,
+    ) -> Result<Repair, UkfError> {
+        Ok(fill_prior(
+            rec,
+            self.predict_noisy(&AdditiveNoise(f), u, dt)?,
+        ))
     }
 
     pub(crate) fn correct_own<const U: usize, H: MeasurementModel<N, M, U> + ?Sized>(

@@ -180,11 +180,21 @@ impl<const D: usize> Factor<D> {
 /// contiguous axpy.
 #[inline]
 fn plain_cholesky<const D: usize>(a: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>> {
-    let mut l = *a;
-    let s = l.as_mut_slice();
+    let mut l = SMatrix::zeros();
+    plain_cholesky_into(a, &mut l).then_some(l)
+}
+
+/// [`plain_cholesky`] written over `l` (whatever it held); `false` (with
+/// `l` partly written) unless every pivot is strictly positive and finite.
+/// Each column of `a`'s lower triangle is read once into `l`, so nothing
+/// copies the whole matrix.
+#[inline]
+fn plain_cholesky_into<const D: usize>(a: &SMatrix<f64, D, D>, l: &mut SMatrix<f64, D, D>) -> bool {
+    let (a, s) = (a.as_slice(), l.as_mut_slice());
     for j in 0..D {
         let (left, right) = s.split_at_mut(j * D);
         let col_j = &mut right[j..D];
+        col_j.copy_from_slice(&a[j * D + j..(j + 1) * D]);
         for k in 0..j {
             let col_k = &left[k * D + j..(k + 1) * D];
             let f = col_k[0];
@@ -194,7 +204,7 @@ fn plain_cholesky<const D: usize>(a: &SMatrix<f64, D, D>) -> Option<SMatrix<f64,
         }
         let d = col_j[0];
         if !(d > 0.0 && d.is_finite()) {
-            return None;
+            return false;
         }
         let r = math::sqrt(d);
         let inv = 1.0 / r;
@@ -208,7 +218,7 @@ fn plain_cholesky<const D: usize>(a: &SMatrix<f64, D, D>) -> Option<SMatrix<f64,
             *x = 0.0;
         }
     }
-    Some(l)
+    true
 }
 
 /// Factorise `a = L Lᵀ` under `policy`. `what` names the matrix in errors.
@@ -245,11 +255,27 @@ pub(crate) fn lower_factor<const D: usize>(
     policy: CholeskyPolicy,
     what: Quantity,
 ) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
-    if let Some(l) = plain_cholesky(a) {
-        return Ok((l, Repair::None));
+    let mut l = SMatrix::zeros();
+    let repair = lower_factor_into(a, policy, what, &mut l)?;
+    Ok((l, repair))
+}
+
+/// [`lower_factor`] written over `l`, which holds the factor on success
+/// (and anything on error).
+#[inline]
+pub(crate) fn lower_factor_into<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    policy: CholeskyPolicy,
+    what: Quantity,
+    l: &mut SMatrix<f64, D, D>,
+) -> Result<Repair, UkfError> {
+    if plain_cholesky_into(a, l) {
+        return Ok(Repair::None);
     }
     let mut m = *a;
-    repair_static(&mut m, policy, what)
+    let (f, repair) = repair_static(&mut m, policy, what)?;
+    *l = f;
+    Ok(repair)
 }
 
 /// A square matrix the Cholesky policy can factorise and repair in place:
@@ -361,13 +387,7 @@ impl<const D: usize> PolicyMatrix for StaticPolicy<'_, D> {
         self.a[(i, j)] = v;
     }
     fn try_factor(&mut self) -> bool {
-        match plain_cholesky(self.a) {
-            Some(l) => {
-                self.l = l;
-                true
-            }
-            None => false,
-        }
+        plain_cholesky_into(self.a, &mut self.l)
     }
     fn project_spd(&mut self, min_ratio: f64) {
         *self.a = nearest_spd(self.a, min_ratio);
@@ -381,7 +401,8 @@ pub(crate) fn factor_repairing<const D: usize>(
     policy: CholeskyPolicy,
     what: Quantity,
 ) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
-    if let Some(l) = plain_cholesky(a) {
+    let mut l = SMatrix::zeros();
+    if plain_cholesky_into(a, &mut l) {
         return Ok((l, Repair::None));
     }
     repair_static(a, policy, what)

@@ -10,7 +10,7 @@ use crate::likelihood::nis_and_loglik;
 use crate::model::Manifold;
 use crate::record::StepRecord;
 use crate::sigma::SigmaWeights;
-use crate::transform::{cross_covariance, deviations, moments, sym_update};
+use crate::transform::{cross_covariance, deviations, moments, sym_update_into};
 
 /// Sigma-point correction shared by the additive and augmented filters,
 /// written into `rec` (the pending record):
@@ -25,6 +25,7 @@ pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
     x: &SVector<f64, N>,
     p: &SMatrix<f64, N, N>,
     pts: &SMatrix<f64, N, S>,
+    dx: &mut SMatrix<f64, N, S>,
     ys: &SMatrix<f64, M, S>,
     w: &SigmaWeights<S>,
     z: &SVector<f64, M>,
@@ -39,9 +40,8 @@ where
 {
     let mut dy = SMatrix::<f64, M, S>::zeros();
     let (ym, spread) = moments(ys, w, zspace, &mut dy);
-    let mut dx = SMatrix::<f64, N, S>::zeros();
-    deviations(pts, x, w.count, space, &mut dx);
-    let pxy = cross_covariance(&dx, &dy, w);
+    deviations(pts, x, w.count, space, dx);
+    let pxy = cross_covariance(dx, &dy, w);
     // The spread is exactly symmetric; R is symmetric to 1e-9 (validated).
     let mut pyy = symmetrize(&(spread + add_noise));
     let (ly, repair) = factor_repairing(&mut pyy, policy, Quantity::InnovationCovariance)?;
@@ -49,16 +49,15 @@ where
     let nu = zspace.residual(z, &ym);
     let xp = space.add(x, &(gain * nu));
     // P⁺ = P⁻ − K P_yy Kᵀ = P⁻ − P_xy Kᵀ, symmetric by construction.
-    let pp = sym_update(p, &pxy, &gain);
+    sym_update_into(p, &pxy, &gain, &mut rec.posterior_cov);
     check_finite(&xp, Quantity::State)?;
-    check_finite_mat(&pp, Quantity::StateCovariance)?;
+    check_finite_mat(&rec.posterior_cov, Quantity::StateCovariance)?;
     let zp = h_at(&xp);
     check_finite(&zp, Quantity::MeasurementModelOutput)?;
     let (nis, ll) = nis_and_loglik(&nu, &ly);
     rec.prior_mean = *x;
     rec.prior_cov = *p;
     rec.posterior_mean = xp;
-    rec.posterior_cov = pp;
     rec.predicted_measurement = ym;
     rec.innovation = nu;
     rec.residual = zspace.residual(z, &zp);

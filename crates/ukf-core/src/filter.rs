@@ -301,11 +301,12 @@ impl<const N: usize, const S: usize, X: Manifold<N>> Base<N, S, X> {
         self.fresh && self.options.redraw == SigmaRedraw::Reuse
     }
 
-    /// Install a prior mean and, for [`SigmaRedraw::Reuse`], its points.
-    pub(crate) fn install_prior(&mut self, xm: SVector<f64, N>, prop: &SMatrix<f64, N, S>) {
+    /// Install a prior mean and, for [`SigmaRedraw::Reuse`], its points
+    /// (swapped in from `prop`, which receives the stale ones).
+    pub(crate) fn install_prior(&mut self, xm: SVector<f64, N>, prop: &mut SMatrix<f64, N, S>) {
         self.x = xm;
         if self.options.redraw == SigmaRedraw::Reuse {
-            self.propagated = *prop;
+            core::mem::swap(&mut self.propagated, prop);
         }
         self.fresh = true;
     }
@@ -318,6 +319,30 @@ impl<const N: usize, const S: usize, X: Manifold<N>> Base<N, S, X> {
     ) -> Result<f64, UkfError> {
         check_finite(truth, Quantity::State)?;
         nees(&self.space.residual(&self.x, truth), p)
+    }
+}
+
+/// The point buffers of one step, kept with the filter so that no step
+/// zeroes or moves them: the drawn points, the propagated ones and their
+/// deviations. Nothing in them outlives the step that writes them (the
+/// points a reuse-update needs are swapped into `Base::propagated`).
+#[derive(Clone, Debug)]
+pub(crate) struct Work<const N: usize, const S: usize> {
+    pub(crate) pts: SMatrix<f64, N, S>,
+    pub(crate) prop: SMatrix<f64, N, S>,
+    pub(crate) dev: SMatrix<f64, N, S>,
+    /// The factor of `P` the points were drawn with.
+    pub(crate) l: SMatrix<f64, N, N>,
+}
+
+impl<const N: usize, const S: usize> Work<N, S> {
+    pub(crate) fn new() -> Self {
+        Self {
+            pts: SMatrix::zeros(),
+            prop: SMatrix::zeros(),
+            dev: SMatrix::zeros(),
+            l: SMatrix::zeros(),
+        }
     }
 }
 
@@ -337,6 +362,7 @@ pub(crate) fn additive_update<
     base: &Base<N, S, X>,
     p: &SMatrix<f64, N, N>,
     pts: &SMatrix<f64, N, S>,
+    dx: &mut SMatrix<f64, N, S>,
     repair: Repair,
     up: &mut Update<'_, N, K, U, M, H>,
 ) -> Result<(), UkfError>
@@ -352,6 +378,7 @@ where
         &base.x,
         p,
         pts,
+        dx,
         &ys,
         &base.weights,
         up.z,
@@ -403,20 +430,28 @@ pub(crate) fn pick_noise<const K: usize>(
     }
 }
 
-/// Fill the pending record of a prediction and commit it.
+/// Write a prediction's `x⁻`, `P⁻` and `Q` into the pending record `rec`
+/// (for kernels that form them as values); [`commit_prior`] finishes it.
+pub(crate) fn fill_prior<const N: usize, const M: usize>(
+    rec: &mut StepRecord<N, M>,
+    (xm, pm, q, repair): Prior<N>,
+) -> Repair {
+    rec.prior_mean = xm;
+    rec.prior_cov = pm;
+    rec.process_noise = q;
+    repair
+}
+
+/// Commit the pending record of a prediction whose kernel wrote its
+/// `prior_mean`, `prior_cov` and `process_noise`: the posterior is the
+/// prior, nothing was measured.
 pub(crate) fn commit_prior<const N: usize, const M: usize>(
     records: &mut Records<N, M>,
-    xm: SVector<f64, N>,
-    pm: SMatrix<f64, N, N>,
-    q: SMatrix<f64, N, N>,
     repair: Repair,
 ) -> &StepRecord<N, M> {
     let rec = records.pending();
-    rec.prior_mean = xm;
-    rec.prior_cov = pm;
-    rec.posterior_mean = xm;
-    rec.posterior_cov = pm;
-    rec.process_noise = q;
+    rec.posterior_mean = rec.prior_mean;
+    rec.posterior_cov = rec.prior_cov;
     rec.predict_repair = repair;
     rec.update_repair = Repair::None;
     rec.measured = false;
@@ -532,7 +567,7 @@ pub(crate) use impl_constructors;
 
 /// The [`SigmaFilter`] implementation of a static filter whose fields are a
 /// kernel `k` (state, covariance, noise) and the records `records`. The
-/// kernel supplies `predict`, `correct` (and, for `kernel` own updates,
+/// kernel supplies `predict_into`, `correct` (and, for `kernel` own updates,
 /// `correct_own`), `skip`, `current_points`, `cov`, `set_cov` and `set_q`; this one
 /// body turns them into the trait for every static filter.
 macro_rules! impl_sigma_filter {
@@ -556,8 +591,8 @@ macro_rules! impl_sigma_filter {
                 dt: f64,
             ) -> Result<&$crate::StepRecord<N, M>, $crate::UkfError> {
                 $crate::filter::check_predict(u, dt)?;
-                let (xm, pm, q, repair) = self.k.predict(f, u, dt)?;
-                Ok($crate::filter::commit_prior(&mut self.records, xm, pm, q, repair))
+                let repair = self.k.predict_into(f, u, dt, self.records.pending())?;
+                Ok($crate::filter::commit_prior(&mut self.records, repair))
             }
 
             fn update_with<H: $crate::MeasurementModel<N, M, U> + ?Sized>(

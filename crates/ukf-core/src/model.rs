@@ -270,9 +270,13 @@ pub fn linear_mean<const D: usize, const S: usize>(
     count: usize,
 ) -> SVector<f64, D> {
     let mut m = SVector::<f64, D>::zeros();
-    let (p, out) = (points.as_slice(), m.as_mut_slice());
-    for (i, w) in weights.iter().enumerate().take(count.min(S)) {
-        for (o, x) in out.iter_mut().zip(&p[i * D..(i + 1) * D]) {
+    if D == 0 {
+        return m;
+    }
+    let out = m.as_mut_slice();
+    let columns = points.as_slice().chunks_exact(D);
+    for (col, w) in columns.zip(weights.as_slice()).take(count.min(S)) {
+        for (o, x) in out.iter_mut().zip(col) {
             *o += w * x;
         }
     }
@@ -366,10 +370,11 @@ pub fn mean_with_angles<const D: usize, const S: usize>(
         if k >= D {
             continue;
         }
+        let row = points.as_slice().iter().skip(k).step_by(D);
         let reference = points[(k, 0)];
         let mut acc = 0.0;
-        for i in 0..count {
-            acc += weights[i] * wrap_angle(points[(k, i)] - reference);
+        for (p, w) in row.zip(weights.as_slice()).take(count) {
+            acc += w * wrap_angle(p - reference);
         }
         m[k] = wrap_angle(reference + acc);
     }

@@ -306,30 +306,49 @@ impl<const S: usize> SigmaWeights<S> {
         out: &mut SMatrix<f64, D, S>,
     ) {
         let n = self.dim.min(D);
-        // γ L once; `−(γ Lₖ)` is exactly `Lₖ · (−γ)`.
-        let scaled = sqrt_cov * self.gamma;
-        for i in 0..self.count.min(S) {
-            let dx = match self.family.offset(n, i) {
-                Offset::Centre => {
-                    out.set_column(i, x);
-                    continue;
+        let count = self.count.min(S);
+        // The symmetric families place `x ± γ Lₖ` in the order of
+        // [`SigmaFamily::offset`]: the centre (if any) at `first − 1`, `+γ Lₖ`
+        // at `first + k`, `−γ Lₖ` at `first + n + k`. One column of `γ L` is
+        // scaled per `k` (`−(γ Lₖ)` is exactly `Lₖ · (−γ)`), with no
+        // per-point dispatch.
+        let first = match self.family {
+            SigmaFamily::MerweScaled { .. } | SigmaFamily::Julier { .. } => 1,
+            SigmaFamily::SphericalCubature => 0,
+            SigmaFamily::Simplex => return self.simplex_points(x, sqrt_cov, space, out),
+        };
+        if first == 1 && count > 0 {
+            out.set_column(0, x);
+        }
+        for k in 0..n {
+            let c: SVector<f64, D> = sqrt_cov.column(k) * self.gamma;
+            if first + k < count {
+                out.set_column(first + k, &space.add(x, &c));
+            }
+            if first + n + k < count {
+                out.set_column(first + n + k, &space.add(x, &(-c)));
+            }
+        }
+    }
+
+    /// [`points`](Self::points) of the simplex family: `x ⊕ L I*_c γ`.
+    fn simplex_points<const D: usize, Sp: Manifold<D> + ?Sized>(
+        &self,
+        x: &SVector<f64, D>,
+        sqrt_cov: &SMatrix<f64, D, D>,
+        space: &Sp,
+        out: &mut SMatrix<f64, D, S>,
+    ) {
+        let n = self.dim.min(D);
+        for c in 0..self.count.min(S) {
+            let unit = SVector::<f64, D>::from_fn(|d, _| {
+                if d < n {
+                    simplex_entry(n, d + 1, c)
+                } else {
+                    0.0
                 }
-                Offset::Column { k, sign } => {
-                    let c = scaled.column(k);
-                    if sign > 0.0 { c.into_owned() } else { -c }
-                }
-                Offset::Simplex { c } => {
-                    let unit = SVector::<f64, D>::from_fn(|d, _| {
-                        if d < n {
-                            simplex_entry(n, d + 1, c)
-                        } else {
-                            0.0
-                        }
-                    });
-                    sqrt_cov * unit * self.gamma
-                }
-            };
-            out.set_column(i, &space.add(x, &dx));
+            });
+            out.set_column(c, &space.add(x, &(sqrt_cov * unit * self.gamma)));
         }
     }
 }
@@ -337,6 +356,7 @@ impl<const S: usize> SigmaWeights<S> {
 /// Where sigma point `i` sits relative to the mean, in units of `γ` and the
 /// columns of `√P`: the one placement rule the static and the dynamic filters
 /// share.
+#[cfg(any(feature = "dynamic", test))]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Offset {
     /// The mean itself.
@@ -355,6 +375,7 @@ pub(crate) enum Offset {
     },
 }
 
+#[cfg(any(feature = "dynamic", test))]
 impl SigmaFamily {
     /// The placement of point `i` (`< num_points(n)`) at dimension `n`.
     pub(crate) fn offset(&self, n: usize, i: usize) -> Offset {
@@ -523,6 +544,42 @@ mod tests {
             }
             // Covariance weights add (1 - α² + β) to W0c, which multiplies a zero deviation.
             assert_relative_eq!(c, p, epsilon = 1e-9, max_relative = 1e-9);
+        }
+    }
+
+    #[test]
+    fn points_follow_the_offset_rule_bit_for_bit() {
+        // `points` places each family's points without `offset`; the dynamic
+        // filter uses `offset`. Both must put the same bits in every slot.
+        let x = SVector::<f64, 4>::new(1.0, -2.0, 0.5, 3.0);
+        let l = SMatrix::<f64, 4, 4>::new(
+            1.3, 0.0, 0.0, 0.0, 0.1, 0.7, 0.0, 0.0, -0.2, 0.3, 0.9, 0.0, 0.05, 0.0, 0.1, 0.4,
+        );
+        for fam in [
+            SigmaFamily::PAPER,
+            SigmaFamily::Julier { kappa: 1.0 },
+            SigmaFamily::Simplex,
+            SigmaFamily::SphericalCubature,
+        ] {
+            let w = fam.weights::<9>(4).unwrap();
+            let mut pts = SMatrix::<f64, 4, 9>::repeat(7.0);
+            w.points(&x, &l, &E, &mut pts);
+            for i in 0..9 {
+                let want: SVector<f64, 4> = if i >= w.count {
+                    SVector::repeat(7.0)
+                } else {
+                    match fam.offset(4, i) {
+                        Offset::Centre => x,
+                        Offset::Column { k, sign } => x + l.column(k) * (sign * w.gamma),
+                        Offset::Simplex { c } => {
+                            let unit =
+                                SVector::<f64, 4>::from_fn(|d, _| simplex_entry(4, d + 1, c));
+                            x + l * unit * w.gamma
+                        }
+                    }
+                };
+                assert_eq!(pts.column(i), want, "{fam:?} point {i}");
+            }
         }
     }
 }

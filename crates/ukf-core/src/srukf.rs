@@ -7,13 +7,13 @@ use crate::chol::{
     forward_substitute, psd_with_sqrt, symmetrize,
 };
 use crate::error::{Quantity, UkfError};
-use crate::filter::{Base, Prior, Update, impl_constructors, impl_sigma_filter};
+use crate::filter::{Base, Prior, Update, Work, fill_prior, impl_constructors, impl_sigma_filter};
 use crate::finite::{check_finite, check_finite_mat};
 use crate::likelihood::nis_and_loglik;
 use crate::math;
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
 use crate::options::FilterOptions;
-use crate::record::Records;
+use crate::record::{Records, StepRecord};
 use crate::sigma::SigmaWeights;
 use crate::transform::{
     Euclidean, cross_covariance, deviations, map_points, measure_points, moments,
@@ -84,6 +84,7 @@ pub(crate) struct SquareRoot<const N: usize, const M: usize, const S: usize, X> 
     q_sqrt: SMatrix<f64, N, N>,
     pub(crate) r: SMatrix<f64, M, M>,
     pub(crate) r_sqrt: SMatrix<f64, M, M>,
+    ws: Work<N, S>,
 }
 
 impl_constructors!(SquareRootUkf, SquareRoot);
@@ -221,6 +222,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
             q_sqrt,
             r,
             r_sqrt,
+            ws: Work::new(),
         })
     }
     pub(crate) fn cov(&self) -> SMatrix<f64, N, N> {
@@ -273,26 +275,39 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
     ) -> Result<Prior<N>, UkfError> {
         let b = &self.base;
         let w = &b.weights;
-        let mut pts = SMatrix::<f64, N, S>::zeros();
-        w.points(&b.x, &self.s, &b.space, &mut pts);
-        let mut prop = SMatrix::<f64, N, S>::zeros();
+        let ws = &mut self.ws;
+        w.points(&b.x, &self.s, &b.space, &mut ws.pts);
         map_points(
-            &pts,
+            &ws.pts,
             w.count,
             |x| f.transition(x, u, dt),
             Quantity::ProcessModelOutput,
-            &mut prop,
+            &mut ws.prop,
         )?;
-        let xm = b.space.mean(&prop, &w.mean, w.count);
+        let xm = b.space.mean(&ws.prop, &w.mean, w.count);
         check_finite(&xm, Quantity::ProcessModelOutput)?;
-        let mut dev = SMatrix::<f64, N, S>::zeros();
-        deviations(&prop, &xm, w.count, &b.space, &mut dev);
-        let (sm, repair) =
-            self.sqrt_or_repair(&self.q_sqrt, &self.q, &dev, Quantity::SqrtCovariance)?;
+        deviations(&ws.prop, &xm, w.count, &b.space, &mut ws.dev);
+        let (sm, repair) = self.sqrt_or_repair(
+            &self.q_sqrt,
+            &self.q,
+            &self.ws.dev,
+            Quantity::SqrtCovariance,
+        )?;
         check_finite_mat(&sm, Quantity::SqrtCovariance)?;
-        self.base.install_prior(xm, &prop);
+        self.base.install_prior(xm, &mut self.ws.prop);
         self.s = sm;
         Ok((xm, self.cov(), self.q, repair))
+    }
+
+    /// [`predict`](Self::predict) into the pending record.
+    pub(crate) fn predict_into<const U: usize, F: ProcessModel<N, U> + ?Sized>(
+        &mut self,
+        f: &F,
+        u: &SVector<f64, U>,
+        dt: f64,
+        rec: &mut StepRecord<N, M>,
+    ) -> Result<Repair, UkfError> {
+        Ok(fill_prior(rec, self.predict(f, u, dt)?))
     }
 
     /// Measurement update in square-root form for any sensor: `S_y` by QR
@@ -310,19 +325,18 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         } = up;
         let b = &self.base;
         let w = &b.weights;
-        let mut drawn = SMatrix::<f64, N, S>::zeros();
+        let ws = &mut self.ws;
         let pts = if b.reuse() {
             &b.propagated
         } else {
-            w.points(&b.x, &self.s, &b.space, &mut drawn);
-            &drawn
+            w.points(&b.x, &self.s, &b.space, &mut ws.pts);
+            &ws.pts
         };
         let ys = measure_points(pts, w, h, u)?;
         let mut dy = SMatrix::<f64, K, S>::zeros();
         let (ym, spread) = moments(&ys, w, h, &mut dy);
-        let mut dx = SMatrix::<f64, N, S>::zeros();
-        deviations(pts, &b.x, w.count, &b.space, &mut dx);
-        let pxy = cross_covariance(&dx, &dy, w);
+        deviations(pts, &b.x, w.count, &b.space, &mut ws.dev);
+        let pxy = cross_covariance(&ws.dev, &dy, w);
         let (sy, mut repair) =
             self.sqrt_or_repair(r_sqrt, r, &dy, Quantity::InnovationCovariance)?;
         // K = (P_xy / S_yᵀ) / S_y  <=>  S_y S_yᵀ Kᵀ = P_xyᵀ.

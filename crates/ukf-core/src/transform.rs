@@ -230,6 +230,19 @@ pub(crate) fn cross_covariance<const D: usize, const E: usize, const S: usize>(
     w: &SigmaWeights<S>,
 ) -> SMatrix<f64, D, E> {
     let mut c = SMatrix::<f64, D, E>::zeros();
+    cross_covariance_into(a, b, w, &mut c);
+    c
+}
+
+/// [`cross_covariance`] written over `c`.
+#[inline]
+fn cross_covariance_into<const D: usize, const E: usize, const S: usize>(
+    a: &SMatrix<f64, D, S>,
+    b: &SMatrix<f64, E, S>,
+    w: &SigmaWeights<S>,
+    c: &mut SMatrix<f64, D, E>,
+) {
+    c.fill(0.0);
     let (av, bv, cv) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
     for k in 0..w.count.min(S) {
         let ak = &av[k * D..(k + 1) * D];
@@ -242,7 +255,6 @@ pub(crate) fn cross_covariance<const D: usize, const E: usize, const S: usize>(
             }
         }
     }
-    c
 }
 
 /// `Σ Wᵢᶜ dᵢ dᵢᵀ`, made exactly symmetric by mirroring the lower triangle
@@ -252,20 +264,32 @@ pub(crate) fn sym_covariance<const D: usize, const S: usize>(
     d: &SMatrix<f64, D, S>,
     w: &SigmaWeights<S>,
 ) -> SMatrix<f64, D, D> {
-    let mut c = cross_covariance(d, d, w);
-    mirror_lower(&mut c);
+    let mut c = SMatrix::<f64, D, D>::zeros();
+    sym_covariance_into(d, w, &mut c);
     c
 }
 
-/// `P − A Bᵀ` for a product known to be symmetric (`P_xy Kᵀ`): lower
-/// triangle computed, upper mirrored.
+/// [`sym_covariance`] written over `c` (no copy of the result).
 #[inline]
-pub(crate) fn sym_update<const D: usize, const E: usize>(
+pub(crate) fn sym_covariance_into<const D: usize, const S: usize>(
+    d: &SMatrix<f64, D, S>,
+    w: &SigmaWeights<S>,
+    c: &mut SMatrix<f64, D, D>,
+) {
+    cross_covariance_into(d, d, w, c);
+    mirror_lower(c);
+}
+
+/// `P − A Bᵀ` for a product known to be symmetric (`P_xy Kᵀ`), written over
+/// `c`: lower triangle computed, upper mirrored.
+#[inline]
+pub(crate) fn sym_update_into<const D: usize, const E: usize>(
     p: &SMatrix<f64, D, D>,
     a: &SMatrix<f64, D, E>,
     b: &SMatrix<f64, D, E>,
-) -> SMatrix<f64, D, D> {
-    let mut c = *p;
+    c: &mut SMatrix<f64, D, D>,
+) {
+    c.copy_from(p);
     let (av, bv, cv) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
     for l in 0..E {
         let al = &av[l * D..(l + 1) * D];
@@ -277,8 +301,7 @@ pub(crate) fn sym_update<const D: usize, const E: usize>(
             }
         }
     }
-    mirror_lower(&mut c);
-    c
+    mirror_lower(c);
 }
 
 /// Copy the strict lower triangle onto the upper.

@@ -2,14 +2,14 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{Repair, check_psd, check_spd, lower_factor, symmetrize};
+use crate::chol::{Repair, check_psd, check_spd, lower_factor_into, symmetrize};
 use crate::error::{Quantity, UkfError};
-use crate::filter::{Base, Prior, Update, additive_update, impl_constructors, impl_sigma_filter};
+use crate::filter::{Base, Update, Work, additive_update, impl_constructors, impl_sigma_filter};
 use crate::finite::{check_finite, check_finite_mat};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
 use crate::options::FilterOptions;
-use crate::record::Records;
-use crate::transform::{Euclidean, map_points, moments};
+use crate::record::{Records, StepRecord};
+use crate::transform::{Euclidean, deviations, map_points, sym_covariance_into};
 
 /// The additive-noise Unscented Kalman Filter of eqs 12–18:
 /// `x_{k+1} = f(x_k, u_k, dt) + w_k`, `z_k = h(x_k, u_k) + v_k`,
@@ -64,6 +64,20 @@ pub(crate) struct Additive<const N: usize, const M: usize, const S: usize, X> {
     pub(crate) q: SMatrix<f64, N, N>,
     pub(crate) r: SMatrix<f64, M, M>,
     pub(crate) r_sqrt: SMatrix<f64, M, M>,
+    ws: Work<N, S>,
+}
+
+/// Sigma points of `N(x, P)` under the Cholesky policy, into `pts` (the
+/// factor goes into `l`).
+fn draw<const N: usize, const S: usize, X: Manifold<N>>(
+    b: &Base<N, S, X>,
+    p: &SMatrix<f64, N, N>,
+    l: &mut SMatrix<f64, N, N>,
+    pts: &mut SMatrix<f64, N, S>,
+) -> Result<Repair, UkfError> {
+    let repair = lower_factor_into(p, b.options.cholesky, Quantity::StateCovariance, l)?;
+    b.weights.points(&b.x, l, &b.space, pts);
+    Ok(repair)
 }
 
 impl_constructors!(Ukf, Additive);
@@ -86,6 +100,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
             q: symmetrize(&q),
             r,
             r_sqrt,
+            ws: Work::new(),
         })
     }
     pub(crate) fn cov(&self) -> SMatrix<f64, N, N> {
@@ -104,43 +119,38 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         (self.base.x, self.p)
     }
 
-    /// Sigma points of `N(x, P)` under the Cholesky policy.
-    fn draw(&self, pts: &mut SMatrix<f64, N, S>) -> Result<Repair, UkfError> {
-        let b = &self.base;
-        let (l, repair) = lower_factor(&self.p, b.options.cholesky, Quantity::StateCovariance)?;
-        b.weights.points(&b.x, &l, &b.space, pts);
-        Ok(repair)
-    }
-
     /// Prediction (eqs 14–15): draw sigma points from `(x, P)`, propagate
     /// them through `f`, and form `x⁻ = Σ Wᵐ 𝒳*ᵢ`,
     /// `P⁻ = Σ Wᶜ (𝒳*ᵢ ⊖ x⁻)(𝒳*ᵢ ⊖ x⁻)ᵀ + Q`; installed on success.
-    pub(crate) fn predict<const U: usize, F: ProcessModel<N, U> + ?Sized>(
+    pub(crate) fn predict_into<const U: usize, F: ProcessModel<N, U> + ?Sized>(
         &mut self,
         f: &F,
         u: &SVector<f64, U>,
         dt: f64,
-    ) -> Result<Prior<N>, UkfError> {
-        let mut pts = SMatrix::<f64, N, S>::zeros();
-        let repair = self.draw(&mut pts)?;
+        rec: &mut StepRecord<N, M>,
+    ) -> Result<Repair, UkfError> {
+        let ws = &mut self.ws;
+        let repair = draw(&self.base, &self.p, &mut ws.l, &mut ws.pts)?;
         let w = &self.base.weights;
-        let mut prop = SMatrix::<f64, N, S>::zeros();
         map_points(
-            &pts,
+            &ws.pts,
             w.count,
             |x| f.transition(x, u, dt),
             Quantity::ProcessModelOutput,
-            &mut prop,
+            &mut ws.prop,
         )?;
-        let mut dev = SMatrix::<f64, N, S>::zeros();
-        let (xm, spread) = moments(&prop, w, &self.base.space, &mut dev);
+        let xm = self.base.space.mean(&ws.prop, &w.mean, w.count);
+        deviations(&ws.prop, &xm, w.count, &self.base.space, &mut ws.dev);
         // Q is stored exactly symmetric, so P⁻ is.
-        let pm = spread + self.q;
+        sym_covariance_into(&ws.dev, w, &mut rec.prior_cov);
+        rec.prior_cov += self.q;
         check_finite(&xm, Quantity::ProcessModelOutput)?;
-        check_finite_mat(&pm, Quantity::StateCovariance)?;
-        self.base.install_prior(xm, &prop);
-        self.p = pm;
-        Ok((xm, pm, self.q, repair))
+        check_finite_mat(&rec.prior_cov, Quantity::StateCovariance)?;
+        self.base.install_prior(xm, &mut ws.prop);
+        self.p = rec.prior_cov;
+        rec.prior_mean = xm;
+        rec.process_noise = self.q;
+        Ok(repair)
     }
 
     /// Measurement update (eq 18) of any sensor with additive noise `r`:
@@ -155,14 +165,14 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         H: MeasurementModel<N, K, U> + ?Sized,
     {
         let b = &self.base;
-        let mut drawn = SMatrix::<f64, N, S>::zeros();
-        let (pts, repair) = if b.reuse() {
-            (&b.propagated, Repair::None)
+        let ws = &mut self.ws;
+        let repair = if b.reuse() {
+            Repair::None
         } else {
-            let repair = self.draw(&mut drawn)?;
-            (&drawn, repair)
+            draw(b, &self.p, &mut ws.l, &mut ws.pts)?
         };
-        additive_update(b, &self.p, pts, repair, &mut up)?;
+        let pts = if b.reuse() { &b.propagated } else { &ws.pts };
+        additive_update(b, &self.p, pts, &mut ws.dev, repair, &mut up)?;
         self.base.x = up.rec.posterior_mean;
         self.base.fresh = false;
         self.p = up.rec.posterior_cov;
@@ -171,8 +181,8 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
 
     /// Sigma points of the current `(x, P)`.
     pub(crate) fn current_points(&self) -> Result<SMatrix<f64, N, S>, UkfError> {
-        let mut pts = SMatrix::<f64, N, S>::zeros();
-        self.draw(&mut pts)?;
+        let (mut pts, mut l) = (SMatrix::<f64, N, S>::zeros(), SMatrix::zeros());
+        draw(&self.base, &self.p, &mut l, &mut pts)?;
         Ok(pts)
     }
 }
