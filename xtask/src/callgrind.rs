@@ -10,8 +10,17 @@ use std::process::Command;
 
 use crate::paths::project_root;
 
-/// The filter forms the example runs.
-const FORMS: [&str; 4] = ["additive", "reuse", "square_root", "augmented"];
+/// The filter forms the example runs (`linear` and `linear_hooks`: the
+/// additive filter with an unwrapped pose fix, on spaces declared
+/// `Manifold::LINEAR` and through the default hooks).
+const FORMS: [&str; 6] = [
+    "additive",
+    "reuse",
+    "square_root",
+    "augmented",
+    "linear",
+    "linear_hooks",
+];
 
 /// The adaptation schemes of `adapt_loop` (`none` first: the baseline).
 const SCHEMES: [&str; 6] = [

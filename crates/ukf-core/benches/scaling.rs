@@ -25,7 +25,10 @@ impl<const N: usize> ProcessModel<N, 1> for Chain {
         SVector::<f64, N>::from_fn(|i, _| x[i] + dt * if i + 1 < N { x[i + 1].sin() } else { 0.0 })
     }
 }
-impl<const M: usize> Manifold<M> for Chain {}
+// The measurement space is linear: the filters skip its hooks.
+impl<const M: usize> Manifold<M> for Chain {
+    const LINEAR: bool = true;
+}
 impl<const N: usize, const M: usize> MeasurementModel<N, M, 1> for Chain {
     fn measure(&self, x: &SVector<f64, N>, _u: &SVector<f64, 1>) -> SVector<f64, M> {
         SVector::<f64, M>::from_fn(|i, _| x[i])

@@ -1,22 +1,37 @@
 //! Many predict+update steps of the n = 6, m = 3 filter on the paper's slip
 //! model, for profiling and instruction counts:
-//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented]`
-//! (`cargo xtask callgrind` runs it under valgrind).
+//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented|linear|linear_hooks]`
+//! (`cargo xtask callgrind` runs it under valgrind). `linear` is the
+//! additive filter with an unwrapped pose fix on spaces declared
+//! `Manifold::LINEAR` (the fast path), `linear_hooks` the same through the
+//! default hooks.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use common::{PaperSlip, PoseSensor, PoseSpace, p0, paper_x0, q, r};
+use common::{
+    Hooks, PaperSlip, PoseFixHooks, PoseFixLinear, PoseSensor, PoseSpace, p0, paper_x0, q, r,
+};
 use nalgebra::SVector;
-use ukf_core::{AugmentedUkf, FilterOptions, SigmaFilter, SigmaRedraw, SquareRootUkf, Ukf};
+use ukf_core::{
+    AugmentedUkf, FilterOptions, MeasurementModel, SigmaFilter, SigmaRedraw, SquareRootUkf, Ukf,
+};
 
-fn run<F: SigmaFilter<6, 3, 2>>(mut f: F, steps: usize) -> f64 {
+fn run<F: SigmaFilter<6, 3, 2>>(f: F, steps: usize) -> f64 {
+    run_with(f, &PoseSensor, steps)
+}
+
+fn run_with<F: SigmaFilter<6, 3, 2>, H: MeasurementModel<6, 3, 2>>(
+    mut f: F,
+    h: &H,
+    steps: usize,
+) -> f64 {
     let u = SVector::<f64, 2>::new(16.0, 17.0);
     let z = SVector::<f64, 3>::new(0.02, 0.01, 0.8);
     let mut acc = 0.0;
     for _ in 0..steps {
         f.predict(&PaperSlip::PAPER, &u, 0.02).expect("predict");
-        acc += f.update(&PoseSensor, &z, &u).expect("update").nis;
+        acc += f.update(h, &z, &u).expect("update").nis;
     }
     acc
 }
@@ -64,8 +79,20 @@ fn main() {
             .expect("filter"),
             steps,
         ),
+        "linear" => run_with(
+            Ukf::<6, 3, 2, 13>::new(x, p0(), q(), r(), opts).expect("filter"),
+            &PoseFixLinear,
+            steps,
+        ),
+        "linear_hooks" => run_with(
+            Ukf::<6, 3, 2, 13, Hooks>::with_space(Hooks, x, p0(), q(), r(), opts).expect("filter"),
+            &PoseFixHooks,
+            steps,
+        ),
         other => {
-            eprintln!("unknown form `{other}` (additive, reuse, square_root, augmented)");
+            eprintln!(
+                "unknown form `{other}` (additive, reuse, square_root, augmented, linear, linear_hooks)"
+            );
             std::process::exit(2);
         }
     };

@@ -16,7 +16,7 @@ use crate::model::{
 };
 use crate::options::FilterOptions;
 use crate::record::{Records, StepRecord};
-use crate::transform::{Euclidean, map_points, moments};
+use crate::transform::{Euclidean, deviations, map_points, moments};
 
 /// `m` as a `B × B` matrix where the sizes coincide (noise and state, or
 /// noise and measurement, of the same dimension), zeros otherwise: what the
@@ -440,13 +440,14 @@ where
             Quantity::MeasurementModelOutput,
             &mut ys,
         )?;
+        let mut dx = SMatrix::zeros();
+        deviations(&pts, &b.x, w.count, &b.space, &mut dx);
         correct(
             &b.space,
             h,
             &b.x,
             &self.p,
-            &pts,
-            &mut SMatrix::zeros(),
+            &dx,
             &ys,
             w,
             z,
@@ -484,7 +485,14 @@ where
     {
         let (pts, repair) = self.state_points()?;
         let mut dx = SMatrix::zeros();
-        additive_update(&self.base, &self.p, &pts, &mut dx, repair, &mut up)?;
+        deviations(
+            &pts,
+            &self.base.x,
+            self.base.weights.count,
+            &self.base.space,
+            &mut dx,
+        );
+        additive_update(&self.base, &self.p, &pts, &dx, repair, &mut up)?;
         self.install_posterior(up.rec);
         Ok(())
     }

@@ -10,10 +10,11 @@ use crate::likelihood::nis_and_loglik;
 use crate::model::Manifold;
 use crate::record::StepRecord;
 use crate::sigma::SigmaWeights;
-use crate::transform::{cross_covariance, deviations, moments, sym_update_into};
+use crate::transform::{cross_covariance, moments, sym_update_into};
 
 /// Sigma-point correction shared by the additive and augmented filters,
-/// written into `rec` (the pending record):
+/// written into `rec` (the pending record), from the state deviations
+/// `dx = 𝒳ᵢ ⊖ x⁻` and the measured points `ys`:
 /// `P_yy = Σ Wᶜ dz dzᵀ + add_noise`, `P_xy = Σ Wᶜ dx dzᵀ`, `K = P_xy P_yy⁻¹`,
 /// `x⁺ = x⁻ ⊕ K (z ⊖ ŷ)`, `P⁺ = P⁻ − K P_yy Kᵀ`; `h_at` evaluates `h` at the
 /// posterior mean for the residual. Prior fields and the noise fields are
@@ -24,8 +25,7 @@ pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
     zspace: &Z,
     x: &SVector<f64, N>,
     p: &SMatrix<f64, N, N>,
-    pts: &SMatrix<f64, N, S>,
-    dx: &mut SMatrix<f64, N, S>,
+    dx: &SMatrix<f64, N, S>,
     ys: &SMatrix<f64, M, S>,
     w: &SigmaWeights<S>,
     z: &SVector<f64, M>,
@@ -40,7 +40,6 @@ where
 {
     let mut dy = SMatrix::<f64, M, S>::zeros();
     let (ym, spread) = moments(ys, w, zspace, &mut dy);
-    deviations(pts, x, w.count, space, dx);
     let pxy = cross_covariance(dx, &dy, w);
     // The spread is exactly symmetric; R is symmetric to 1e-9 (validated).
     let mut pyy = symmetrize(&(spread + add_noise));

@@ -347,9 +347,9 @@ impl<const N: usize, const S: usize> Work<N, S> {
 }
 
 /// The additive-noise correction of eq 18 on the points `pts` (drawn from
-/// `(x, p)` or propagated): `h` at every point, then the shared
-/// [`correct`](crate::correct::correct) with the sensor's `R` added to
-/// `P_yy`; fills `up.rec` on success.
+/// `(x, p)` or propagated) with their deviations `dx = pts ⊖ x`: `h` at
+/// every point, then the shared [`correct`](crate::correct::correct) with
+/// the sensor's `R` added to `P_yy`; fills `up.rec` on success.
 pub(crate) fn additive_update<
     const N: usize,
     const K: usize,
@@ -362,7 +362,7 @@ pub(crate) fn additive_update<
     base: &Base<N, S, X>,
     p: &SMatrix<f64, N, N>,
     pts: &SMatrix<f64, N, S>,
-    dx: &mut SMatrix<f64, N, S>,
+    dx: &SMatrix<f64, N, S>,
     repair: Repair,
     up: &mut Update<'_, N, K, U, M, H>,
 ) -> Result<(), UkfError>
@@ -377,7 +377,6 @@ where
         h,
         &base.x,
         p,
-        pts,
         dx,
         &ys,
         &base.weights,

@@ -98,6 +98,7 @@
 
 mod augmented;
 mod chol;
+mod columns;
 mod correct;
 #[cfg(feature = "dynamic")]
 pub mod dynamic;

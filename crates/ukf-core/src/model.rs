@@ -42,6 +42,25 @@ use crate::math;
 /// assert!((d[2] - (6.2 - 2.0 * core::f64::consts::PI)).abs() < 1e-12);
 /// ```
 pub trait Manifold<const D: usize> {
+    /// Whether all three hooks are the linear defaults (`a − b`, `x + dx`,
+    /// `Σ wᵢ pᵢ`): a compile-time fact the filters branch on, so a space
+    /// without angles pays nothing for the hooks. With `true`, the deviations
+    /// run as plain slice arithmetic, and the redraw update takes the
+    /// deviations of freshly drawn points as the offsets `±γ Lₖ` themselves
+    /// instead of recomputing `(x + γ Lₖ) − x` (equal up to one rounding).
+    ///
+    /// Default `false`, which is always correct. Set it to `true` only if
+    /// none of the three methods is overridden; [`Euclidean`](crate::Euclidean)
+    /// does.
+    ///
+    /// ```
+    /// use ukf_core::{Euclidean, Manifold};
+    /// struct Plain;
+    /// impl Manifold<2> for Plain {}
+    /// assert!(<Euclidean as Manifold<2>>::LINEAR && !<Plain as Manifold<2>>::LINEAR);
+    /// ```
+    const LINEAR: bool = false;
+
     /// `a ⊖ b`: the difference of two points. Default `a - b`.
     fn residual(&self, a: &SVector<f64, D>, b: &SVector<f64, D>) -> SVector<f64, D> {
         a - b
@@ -177,6 +196,7 @@ pub trait NoisyMeasurementModel<const N: usize, const M: usize, const U: usize, 
 pub struct AdditiveNoise<T>(pub T);
 
 impl<const D: usize, T: Manifold<D>> Manifold<D> for AdditiveNoise<T> {
+    const LINEAR: bool = T::LINEAR;
     fn residual(&self, a: &SVector<f64, D>, b: &SVector<f64, D>) -> SVector<f64, D> {
         self.0.residual(a, b)
     }
@@ -223,6 +243,7 @@ impl<const N: usize, const M: usize, const U: usize, T: MeasurementModel<N, M, U
 // A reference to a model is the model, so wrappers such as
 // `AdditiveNoise(&f)` work for unsized models too.
 impl<const D: usize, T: Manifold<D> + ?Sized> Manifold<D> for &T {
+    const LINEAR: bool = T::LINEAR;
     fn residual(&self, a: &SVector<f64, D>, b: &SVector<f64, D>) -> SVector<f64, D> {
         (**self).residual(a, b)
     }

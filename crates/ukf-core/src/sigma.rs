@@ -2,6 +2,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::columns::put_column;
 use crate::error::UkfError;
 use crate::math;
 use crate::model::Manifold;
@@ -305,50 +306,69 @@ impl<const S: usize> SigmaWeights<S> {
         space: &Sp,
         out: &mut SMatrix<f64, D, S>,
     ) {
+        self.place(sqrt_cov, |i, dx| match dx {
+            None => put_column(out, i, x),
+            Some(dx) => put_column(out, i, &space.add(x, dx)),
+        });
+    }
+
+    /// The offsets `γ Lₖ`, `−γ Lₖ` (or `γ L I*_c`) of [`points`](Self::points)
+    /// themselves, zero at the centre: on a [`Manifold::LINEAR`] space they
+    /// are the exact deviations `𝒳ᵢ − x` of the drawn points, so the
+    /// redraw update needs no subtraction (and no rounding of one).
+    pub(crate) fn offsets<const D: usize>(
+        &self,
+        sqrt_cov: &SMatrix<f64, D, D>,
+        out: &mut SMatrix<f64, D, S>,
+    ) {
+        self.place(sqrt_cov, |i, dx| match dx {
+            None => put_column(out, i, &SVector::zeros()),
+            Some(dx) => put_column(out, i, dx),
+        });
+    }
+
+    /// Hand `put` every slot below `count` with its offset from the mean
+    /// (`None` at the centre), in the order of [`SigmaFamily::offset`]:
+    /// the symmetric families' centre (if any) at `first − 1`, `+γ Lₖ` at
+    /// `first + k`, `−γ Lₖ` at `first + n + k`. One column of `γ L` is
+    /// scaled per `k` (`−(γ Lₖ)` is exactly `Lₖ · (−γ)`), with no per-point
+    /// dispatch on the family.
+    #[inline]
+    fn place<const D: usize>(
+        &self,
+        sqrt_cov: &SMatrix<f64, D, D>,
+        mut put: impl FnMut(usize, Option<&SVector<f64, D>>),
+    ) {
         let n = self.dim.min(D);
         let count = self.count.min(S);
-        // The symmetric families place `x ± γ Lₖ` in the order of
-        // [`SigmaFamily::offset`]: the centre (if any) at `first − 1`, `+γ Lₖ`
-        // at `first + k`, `−γ Lₖ` at `first + n + k`. One column of `γ L` is
-        // scaled per `k` (`−(γ Lₖ)` is exactly `Lₖ · (−γ)`), with no
-        // per-point dispatch.
         let first = match self.family {
             SigmaFamily::MerweScaled { .. } | SigmaFamily::Julier { .. } => 1,
             SigmaFamily::SphericalCubature => 0,
-            SigmaFamily::Simplex => return self.simplex_points(x, sqrt_cov, space, out),
+            SigmaFamily::Simplex => {
+                for c in 0..count {
+                    let unit = SVector::<f64, D>::from_fn(|d, _| {
+                        if d < n {
+                            simplex_entry(n, d + 1, c)
+                        } else {
+                            0.0
+                        }
+                    });
+                    put(c, Some(&(sqrt_cov * unit * self.gamma)));
+                }
+                return;
+            }
         };
         if first == 1 && count > 0 {
-            out.set_column(0, x);
+            put(0, None);
         }
         for k in 0..n {
             let c: SVector<f64, D> = sqrt_cov.column(k) * self.gamma;
             if first + k < count {
-                out.set_column(first + k, &space.add(x, &c));
+                put(first + k, Some(&c));
             }
             if first + n + k < count {
-                out.set_column(first + n + k, &space.add(x, &(-c)));
+                put(first + n + k, Some(&(-c)));
             }
-        }
-    }
-
-    /// [`points`](Self::points) of the simplex family: `x ⊕ L I*_c γ`.
-    fn simplex_points<const D: usize, Sp: Manifold<D> + ?Sized>(
-        &self,
-        x: &SVector<f64, D>,
-        sqrt_cov: &SMatrix<f64, D, D>,
-        space: &Sp,
-        out: &mut SMatrix<f64, D, S>,
-    ) {
-        let n = self.dim.min(D);
-        for c in 0..self.count.min(S) {
-            let unit = SVector::<f64, D>::from_fn(|d, _| {
-                if d < n {
-                    simplex_entry(n, d + 1, c)
-                } else {
-                    0.0
-                }
-            });
-            out.set_column(c, &space.add(x, &(sqrt_cov * unit * self.gamma)));
         }
     }
 }

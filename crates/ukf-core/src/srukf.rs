@@ -335,7 +335,11 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         let ys = measure_points(pts, w, h, u)?;
         let mut dy = SMatrix::<f64, K, S>::zeros();
         let (ym, spread) = moments(&ys, w, h, &mut dy);
-        deviations(pts, &b.x, w.count, &b.space, &mut ws.dev);
+        if X::LINEAR && !b.reuse() {
+            w.offsets(&self.s, &mut ws.dev);
+        } else {
+            deviations(pts, &b.x, w.count, &b.space, &mut ws.dev);
+        }
         let pxy = cross_covariance(&ws.dev, &dy, w);
         let (sy, mut repair) =
             self.sqrt_or_repair(r_sqrt, r, &dy, Quantity::InnovationCovariance)?;

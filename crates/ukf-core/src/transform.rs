@@ -4,6 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{CholeskyPolicy, Repair, cholesky};
+use crate::columns::{column, put_column};
 use crate::error::{Quantity, UkfError};
 use crate::model::Manifold;
 use crate::sigma::SigmaWeights;
@@ -24,7 +25,9 @@ pub struct Transformed<const N: usize, const M: usize> {
 /// Euclidean space of any dimension: the linear default hooks.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Euclidean;
-impl<const D: usize> Manifold<D> for Euclidean {}
+impl<const D: usize> Manifold<D> for Euclidean {
+    const LINEAR: bool = true;
+}
 
 /// The unscented transform of `g` at `N(mean, cov)` with Euclidean input and
 /// output (eqs 14–15 without noise).
@@ -147,7 +150,7 @@ pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
 ) -> Result<(), UkfError> {
     let count = count.min(S);
     for i in 0..count {
-        out.set_column(i, &g(&pts.column(i).into_owned()));
+        put_column(out, i, &g(&column(pts, i)));
     }
     if crate::finite::all_finite(&out.as_slice()[..E * count]) {
         Ok(())
@@ -201,8 +204,23 @@ pub(crate) fn deviations<const D: usize, const S: usize, Sp: Manifold<D> + ?Size
     space: &Sp,
     out: &mut SMatrix<f64, D, S>,
 ) {
+    let count = count.min(S);
+    if Sp::LINEAR {
+        // The default `residual`, `a − b`, on the contiguous columns.
+        let (p, o, m) = (pts.as_slice(), out.as_mut_slice(), mean.as_slice());
+        for (oi, pi) in o
+            .chunks_exact_mut(D.max(1))
+            .zip(p.chunks_exact(D.max(1)))
+            .take(count)
+        {
+            for ((o, p), m) in oi.iter_mut().zip(pi).zip(m) {
+                *o = p - m;
+            }
+        }
+        return;
+    }
     for i in 0..count {
-        out.set_column(i, &space.residual(&pts.column(i).into_owned(), mean));
+        put_column(out, i, &space.residual(&column(pts, i), mean));
     }
 }
 

@@ -172,7 +172,13 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
             draw(b, &self.p, &mut ws.l, &mut ws.pts)?
         };
         let pts = if b.reuse() { &b.propagated } else { &ws.pts };
-        additive_update(b, &self.p, pts, &mut ws.dev, repair, &mut up)?;
+        if X::LINEAR && !b.reuse() {
+            // Drawn points on a linear space: 𝒳ᵢ − x is the offset itself.
+            b.weights.offsets(&ws.l, &mut ws.dev);
+        } else {
+            deviations(pts, &b.x, b.weights.count, &b.space, &mut ws.dev);
+        }
+        additive_update(b, &self.p, pts, &ws.dev, repair, &mut up)?;
         self.base.x = up.rec.posterior_mean;
         self.base.fresh = false;
         self.p = up.rec.posterior_cov;

@@ -120,3 +120,32 @@ impl ProcessModel<6, 2> for PaperSlip {
 pub fn paper_x0() -> SVector<f64, 6> {
     SVector::<f64, 6>::new(0.0, 0.0, core::f64::consts::FRAC_PI_4, 0.0, 0.0, 0.0)
 }
+
+/// The default state hooks, not declared linear: the filters go through
+/// them (the reference for the `Manifold::LINEAR` fast path).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Hooks;
+impl Manifold<6> for Hooks {}
+
+/// The pose `[x, y, θ]` read without wrapping the heading, on a space
+/// declared linear (the fast path).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PoseFixLinear;
+impl Manifold<3> for PoseFixLinear {
+    const LINEAR: bool = true;
+}
+impl MeasurementModel<6, 3, 2> for PoseFixLinear {
+    fn measure(&self, x: &SVector<f64, 6>, _u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        SVector::<f64, 3>::new(x[0], x[1], x[2])
+    }
+}
+
+/// [`PoseFixLinear`] through the default hooks.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PoseFixHooks;
+impl Manifold<3> for PoseFixHooks {}
+impl MeasurementModel<6, 3, 2> for PoseFixHooks {
+    fn measure(&self, x: &SVector<f64, 6>, _u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        SVector::<f64, 3>::new(x[0], x[1], x[2])
+    }
+}
