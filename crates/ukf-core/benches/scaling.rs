@@ -4,7 +4,11 @@
 //!
 //! `cargo bench -p ukf-core --bench scaling` (then `cargo xtask bench-plot`).
 //!
-//! Model: a chain `x'_i = x_i + dt·sin(x_{i+1})`, measuring the first m states.
+//! Model: a chain `x'_i = x_i + dt·g(x_{i+1})`, measuring the first m
+//! states. Group `ukf_scaling`: `g = sin` (libm's sine at every entry of
+//! every point, the same cost in every backend); group
+//! `ukf_scaling_rational`: `g(x) = x / (1 + x²)` (bounded like the sine, a
+//! few flops), where the backends' linear algebra is what differs.
 
 use criterion::{BenchmarkId, Criterion};
 use faer::Mat;
@@ -17,33 +21,56 @@ use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, Ukf};
 const DT: f64 = 0.02;
 const SIZES: [usize; 6] = [6, 12, 30, 60, 120, 240];
 
-#[derive(Clone, Copy)]
-struct Chain;
+/// The nonlinearity of the chain.
+trait Link: Copy {
+    fn g(x: f64) -> f64;
+}
 
-impl<const N: usize> ProcessModel<N, 1> for Chain {
+/// `g = sin`.
+#[derive(Clone, Copy)]
+struct Sine;
+impl Link for Sine {
+    fn g(x: f64) -> f64 {
+        x.sin()
+    }
+}
+
+/// `g(x) = x / (1 + x²)`.
+#[derive(Clone, Copy)]
+struct Rational;
+impl Link for Rational {
+    fn g(x: f64) -> f64 {
+        x / (1.0 + x * x)
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Chain<L>(L);
+
+impl<const N: usize, L: Link> ProcessModel<N, 1> for Chain<L> {
     fn transition(&self, x: &SVector<f64, N>, _u: &SVector<f64, 1>, dt: f64) -> SVector<f64, N> {
-        SVector::<f64, N>::from_fn(|i, _| x[i] + dt * if i + 1 < N { x[i + 1].sin() } else { 0.0 })
+        SVector::<f64, N>::from_fn(|i, _| x[i] + dt * if i + 1 < N { L::g(x[i + 1]) } else { 0.0 })
     }
 }
 // The measurement space is linear: the filters skip its hooks.
-impl<const M: usize> Manifold<M> for Chain {
+impl<const M: usize, L> Manifold<M> for Chain<L> {
     const LINEAR: bool = true;
 }
-impl<const N: usize, const M: usize> MeasurementModel<N, M, 1> for Chain {
+impl<const N: usize, const M: usize, L> MeasurementModel<N, M, 1> for Chain<L> {
     fn measure(&self, x: &SVector<f64, N>, _u: &SVector<f64, 1>) -> SVector<f64, M> {
         SVector::<f64, M>::from_fn(|i, _| x[i])
     }
 }
-impl DynProcessModel for Chain {
+impl<L: Link> DynProcessModel for Chain<L> {
     fn transition(&self, x: &[f64], _u: &[f64], dt: f64, out: &mut [f64]) {
         let n = x.len();
         for i in 0..n {
-            out[i] = x[i] + dt * if i + 1 < n { x[i + 1].sin() } else { 0.0 };
+            out[i] = x[i] + dt * if i + 1 < n { L::g(x[i + 1]) } else { 0.0 };
         }
     }
 }
-impl DynManifold for Chain {}
-impl DynMeasurementModel for Chain {
+impl<L> DynManifold for Chain<L> {}
+impl<L> DynMeasurementModel for Chain<L> {
     fn measure(&self, x: &[f64], _u: &[f64], out: &mut [f64]) {
         out.copy_from_slice(&x[..out.len()]);
     }
@@ -90,7 +117,7 @@ impl DMatrixUkf {
         }
         pts
     }
-    fn step(&mut self, z: &DVector<f64>) {
+    fn step<L: Link>(&mut self, z: &DVector<f64>) {
         let n = self.x.len();
         let m = z.len();
         let pts = self.points();
@@ -99,7 +126,7 @@ impl DMatrixUkf {
             for i in 0..n {
                 prop[(i, j)] = pts[(i, j)]
                     + DT * if i + 1 < n {
-                        pts[(i + 1, j)].sin()
+                        L::g(pts[(i + 1, j)])
                     } else {
                         0.0
                     };
@@ -141,8 +168,8 @@ macro_rules! static_bench {
         let z = SVector::<f64, $m>::repeat(0.2);
         $g.bench_with_input(BenchmarkId::new("static", $n), &$n, |b, _| {
             b.iter(|| {
-                f.predict(&Chain, &u, DT).unwrap();
-                black_box(f.update(&Chain, black_box(&z), &u).unwrap().nis)
+                f.predict(&Chain(Sine), &u, DT).unwrap();
+                black_box(f.update(&Chain(Sine), black_box(&z), &u).unwrap().nis)
             })
         });
     }};
@@ -157,32 +184,47 @@ fn bench(c: &mut Criterion) {
     static_bench!(g, 60, 30, 121);
     static_bench!(g, 120, 60, 241);
     for n in SIZES {
-        let m = n / 2;
-        let eye = |k: usize, v: f64| Mat::from_fn(k, k, |i, j| if i == j { v } else { 0.0 });
-        let mut f = DynUkf::new(
-            DynEuclidean,
-            &vec![0.1; n],
-            eye(n, 1.0),
-            eye(n, 1e-3),
-            eye(m, 0.1),
-            1,
-            FilterOptions::default(),
-        )
-        .unwrap();
-        let z = vec![0.2; m];
-        g.bench_with_input(BenchmarkId::new("faer", n), &n, |b, _| {
-            b.iter(|| {
-                f.predict(&Chain, &[0.0], DT).unwrap();
-                black_box(f.update(&Chain, black_box(&z), &[0.0]).unwrap().nis)
-            })
-        });
-        let mut d = DMatrixUkf::new(n, m);
-        let zd = DVector::from_element(m, 0.2);
-        g.bench_with_input(BenchmarkId::new("nalgebra_dmatrix", n), &n, |b, _| {
-            b.iter(|| d.step(black_box(&zd)))
-        });
+        backends(&mut g, n, Chain(Sine));
     }
     g.finish();
+    let mut g = c.benchmark_group("ukf_scaling_rational");
+    g.sample_size(20);
+    for n in [60, 120, 240] {
+        backends(&mut g, n, Chain(Rational));
+    }
+    g.finish();
+}
+
+/// The faer and the `DMatrix` filter at size `n` on `model`.
+fn backends<L: Link>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    n: usize,
+    model: Chain<L>,
+) {
+    let m = n / 2;
+    let eye = |k: usize, v: f64| Mat::from_fn(k, k, |i, j| if i == j { v } else { 0.0 });
+    let mut f = DynUkf::new(
+        DynEuclidean,
+        &vec![0.1; n],
+        eye(n, 1.0),
+        eye(n, 1e-3),
+        eye(m, 0.1),
+        1,
+        FilterOptions::default(),
+    )
+    .unwrap();
+    let z = vec![0.2; m];
+    g.bench_with_input(BenchmarkId::new("faer", n), &n, |b, _| {
+        b.iter(|| {
+            f.predict(&model, &[0.0], DT).unwrap();
+            black_box(f.update(&model, black_box(&z), &[0.0]).unwrap().nis)
+        })
+    });
+    let mut d = DMatrixUkf::new(n, m);
+    let zd = DVector::from_element(m, 0.2);
+    g.bench_with_input(BenchmarkId::new("nalgebra_dmatrix", n), &n, |b, _| {
+        b.iter(|| d.step::<L>(black_box(&zd)))
+    });
 }
 
 fn main() {

@@ -5,19 +5,24 @@ use faer::MatRef;
 use crate::error::{Quantity, UkfError};
 
 pub(crate) fn finite(v: &[f64], what: Quantity) -> Result<(), UkfError> {
-    if v.iter().all(|x| x.is_finite()) {
+    if crate::all_finite(v) {
         Ok(())
     } else {
         Err(UkfError::NonFinite(what))
     }
 }
 
+/// Every entry finite, column by column (a column of an owned faer matrix
+/// is contiguous; a strided view falls back to indexing).
 pub(crate) fn finite_mat(a: MatRef<'_, f64>, what: Quantity) -> Result<(), UkfError> {
     for j in 0..a.ncols() {
-        for i in 0..a.nrows() {
-            if !a[(i, j)].is_finite() {
-                return Err(UkfError::NonFinite(what));
-            }
+        let col = a.col(j);
+        let ok = match col.try_as_col_major() {
+            Some(c) => crate::all_finite(c.as_slice()),
+            None => (0..a.nrows()).all(|i| a[(i, j)].is_finite()),
+        };
+        if !ok {
+            return Err(UkfError::NonFinite(what));
         }
     }
     Ok(())

@@ -62,8 +62,9 @@ impl<X: DynManifold> DynState<X> {
                     continue;
                 }
                 Offset::Column { k, sign } => {
-                    for i in 0..n {
-                        w.dx[i] = w.l[(i, k)] * (sign * g);
+                    let f = sign * g;
+                    for (d, l) in w.dx[..n].iter_mut().zip(w.l.col_as_slice(k)) {
+                        *d = l * f;
                     }
                 }
                 Offset::Simplex { c } => {
