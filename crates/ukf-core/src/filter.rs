@@ -331,8 +331,6 @@ pub(crate) struct Work<const N: usize, const S: usize> {
     pub(crate) pts: SMatrix<f64, N, S>,
     pub(crate) prop: SMatrix<f64, N, S>,
     pub(crate) dev: SMatrix<f64, N, S>,
-    /// The factor of `P` the points were drawn with.
-    pub(crate) l: SMatrix<f64, N, N>,
 }
 
 impl<const N: usize, const S: usize> Work<N, S> {
@@ -341,7 +339,6 @@ impl<const N: usize, const S: usize> Work<N, S> {
             pts: SMatrix::zeros(),
             prop: SMatrix::zeros(),
             dev: SMatrix::zeros(),
-            l: SMatrix::zeros(),
         }
     }
 }

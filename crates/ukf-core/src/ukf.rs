@@ -65,6 +65,8 @@ pub(crate) struct Additive<const N: usize, const M: usize, const S: usize, X> {
     pub(crate) r: SMatrix<f64, M, M>,
     pub(crate) r_sqrt: SMatrix<f64, M, M>,
     ws: Work<N, S>,
+    /// The factor of `P` the step's points were drawn with.
+    l: SMatrix<f64, N, N>,
 }
 
 /// Sigma points of `N(x, P)` under the Cholesky policy, into `pts` (the
@@ -101,6 +103,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
             r,
             r_sqrt,
             ws: Work::new(),
+            l: SMatrix::zeros(),
         })
     }
     pub(crate) fn cov(&self) -> SMatrix<f64, N, N> {
@@ -130,7 +133,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         rec: &mut StepRecord<N, M>,
     ) -> Result<Repair, UkfError> {
         let ws = &mut self.ws;
-        let repair = draw(&self.base, &self.p, &mut ws.l, &mut ws.pts)?;
+        let repair = draw(&self.base, &self.p, &mut self.l, &mut ws.pts)?;
         let w = &self.base.weights;
         map_points(
             &ws.pts,
@@ -169,12 +172,12 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         let repair = if b.reuse() {
             Repair::None
         } else {
-            draw(b, &self.p, &mut ws.l, &mut ws.pts)?
+            draw(b, &self.p, &mut self.l, &mut ws.pts)?
         };
         let pts = if b.reuse() { &b.propagated } else { &ws.pts };
         if X::LINEAR && !b.reuse() {
             // Drawn points on a linear space: 𝒳ᵢ − x is the offset itself.
-            b.weights.offsets(&ws.l, &mut ws.dev);
+            b.weights.offsets(&self.l, &mut ws.dev);
         } else {
             deviations(pts, &b.x, b.weights.count, &b.space, &mut ws.dev);
         }
