@@ -1,6 +1,8 @@
-//! Whole-column moves of the column-major point matrices as contiguous
-//! slice copies (nalgebra's `column(i).into_owned()` and `set_column` copy
-//! entry by entry through strided indexing).
+//! Whole-column moves of the column-major point matrices: columns longer
+//! than [`SHORT`] as contiguous slice copies (nalgebra's
+//! `column(i).into_owned()` and `set_column` copy entry by entry through
+//! strided indexing), shorter ones through nalgebra, whose fully unrolled
+//! copy measured faster there.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -49,5 +51,19 @@ mod tests {
         assert_eq!(column(&m, 1), m.column(1).into_owned());
         put_column(&mut m, 2, &SVector::<f64, 2>::new(-1.0, -2.0));
         assert_eq!(m, SMatrix::<f64, 2, 3>::new(1.0, 2.0, -1.0, 4.0, 5.0, -2.0));
+    }
+
+    #[test]
+    fn long_columns_move_whole_through_slices() {
+        // D = 10 > SHORT: the slice path, against nalgebra's own moves.
+        let mut m = SMatrix::<f64, 10, 3>::from_fn(|i, j| (10 * j + i) as f64);
+        let mut want = m;
+        for j in 0..3 {
+            assert_eq!(column(&m, j), m.column(j).into_owned());
+        }
+        let v = SVector::<f64, 10>::from_fn(|i, _| -(i as f64) - 0.5);
+        put_column(&mut m, 1, &v);
+        want.set_column(1, &v);
+        assert_eq!(m, want);
     }
 }

@@ -328,7 +328,7 @@ impl<const S: usize> SigmaWeights<S> {
     }
 
     /// Hand `put` every slot below `count` with its offset from the mean
-    /// (`None` at the centre), in the order of [`SigmaFamily::offset`]:
+    /// (`None` at the centre), in the order of `SigmaFamily::offset` (the dynamic filter's rule):
     /// the symmetric families' centre (if any) at `first − 1`, `+γ Lₖ` at
     /// `first + k`, `−γ Lₖ` at `first + n + k`. One column of `γ L` is
     /// scaled per `k` (`−(γ Lₖ)` is exactly `Lₖ · (−γ)`), with no per-point
