@@ -734,8 +734,24 @@ pub fn chol_update<const D: usize>(l: &mut SMatrix<f64, D, D>, v: &SVector<f64, 
 pub fn chol_downdate<const D: usize>(l: &mut SMatrix<f64, D, D>, v: &SVector<f64, D>) -> bool {
     let mut out = *l;
     let mut x = *v;
+    if !downdate_in_place(&mut out, &mut x) {
+        return false;
+    }
+    *l = out;
+    true
+}
+
+/// The hyperbolic rotations of [`chol_downdate`] applied to `l` itself, with
+/// `x` as the work vector: `false` as soon as a pivot would not
+/// be positive, with `l` then partly rotated (callers that keep the input
+/// work on a copy).
+#[inline]
+pub(crate) fn downdate_in_place<const D: usize>(
+    l: &mut SMatrix<f64, D, D>,
+    x: &mut SVector<f64, D>,
+) -> bool {
     for k in 0..D {
-        let lkk = out[(k, k)];
+        let lkk = l[(k, k)];
         let xk = x[k];
         let r2 = lkk * lkk - xk * xk;
         if !(r2 > 0.0 && r2.is_finite()) {
@@ -746,15 +762,14 @@ pub fn chol_downdate<const D: usize>(l: &mut SMatrix<f64, D, D>, v: &SVector<f64
         let c = r * inv_lkk;
         let s = xk * inv_lkk;
         let inv_c = lkk / r;
-        out[(k, k)] = r;
+        l[(k, k)] = r;
         for i in (k + 1)..D {
-            let lik = out[(i, k)];
+            let lik = l[(i, k)];
             let li = (lik - s * x[i]) * inv_c;
-            out[(i, k)] = li;
+            l[(i, k)] = li;
             x[i] = c * x[i] - s * li;
         }
     }
-    *l = out;
     true
 }
 

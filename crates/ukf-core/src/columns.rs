@@ -2,7 +2,8 @@
 //! than [`SHORT`] as contiguous slice copies (nalgebra's
 //! `column(i).into_owned()` and `set_column` copy entry by entry through
 //! strided indexing), shorter ones through nalgebra, whose fully unrolled
-//! copy measured faster there.
+//! copy measured faster there. [`with_count`] hands loops over the points a
+//! compile-time count when every slot is used.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -39,6 +40,16 @@ pub(crate) fn put_column<const D: usize, const S: usize>(
         return;
     }
     m.as_mut_slice()[i * D..(i + 1) * D].copy_from_slice(v.as_slice());
+}
+
+/// Run `f` on `count.min(S)`, as the compile-time constant `S` when every
+/// slot is in use (the usual case: a symmetric family fills its capacity).
+/// Loops over a constant number of points unroll; the arithmetic, and so every
+/// result bit, is the same on both branches (callgrind on the step_loop
+/// example: the square-root step's QR 18,090 → 15,660 instructions).
+#[inline(always)]
+pub(crate) fn with_count<const S: usize, R>(count: usize, f: impl FnOnce(usize) -> R) -> R {
+    if count >= S { f(S) } else { f(count) }
 }
 
 #[cfg(test)]

@@ -368,7 +368,8 @@ where
     H: MeasurementModel<N, K, U> + ?Sized,
 {
     let (h, u) = (up.h, up.u);
-    let ys = crate::transform::measure_points(pts, &base.weights, h, u)?;
+    let mut ys = SMatrix::<f64, K, S>::zeros();
+    crate::transform::measure_points(pts, &base.weights, h, u, &mut ys)?;
     crate::correct::correct(
         &base.space,
         h,

@@ -391,12 +391,15 @@ pub fn mean_with_angles<const D: usize, const S: usize>(
         if k >= D {
             continue;
         }
-        let row = points.as_slice().iter().skip(k).step_by(D);
         let reference = points[(k, 0)];
-        let mut acc = 0.0;
-        for (p, w) in row.zip(weights.as_slice()).take(count) {
-            acc += w * wrap_angle(p - reference);
-        }
+        let acc = crate::columns::with_count::<S, _>(count, |count| {
+            let row = points.as_slice().iter().skip(k).step_by(D);
+            let mut acc = 0.0;
+            for (p, w) in row.zip(weights.as_slice()).take(count) {
+                acc += w * wrap_angle(p - reference);
+            }
+            acc
+        });
         m[k] = wrap_angle(reference + acc);
     }
     m

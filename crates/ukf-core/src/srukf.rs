@@ -4,10 +4,11 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{
     CholeskyPolicy, Repair, back_substitute_transposed, check_spd, chol_downdate, cholesky,
-    forward_substitute, psd_with_sqrt, symmetrize,
+    downdate_in_place, forward_substitute, psd_with_sqrt, symmetrize,
 };
+use crate::columns::with_count;
 use crate::error::{Quantity, UkfError};
-use crate::filter::{Base, Prior, Update, Work, fill_prior, impl_constructors, impl_sigma_filter};
+use crate::filter::{Base, Update, Work, impl_constructors, impl_sigma_filter};
 use crate::finite::{check_finite, check_finite_mat};
 use crate::likelihood::nis_and_loglik;
 use crate::math;
@@ -80,8 +81,12 @@ pub struct SquareRootUkf<
 pub(crate) struct SquareRoot<const N: usize, const M: usize, const S: usize, X> {
     pub(crate) base: Base<N, S, X>,
     s: SMatrix<f64, N, N>,
+    /// `S Sᵀ`, formed once whenever `s` changes (what `covariance()`, the
+    /// records and a skipped update hand out).
+    p: SMatrix<f64, N, N>,
     pub(crate) q: SMatrix<f64, N, N>,
-    q_sqrt: SMatrix<f64, N, N>,
+    /// `(√Q)ᵀ`, the block the prediction's QR starts from.
+    q_sqrt_t: SMatrix<f64, N, N>,
     pub(crate) r: SMatrix<f64, M, M>,
     pub(crate) r_sqrt: SMatrix<f64, M, M>,
     ws: Work<N, S>,
@@ -89,7 +94,7 @@ pub(crate) struct SquareRoot<const N: usize, const M: usize, const S: usize, X> 
 
 impl_constructors!(SquareRootUkf, SquareRoot);
 
-/// Lower-triangular `T` with `T Tᵀ = Aᵀᵀ Aᵀ + B Bᵀ`, i.e. `T = Rᵀ` where
+/// Lower-triangular `T` with `T Tᵀ = Aᵀᵀ Aᵀ + B Bᵀ`, given `bt = Bᵀ`, i.e. `T = Rᵀ` where
 /// `R` is the triangular factor of `qr([Bᵀ; Aᵀ])` (van der Merwe & Wan's
 /// `qr([√W(𝒳 − x̄), √Q]ᵀ)`), by Householder reflections on the columns of
 /// the stacked matrix. The stack is held as two fixed-size blocks because its
@@ -98,10 +103,21 @@ impl_constructors!(SquareRootUkf, SquareRoot);
 fn qr_lower<const D: usize, const S: usize>(
     at: &mut SMatrix<f64, S, D>,
     count: usize,
-    b: &SMatrix<f64, D, D>,
+    bt: &SMatrix<f64, D, D>,
 ) -> SMatrix<f64, D, D> {
-    let mut bt = b.transpose();
-    let count = count.min(S);
+    // With every point in the QR (the usual case) the loops over `Aᵀ` have
+    // a compile-time length and unroll.
+    with_count::<S, _>(count, |count| qr_lower_rows(at, count, bt))
+}
+
+/// [`qr_lower`] over the first `count ≤ S` rows of `at`.
+#[inline(always)]
+fn qr_lower_rows<const D: usize, const S: usize>(
+    at: &mut SMatrix<f64, S, D>,
+    count: usize,
+    bt: &SMatrix<f64, D, D>,
+) -> SMatrix<f64, D, D> {
+    let mut bt = *bt;
     for k in 0..D {
         // Householder vector from column k, rows k.. of Bᵀ and all of Aᵀ.
         let (x0, sq) = {
@@ -167,11 +183,11 @@ fn qr_lower<const D: usize, const S: usize>(
     t
 }
 
-/// Lower-triangular `T` with `T Tᵀ = B Bᵀ + Σ Wᵢᶜ dᵢ dᵢᵀ`: one QR over the
-/// non-negative weights, then a rank-1 downdate per negative weight (e.g. a
-/// negative `W₀ᶜ`).
+/// Lower-triangular `T` with `T Tᵀ = B Bᵀ + Σ Wᵢᶜ dᵢ dᵢᵀ`, given
+/// `base_t = Bᵀ`: one QR over the non-negative weights, then a rank-1
+/// downdate per negative weight (e.g. a negative `W₀ᶜ`).
 fn triangular_sqrt<const D: usize, const S: usize>(
-    base: &SMatrix<f64, D, D>,
+    base_t: &SMatrix<f64, D, D>,
     dev: &SMatrix<f64, D, S>,
     w: &SigmaWeights<S>,
     what: Quantity,
@@ -185,7 +201,7 @@ fn triangular_sqrt<const D: usize, const S: usize>(
             }
         }
     }
-    let mut t = qr_lower(&mut at, w.count, base);
+    let mut t = qr_lower(&mut at, w.count, base_t);
     for i in 0..w.count {
         if w.cov[i] < 0.0 && !chol_downdate(&mut t, &(dev.column(i) * math::sqrt(-w.cov[i]))) {
             return Err(UkfError::NotPositiveDefinite(what));
@@ -214,25 +230,29 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
     ) -> Result<Self, UkfError> {
         let s = check_spd(&p0, Quantity::StateCovariance)?;
         let (q, q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
+        let q_sqrt_t = q_sqrt.transpose();
         let r_sqrt = check_spd(&r, Quantity::MeasurementNoise)?;
         Ok(Self {
             base: Base::new(space, x0, options, N)?,
             s,
+            p: s * s.transpose(),
             q,
-            q_sqrt,
+            q_sqrt_t,
             r,
             r_sqrt,
             ws: Work::new(),
         })
     }
     pub(crate) fn cov(&self) -> SMatrix<f64, N, N> {
-        self.s * self.s.transpose()
+        self.p
     }
     pub(crate) fn set_cov(&mut self, _p: SMatrix<f64, N, N>, l: SMatrix<f64, N, N>) {
         self.s = l;
+        self.p = l * l.transpose();
     }
     pub(crate) fn set_q(&mut self, q: SMatrix<f64, N, N>) -> Result<(), UkfError> {
-        (self.q, self.q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
+        let (q, q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
+        (self.q, self.q_sqrt_t) = (q, q_sqrt.transpose());
         Ok(())
     }
     pub(crate) fn skip(&mut self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
@@ -240,18 +260,19 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         (self.base.x, self.cov())
     }
 
-    /// A lower factor of `base + Σ Wᶜ d dᵀ` by QR and downdates, or, when a
-    /// downdate loses definiteness, the Cholesky of the full matrix under the
-    /// filter's policy (the policy `Fail` returns the error).
+    /// A lower factor of `base_full + Σ Wᶜ d dᵀ` (`base_t` is the transpose
+    /// of a factor of `base_full`) by QR and downdates, or, when a downdate
+    /// loses definiteness, the Cholesky of the full matrix under the filter's
+    /// policy (the policy `Fail` returns the error).
     fn sqrt_or_repair<const D: usize>(
         &self,
-        base: &SMatrix<f64, D, D>,
+        base_t: &SMatrix<f64, D, D>,
         base_full: &SMatrix<f64, D, D>,
         dev: &SMatrix<f64, D, S>,
         what: Quantity,
     ) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
         let w = &self.base.weights;
-        match triangular_sqrt(base, dev, w, what) {
+        match triangular_sqrt(base_t, dev, w, what) {
             Ok(t) => Ok((t, Repair::None)),
             Err(e) if self.base.options.cholesky == CholeskyPolicy::Fail => Err(e),
             Err(_) => {
@@ -266,13 +287,15 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
     }
 
     /// Prediction: sigma points straight from `S` (no Cholesky), propagated
-    /// through `f`, `S⁻` by QR + rank-1 update; installed on success.
-    pub(crate) fn predict<const U: usize, F: ProcessModel<N, U> + ?Sized>(
+    /// through `f`, `S⁻` by QR + rank-1 update; installed on success, with
+    /// `x⁻`, `P⁻ = S⁻S⁻ᵀ` and `Q` written into the pending record `rec`.
+    pub(crate) fn predict_into<const U: usize, F: ProcessModel<N, U> + ?Sized>(
         &mut self,
         f: &F,
         u: &SVector<f64, U>,
         dt: f64,
-    ) -> Result<Prior<N>, UkfError> {
+        rec: &mut StepRecord<N, M>,
+    ) -> Result<Repair, UkfError> {
         let b = &self.base;
         let w = &b.weights;
         let ws = &mut self.ws;
@@ -288,7 +311,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         deviations(&ws.prop, &xm, w.count, &b.space, &mut ws.dev);
         let (sm, repair) = self.sqrt_or_repair(
-            &self.q_sqrt,
+            &self.q_sqrt_t,
             &self.q,
             &self.ws.dev,
             Quantity::SqrtCovariance,
@@ -296,18 +319,11 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         check_finite_mat(&sm, Quantity::SqrtCovariance)?;
         self.base.install_prior(xm, &mut self.ws.prop);
         self.s = sm;
-        Ok((xm, self.cov(), self.q, repair))
-    }
-
-    /// [`predict`](Self::predict) into the pending record.
-    pub(crate) fn predict_into<const U: usize, F: ProcessModel<N, U> + ?Sized>(
-        &mut self,
-        f: &F,
-        u: &SVector<f64, U>,
-        dt: f64,
-        rec: &mut StepRecord<N, M>,
-    ) -> Result<Repair, UkfError> {
-        Ok(fill_prior(rec, self.predict(f, u, dt)?))
+        self.p = sm * sm.transpose();
+        rec.prior_mean = xm;
+        rec.prior_cov = self.p;
+        rec.process_noise = self.q;
+        Ok(repair)
     }
 
     /// Measurement update in square-root form for any sensor: `S_y` by QR
@@ -332,7 +348,8 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
             w.points(&b.x, &self.s, &b.space, &mut ws.pts);
             &ws.pts
         };
-        let ys = measure_points(pts, w, h, u)?;
+        let mut ys = SMatrix::<f64, K, S>::zeros();
+        measure_points(pts, w, h, u, &mut ys)?;
         let mut dy = SMatrix::<f64, K, S>::zeros();
         let (ym, spread) = moments(&ys, w, h, &mut dy);
         if X::LINEAR && !b.reuse() {
@@ -342,7 +359,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         }
         let pxy = cross_covariance(&ws.dev, &dy, w);
         let (sy, mut repair) =
-            self.sqrt_or_repair(r_sqrt, r, &dy, Quantity::InnovationCovariance)?;
+            self.sqrt_or_repair(&r_sqrt.transpose(), r, &dy, Quantity::InnovationCovariance)?;
         // K = (P_xy / S_yᵀ) / S_y  <=>  S_y S_yᵀ Kᵀ = P_xyᵀ.
         let gain =
             back_substitute_transposed(&sy, &forward_substitute(&sy, &pxy.transpose())).transpose();
@@ -351,12 +368,17 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         check_finite(&xp, Quantity::State)?;
         let uk = gain * sy;
         let mut sp = self.s;
-        let downdated = (0..K).all(|j| chol_downdate(&mut sp, &uk.column(j).into_owned()));
+        // Each column's rotations straight on the copy `sp` (on failure it
+        // is replaced below, so a partial downdate is never seen).
+        let downdated = (0..K).all(|j| {
+            let mut x = uk.column(j).into_owned();
+            downdate_in_place(&mut sp, &mut x)
+        });
         if !downdated {
             if b.options.cholesky == CholeskyPolicy::Fail {
                 return Err(UkfError::NotPositiveDefinite(Quantity::SqrtCovariance));
             }
-            let p = symmetrize(&(self.s * self.s.transpose() - uk * uk.transpose()));
+            let p = symmetrize(&(self.p - uk * uk.transpose()));
             let f = cholesky(&p, b.options.cholesky, Quantity::SqrtCovariance)?;
             sp = f.l;
             repair = repair.or(f.repair);
@@ -366,9 +388,8 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         check_finite(&zp, Quantity::MeasurementModelOutput)?;
         let (nis, ll) = nis_and_loglik(&nu, &sy);
         let pyy = sy * sy.transpose();
-        let prior_cov = self.cov();
         up.rec.prior_mean = b.x;
-        up.rec.prior_cov = prior_cov;
+        up.rec.prior_cov = self.p;
         up.rec.posterior_mean = xp;
         up.rec.posterior_cov = sp * sp.transpose();
         up.rec.predicted_measurement = ym;
@@ -386,6 +407,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         self.base.x = xp;
         self.base.fresh = false;
         self.s = sp;
+        self.p = up.rec.posterior_cov;
         Ok(())
     }
 
@@ -407,12 +429,36 @@ mod tests {
     use nalgebra::{Matrix3, Matrix3x4};
 
     #[test]
+    fn the_full_count_qr_is_the_run_time_count_qr_bit_for_bit() {
+        // `qr_lower` takes the compile-time count when every row is used;
+        // the same rows through a count only known at run time.
+        let a = SMatrix::<f64, 5, 7>::from_fn(|i, j| ((3 * i + 5 * j) % 11) as f64 * 0.37 - 1.1);
+        let b = SMatrix::<f64, 5, 5>::from_fn(|i, j| {
+            if i >= j {
+                0.5 + (i + j) as f64 * 0.1
+            } else {
+                0.0
+            }
+        });
+        let mut at = a.transpose();
+        let fixed = qr_lower(&mut at, 7, &b.transpose());
+        let mut at = a.transpose();
+        let run_time = qr_lower_rows(&mut at, core::hint::black_box(7), &b.transpose());
+        assert_eq!(fixed, run_time);
+        assert_relative_eq!(
+            fixed * fixed.transpose(),
+            a * a.transpose() + b * b.transpose(),
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
     fn qr_matches_the_gram_matrix() {
         let a = Matrix3x4::new(1.0, -2.0, 0.5, 0.0, 0.3, 1.0, 4.0, 2.0, -1.0, 0.2, 0.1, 3.0);
         let a0 = a;
         let b = Matrix3::new(0.5, 0.1, 0.0, 2.0, -0.3, 0.0, 0.0, 1.0, 0.7);
         let mut at = a.transpose();
-        let t = qr_lower(&mut at, 4, &b);
+        let t = qr_lower(&mut at, 4, &b.transpose());
         assert_relative_eq!(
             t * t.transpose(),
             a0 * a0.transpose() + b * b.transpose(),
@@ -426,7 +472,7 @@ mod tests {
         }
         // Only `count` rows of Aᵀ are used.
         let mut at = a0.transpose();
-        let t = qr_lower(&mut at, 2, &b);
+        let t = qr_lower(&mut at, 2, &b.transpose());
         let a2 = a0.fixed_columns::<2>(0).into_owned();
         assert_relative_eq!(
             t * t.transpose(),

@@ -4,7 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{CholeskyPolicy, Repair, cholesky};
-use crate::columns::{column, put_column};
+use crate::columns::{column, put_column, with_count};
 use crate::error::{Quantity, UkfError};
 use crate::model::Manifold;
 use crate::sigma::SigmaWeights;
@@ -152,32 +152,35 @@ pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
     for i in 0..count {
         put_column(out, i, &g(&column(pts, i)));
     }
-    if crate::finite::all_finite(&out.as_slice()[..E * count]) {
+    let used = with_count::<S, _>(count, |count| {
+        crate::finite::all_finite(&out.as_slice()[..E * count])
+    });
+    if used {
         Ok(())
     } else {
         Err(UkfError::NonFinite(what))
     }
 }
 
-/// `h(𝒳ᵢ, u)` of the first `w.count` points (checked finite).
+/// `h(𝒳ᵢ, u)` of the first `w.count` points (checked finite), written into
+/// `ys` (the caller's buffer, so the result is never moved).
 pub(crate) fn measure_points<const N: usize, const K: usize, const U: usize, const S: usize, H>(
     pts: &SMatrix<f64, N, S>,
     w: &SigmaWeights<S>,
     h: &H,
     u: &SVector<f64, U>,
-) -> Result<SMatrix<f64, K, S>, UkfError>
+    ys: &mut SMatrix<f64, K, S>,
+) -> Result<(), UkfError>
 where
     H: crate::MeasurementModel<N, K, U> + ?Sized,
 {
-    let mut ys = SMatrix::<f64, K, S>::zeros();
     map_points(
         pts,
         w.count,
         |x| h.measure(x, u),
         Quantity::MeasurementModelOutput,
-        &mut ys,
-    )?;
-    Ok(ys)
+        ys,
+    )
 }
 
 /// The sigma-point spread `Σ Wᶜ (h(𝒳ᵢ) ⊖ ȳ)(…)ᵀ` of `h` over `pts`.
@@ -190,7 +193,8 @@ pub(crate) fn spread_of<const N: usize, const K: usize, const U: usize, const S:
 where
     H: crate::MeasurementModel<N, K, U> + ?Sized,
 {
-    let ys = measure_points(pts, w, h, u)?;
+    let mut ys = SMatrix::<f64, K, S>::zeros();
+    measure_points(pts, w, h, u, &mut ys)?;
     let mut dy = SMatrix::<f64, K, S>::zeros();
     Ok(moments(&ys, w, h, &mut dy).1)
 }
@@ -260,6 +264,9 @@ fn cross_covariance_into<const D: usize, const E: usize, const S: usize>(
     w: &SigmaWeights<S>,
     c: &mut SMatrix<f64, D, E>,
 ) {
+    if D * E > ACCUMULATORS {
+        return blocked_cross_covariance_into(a, b, w, c);
+    }
     c.fill(0.0);
     let (av, bv, cv) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
     for k in 0..w.count.min(S) {
@@ -272,6 +279,52 @@ fn cross_covariance_into<const D: usize, const E: usize, const S: usize>(
                 *ci += f * ai;
             }
         }
+    }
+}
+
+/// The most result entries [`cross_covariance_into`] sums in one pass over
+/// the points: 16 SSE registers hold 32 doubles, and a 6 × 6 result (36)
+/// spills.
+const ACCUMULATORS: usize = 32;
+
+/// How many result columns a pass of [`blocked_cross_covariance_into`]
+/// sums: for a 6-row result, nine accumulating SSE registers beside the
+/// point's column (callgrind: the 20 s AUKF scenario 28.2 → 26.8 million
+/// instructions; 2 and 4 measured worse).
+const BLOCK: usize = 3;
+
+/// [`cross_covariance_into`] for results too large for the registers:
+/// [`BLOCK`] columns per pass over the points. Every entry still sums over
+/// the points in order from zero, so the bits are those of the one-pass form.
+#[inline]
+fn blocked_cross_covariance_into<const D: usize, const E: usize, const S: usize>(
+    a: &SMatrix<f64, D, S>,
+    b: &SMatrix<f64, E, S>,
+    w: &SigmaWeights<S>,
+    c: &mut SMatrix<f64, D, E>,
+) {
+    let (av, bv) = (a.as_slice(), b.as_slice());
+    let mut j0 = 0;
+    while j0 < E {
+        let mut acc = [SVector::<f64, D>::zeros(); BLOCK];
+        for k in 0..w.count.min(S) {
+            let ak = &av[k * D..(k + 1) * D];
+            let wk = w.cov[k];
+            for (jj, acc) in acc.iter_mut().enumerate() {
+                if j0 + jj < E {
+                    let f = wk * bv[k * E + j0 + jj];
+                    for (ci, ai) in acc.as_mut_slice().iter_mut().zip(ak) {
+                        *ci += f * ai;
+                    }
+                }
+            }
+        }
+        for (jj, acc) in acc.iter().enumerate() {
+            if j0 + jj < E {
+                c.set_column(j0 + jj, acc);
+            }
+        }
+        j0 += BLOCK;
     }
 }
 
@@ -338,6 +391,51 @@ mod tests {
     use crate::sigma::SigmaFamily;
     use approx::assert_relative_eq;
     use nalgebra::{Matrix2x3, Matrix3, Vector3};
+
+    /// `Σ Wᵢᶜ aᵢ bᵢᵀ` entry by entry, each sum over the points in order from
+    /// zero: the rounding both forms of `cross_covariance_into` must give.
+    fn reference<const D: usize, const E: usize, const S: usize>(
+        a: &SMatrix<f64, D, S>,
+        b: &SMatrix<f64, E, S>,
+        w: &SigmaWeights<S>,
+    ) -> SMatrix<f64, D, E> {
+        SMatrix::from_fn(|i, j| {
+            let mut s = 0.0;
+            for k in 0..w.count {
+                s += (w.cov[k] * b[(j, k)]) * a[(i, k)];
+            }
+            s
+        })
+    }
+
+    fn check_cross<const D: usize, const E: usize, const S: usize>(seed: u64) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut draw = |_, _| -> f64 { StandardNormal.sample(&mut rng) };
+        let a = SMatrix::<f64, D, S>::from_fn(&mut draw);
+        let b = SMatrix::<f64, E, S>::from_fn(&mut draw);
+        for family in families() {
+            let Ok(w) = family.weights::<S>((S - 1) / 2) else {
+                continue;
+            };
+            let got = cross_covariance(&a, &b, &w);
+            assert_eq!(got, reference(&a, &b, &w), "{D}×{E}, {family:?}");
+        }
+    }
+
+    #[test]
+    fn cross_covariance_sums_each_entry_in_point_order() {
+        // One pass (D·E ≤ 32) and the blocked passes (6 × 6, a last block
+        // of one column in 6 × 7, the augmented 15 × 15), bit for bit.
+        for seed in 0..8 {
+            check_cross::<6, 3, 13>(seed);
+            check_cross::<3, 3, 13>(seed);
+            check_cross::<6, 6, 13>(seed);
+            check_cross::<6, 7, 13>(seed);
+            check_cross::<15, 15, 31>(seed);
+        }
+    }
 
     fn families() -> [SigmaFamily; 6] {
         [

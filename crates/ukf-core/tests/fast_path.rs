@@ -109,3 +109,37 @@ fn reused_points_take_the_hook_path_bit_for_bit() {
     assert_eq!(worst, 0.0);
     assert!(!differed);
 }
+
+#[test]
+fn the_square_root_filter_hands_out_s_s_transpose_bit_for_bit() {
+    // The square-root filter forms `S Sᵀ` once per change of `S`; every
+    // covariance it reports (its own, the records', a skipped update's) is
+    // that product of the factor it holds, to the last bit.
+    let mut f =
+        SquareRootUkf::<6, 2, 2, 13>::new(x0(), p0(), q(), r(), FilterOptions::default()).unwrap();
+    let gram = |f: &SquareRootUkf<6, 2, 2, 13>| {
+        let s = *f.sqrt_covariance();
+        s * s.transpose()
+    };
+    assert_eq!(f.covariance(), gram(&f));
+    for k in 0..50 {
+        let t = f64::from(k) * 0.02;
+        let u = SVector::<f64, 2>::new(16.0 + t.sin(), 17.0 - t.cos());
+        let prior = f.predict(&PaperSlip::PAPER, &u, 0.02).unwrap().prior_cov;
+        assert_eq!(prior, gram(&f), "step {k}: the prediction's P⁻");
+        assert_eq!(f.covariance(), prior);
+        let z = SVector::<f64, 2>::new(0.5 * t, 0.1 * t * t);
+        let rec = if k % 7 == 3 {
+            *f.update_with(&FixLinear, None, &u, None).unwrap()
+        } else {
+            *f.update(&FixLinear, &z, &u).unwrap()
+        };
+        assert_eq!(rec.prior_cov, prior, "step {k}: the update's P⁻");
+        assert_eq!(rec.posterior_cov, gram(&f), "step {k}: P⁺");
+        assert_eq!(f.covariance(), rec.posterior_cov);
+    }
+    let p = SMatrix::<f64, 6, 6>::from_diagonal_element(0.3) + SMatrix::repeat(0.01);
+    f.set_state(x0(), p).unwrap();
+    assert_eq!(f.covariance(), gram(&f));
+    assert!((f.covariance() - p).amax() < 1e-15);
+}
