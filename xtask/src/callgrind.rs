@@ -1,10 +1,12 @@
 //! `cargo xtask callgrind`: instructions per predict+update, counted by
 //! valgrind's callgrind on `crates/ukf-core/examples/step_loop.rs` (the
 //! paper's slip model, n = 6, m = 3), and the adaptation overhead in
-//! instructions on `crates/ukf-adaptive/examples/adapt_loop.rs`. Two runs of
+//! instructions on `crates/ukf-adaptive/examples/adapt_loop.rs`, and whole
+//! passes (the 20 s closed loops, the robot-log passes of `wmr tune` and
+//! `wmr estimate`) on `crates/wmr-logs/examples/pass_loop.rs`. Two runs of
 //! different lengths per case; the difference divided by the extra steps
-//! removes the start-up cost, so the figure is the steady-state count of one
-//! step.
+//! (passes) removes the start-up cost, so the figure is the steady-state
+//! count of one step (pass).
 
 use std::process::Command;
 
@@ -32,9 +34,22 @@ const SCHEMES: [&str; 6] = [
     "sage-husa",
 ];
 
+/// The whole passes of `pass_loop`.
+const PASSES: [&str; 5] = [
+    "aukf_line",
+    "aukf_line_m3",
+    "ukf_line",
+    "likelihood",
+    "estimate",
+];
+
 /// Step counts of the short and the long run.
 const SHORT: u64 = 2_000;
 const LONG: u64 = 12_000;
+
+/// Pass counts of the short and the long run of `pass_loop`.
+const SHORT_PASSES: u64 = 2;
+const LONG_PASSES: u64 = 6;
 
 /// One case's count.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -47,12 +62,18 @@ pub struct Count {
 
 /// Instructions per step from two totals.
 pub fn per_step(short: u64, long: u64) -> Result<f64, String> {
-    if long <= short {
+    per_extra(short, long, LONG - SHORT)
+}
+
+/// Instructions per repetition from the totals of two runs `extra`
+/// repetitions apart.
+pub fn per_extra(short: u64, long: u64, extra: u64) -> Result<f64, String> {
+    if long <= short || extra == 0 {
         return Err(format!(
             "the long run ({long}) counted no more than the short one ({short})"
         ));
     }
-    Ok((long - short) as f64 / (LONG - SHORT) as f64)
+    Ok((long - short) as f64 / extra as f64)
 }
 
 /// The `Collected : N` total of a callgrind run.
@@ -143,18 +164,38 @@ fn build(package: &str, example: &str) -> Result<std::path::PathBuf, String> {
     build_example(package, example, ("", ""))
 }
 
-/// Count every case of an example.
+/// Count every case of an example, stepped `SHORT` and `LONG` times.
 fn counts(exe: &std::path::Path, cases: &[&'static str]) -> Result<Vec<Count>, String> {
+    counts_over(exe, cases, (SHORT, LONG))
+}
+
+/// Count every case of an example run `short` and `long` times.
+fn counts_over(
+    exe: &std::path::Path,
+    cases: &[&'static str],
+    (short, long): (u64, u64),
+) -> Result<Vec<Count>, String> {
     cases
         .iter()
         .map(|&form| {
-            let (a, b) = (count(exe, form, SHORT)?, count(exe, form, LONG)?);
+            let (a, b) = (count(exe, form, short)?, count(exe, form, long)?);
             Ok(Count {
                 form,
-                per_step: per_step(a, b)?,
+                per_step: per_extra(a, b, long - short)?,
             })
         })
         .collect()
+}
+
+/// The markdown table of the whole passes, in millions of instructions.
+pub fn markdown_passes(counts: &[Count]) -> String {
+    let mut s = String::from(
+        "| pass (paper-line, 1000 steps or rows) | million instructions per pass |\n|---|---|\n",
+    );
+    for c in counts {
+        s += &format!("| {} | {:.2} |\n", c.form, c.per_step / 1e6);
+    }
+    s
 }
 
 pub fn run() -> Result<(), String> {
@@ -173,6 +214,12 @@ pub fn run() -> Result<(), String> {
     println!();
     let adapt = build("ukf-adaptive", "adapt_loop")?;
     print!("{}", markdown_overheads(&counts(&adapt, &SCHEMES)?));
+    println!();
+    let passes = build("wmr-logs", "pass_loop")?;
+    print!(
+        "{}",
+        markdown_passes(&counts_over(&passes, &PASSES, (SHORT_PASSES, LONG_PASSES))?)
+    );
     Ok(())
 }
 
@@ -187,6 +234,13 @@ mod tests {
         assert!(parse_total("nothing").is_err());
         assert_eq!(per_step(1_000, 1_000 + 10 * 5_000).unwrap(), 5.0);
         assert!(per_step(5, 5).is_err());
+        assert_eq!(per_extra(1_000_000, 5_000_000, 4).unwrap(), 1e6);
+        assert!(per_extra(1, 2, 0).is_err());
+        let pass = markdown_passes(&[Count {
+            form: "likelihood",
+            per_step: 18_197_998.0,
+        }]);
+        assert!(pass.contains("| likelihood | 18.20 |"), "{pass}");
         let c = |form, per_step| Count { form, per_step };
         let o = overheads(&[c("none", 1000.0), c("paper", 1250.0)]);
         assert_eq!(o[1], ("paper", 1250.0, 25.0));

@@ -125,13 +125,7 @@ pub fn guard_psd<const D: usize>(
             for i in 0..D {
                 shifted[(i, i)] += tau;
             }
-            if ukf_core::cholesky(
-                &shifted,
-                ukf_core::CholeskyPolicy::Fail,
-                ukf_core::Quantity::ProcessNoise,
-            )
-            .is_ok()
-            {
+            if ukf_core::is_positive_definite(&shifted) {
                 for i in 0..D {
                     shifted[(i, i)] += bounds.floor;
                 }

@@ -29,7 +29,7 @@ where
     F: SigmaFilter<N, M, U> + ?Sized,
     A: NoiseAdapter<N, M> + ?Sized,
 {
-    let noise = *adapter.observe(obs)?;
+    let noise = adapter.observe(obs)?;
     filter.set_noise(noise.q, noise.r)?;
     Ok(())
 }
@@ -51,7 +51,7 @@ where
     F: SigmaFilter<N, M, U> + ?Sized,
     A: NoiseAdapter<N, M> + ?Sized,
 {
-    let noise = *adapter.observe(&Observation {
+    let noise = adapter.observe(&Observation {
         record: filter.last_step(),
         posterior_spread,
     })?;

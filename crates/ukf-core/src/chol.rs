@@ -247,6 +247,28 @@ pub fn cholesky<const D: usize>(
     Ok(Factor { l, matrix, repair })
 }
 
+/// Whether `a` has a plain lower Cholesky factor: every pivot of its lower
+/// triangle strictly positive and finite. The test [`cholesky`] makes under
+/// [`CholeskyPolicy::Fail`], without returning the factor or a copy of `a`
+/// (for guards that only need the verdict).
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::Matrix2;
+/// assert!(ukf_core::is_positive_definite(&Matrix2::new(4.0, 2.0, 2.0, 5.0)));
+/// assert!(!ukf_core::is_positive_definite(&Matrix2::new(1.0, 2.0, 2.0, 1.0)));
+/// ```
+///
+/// # References
+///
+/// Golub & Van Loan, *Matrix Computations*, 4th ed., §4.2 (a symmetric
+/// matrix is positive definite iff its Cholesky factorisation exists).
+pub fn is_positive_definite<const D: usize>(a: &SMatrix<f64, D, D>) -> bool {
+    let mut l = SMatrix::zeros();
+    plain_cholesky_into(a, &mut l)
+}
+
 /// The filters' fast path: the lower factor and the repair, without a copy
 /// of the (possibly repaired) matrix.
 #[inline]
@@ -643,9 +665,11 @@ pub(crate) fn check_psd<const D: usize>(
     for i in 0..D {
         m[(i, i)] += tau;
     }
-    plain_cholesky(&m)
-        .map(|_| ())
-        .ok_or(UkfError::NotPositiveDefinite(what))
+    if is_positive_definite(&m) {
+        Ok(())
+    } else {
+        Err(UkfError::NotPositiveDefinite(what))
+    }
 }
 
 /// A validated PSD noise covariance and its square root (for the filters

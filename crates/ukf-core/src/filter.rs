@@ -666,6 +666,30 @@ macro_rules! impl_sigma_filter {
                 self.k.r = r;
                 Ok(())
             }
+            fn set_noise(
+                &mut self,
+                q: nalgebra::SMatrix<f64, N, N>,
+                r: nalgebra::SMatrix<f64, M, M>,
+            ) -> Result<(), $crate::UkfError> {
+                // The trait's contract (both or neither, Q's error first)
+                // with R checked before Q is touched, so a valid pair (every
+                // adaptation step) keeps no copy of the old Q.
+                match $crate::chol::check_spd(&r, $crate::Quantity::MeasurementNoise) {
+                    Ok(r_sqrt) => {
+                        self.k.set_q(q)?;
+                        self.k.r_sqrt = r_sqrt;
+                        self.k.r = r;
+                        Ok(())
+                    }
+                    Err(e) => {
+                        let q0 = self.k.q;
+                        self.k.set_q(q)?;
+                        // Q0 was accepted before, so restoring it cannot fail.
+                        let _ = self.k.set_q(q0);
+                        Err(e)
+                    }
+                }
+            }
             fn set_state(
                 &mut self,
                 x: nalgebra::SVector<f64, N>,

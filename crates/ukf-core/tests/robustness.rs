@@ -364,3 +364,58 @@ fn heading_across_the_wrap_does_not_jump() {
     }
     assert!(crossed, "the test must actually cross ±π");
 }
+
+/// `set_noise` on any filter: both or neither, Q's error before R's.
+fn set_noise_is_atomic<F: SigmaFilter<6, 3, 2>>(mut f: F) {
+    let (q0, r0) = (f.process_noise(), f.measurement_noise());
+    let mut bad_q = q();
+    bad_q[(0, 0)] = -1.0;
+    let mut bad_r = r();
+    bad_r[(1, 1)] = f64::NAN;
+    let q_err = UkfError::NotPositiveDefinite(Quantity::ProcessNoise);
+    let r_err = UkfError::NonFinite(Quantity::MeasurementNoise);
+    assert_eq!(f.set_noise(bad_q, r() * 2.0).unwrap_err(), q_err);
+    assert_eq!(f.set_noise(bad_q, bad_r).unwrap_err(), q_err);
+    assert_eq!(f.set_noise(q() * 3.0, bad_r).unwrap_err(), r_err);
+    assert_eq!(f.process_noise(), q0, "a failed set_noise kept Q");
+    assert_eq!(f.measurement_noise(), r0, "a failed set_noise kept R");
+    f.set_noise(q() * 3.0, r() * 2.0).unwrap();
+    assert_eq!(f.process_noise(), q() * 3.0);
+    assert_eq!(f.measurement_noise(), r() * 2.0);
+    // The installed pair is the one the filter steps with.
+    f.predict(&Unicycle, &u(), 0.02).unwrap();
+    assert_eq!(f.last_step().process_noise, q() * 3.0);
+    let z = SVector::<f64, 3>::new(0.01, 0.02, 0.3);
+    assert_eq!(
+        f.update(&PoseSensor, &z, &u()).unwrap().measurement_noise,
+        r() * 2.0
+    );
+}
+
+#[test]
+fn set_noise_installs_both_or_neither() {
+    let opts = FilterOptions::default();
+    set_noise_is_atomic(filter(opts));
+    set_noise_is_atomic(
+        SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap(),
+    );
+    set_noise_is_atomic(
+        AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap(),
+    );
+}
