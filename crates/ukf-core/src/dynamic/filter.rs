@@ -250,7 +250,9 @@ impl<X: DynManifold> DynUkf<X> {
         finite(&w.xm, Quantity::ProcessModelOutput)?;
         finite_mat(w.pm.as_ref(), Quantity::StateCovariance)?;
         st.x.copy_from_slice(&w.xm);
-        st.p.copy_from(w.pm.as_ref());
+        // P⁻ is installed by swapping buffers (`pm` is scratch, rewritten
+        // before every read).
+        core::mem::swap(&mut st.p, &mut w.pm);
         st.fresh = true;
         let rec = &mut self.own.record;
         rec.prior_mean.copy_from_slice(&st.x);

@@ -10,7 +10,7 @@ use crate::options::{FilterOptions, SigmaRedraw};
 use crate::sigma::Offset;
 
 use super::checks::{finite, finite_mat, length};
-use super::linalg::{factor, lower_product};
+use super::linalg::{factor, llt_into, lower_product};
 use super::models::{DynManifold, DynMeasurementModel, scale_columns};
 use super::record::DynStepRecord;
 use super::work::{SensorWork, StateWork};
@@ -46,14 +46,21 @@ impl<X: DynManifold> DynState<X> {
     /// sigma points from it.
     pub(crate) fn draw(&mut self) -> Result<Repair, UkfError> {
         let w = &mut self.w;
-        w.pm.copy_from(self.p.as_ref());
-        let rep = factor(
-            &mut w.pm,
-            &mut w.l,
-            self.options.cholesky,
-            Quantity::StateCovariance,
-            &mut w.eig,
-        )?;
+        // The plain factor straight from P (no copy); only a failure takes a
+        // copy for the policy to repair (which tries the plain factor first,
+        // as it would have here).
+        let rep = if llt_into(self.p.as_ref(), &mut w.l, &mut w.eig.buf) {
+            Repair::None
+        } else {
+            w.pm.copy_from(self.p.as_ref());
+            factor(
+                &mut w.pm,
+                &mut w.l,
+                self.options.cholesky,
+                Quantity::StateCovariance,
+                &mut w.eig,
+            )?
+        };
         let (n, g) = (self.n, self.gamma);
         for c in 0..self.count {
             match self.options.family.offset(n, c) {
@@ -204,7 +211,6 @@ impl<X: DynManifold> DynState<X> {
         let rec = &mut c.record;
         h.residual(z, &c.zp, &mut rec.residual);
         rec.prior_mean.copy_from_slice(&self.x);
-        rec.prior_cov.copy_from(self.p.as_ref());
         rec.innovation.copy_from_slice(&c.nu);
         rec.predicted_measurement.copy_from_slice(&c.zm);
         rec.measurement_spread.copy_from(c.spread.as_ref());
@@ -219,7 +225,11 @@ impl<X: DynManifold> DynState<X> {
         rec.predict_repair = predict_repair;
         rec.update_repair = update_repair;
         self.x.copy_from_slice(&c.xp);
-        self.p.copy_from(c.pp.as_ref());
+        // P⁻ moves into the record and P⁺ into the filter by swapping
+        // buffers; `c.pp` takes the record's old one (scratch, overwritten by
+        // the next update before it is read).
+        core::mem::swap(&mut rec.prior_cov, &mut self.p);
+        core::mem::swap(&mut self.p, &mut c.pp);
         rec.posterior_mean.copy_from_slice(&self.x);
         rec.posterior_cov.copy_from(self.p.as_ref());
         self.fresh = false;
