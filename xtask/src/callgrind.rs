@@ -60,11 +60,6 @@ pub struct Count {
     pub per_step: f64,
 }
 
-/// Instructions per step from two totals.
-pub fn per_step(short: u64, long: u64) -> Result<f64, String> {
-    per_extra(short, long, LONG - SHORT)
-}
-
 /// Instructions per repetition from the totals of two runs `extra`
 /// repetitions apart.
 pub fn per_extra(short: u64, long: u64, extra: u64) -> Result<f64, String> {
@@ -232,8 +227,8 @@ mod tests {
         let err = "==1== Events    : Ir\n==1== Collected : 215,922,741\n==1==\n";
         assert_eq!(parse_total(err).unwrap(), 215_922_741);
         assert!(parse_total("nothing").is_err());
-        assert_eq!(per_step(1_000, 1_000 + 10 * 5_000).unwrap(), 5.0);
-        assert!(per_step(5, 5).is_err());
+        assert_eq!(per_extra(1_000, 1_000 + 10 * 5_000, 10).unwrap(), 5_000.0);
+        assert!(per_extra(5, 5, LONG - SHORT).is_err());
         assert_eq!(per_extra(1_000_000, 5_000_000, 4).unwrap(), 1e6);
         assert!(per_extra(1, 2, 0).is_err());
         let pass = markdown_passes(&[Count {

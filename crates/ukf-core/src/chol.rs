@@ -944,6 +944,39 @@ mod tests {
     }
 
     #[test]
+    fn positive_definite_iff_the_eigenvalues_are_positive() {
+        // Against nalgebra's symmetric eigen decomposition (an independent
+        // algorithm), away from the boundary where rounding decides.
+        let (mut checked, mut definite) = (0, 0);
+        for seed in 0..200_u32 {
+            let b = SMatrix::<f64, 5, 5>::from_fn(|i, j| {
+                (f64::from(seed) * 0.73 + (5 * i + 2 * j) as f64 * 1.37).sin()
+            });
+            let shift = f64::from(seed % 9) * 0.5 - 2.0;
+            let a = b * b.transpose() + SMatrix::<f64, 5, 5>::identity() * shift;
+            let lmin = a.symmetric_eigen().eigenvalues.min();
+            if lmin.abs() < 1e-6 {
+                continue;
+            }
+            assert_eq!(
+                is_positive_definite(&a),
+                lmin > 0.0,
+                "seed {seed}: λmin = {lmin}"
+            );
+            checked += 1;
+            definite += usize::from(lmin > 0.0);
+        }
+        // Both verdicts occur.
+        assert!(
+            checked > 150 && definite > 20 && checked - definite > 20,
+            "{checked} checked, {definite} definite"
+        );
+        let mut nan = SMatrix::<f64, 5, 5>::identity();
+        nan[(3, 1)] = f64::NAN;
+        assert!(!is_positive_definite(&nan));
+    }
+
+    #[test]
     fn psd_sqrt_handles_singular() {
         let v = Vector3::new(1.0, 0.0, 1.0);
         let s = v * v.transpose();

@@ -366,23 +366,8 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         let nu = h.residual(z, &ym);
         let xp = b.space.add(&b.x, &(gain * nu));
         check_finite(&xp, Quantity::State)?;
-        let uk = gain * sy;
-        let mut sp = self.s;
-        // Each column's rotations straight on the copy `sp` (on failure it
-        // is replaced below, so a partial downdate is never seen).
-        let downdated = (0..K).all(|j| {
-            let mut x = uk.column(j).into_owned();
-            downdate_in_place(&mut sp, &mut x)
-        });
-        if !downdated {
-            if b.options.cholesky == CholeskyPolicy::Fail {
-                return Err(UkfError::NotPositiveDefinite(Quantity::SqrtCovariance));
-            }
-            let p = symmetrize(&(self.p - uk * uk.transpose()));
-            let f = cholesky(&p, b.options.cholesky, Quantity::SqrtCovariance)?;
-            sp = f.l;
-            repair = repair.or(f.repair);
-        }
+        let (sp, downdate_repair) = self.downdated(&(gain * sy))?;
+        repair = repair.or(downdate_repair);
         check_finite_mat(&sp, Quantity::SqrtCovariance)?;
         let zp = h.measure(&xp, u);
         check_finite(&zp, Quantity::MeasurementModelOutput)?;
@@ -409,6 +394,33 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         self.s = sp;
         self.p = up.rec.posterior_cov;
         Ok(())
+    }
+
+    /// `S⁺` with `S⁺S⁺ᵀ = S Sᵀ − U Uᵀ` (`U = K S_y`): one rank-1 downdate
+    /// of a copy of `S` per column of `U`, or, when one loses definiteness,
+    /// the Cholesky of `S Sᵀ − U Uᵀ` under the filter's policy (`Fail`
+    /// returns the error).
+    fn downdated<const K: usize>(
+        &self,
+        uk: &SMatrix<f64, N, K>,
+    ) -> Result<(SMatrix<f64, N, N>, Repair), UkfError> {
+        let mut sp = self.s;
+        // Each column's rotations straight on the copy `sp` (on failure it
+        // is replaced, so a partial downdate is never seen).
+        let downdated = (0..K).all(|j| {
+            let mut x = uk.column(j).into_owned();
+            downdate_in_place(&mut sp, &mut x)
+        });
+        if downdated {
+            return Ok((sp, Repair::None));
+        }
+        let policy = self.base.options.cholesky;
+        if policy == CholeskyPolicy::Fail {
+            return Err(UkfError::NotPositiveDefinite(Quantity::SqrtCovariance));
+        }
+        let p = symmetrize(&(self.p - uk * uk.transpose()));
+        let f = cholesky(&p, policy, Quantity::SqrtCovariance)?;
+        Ok((f.l, f.repair))
     }
 
     /// Sigma points of the current `(x, S Sᵀ)`.

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Same-run comparison with the C++ peer for docs/performance.md: builds
+# docs/bench/mherb_step.cpp against a checkout of mherb/kalman
+# (https://github.com/mherb/kalman, headers only) and Eigen 3.4 (the PyPI
+# wheel `cmeel-eigen` ships the headers), at -O3 and -O3 -march=native (both
+# with -DNDEBUG), builds ukf-core's step_loop example for the default target
+# and for -C target-cpu=native, then runs all of them interleaved, ROUNDS
+# rounds of 300,000 steps, and prints each build's best and worst ns per
+# predict+update. With valgrind on the PATH it also counts the peer's
+# instructions per step (-O3 build; valgrind cannot run the AVX-512 one).
+#
+#   pip download --no-deps cmeel-eigen -d /tmp/eigen && unzip -q /tmp/eigen/*.whl -d /tmp/eigen
+#   bash docs/bench/mherb.sh /path/to/kalman /tmp/eigen/cmeel.prefix/include/eigen3 [ROUNDS]
+set -euo pipefail
+kalman=${1:?path to a checkout of mherb/kalman}
+eigen=${2:?path to the Eigen 3.4 include directory}
+rounds=${3:-5}
+root=$(cd "$(dirname "$0")/../.." && pwd)
+out=$(mktemp -d)
+inc=(-I"$kalman/include" -I"$eigen")
+g++ -O3 -DNDEBUG "${inc[@]}" "$root/docs/bench/mherb_step.cpp" -o "$out/mherb_o3"
+g++ -O3 -march=native -DNDEBUG "${inc[@]}" "$root/docs/bench/mherb_step.cpp" -o "$out/mherb_native"
+(cd "$root" && env -u RUSTFLAGS cargo build --release -q -p ukf-core --example step_loop)
+(cd "$root" && RUSTFLAGS="-C target-cpu=native" CARGO_TARGET_DIR=target/bench-native \
+    cargo build --release -q -p ukf-core --example step_loop)
+ours=$root/target/release/examples/step_loop
+native=$root/target/bench-native/release/examples/step_loop
+runs=(
+  "ukf-core additive, default target|$ours 300000 additive"
+  "ukf-core reuse, default target|$ours 300000 reuse"
+  "ukf-core additive, target-cpu=native|$native 300000 additive"
+  "ukf-core reuse, target-cpu=native|$native 300000 reuse"
+  "mherb/kalman, -O3|$out/mherb_o3 300000"
+  "mherb/kalman, -O3 -march=native|$out/mherb_native 300000"
+)
+for r in $(seq 1 "$rounds"); do
+  for run in "${runs[@]}"; do
+    name=${run%%|*}
+    # shellcheck disable=SC2086
+    us=$(${run#*|} | sed -E 's/.*steps, ([0-9.]+) µs.*/\1/')
+    echo "$name|$us"
+  done
+done | awk -F'|' '{v = $2 * 1000; if (!($1 in lo) || v < lo[$1]) lo[$1] = v; if (!($1 in hi) || v > hi[$1]) hi[$1] = v}
+  END {for (k in lo) printf "| %s | %.0f | %.0f |\n", k, lo[k], hi[k]}' | sort
+if command -v valgrind > /dev/null; then
+  count() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$@" 2>&1 | sed -n 's/.*Collected : //p' | tr -d ,; }
+  a=$(count "$out/mherb_o3" 2000)
+  b=$(count "$out/mherb_o3" 12000)
+  echo "mherb/kalman -O3: $(( (b - a) / 10000 )) instructions per predict+update"
+fi
+rm -rf "$out"
