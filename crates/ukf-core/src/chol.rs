@@ -492,17 +492,48 @@ pub fn symmetrize<const D: usize>(a: &SMatrix<f64, D, D>) -> SMatrix<f64, D, D> 
     (a + a.transpose()) * 0.5
 }
 
-/// Relative asymmetry `max |A − Aᵀ| / max(1, max |A|)`.
+/// Relative asymmetry `max |A − Aᵀ| / max(1, max |A|)`; NaN entries are
+/// passed over (a caller that must reject them checks finiteness first).
+///
+/// The differences are taken over the strict lower triangle only
+/// (`aᵢⱼ − aⱼᵢ = −(aⱼᵢ − aᵢⱼ)` exactly in IEEE arithmetic), and the maxima are
+/// plain comparisons (`f64::max`'s NaN handling costs several instructions
+/// an entry): the same value as the definition, and the finiteness and
+/// symmetry check of a 6 × 6 in half the instructions (`docs/performance.md`).
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::Matrix2;
+/// assert_eq!(ukf_core::asymmetry(&Matrix2::new(1.0, 2.0, 2.0, 1.0)), 0.0);
+/// assert_eq!(ukf_core::asymmetry(&Matrix2::new(4.0, 1.0, 3.0, 1.0)), 0.5);
+/// ```
 pub fn asymmetry<const D: usize>(a: &SMatrix<f64, D, D>) -> f64 {
+    let s = a.as_slice();
     let mut worst = 0.0_f64;
-    let mut big = 1.0_f64;
-    for i in 0..D {
-        for j in 0..D {
-            worst = worst.max((a[(i, j)] - a[(j, i)]).abs());
-            big = big.max(a[(i, j)].abs());
+    for j in 0..D {
+        for i in j + 1..D {
+            worst = max_of(worst, (s[j * D + i] - s[i * D + j]).abs());
         }
     }
-    worst / big
+    // Two running maxima, so pairs of entries go through one `maxpd`.
+    let (mut b0, mut b1) = (1.0_f64, 1.0_f64);
+    let mut pairs = s.chunks_exact(2);
+    for p in &mut pairs {
+        b0 = max_of(b0, p[0].abs());
+        b1 = max_of(b1, p[1].abs());
+    }
+    for x in pairs.remainder() {
+        b0 = max_of(b0, x.abs());
+    }
+    worst / max_of(b0, b1)
+}
+
+/// `x` if it exceeds `m`, else `m` (so a NaN `x` leaves `m`): `f64::max`
+/// for a finite running maximum, as one `maxsd`.
+#[inline(always)]
+fn max_of(m: f64, x: f64) -> f64 {
+    if x > m { x } else { m }
 }
 
 /// Nearest symmetric positive definite matrix (Higham 1988): symmetrize,
@@ -847,6 +878,45 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
     use nalgebra::{Matrix3, Vector3};
+
+    /// The definition of [`asymmetry`], entry by entry with `f64::max`.
+    fn asymmetry_by_definition<const D: usize>(a: &SMatrix<f64, D, D>) -> f64 {
+        let (mut worst, mut big) = (0.0_f64, 1.0_f64);
+        for i in 0..D {
+            for j in 0..D {
+                worst = worst.max((a[(i, j)] - a[(j, i)]).abs());
+                big = big.max(a[(i, j)].abs());
+            }
+        }
+        worst / big
+    }
+
+    proptest::proptest! {
+        /// The lower-triangle, plain-comparison asymmetry is the definition
+        /// bit for bit, on 6 × 6 and 5 × 5 matrices (odd length: the pair
+        /// loop's remainder) with NaN, ±∞, −0 and huge entries mixed in.
+        #[test]
+        fn asymmetry_is_the_definition_bit_for_bit(
+            v in proptest::collection::vec(
+                proptest::prop_oneof![
+                    8 => -1e3..1e3_f64,
+                    1 => proptest::sample::select(vec![
+                        f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0, 1e300, -1e-300,
+                    ]),
+                ],
+                36,
+            ),
+            mirror in proptest::bool::ANY,
+        ) {
+            let mut a = SMatrix::<f64, 6, 6>::from_column_slice(&v);
+            if mirror {
+                a = symmetrize(&a);
+            }
+            let b = a.fixed_view::<5, 5>(1, 0).into_owned();
+            proptest::prop_assert_eq!(asymmetry(&a).to_bits(), asymmetry_by_definition(&a).to_bits());
+            proptest::prop_assert_eq!(asymmetry(&b).to_bits(), asymmetry_by_definition(&b).to_bits());
+        }
+    }
 
     fn not_pd() -> Matrix3<f64> {
         // Eigenvalues approx 4.56, 1.0, -0.56.
