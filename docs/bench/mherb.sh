@@ -30,6 +30,10 @@ runs=(
   "ukf-core reuse, default target|$ours 300000 reuse"
   "ukf-core additive, target-cpu=native|$native 300000 additive"
   "ukf-core reuse, target-cpu=native|$native 300000 reuse"
+  "ukf-core additive, FactorOrder::Pipelined, default target|$ours 300000 pipelined"
+  "ukf-core reuse, FactorOrder::Pipelined, default target|$ours 300000 reuse_pipelined"
+  "ukf-core additive, FactorOrder::Pipelined, target-cpu=native|$native 300000 pipelined"
+  "ukf-core reuse, FactorOrder::Pipelined, target-cpu=native|$native 300000 reuse_pipelined"
   "mherb/kalman, -O3|$out/mherb_o3 300000"
   "mherb/kalman, -O3 -march=native|$out/mherb_native 300000"
 )

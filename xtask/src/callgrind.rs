@@ -14,14 +14,17 @@ use crate::paths::project_root;
 
 /// The filter forms the example runs (`linear` and `linear_hooks`: the
 /// additive filter with an unwrapped pose fix, on spaces declared
-/// `Manifold::LINEAR` and through the default hooks).
-const FORMS: [&str; 6] = [
+/// `Manifold::LINEAR` and through the default hooks; `pipelined` and
+/// `reuse_pipelined`: `additive` and `reuse` with `FactorOrder::Pipelined`).
+const FORMS: [&str; 8] = [
     "additive",
     "reuse",
     "square_root",
     "augmented",
     "linear",
     "linear_hooks",
+    "pipelined",
+    "reuse_pipelined",
 ];
 
 /// The adaptation schemes of `adapt_loop` (`none` first: the baseline).

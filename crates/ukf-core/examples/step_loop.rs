@@ -1,10 +1,11 @@
 //! Many predict+update steps of the n = 6, m = 3 filter on the paper's slip
 //! model, for profiling and instruction counts:
-//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented|linear|linear_hooks]`
+//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented|linear|linear_hooks|pipelined|reuse_pipelined]`
 //! (`cargo xtask callgrind` runs it under valgrind). `linear` is the
 //! additive filter with an unwrapped pose fix on spaces declared
 //! `Manifold::LINEAR` (the fast path), `linear_hooks` the same through the
-//! default hooks.
+//! default hooks; `pipelined` and `reuse_pipelined` are `additive` and
+//! `reuse` with `FactorOrder::Pipelined`.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -14,7 +15,8 @@ use common::{
 };
 use nalgebra::SVector;
 use ukf_core::{
-    AugmentedUkf, FilterOptions, MeasurementModel, SigmaFilter, SigmaRedraw, SquareRootUkf, Ukf,
+    AugmentedUkf, FactorOrder, FilterOptions, MeasurementModel, SigmaFilter, SigmaRedraw,
+    SquareRootUkf, Ukf,
 };
 
 fn run<F: SigmaFilter<6, 3, 2>>(f: F, steps: usize) -> f64 {
@@ -62,6 +64,23 @@ fn main() {
                 steps,
             )
         }
+        "pipelined" | "reuse_pipelined" => {
+            let redraw = if form == "pipelined" {
+                SigmaRedraw::Redraw
+            } else {
+                SigmaRedraw::Reuse
+            };
+            let o = FilterOptions {
+                redraw,
+                factor: FactorOrder::Pipelined,
+                ..opts
+            };
+            run(
+                Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x, p0(), q(), r(), o)
+                    .expect("filter"),
+                steps,
+            )
+        }
         "square_root" => run(
             SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x, p0(), q(), r(), opts)
                 .expect("filter"),
@@ -91,7 +110,7 @@ fn main() {
         ),
         other => {
             eprintln!(
-                "unknown form `{other}` (additive, reuse, square_root, augmented, linear, linear_hooks)"
+                "unknown form `{other}` (additive, reuse, square_root, augmented, linear, linear_hooks, pipelined, reuse_pipelined)"
             );
             std::process::exit(2);
         }

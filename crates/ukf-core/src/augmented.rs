@@ -346,7 +346,7 @@ where
     /// Augmented points drawn from `(x, P)` under the Cholesky policy.
     fn draw(&self, r_sqrt: &SMatrix<f64, V, V>) -> Result<(SMatrix<f64, NA, S>, Repair), UkfError> {
         let b = &self.base;
-        let (l, repair) = lower_factor(&self.p, b.options.cholesky, Quantity::StateCovariance)?;
+        let (l, repair) = lower_factor(&self.p, b.options.factoring(), Quantity::StateCovariance)?;
         Ok((self.augmented_points(&b.x, &l, r_sqrt), repair))
     }
 
@@ -452,7 +452,7 @@ where
             w,
             z,
             &SMatrix::zeros(),
-            b.options.cholesky,
+            b.options.factoring(),
             |x| h.measure_with_noise(x, u, &SVector::zeros()),
             rec,
         )?;

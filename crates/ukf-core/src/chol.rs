@@ -115,6 +115,51 @@ impl CholeskyPolicy {
     }
 }
 
+/// The order of the arithmetic in the plain Cholesky factor the static
+/// filters take of `P`, `P⁻` and `P_yy` (the matrix square root of eq 13
+/// and the gain's solve, eq 18). Both give the same factor up to rounding
+/// and make the same test of definiteness (every pivot strictly positive
+/// and finite) on pivots that agree to rounding; they differ in the last
+/// bits, so a filter run with one does not print the other's digits.
+/// The square-root filter (QR and rank-one updates), the smoother and the
+/// dynamic (faer) filter do not read it.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::Matrix3;
+/// use ukf_core::{cholesky_ordered, FactorOrder};
+/// let a = Matrix3::new(4.0, 2.0, 0.4, 2.0, 5.0, 1.0, 0.4, 1.0, 3.0);
+/// let seq = cholesky_ordered(&a, FactorOrder::Sequential).unwrap();
+/// let pip = cholesky_ordered(&a, FactorOrder::Pipelined).unwrap();
+/// assert!((seq - pip).abs().max() < 1e-15);
+/// ```
+///
+/// # References
+///
+/// G. H. Golub, C. F. Van Loan, *Matrix Computations*, 4th ed. (2013),
+/// §4.2 (the gaxpy Cholesky and the `LDLᵀ` form whose pivots the pipelined
+/// order runs on).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[non_exhaustive]
+pub enum FactorOrder {
+    /// Left-looking by columns, each pivot's square root taken before the
+    /// next column: `Lⱼ ← (aⱼ − Σₖ Lⱼₖ Lₖ) / √(pivot)`. The default, and
+    /// the order every committed result of this repository was computed in.
+    #[default]
+    Sequential,
+    /// The unscaled columns and pivots first (`LDLᵀ`'s), the square roots
+    /// and the scaling last. About the same instructions, but the chain
+    /// from one pivot to the next is a division, two multiplies and a
+    /// subtraction instead of a square root, a division, two multiplies
+    /// and a subtraction: the paper-setting predict+update 9 % faster in
+    /// one interleaved run on this repository's machine
+    /// (`docs/performance.md`), in different last bits.
+    Pipelined,
+}
+
 /// Which repair a factorisation needed.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -190,14 +235,45 @@ fn plain_cholesky<const D: usize>(a: &SMatrix<f64, D, D>) -> Option<SMatrix<f64,
 /// copies the whole matrix.
 #[inline]
 fn plain_cholesky_into<const D: usize>(a: &SMatrix<f64, D, D>, l: &mut SMatrix<f64, D, D>) -> bool {
+    columns_into::<D, false>(a, l)
+}
+
+/// [`plain_cholesky_into`] in the [`FactorOrder::Pipelined`] order: the
+/// unscaled columns `cₖ = Lₖₖ Lₖ` against the pivots `dₖ = Lₖₖ²`
+/// (`cⱼ ← aⱼ − Σₖ (cₖⱼ / dₖ) cₖ`, `1/dₖ` formed once), then every column
+/// scaled by `1/√dⱼ`. Each pivot waits for a division and two multiplies
+/// and a subtraction of the one before, not for its square root too.
+#[inline]
+fn pipelined_cholesky_into<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    l: &mut SMatrix<f64, D, D>,
+) -> bool {
+    columns_into::<D, true>(a, l)
+}
+
+/// The left-looking column loop of both orders: `PIPELINED` keeps the
+/// columns unscaled (multipliers `cₖⱼ/dₖ`) and roots them at the end;
+/// otherwise each column is rooted and scaled as soon as its pivot is
+/// known. `false` (with `l` partly written) at the first pivot that is not
+/// strictly positive and finite.
+#[inline(always)]
+fn columns_into<const D: usize, const PIPELINED: bool>(
+    a: &SMatrix<f64, D, D>,
+    l: &mut SMatrix<f64, D, D>,
+) -> bool {
     let (a, s) = (a.as_slice(), l.as_mut_slice());
+    let mut inv_d = [0.0_f64; D];
     for j in 0..D {
         let (left, right) = s.split_at_mut(j * D);
         let col_j = &mut right[j..D];
         col_j.copy_from_slice(&a[j * D + j..(j + 1) * D]);
         for k in 0..j {
             let col_k = &left[k * D + j..(k + 1) * D];
-            let f = col_k[0];
+            let f = if PIPELINED {
+                col_k[0] * inv_d[k]
+            } else {
+                col_k[0]
+            };
             for (x, y) in col_j.iter_mut().zip(col_k) {
                 *x -= f * y;
             }
@@ -206,11 +282,15 @@ fn plain_cholesky_into<const D: usize>(a: &SMatrix<f64, D, D>, l: &mut SMatrix<f
         if !(d > 0.0 && d.is_finite()) {
             return false;
         }
-        let r = math::sqrt(d);
-        let inv = 1.0 / r;
-        col_j[0] = r;
-        for x in &mut col_j[1..] {
-            *x *= inv;
+        if PIPELINED {
+            inv_d[j] = 1.0 / d;
+        } else {
+            root_and_scale(col_j);
+        }
+    }
+    if PIPELINED {
+        for j in 0..D {
+            root_and_scale(&mut s[j * D + j..(j + 1) * D]);
         }
     }
     for j in 1..D {
@@ -219,6 +299,31 @@ fn plain_cholesky_into<const D: usize>(a: &SMatrix<f64, D, D>, l: &mut SMatrix<f
         }
     }
     true
+}
+
+/// A column below and on the diagonal whose first entry is its pivot `d`:
+/// the pivot becomes `√d` and the rest is scaled by `1/√d`.
+#[inline(always)]
+fn root_and_scale(col: &mut [f64]) {
+    let r = math::sqrt(col[0]);
+    let inv = 1.0 / r;
+    col[0] = r;
+    for x in &mut col[1..] {
+        *x *= inv;
+    }
+}
+
+/// [`plain_cholesky_into`] in the given order.
+#[inline]
+fn ordered_cholesky_into<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    l: &mut SMatrix<f64, D, D>,
+    order: FactorOrder,
+) -> bool {
+    match order {
+        FactorOrder::Sequential => plain_cholesky_into(a, l),
+        FactorOrder::Pipelined => pipelined_cholesky_into(a, l),
+    }
 }
 
 /// Factorise `a = L Lᵀ` under `policy`. `what` names the matrix in errors.
@@ -243,8 +348,30 @@ pub fn cholesky<const D: usize>(
     what: Quantity,
 ) -> Result<Factor<D>, UkfError> {
     let mut matrix = *a;
-    let (l, repair) = factor_repairing(&mut matrix, policy, what)?;
+    let (l, repair) = factor_repairing(&mut matrix, (policy, FactorOrder::Sequential), what)?;
     Ok(Factor { l, matrix, repair })
+}
+
+/// The plain lower Cholesky factor of a symmetric matrix in the given
+/// [`FactorOrder`], reading only its lower triangle; `None` unless every
+/// pivot is strictly positive and finite. No repair: the filters' policy
+/// is [`cholesky`]'s.
+///
+/// # Example
+///
+/// ```
+/// use nalgebra::Matrix2;
+/// use ukf_core::{cholesky_ordered, FactorOrder};
+/// let l = cholesky_ordered(&Matrix2::new(4.0, 2.0, 2.0, 5.0), FactorOrder::Pipelined).unwrap();
+/// assert_eq!(l, Matrix2::new(2.0, 0.0, 1.0, 2.0));
+/// assert!(cholesky_ordered(&Matrix2::new(1.0, 2.0, 2.0, 1.0), FactorOrder::Pipelined).is_none());
+/// ```
+pub fn cholesky_ordered<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    order: FactorOrder,
+) -> Option<SMatrix<f64, D, D>> {
+    let mut l = SMatrix::zeros();
+    ordered_cholesky_into(a, &mut l, order).then_some(l)
 }
 
 /// Whether `a` has a plain lower Cholesky factor: every pivot of its lower
@@ -274,11 +401,11 @@ pub fn is_positive_definite<const D: usize>(a: &SMatrix<f64, D, D>) -> bool {
 #[inline]
 pub(crate) fn lower_factor<const D: usize>(
     a: &SMatrix<f64, D, D>,
-    policy: CholeskyPolicy,
+    (policy, order): (CholeskyPolicy, FactorOrder),
     what: Quantity,
 ) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
     let mut l = SMatrix::zeros();
-    let repair = lower_factor_into(a, policy, what, &mut l)?;
+    let repair = lower_factor_into(a, (policy, order), what, &mut l)?;
     Ok((l, repair))
 }
 
@@ -287,15 +414,15 @@ pub(crate) fn lower_factor<const D: usize>(
 #[inline]
 pub(crate) fn lower_factor_into<const D: usize>(
     a: &SMatrix<f64, D, D>,
-    policy: CholeskyPolicy,
+    (policy, order): (CholeskyPolicy, FactorOrder),
     what: Quantity,
     l: &mut SMatrix<f64, D, D>,
 ) -> Result<Repair, UkfError> {
-    if plain_cholesky_into(a, l) {
+    if ordered_cholesky_into(a, l, order) {
         return Ok(Repair::None);
     }
     let mut m = *a;
-    let (f, repair) = repair_static(&mut m, policy, what)?;
+    let (f, repair) = repair_static(&mut m, (policy, order), what)?;
     *l = f;
     Ok(repair)
 }
@@ -396,6 +523,7 @@ fn repair<A: PolicyMatrix>(
 struct StaticPolicy<'a, const D: usize> {
     a: &'a mut SMatrix<f64, D, D>,
     l: SMatrix<f64, D, D>,
+    order: FactorOrder,
 }
 
 impl<const D: usize> PolicyMatrix for StaticPolicy<'_, D> {
@@ -409,7 +537,7 @@ impl<const D: usize> PolicyMatrix for StaticPolicy<'_, D> {
         self.a[(i, j)] = v;
     }
     fn try_factor(&mut self) -> bool {
-        plain_cholesky_into(self.a, &mut self.l)
+        ordered_cholesky_into(self.a, &mut self.l, self.order)
     }
     fn project_spd(&mut self, min_ratio: f64) {
         *self.a = nearest_spd(self.a, min_ratio);
@@ -420,27 +548,28 @@ impl<const D: usize> PolicyMatrix for StaticPolicy<'_, D> {
 /// by the repaired matrix (the one `L Lᵀ` equals).
 pub(crate) fn factor_repairing<const D: usize>(
     a: &mut SMatrix<f64, D, D>,
-    policy: CholeskyPolicy,
+    (policy, order): (CholeskyPolicy, FactorOrder),
     what: Quantity,
 ) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
     let mut l = SMatrix::zeros();
-    if plain_cholesky_into(a, &mut l) {
+    if ordered_cholesky_into(a, &mut l, order) {
         return Ok((l, Repair::None));
     }
-    repair_static(a, policy, what)
+    repair_static(a, (policy, order), what)
 }
 
 /// [`repair`] of a static matrix whose plain factorisation failed; `a` is
 /// left as it was on error.
 fn repair_static<const D: usize>(
     a: &mut SMatrix<f64, D, D>,
-    policy: CholeskyPolicy,
+    (policy, order): (CholeskyPolicy, FactorOrder),
     what: Quantity,
 ) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
     let original = *a;
     let mut work = StaticPolicy {
         a,
         l: SMatrix::zeros(),
+        order,
     };
     match repair(&mut work, policy, what) {
         Ok(repair) => Ok((work.l, repair)),
@@ -915,6 +1044,37 @@ mod tests {
             let b = a.fixed_view::<5, 5>(1, 0).into_owned();
             proptest::prop_assert_eq!(asymmetry(&a).to_bits(), asymmetry_by_definition(&a).to_bits());
             proptest::prop_assert_eq!(asymmetry(&b).to_bits(), asymmetry_by_definition(&b).to_bits());
+        }
+    }
+
+    proptest::proptest! {
+        /// The pipelined order against nalgebra's own Cholesky (an
+        /// independent implementation) and the sequential order, on
+        /// `A = B Bᵀ + 0.1 I` with random 6 × 6 `B`: the same factor to
+        /// rounding, `L Lᵀ = A` to rounding; and on `A − s I` with `s` above
+        /// the mean eigenvalue (indefinite) both orders refuse.
+        #[test]
+        fn the_pipelined_factor_is_the_cholesky_factor(
+            v in proptest::collection::vec(-2.0..2.0_f64, 36),
+        ) {
+            let b = SMatrix::<f64, 6, 6>::from_column_slice(&v);
+            let a = b * b.transpose() + SMatrix::<f64, 6, 6>::identity() * 0.1;
+            let pip = cholesky_ordered(&a, FactorOrder::Pipelined).expect("SPD");
+            let seq = cholesky_ordered(&a, FactorOrder::Sequential).expect("SPD");
+            let nal = nalgebra::Cholesky::new(a).expect("SPD").l();
+            let scale = a.amax();
+            proptest::prop_assert!((pip * pip.transpose() - a).amax() <= 1e-13 * scale);
+            proptest::prop_assert!((pip - nal).amax() <= 1e-9 * nal.amax());
+            proptest::prop_assert!((pip - seq).amax() <= 1e-9 * seq.amax());
+            for j in 1..6 {
+                for i in 0..j {
+                    proptest::prop_assert_eq!(pip[(i, j)], 0.0);
+                }
+            }
+            let shift = 1.5 * a.trace() / 6.0;
+            let indefinite = a - SMatrix::<f64, 6, 6>::identity() * shift;
+            proptest::prop_assert!(cholesky_ordered(&indefinite, FactorOrder::Pipelined).is_none());
+            proptest::prop_assert!(cholesky_ordered(&indefinite, FactorOrder::Sequential).is_none());
         }
     }
 

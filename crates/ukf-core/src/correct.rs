@@ -3,7 +3,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{CholeskyPolicy, factor_repairing, llt_solve, symmetrize};
+use crate::chol::{CholeskyPolicy, FactorOrder, factor_repairing, llt_solve, symmetrize};
 use crate::error::{Quantity, UkfError};
 use crate::finite::{check_finite, check_finite_mat};
 use crate::likelihood::nis_and_loglik;
@@ -30,7 +30,7 @@ pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
     w: &SigmaWeights<S>,
     z: &SVector<f64, M>,
     add_noise: &SMatrix<f64, M, M>,
-    policy: CholeskyPolicy,
+    factoring: (CholeskyPolicy, FactorOrder),
     h_at: impl FnOnce(&SVector<f64, N>) -> SVector<f64, M>,
     rec: &mut StepRecord<N, M>,
 ) -> Result<(), UkfError>
@@ -43,7 +43,7 @@ where
     let pxy = cross_covariance(dx, &dy, w);
     // The spread is exactly symmetric; R is symmetric to 1e-9 (validated).
     let mut pyy = symmetrize(&(spread + add_noise));
-    let (ly, repair) = factor_repairing(&mut pyy, policy, Quantity::InnovationCovariance)?;
+    let (ly, repair) = factor_repairing(&mut pyy, factoring, Quantity::InnovationCovariance)?;
     let gain = llt_solve(&ly, &pxy.transpose()).transpose();
     let nu = zspace.residual(z, &ym);
     let xp = space.add(x, &(gain * nu));

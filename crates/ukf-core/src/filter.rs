@@ -380,7 +380,7 @@ where
         &base.weights,
         up.z,
         up.r,
-        base.options.cholesky,
+        base.options.factoring(),
         |x| h.measure(x, u),
         up.rec,
     )?;

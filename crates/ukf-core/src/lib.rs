@@ -118,8 +118,8 @@ mod ukf;
 
 pub use augmented::AugmentedUkf;
 pub use chol::{
-    CholeskyPolicy, Factor, Repair, asymmetry, chol_downdate, chol_update, cholesky,
-    is_positive_definite, nearest_spd, psd_sqrt, symmetric_eigen, symmetrize,
+    CholeskyPolicy, Factor, FactorOrder, Repair, asymmetry, chol_downdate, chol_update, cholesky,
+    cholesky_ordered, is_positive_definite, nearest_spd, psd_sqrt, symmetric_eigen, symmetrize,
 };
 pub use error::{Quantity, UkfError};
 pub use filter::{Sensor, SigmaFilter};

@@ -1,6 +1,6 @@
 //! Options shared by all filters.
 
-use crate::chol::CholeskyPolicy;
+use crate::chol::{CholeskyPolicy, FactorOrder};
 use crate::sigma::SigmaFamily;
 
 /// Options shared by all filters.
@@ -22,6 +22,19 @@ pub struct FilterOptions {
     pub redraw: SigmaRedraw,
     /// What to do when a Cholesky factorisation fails (default: error).
     pub cholesky: CholeskyPolicy,
+    /// The order of the plain Cholesky arithmetic of the additive and
+    /// augmented filters (default: [`FactorOrder::Sequential`], the
+    /// committed results' bits; [`FactorOrder`] names who ignores it). A
+    /// serialized options set without it gets the default.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub factor: FactorOrder,
+}
+
+impl FilterOptions {
+    /// The Cholesky policy and order, as the factorisations take them.
+    pub(crate) fn factoring(&self) -> (CholeskyPolicy, FactorOrder) {
+        (self.cholesky, self.factor)
+    }
 }
 
 /// Whether the measurement update draws fresh sigma points from the predicted

@@ -77,7 +77,7 @@ fn draw<const N: usize, const S: usize, X: Manifold<N>>(
     l: &mut SMatrix<f64, N, N>,
     pts: &mut SMatrix<f64, N, S>,
 ) -> Result<Repair, UkfError> {
-    let repair = lower_factor_into(p, b.options.cholesky, Quantity::StateCovariance, l)?;
+    let repair = lower_factor_into(p, b.options.factoring(), Quantity::StateCovariance, l)?;
     b.weights.points(&b.x, l, &b.space, pts);
     Ok(repair)
 }

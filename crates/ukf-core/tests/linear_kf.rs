@@ -8,8 +8,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use ukf_core::SigmaFilter;
 use ukf_core::{
-    AdditiveNoise, AugmentedUkf, FilterOptions, Manifold, MeasurementModel, ProcessModel,
-    SigmaFamily, SigmaRedraw, SquareRootUkf, Ukf,
+    AdditiveNoise, AugmentedUkf, FactorOrder, FilterOptions, Manifold, MeasurementModel,
+    ProcessModel, SigmaFamily, SigmaRedraw, SquareRootUkf, Ukf,
 };
 
 const N: usize = 4;
@@ -123,9 +123,13 @@ fn families() -> Vec<SigmaFamily> {
 fn additive_ukf_equals_kalman_filter() {
     let m = model();
     let (q, r, p0) = noises();
-    for family in families() {
+    for (family, factor) in families()
+        .into_iter()
+        .flat_map(|f| [(f, FactorOrder::Sequential), (f, FactorOrder::Pipelined)])
+    {
         let opts = FilterOptions {
             family,
+            factor,
             ..FilterOptions::default()
         };
         let mut ukf = Ukf::<N, M, U, 9>::new(SVector::zeros(), p0, q, r, opts).unwrap();
@@ -147,11 +151,16 @@ fn additive_ukf_equals_kalman_filter() {
 fn augmented_ukf_equals_kalman_filter_with_and_without_redraw() {
     let m = AdditiveNoise(model());
     let (q, r, p0) = noises();
-    for redraw in [SigmaRedraw::Redraw, SigmaRedraw::Reuse] {
+    for (redraw, factor) in [
+        (SigmaRedraw::Redraw, FactorOrder::Sequential),
+        (SigmaRedraw::Reuse, FactorOrder::Sequential),
+        (SigmaRedraw::Redraw, FactorOrder::Pipelined),
+    ] {
         for family in families() {
             let opts = FilterOptions {
                 family,
                 redraw,
+                factor,
                 ..FilterOptions::default()
             };
             // NA = 4 + 4 + 2 = 10, S = 21.

@@ -695,6 +695,7 @@ impl EstimatorSpec {
             family: self.sigma,
             redraw: self.redraw,
             cholesky: self.cholesky,
+            ..FilterOptions::default()
         }
     }
 }
