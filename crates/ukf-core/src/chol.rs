@@ -119,8 +119,10 @@ impl CholeskyPolicy {
 /// filters take of `P`, `P⁻` and `P_yy` (the matrix square root of eq 13
 /// and the gain's solve, eq 18). Both give the same factor up to rounding
 /// and make the same test of definiteness (every pivot strictly positive
-/// and finite) on pivots that agree to rounding; they differ in the last
-/// bits, so a filter run with one does not print the other's digits.
+/// and finite) on pivots that agree to rounding, except that the pipelined
+/// order can also refuse a matrix with a subnormal pivot (below
+/// `f64::MIN_POSITIVE`), whose reciprocal can overflow; they differ in the
+/// last bits, so a filter run with one does not print the other's digits.
 /// The square-root filter (QR and rank-one updates), the smoother and the
 /// dynamic (faer) filter do not read it.
 ///
@@ -154,9 +156,9 @@ pub enum FactorOrder {
     /// and the scaling last. About the same instructions, but the chain
     /// from one pivot to the next is a division, two multiplies and a
     /// subtraction instead of a square root, a division, two multiplies
-    /// and a subtraction: the paper-setting predict+update 9 % faster in
-    /// one interleaved run on this repository's machine
-    /// (`docs/performance.md`), in different last bits.
+    /// and a subtraction: the paper-setting predict+update 8.6 % (redraw)
+    /// and 9.3 % (reuse) faster in one interleaved run on this
+    /// repository's machine (`docs/performance.md`), in different last bits.
     Pipelined,
 }
 
