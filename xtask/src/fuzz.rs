@@ -2,7 +2,11 @@
 //! fuzz targets of `fuzz/` (cargo fuzz, libFuzzer) for N seconds each
 //! (default 60), from their committed corpora. Installs what it needs: the
 //! nightly toolchain (minimal profile) and cargo-fuzz, if missing. CI runs
-//! it with `--seconds 5`, in the background while the other checks build.
+//! it with `--seconds 5 --dev`, in the background while the other checks
+//! build: the unoptimised build (still with debug assertions and the
+//! address sanitizer) compiles in a fraction of the optimised one's time,
+//! which on a 2-core machine competed with every other step; five seconds
+//! of fuzzing need no speed.
 
 use std::process::Command;
 
@@ -52,9 +56,18 @@ pub struct Args {
     /// Run only this target (default: every target).
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(TARGETS))]
     pub target: Option<String>,
+    /// Build the targets unoptimised (`cargo fuzz run --dev`): a much
+    /// cheaper build, slower fuzzing. The default is the optimised build.
+    #[arg(long)]
+    pub dev: bool,
 }
 
 impl Args {
+    /// The build flag handed to `cargo fuzz run`.
+    pub fn build_flag(&self) -> &'static str {
+        if self.dev { "--dev" } else { "-O" }
+    }
+
     /// The targets to run.
     pub fn targets(&self) -> Vec<&'static str> {
         match &self.target {
@@ -65,16 +78,16 @@ impl Args {
 }
 
 pub fn run(args: &Args) -> Result<(), String> {
-    let (seconds, targets) = (args.seconds, args.targets());
+    let (seconds, targets, build) = (args.seconds, args.targets(), args.build_flag());
     ensure_tools()?;
     let dir = project_root().join("fuzz");
     for t in targets {
-        println!("== cargo +nightly fuzz run {t} ({seconds} s)");
+        println!("== cargo +nightly fuzz run {build} {t} ({seconds} s)");
         let ok = status(
             Command::new("cargo")
                 .current_dir(&dir)
                 .env_remove("RUSTUP_TOOLCHAIN")
-                .args(["+nightly", "fuzz", "run", "-O", t])
+                .args(["+nightly", "fuzz", "run", build, t])
                 .arg(format!("corpus/{t}"))
                 .args(["--", &format!("-max_total_time={seconds}")]),
         )?;
@@ -106,6 +119,8 @@ mod tests {
     fn arguments_parse_and_bad_ones_are_refused() {
         let all = parse(&[]).unwrap();
         assert_eq!((all.seconds, all.targets()), (60, TARGETS.to_vec()));
+        assert_eq!(all.build_flag(), "-O");
+        assert_eq!(parse(&["--dev"]).unwrap().build_flag(), "--dev");
         let one = parse(&["--seconds", "30", "--target", "filter_steps"]).unwrap();
         assert_eq!((one.seconds, one.targets()), (30, vec!["filter_steps"]));
         assert!(parse(&["--seconds", "0"]).is_err());
