@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use ukf_adaptive::{
     AdaptOptions, AdaptTarget, ForgettingFactor, MatchSignal, Normalisation, QStructure, SageHusa,
 };
-use ukf_core::{CholeskyPolicy, FilterOptions, SigmaFamily, SigmaRedraw};
+use ukf_core::{CholeskyPolicy, FactorOrder, FilterOptions, SigmaFamily, SigmaRedraw};
 use unified_control::{
     ControllerConfig, DetectionPolicy, DiscreteBarrier, Gains, KanayamaGains, Law, Parking,
     SafetyMargins, SignConvention, Stop, ThetaRate, TimeScaled, UnicycleReference,
@@ -551,6 +551,11 @@ pub struct EstimatorSpec {
     pub redraw: SigmaRedraw,
     /// What a failed Cholesky does.
     pub cholesky: CholeskyPolicy,
+    /// The order of the additive and augmented filters' Cholesky
+    /// arithmetic ([`FactorOrder`]: `sequential`, the default and the
+    /// committed results' bits, or `pipelined`, faster in other last bits);
+    /// the square-root and dynamic filters ignore it.
+    pub factor: FactorOrder,
     /// Diagonal of P₀ on `[x, y, θ, i_R, i_L, δ]`.
     pub p0: [f64; 6],
     /// Diagonal of Q on `[x, y, θ, i_R, i_L, δ]` (the UKF's fixed Q and the
@@ -639,6 +644,7 @@ impl Default for EstimatorSpec {
             sigma: o.family,
             redraw: o.redraw,
             cholesky: o.cholesky,
+            factor: o.factor,
             p0: [1e-4, 1e-4, 1e-4, 1e-2, 1e-2, 1e-2],
             q: [2e-6, 2e-6, 2e-6, 1e-4, 1e-4, 1e-4],
             r_scale: 1.0,
@@ -695,7 +701,7 @@ impl EstimatorSpec {
             family: self.sigma,
             redraw: self.redraw,
             cholesky: self.cholesky,
-            ..FilterOptions::default()
+            factor: self.factor,
         }
     }
 }

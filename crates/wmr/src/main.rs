@@ -6,6 +6,7 @@
 //!        [--shard I/N --out FILE.csv] [--force] [OVERRIDES]
 //!   OVERRIDES: [--law L] [--form additive|square_root|augmented|dynamic]
 //!              [--sigma paper|julier|simplex|cubature] [--cholesky fail|jitter|nearest_spd]
+//!              [--factor sequential|pipelined]
 //! wmr merge SHARD.csv... [--out FILE] [--force]
 //! wmr sweep SWEEP.toml --out FILE.csv [--shard I/N] [--threads T] [--force]
 //! wmr estimate LOG.csv|BAG --scenario S --out DIR [--filter F] [--truth truth.csv] [--bag-out DIR] [--no-plots] [--force] [OVERRIDES]
@@ -333,6 +334,10 @@ struct Overrides {
     /// Cholesky failure policy: fail, jitter or nearest_spd.
     #[arg(long)]
     cholesky: Option<String>,
+    /// Cholesky order of the additive and augmented filters: sequential
+    /// (the default) or pipelined (faster, other last bits).
+    #[arg(long)]
+    factor: Option<String>,
 }
 
 /// A flag's value that names nothing: the flag, the value and the names.
@@ -395,6 +400,13 @@ fn load(scenario: &str, o: &Overrides) -> Result<Scenario, Error> {
             "jitter" => ukf_core::CholeskyPolicy::JITTER,
             "nearest_spd" => ukf_core::CholeskyPolicy::NEAREST_SPD,
             other => return Err(unknown("--cholesky", other, "fail, jitter or nearest_spd")),
+        };
+    }
+    if let Some(name) = &o.factor {
+        sc.estimator.factor = match name.as_str() {
+            "sequential" => ukf_core::FactorOrder::Sequential,
+            "pipelined" => ukf_core::FactorOrder::Pipelined,
+            other => return Err(unknown("--factor", other, "sequential or pipelined")),
         };
     }
     if let Some(name) = o.law.as_deref() {

@@ -108,6 +108,40 @@ fn run_writes_log_metrics_and_plots() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--factor` reaches the scenario the run writes (and so its filter).
+#[test]
+fn the_factor_flag_overrides_the_scenario() {
+    for (flag, written) in [
+        ("pipelined", "factor = \"pipelined\""),
+        ("sequential", "factor = \"sequential\""),
+    ] {
+        let dir =
+            std::env::temp_dir().join(format!("wmr-cli-factor-{flag}-{}", std::process::id()));
+        let out = wmr()
+            .args([
+                "run",
+                "paper-line",
+                "--filter",
+                "ukf",
+                "--factor",
+                flag,
+                "--no-plots",
+                "--out",
+            ])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let sc = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+        assert!(sc.contains(written), "{flag}: {sc}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
 #[test]
 fn errors_exit_non_zero_with_a_message() {
     let out = wmr()
@@ -118,6 +152,16 @@ fn errors_exit_non_zero_with_a_message() {
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(
         e.contains("unknown filter `kalman`") && e.contains("aukf"),
+        "{e}"
+    );
+    let out = wmr()
+        .args(["run", "paper-line", "--factor", "fast", "--no-plots"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("unknown --factor `fast`") && e.contains("pipelined"),
         "{e}"
     );
     let bad = std::env::temp_dir().join(format!("wmr-bad-{}.toml", std::process::id()));
