@@ -38,9 +38,10 @@ const SCHEMES: [&str; 6] = [
 ];
 
 /// The whole passes of `pass_loop`.
-const PASSES: [&str; 5] = [
+const PASSES: [&str; 6] = [
     "aukf_line",
     "aukf_line_m3",
+    "aukf_line_pipelined",
     "ukf_line",
     "likelihood",
     "estimate",

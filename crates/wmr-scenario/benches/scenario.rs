@@ -1,5 +1,6 @@
 //! One closed-loop step and whole paper scenarios, without plotting; the
-//! paper's sensors (pose and velocity, m = 6) and a pose-only variant (m = 3).
+//! paper's sensors (pose and velocity, m = 6), a pose-only variant (m = 3)
+//! and the pipelined Cholesky order (`estimator.factor`).
 //!
 //! `cargo bench -p wmr-scenario --bench scenario`
 
@@ -22,6 +23,12 @@ fn bench(c: &mut Criterion) {
     pose_only.sensors.kind = wmr_scenario::SensorKind::Pose;
     g.bench_function("paper_line_20s_aukf_m3", |b| {
         b.iter(|| black_box(simulate(&pose_only, Estimator::Aukf, 0).unwrap().rows.len()))
+    });
+    // The line with the pipelined Cholesky order (`estimator.factor`).
+    let mut pipelined = line.clone();
+    pipelined.estimator.factor = ukf_core::FactorOrder::Pipelined;
+    g.bench_function("paper_line_20s_aukf_pipelined", |b| {
+        b.iter(|| black_box(simulate(&pipelined, Estimator::Aukf, 0).unwrap().rows.len()))
     });
     g.bench_function("paper_circle_40s_aukf", |b| {
         b.iter(|| black_box(simulate(&circle, Estimator::Aukf, 0).unwrap().rows.len()))
