@@ -41,7 +41,11 @@ fn ensure_tools() -> Result<(), String> {
         .args(["fuzz", "--version"])
         .output()
         .is_ok_and(|o| o.status.success());
-    if !have_fuzz && !status(Command::new("cargo").args(["install", "cargo-fuzz", "--locked"]))? {
+    // A debug build of the tool: it only drives cargo, and builds in a
+    // fraction of the release build's time (CI installs it on every run).
+    if !have_fuzz
+        && !status(Command::new("cargo").args(["install", "cargo-fuzz", "--locked", "--debug"]))?
+    {
         return Err("could not install cargo-fuzz".into());
     }
     Ok(())
