@@ -41,8 +41,9 @@ fn ensure_tools() -> Result<(), String> {
         .args(["fuzz", "--version"])
         .output()
         .is_ok_and(|o| o.status.success());
-    // A debug build of the tool: it only drives cargo, and builds in a
-    // fraction of the release build's time (CI installs it on every run).
+    // A debug build of the tool: it only drives cargo, so it need not be
+    // optimised (its release build took 88 s on 2 cores in CI; the debug
+    // build's time is not measured yet).
     if !have_fuzz
         && !status(Command::new("cargo").args(["install", "cargo-fuzz", "--locked", "--debug"]))?
     {
