@@ -281,7 +281,10 @@ fn columns_into<const D: usize, const PIPELINED: bool>(
             }
         }
         let d = col_j[0];
-        if !(d > 0.0 && d.is_finite()) {
+        // Positive and finite as two comparisons: `d.is_finite()` here
+        // became an integer classification of the bits, about 20
+        // instructions a pivot (`docs/performance.md`).
+        if !(d > 0.0 && d < f64::INFINITY) {
             return false;
         }
         if PIPELINED {
@@ -940,7 +943,8 @@ pub(crate) fn downdate_in_place<const D: usize>(
         let lkk = l[(k, k)];
         let xk = x[k];
         let r2 = lkk * lkk - xk * xk;
-        if !(r2 > 0.0 && r2.is_finite()) {
+        // Two comparisons, as the pivots of `columns_into`.
+        if !(r2 > 0.0 && r2 < f64::INFINITY) {
             return false;
         }
         let r = math::sqrt(r2);
@@ -1102,6 +1106,44 @@ mod tests {
         assert_eq!(
             cholesky(&nan, CholeskyPolicy::JITTER, Quantity::StateCovariance),
             Err(UkfError::NonFinite(Quantity::StateCovariance))
+        );
+    }
+
+    /// The pivot test is `0 < d < ∞` (one comparison each way, not
+    /// `is_finite`): an infinite, NaN, zero or negative pivot, in any
+    /// column, fails both orders, and so does such an `r²` the
+    /// square-root downdate.
+    #[test]
+    fn pivots_that_are_not_positive_and_finite_are_refused() {
+        for bad in [f64::INFINITY, f64::NAN, 0.0, -0.0, -1.0, f64::NEG_INFINITY] {
+            for k in 0..3 {
+                let mut a = Matrix3::identity();
+                a[(k, k)] = bad;
+                for order in [FactorOrder::Sequential, FactorOrder::Pipelined] {
+                    assert!(
+                        cholesky_ordered(&a, order).is_none(),
+                        "{bad} at {k}, {order:?}"
+                    );
+                }
+            }
+        }
+        // The downdate's `r² = Lₖₖ² − xₖ²`: infinite, NaN, zero, negative.
+        for (lkk, xk) in [
+            (f64::INFINITY, 0.0),
+            (f64::NAN, 0.0),
+            (1.0, 1.0),
+            (1.0, 2.0),
+        ] {
+            for k in 0..3 {
+                let (mut l, mut x) = (Matrix3::identity(), nalgebra::Vector3::zeros());
+                (l[(k, k)], x[k]) = (lkk, xk);
+                assert!(!downdate_in_place(&mut l, &mut x), "{lkk}, {xk} at {k}");
+            }
+        }
+        let tiny = Matrix3::identity() * f64::MIN_POSITIVE * 0.5;
+        assert!(
+            cholesky_ordered(&tiny, FactorOrder::Sequential).is_some(),
+            "subnormal pivots are positive and finite"
         );
     }
 

@@ -168,6 +168,7 @@ impl Kinematics {
 }
 
 impl ProcessModel<6, 2> for Kinematics {
+    #[inline]
     fn transition(&self, x: &State, u: &SVector<f64, 2>, dt: f64) -> State {
         match self {
             Kinematics::SlipRatios(p) => p.transition(x, u, dt),
@@ -184,28 +185,32 @@ fn wheels(u: &SVector<f64, 2>) -> WheelSpeeds {
 }
 
 impl ProcessModel<6, 2> for SlipProcess {
+    #[inline]
     fn transition(&self, x: &State, u: &SVector<f64, 2>, dt: f64) -> State {
+        // A step that is not a positive, finite time: a non-finite model
+        // output, which the filter turns into a typed error. Non-finite
+        // states and inputs need no check of their own: they reach the
+        // output (`Integrator::advance`; the slip states are carried over),
+        // as the test `non_finite_input_gives_non_finite_output` holds for
+        // every component, integrator and slip dynamics.
+        if !(dt > 0.0 && dt < f64::INFINITY) {
+            return State::repeat(f64::NAN);
+        }
         let (pose, slip) = split_state(x);
         let body = body_velocity(&self.robot, &slip, &wheels(u));
-        match self.integrator.step(&pose, &slip, &body, dt) {
-            Ok(p) => {
-                let mut y = *x;
-                y[idx::X] = p.x;
-                y[idx::Y] = p.y;
-                y[idx::THETA] = wrap_angle(p.theta);
-                if !self.dynamics.is_random_walk() {
-                    let d = wheel_travel(&self.robot, [u[0], u[1]], dt);
-                    let m = &self.mean;
-                    let s = [x[idx::I_R], x[idx::I_L], x[idx::DELTA]];
-                    let a = self.dynamics.advance(s, [m.i_r, m.i_l, m.delta], d);
-                    (y[idx::I_R], y[idx::I_L], y[idx::DELTA]) = (a[0], a[1], a[2]);
-                }
-                y
-            }
-            // Non-finite input: report it as a non-finite model output,
-            // which the filter turns into a typed error.
-            Err(_) => State::repeat(f64::NAN),
+        let p = self.integrator.advance(&pose, &slip, &body, dt);
+        let mut y = *x;
+        y[idx::X] = p.x;
+        y[idx::Y] = p.y;
+        y[idx::THETA] = wrap_angle(p.theta);
+        if !self.dynamics.is_random_walk() {
+            let d = wheel_travel(&self.robot, [u[0], u[1]], dt);
+            let m = &self.mean;
+            let s = [x[idx::I_R], x[idx::I_L], x[idx::DELTA]];
+            let a = self.dynamics.advance(s, [m.i_r, m.i_l, m.delta], d);
+            (y[idx::I_R], y[idx::I_L], y[idx::DELTA]) = (a[0], a[1], a[2]);
         }
+        y
     }
 }
 

@@ -61,7 +61,25 @@ impl Integrator {
         if all.iter().any(|v| !v.is_finite()) {
             return Err(SlipError::NonFinite("pose, slip or input"));
         }
-        Ok(match self {
+        Ok(self.advance(pose, slip, body, dt))
+    }
+
+    /// [`Integrator::step`] without its checks, for the filter's process
+    /// model (which runs it on every sigma point, after the filter has
+    /// checked `u` and `dt`): the same arithmetic, so the same bits for
+    /// valid input. A non-finite pose, input or body velocity gives a
+    /// non-finite pose back (a NaN heading makes `sincos` NaN; an infinite
+    /// speed or turn rate reaches the position or the heading), which is
+    /// what the filter turns into a typed error.
+    #[inline]
+    pub(crate) fn advance(
+        &self,
+        pose: &Pose,
+        slip: &SlipParams,
+        body: &BodyVelocity,
+        dt: f64,
+    ) -> Pose {
+        match self {
             Integrator::Euler => {
                 let r = pose_rate(pose, slip, body);
                 Pose {
@@ -110,6 +128,6 @@ impl Integrator {
                     theta: pose.theta + w * dt,
                 }
             }
-        })
+        }
     }
 }

@@ -302,3 +302,117 @@ proptest! {
         prop_assert!(((a.y - p.y) / h - r.y).abs() < 1e-4);
     }
 }
+
+/// The process model as it was written before it skipped the checks of
+/// `Integrator::step` (the public, checked step): `None` where that step
+/// refuses its input.
+fn checked_transition(
+    f: &SlipProcess,
+    x: &SVector<f64, 6>,
+    u: &SVector<f64, 2>,
+    dt: f64,
+) -> Option<SVector<f64, 6>> {
+    let (pose, slip) = filter::split_state(x);
+    let wheels = WheelSpeeds {
+        left: u[0],
+        right: u[1],
+    };
+    let body = body_velocity(&f.robot, &slip, &wheels);
+    let p = f.integrator.step(&pose, &slip, &body, dt).ok()?;
+    let mut y = *x;
+    (y[idx::X], y[idx::Y], y[idx::THETA]) = (p.x, p.y, ukf_core::wrap_angle(p.theta));
+    let d = wheel_travel(&f.robot, [u[0], u[1]], dt);
+    let m = [f.mean.i_r, f.mean.i_l, f.mean.delta];
+    let a = f
+        .dynamics
+        .advance([x[idx::I_R], x[idx::I_L], x[idx::DELTA]], m, d);
+    (y[idx::I_R], y[idx::I_L], y[idx::DELTA]) = (a[0], a[1], a[2]);
+    Some(y)
+}
+
+const INTEGRATORS: [Integrator; 3] = [Integrator::Euler, Integrator::Rk4, Integrator::Exact];
+
+fn process(integrator: usize, dynamics: usize) -> SlipProcess {
+    let dynamics = [
+        SlipDynamics::RandomWalk,
+        SlipDynamics::Travel,
+        SlipDynamics::GaussMarkov { length: 20.0 },
+    ][dynamics];
+    SlipProcess {
+        robot: Robot::PAPER,
+        integrator: INTEGRATORS[integrator],
+        dynamics,
+        mean: SlipParams {
+            i_l: 0.05,
+            i_r: -0.02,
+            delta: 0.01,
+        },
+    }
+}
+
+#[test]
+fn a_step_that_is_not_a_positive_finite_time_gives_nan() {
+    let x = join_state(
+        &Pose {
+            x: 1.0,
+            y: 2.0,
+            theta: 0.3,
+        },
+        &slip(),
+    );
+    let u = SVector::<f64, 2>::new(14.0, 18.0);
+    for dt in [0.0, -0.02, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for k in 0..3 {
+            let y = process(k, 0).transition(&x, &u, dt);
+            assert!(y.iter().all(|v| v.is_nan()), "{dt}: {y}");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::WithSource("regressions"))),
+        ..ProptestConfig::default()
+    })]
+
+    /// Where the checked step accepts its input the transition computes
+    /// the same bits; where it refuses (a body speed that overflows), the
+    /// transition's output is not finite either.
+    #[test]
+    fn the_transition_is_the_checked_step_bit_for_bit(
+        pose in proptest::array::uniform3(-10.0..10.0f64),
+        slip in proptest::array::uniform3(-0.9..0.9f64),
+        u in proptest::array::uniform2(prop_oneof![-40.0..40.0f64, Just(1e308), Just(-1e308)]),
+        dt in 1e-4..0.5f64, integrator in 0..3usize, dynamics in 0..3usize,
+    ) {
+        let f = process(integrator, dynamics);
+        let x = SVector::<f64, 6>::from([pose[0], pose[1], pose[2], slip[0], slip[1], slip[2]]);
+        let u = SVector::<f64, 2>::from(u);
+        let y = f.transition(&x, &u, dt);
+        match checked_transition(&f, &x, &u, dt) {
+            Some(r) => for k in 0..6 {
+                prop_assert_eq!(y[k].to_bits(), r[k].to_bits(), "entry {}: {} against {}", k, y[k], r[k]);
+            },
+            None => prop_assert!(y.iter().any(|v| !v.is_finite()), "{}", y),
+        }
+    }
+
+    /// A NaN or an infinity anywhere in the state or the input reaches
+    /// the output: the filter's finiteness check catches it without a
+    /// check per sigma point in the model.
+    #[test]
+    fn non_finite_input_gives_non_finite_output(
+        pose in proptest::array::uniform3(-10.0..10.0f64),
+        slip in proptest::array::uniform3(prop_oneof![-0.9..0.9f64, Just(0.0), Just(1.0)]),
+        u in proptest::array::uniform2(prop_oneof![-40.0..40.0f64, Just(0.0)]),
+        at in 0..8usize, bad in prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)],
+        dt in 1e-4..0.5f64, integrator in 0..3usize, dynamics in 0..3usize,
+    ) {
+        let f = process(integrator, dynamics);
+        let mut v = [pose[0], pose[1], pose[2], slip[0], slip[1], slip[2], u[0], u[1]];
+        v[at] = bad;
+        let x = SVector::<f64, 6>::from([v[0], v[1], v[2], v[3], v[4], v[5]]);
+        let y = f.transition(&x, &SVector::<f64, 2>::new(v[6], v[7]), dt);
+        prop_assert!(y.iter().any(|e| !e.is_finite()), "{:?} -> {}", v, y);
+    }
+}
