@@ -626,6 +626,22 @@ pub fn symmetrize<const D: usize>(a: &SMatrix<f64, D, D>) -> SMatrix<f64, D, D> 
     (a + a.transpose()) * 0.5
 }
 
+/// [`symmetrize`] of `a + b`, written over `c`: `cᵢⱼ = ((aᵢⱼ + bᵢⱼ) +
+/// (aⱼᵢ + bⱼᵢ)) / 2`, the operations of `symmetrize(&(a + b))` without the
+/// two temporaries.
+#[inline]
+pub(crate) fn symmetrized_sum_into<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    b: &SMatrix<f64, D, D>,
+    c: &mut SMatrix<f64, D, D>,
+) {
+    for j in 0..D {
+        for i in 0..D {
+            c[(i, j)] = ((a[(i, j)] + b[(i, j)]) + (a[(j, i)] + b[(j, i)])) * 0.5;
+        }
+    }
+}
+
 /// Relative asymmetry `max |A − Aᵀ| / max(1, max |A|)`; NaN entries are
 /// passed over (a caller that must reject them checks finiteness first).
 ///

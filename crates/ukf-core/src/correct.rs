@@ -3,14 +3,14 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{CholeskyPolicy, FactorOrder, factor_repairing, llt_solve, symmetrize};
+use crate::chol::{CholeskyPolicy, FactorOrder, factor_repairing, llt_solve, symmetrized_sum_into};
 use crate::error::{Quantity, UkfError};
 use crate::finite::{check_finite, check_finite_mat};
 use crate::likelihood::nis_and_loglik;
 use crate::model::Manifold;
 use crate::record::StepRecord;
 use crate::sigma::SigmaWeights;
-use crate::transform::{cross_covariance, moments, sym_update_into};
+use crate::transform::{cross_covariance_into, moments_into, sym_update_into};
 
 /// Sigma-point correction shared by the additive and augmented filters,
 /// written into `rec` (the pending record), from the state deviations
@@ -38,17 +38,23 @@ where
     X: Manifold<N> + ?Sized,
     Z: Manifold<M> + ?Sized,
 {
+    // Every matrix of the record is computed where it is kept (the record
+    // is the pending one, so a failure below leaves the filter as it was).
     let mut dy = SMatrix::<f64, M, S>::zeros();
-    let (ym, spread) = moments(ys, w, zspace, &mut dy);
-    let pxy = cross_covariance(dx, &dy, w);
+    let ym = moments_into(ys, w, zspace, &mut dy, &mut rec.measurement_spread);
+    cross_covariance_into(dx, &dy, w, &mut rec.cross_cov);
     // The spread is exactly symmetric; R is symmetric to 1e-9 (validated).
-    let mut pyy = symmetrize(&(spread + add_noise));
-    let (ly, repair) = factor_repairing(&mut pyy, factoring, Quantity::InnovationCovariance)?;
-    let gain = llt_solve(&ly, &pxy.transpose()).transpose();
+    symmetrized_sum_into(&rec.measurement_spread, add_noise, &mut rec.innovation_cov);
+    let (ly, repair) = factor_repairing(
+        &mut rec.innovation_cov,
+        factoring,
+        Quantity::InnovationCovariance,
+    )?;
+    rec.gain = llt_solve(&ly, &rec.cross_cov.transpose()).transpose();
     let nu = zspace.residual(z, &ym);
-    let xp = space.add(x, &(gain * nu));
+    let xp = space.add(x, &(rec.gain * nu));
     // P⁺ = P⁻ − K P_yy Kᵀ = P⁻ − P_xy Kᵀ, symmetric by construction.
-    sym_update_into(p, &pxy, &gain, &mut rec.posterior_cov);
+    sym_update_into(p, &rec.cross_cov, &rec.gain, &mut rec.posterior_cov);
     check_finite(&xp, Quantity::State)?;
     check_finite_mat(&rec.posterior_cov, Quantity::StateCovariance)?;
     let zp = h_at(&xp);
@@ -60,10 +66,6 @@ where
     rec.predicted_measurement = ym;
     rec.innovation = nu;
     rec.residual = zspace.residual(z, &zp);
-    rec.measurement_spread = spread;
-    rec.innovation_cov = pyy;
-    rec.cross_cov = pxy;
-    rec.gain = gain;
     rec.nis = nis;
     rec.log_likelihood = ll;
     rec.measured = true;

@@ -202,7 +202,9 @@ pub trait SigmaFilter<const N: usize, const M: usize, const U: usize> {
 
 /// A sensor of dimension `K` fused into a [`SigmaFilter`] besides its own:
 /// its noise `R`, the factor of `R` (kept so the square-root form never
-/// refactorises it), and the record of its last update.
+/// refactorises it), and the record of its last update (two records, as in
+/// the filters: an update fills the other one and makes it current only on
+/// success, so a failed update leaves the last record as it was).
 ///
 /// # Example
 ///
@@ -222,7 +224,7 @@ pub trait SigmaFilter<const N: usize, const M: usize, const U: usize> {
 pub struct Sensor<const N: usize, const K: usize> {
     pub(crate) r: SMatrix<f64, K, K>,
     pub(crate) r_sqrt: SMatrix<f64, K, K>,
-    pub(crate) record: StepRecord<N, K>,
+    pub(crate) records: Records<N, K>,
 }
 
 impl<const N: usize, const K: usize> Sensor<N, K> {
@@ -236,7 +238,7 @@ impl<const N: usize, const K: usize> Sensor<N, K> {
         Ok(Self {
             r,
             r_sqrt,
-            record: StepRecord::new(SVector::zeros(), SMatrix::zeros()),
+            records: Records::new(SVector::zeros(), SMatrix::zeros()),
         })
     }
     /// The noise covariance `R`.
@@ -256,7 +258,7 @@ impl<const N: usize, const K: usize> Sensor<N, K> {
     }
     /// The record of this sensor's last update.
     pub fn last_step(&self) -> &StepRecord<N, K> {
-        &self.record
+        self.records.current()
     }
 }
 
@@ -617,14 +619,13 @@ macro_rules! impl_sigma_filter {
             ) -> Result<&'s $crate::StepRecord<N, K>, $crate::UkfError> {
                 let Some(z) = $crate::filter::check_update(u, z)? else {
                     let (x, p) = self.k.skip();
-                    sensor.record.set_skipped_after(x, p, self.records.current());
-                    return Ok(&sensor.record);
+                    return Ok(sensor.records.skip_after(x, p, self.records.current()));
                 };
-                let $crate::Sensor { r, r_sqrt, record } = sensor;
+                let $crate::Sensor { r, r_sqrt, records } = sensor;
                 self.k.correct($crate::filter::Update {
-                    h, z, u, r, r_sqrt, prior: self.records.current(), rec: record,
+                    h, z, u, r, r_sqrt, prior: self.records.current(), rec: records.pending(),
                 })?;
-                Ok(record)
+                Ok(records.commit())
             }
 
             fn measurement_spread<const K: usize, H: $crate::MeasurementModel<N, K, U> + ?Sized>(

@@ -150,4 +150,18 @@ impl<const N: usize, const M: usize> Records<N, M> {
         pend.set_skipped(x, p);
         self.commit()
     }
+    /// A skipped update of another sensor after the filter's record `prior`
+    /// ([`StepRecord::set_skipped_after`] on a copy of the current record).
+    pub(crate) fn skip_after<const M2: usize>(
+        &mut self,
+        x: SVector<f64, N>,
+        p: SMatrix<f64, N, N>,
+        prior: &StepRecord<N, M2>,
+    ) -> &StepRecord<N, M> {
+        let cur = self.slots[self.cur];
+        let pend = self.pending();
+        *pend = cur;
+        pend.set_skipped_after(x, p, prior);
+        self.commit()
+    }
 }

@@ -237,10 +237,25 @@ pub(crate) fn moments<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
     space: &Sp,
     dev: &mut SMatrix<f64, D, S>,
 ) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
+    let mut cov = SMatrix::zeros();
+    let mean = moments_into(pts, w, space, dev, &mut cov);
+    (mean, cov)
+}
+
+/// [`moments`] with the covariance written over `cov` (no copy of the
+/// result); returns the mean.
+#[inline]
+pub(crate) fn moments_into<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
+    pts: &SMatrix<f64, D, S>,
+    w: &SigmaWeights<S>,
+    space: &Sp,
+    dev: &mut SMatrix<f64, D, S>,
+    cov: &mut SMatrix<f64, D, D>,
+) -> SVector<f64, D> {
     let mean = space.mean(pts, &w.mean, w.count);
     deviations(pts, &mean, w.count, space, dev);
-    let cov = sym_covariance(dev, w);
-    (mean, cov)
+    sym_covariance_into(dev, w, cov);
+    mean
 }
 
 /// `Σ Wᵢᶜ aᵢ bᵢᵀ` over the first `count` columns: for every point, an
@@ -258,7 +273,7 @@ pub(crate) fn cross_covariance<const D: usize, const E: usize, const S: usize>(
 
 /// [`cross_covariance`] written over `c`.
 #[inline]
-fn cross_covariance_into<const D: usize, const E: usize, const S: usize>(
+pub(crate) fn cross_covariance_into<const D: usize, const E: usize, const S: usize>(
     a: &SMatrix<f64, D, S>,
     b: &SMatrix<f64, E, S>,
     w: &SigmaWeights<S>,
@@ -328,19 +343,9 @@ fn blocked_cross_covariance_into<const D: usize, const E: usize, const S: usize>
     }
 }
 
-/// `Σ Wᵢᶜ dᵢ dᵢᵀ`, made exactly symmetric by mirroring the lower triangle
-/// (full-width columns vectorise better than the triangle alone).
-#[inline]
-pub(crate) fn sym_covariance<const D: usize, const S: usize>(
-    d: &SMatrix<f64, D, S>,
-    w: &SigmaWeights<S>,
-) -> SMatrix<f64, D, D> {
-    let mut c = SMatrix::<f64, D, D>::zeros();
-    sym_covariance_into(d, w, &mut c);
-    c
-}
-
-/// [`sym_covariance`] written over `c` (no copy of the result).
+/// `Σ Wᵢᶜ dᵢ dᵢᵀ` written over `c` (no copy of the result), made exactly
+/// symmetric by mirroring the lower triangle (full-width columns vectorise
+/// better than the triangle alone).
 #[inline]
 pub(crate) fn sym_covariance_into<const D: usize, const S: usize>(
     d: &SMatrix<f64, D, S>,
@@ -360,9 +365,22 @@ pub(crate) fn sym_update_into<const D: usize, const E: usize>(
     b: &SMatrix<f64, D, E>,
     c: &mut SMatrix<f64, D, D>,
 ) {
-    c.copy_from(p);
-    let (av, bv, cv) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
-    for l in 0..E {
+    if E == 0 {
+        c.copy_from(p);
+        return;
+    }
+    let (pv, av, bv, cv) = (p.as_slice(), a.as_slice(), b.as_slice(), c.as_mut_slice());
+    // The first column of the product reads `P` instead of a copy of it
+    // (`cᵢⱼ = pᵢⱼ − b₀ⱼ a₀ᵢ`, the value `c = P; c −= b₀ⱼ a₀ᵢ` gives), so
+    // no copy of `P` is made; the upper triangle is mirrored below.
+    for j in 0..D {
+        let f = bv[j];
+        let lower = j * D + j..(j + 1) * D;
+        for ((ci, pi), ai) in cv[lower.clone()].iter_mut().zip(&pv[lower]).zip(&av[j..D]) {
+            *ci = pi - f * ai;
+        }
+    }
+    for l in 1..E {
         let al = &av[l * D..(l + 1) * D];
         let bl = &bv[l * D..(l + 1) * D];
         for j in 0..D {

@@ -419,3 +419,131 @@ fn set_noise_installs_both_or_neither() {
         .unwrap(),
     );
 }
+
+/// The pose, measured exactly until the call numbered `fail_at`, then
+/// infinite: set `fail_at` to the last call of an update (`h` at the
+/// posterior mean, for the residual) and the update fails after every
+/// matrix of its record has been written.
+struct LateInfinity {
+    calls: core::cell::Cell<usize>,
+    fail_at: core::cell::Cell<usize>,
+}
+impl Manifold<3> for LateInfinity {
+    fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
+        PoseSensor.residual(a, b)
+    }
+}
+impl MeasurementModel<6, 3, 2> for LateInfinity {
+    fn measure(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        let k = self.calls.get();
+        self.calls.set(k + 1);
+        if k >= self.fail_at.get() {
+            SVector::repeat(f64::INFINITY)
+        } else {
+            PoseSensor.measure(x, u)
+        }
+    }
+}
+
+/// A sensor update that fails late (`h` at the posterior is infinite, after
+/// the record's matrices are formed) leaves the sensor's record and the
+/// filter as they were.
+fn a_failed_sensor_update_changes_nothing<F: SigmaFilter<6, 3, 2>>(mut f: F) {
+    let mut sensor = ukf_core::Sensor::<6, 3>::new(r() * 2.0).unwrap();
+    let h = LateInfinity {
+        calls: core::cell::Cell::new(0),
+        fail_at: core::cell::Cell::new(usize::MAX),
+    };
+    let z = SVector::<f64, 3>::new(0.01, 0.02, 0.3);
+    f.predict(&Unicycle, &u(), 0.02).unwrap();
+    let good = *f.update_sensor(&mut sensor, &h, Some(&z), &u()).unwrap();
+    assert!(good.measured);
+    let calls = h.calls.replace(0);
+    f.predict(&Unicycle, &u(), 0.02).unwrap();
+    let (x, p, rec) = (f.state(), f.covariance(), *f.last_step());
+    h.fail_at.set(calls - 1);
+    assert_eq!(
+        f.update_sensor(&mut sensor, &h, Some(&z), &u())
+            .unwrap_err(),
+        UkfError::NonFinite(Quantity::MeasurementModelOutput)
+    );
+    assert_eq!(h.calls.get(), calls, "the update failed at its last call");
+    assert_eq!(*sensor.last_step(), good, "a late failure kept the record");
+    assert_eq!((f.state(), f.covariance(), *f.last_step()), (x, p, rec));
+    // A refused measurement (NaN) keeps it too.
+    h.fail_at.set(usize::MAX);
+    let nan_z = SVector::<f64, 3>::new(0.0, f64::NAN, 0.0);
+    assert!(
+        f.update_sensor(&mut sensor, &h, Some(&nan_z), &u())
+            .is_err()
+    );
+    assert_eq!(*sensor.last_step(), good, "a refused input kept the record");
+    // A success after the failures is recorded.
+    let again = *f.update_sensor(&mut sensor, &h, Some(&z), &u()).unwrap();
+    assert_eq!(again.prior_mean, x);
+    assert!(again.measured);
+}
+
+#[test]
+fn a_failed_sensor_update_leaves_the_sensors_record() {
+    let opts = FilterOptions::default();
+    a_failed_sensor_update_changes_nothing(filter(opts));
+    a_failed_sensor_update_changes_nothing(
+        SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap(),
+    );
+    a_failed_sensor_update_changes_nothing(
+        AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap(),
+    );
+}
+
+/// With `CholeskyPolicy::Fail`, an innovation covariance that does not
+/// factorise (the `Quadratic` sensor under Julier κ = −5.5) fails the
+/// sensor update after its spread and cross covariance are formed; the
+/// sensor's record is the last successful one.
+#[test]
+fn a_sensor_update_whose_innovation_does_not_factorise_keeps_the_record() {
+    let tiny_r = SMatrix::<f64, 3, 3>::identity() * 1e-6;
+    let mut f = Filter::with_space(
+        PoseSpace,
+        x0(0.0),
+        p0(),
+        q(),
+        tiny_r,
+        FilterOptions {
+            family: SigmaFamily::Julier { kappa: -5.5 },
+            cholesky: CholeskyPolicy::Fail,
+            ..FilterOptions::default()
+        },
+    )
+    .unwrap();
+    let mut sensor = ukf_core::Sensor::<6, 3>::new(tiny_r).unwrap();
+    f.predict(&Unicycle, &u(), 0.02).unwrap();
+    let z = SVector::<f64, 3>::new(0.5, 0.0, 0.0);
+    let good = *f
+        .update_sensor(&mut sensor, &Constant, Some(&z), &u())
+        .unwrap();
+    f.predict(&Unicycle, &u(), 0.02).unwrap();
+    let h = Quadratic(f.state()[0]);
+    assert_eq!(
+        f.update_sensor(&mut sensor, &h, Some(&z), &u())
+            .unwrap_err(),
+        UkfError::NotPositiveDefinite(Quantity::InnovationCovariance)
+    );
+    assert_eq!(*sensor.last_step(), good);
+}

@@ -158,8 +158,8 @@ impl<const N: usize, const M: usize, const U: usize, X: DynManifold> SigmaFilter
             u.as_slice(),
             as_faer(&sensor.r),
         )?;
-        rec.to_static(&mut sensor.record);
-        Ok(&sensor.record)
+        rec.to_static(sensor.records.pending());
+        Ok(sensor.records.commit())
     }
 
     fn measurement_spread<const K: usize, H: MeasurementModel<N, K, U> + ?Sized>(
