@@ -2,7 +2,7 @@
 //! sees of one filter step ([`Observation`]) and what it adapts ([`Noise`]).
 
 use nalgebra::SMatrix;
-use ukf_core::StepRecord;
+use ukf_core::{CheckedCovariance, StepRecord};
 
 use crate::error::AdaptError;
 
@@ -68,6 +68,20 @@ pub trait NoiseAdapter<const N: usize, const M: usize> {
 
     /// Short name for tables and logs.
     fn name(&self) -> &'static str;
+
+    /// Proofs that the proposed noise ([`noise`](Self::noise)) passes a
+    /// filter's test, when the scheme has them: [`adapt_step`](crate::adapt_step)
+    /// and [`adapt_filter`](crate::adapt_filter) then install the pair with
+    /// [`SigmaFilter::set_checked_noise`](ukf_core::SigmaFilter::set_checked_noise),
+    /// without a second test. The schemes of this crate return them whenever
+    /// the guard's lift applied to both matrices (or both are the nominal
+    /// ones); the default, `None`, has the filter check the noise.
+    ///
+    /// An implementation must return the matrices of [`noise`](Self::noise):
+    /// these are the ones installed.
+    fn checked_noise(&self) -> Option<(&CheckedCovariance<N>, &CheckedCovariance<M>)> {
+        None
+    }
 
     /// Whether this scheme reads [`Observation::posterior_spread`].
     fn needs_posterior_spread(&self) -> bool {

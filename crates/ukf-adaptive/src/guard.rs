@@ -1,6 +1,7 @@
 //! The PSD guard: symmetrize and clip eigenvalues into `[floor, ceiling]`.
 
 use nalgebra::SMatrix;
+use ukf_core::CheckedCovariance;
 
 use crate::error::AdaptError;
 
@@ -105,7 +106,38 @@ pub fn guard_psd<const D: usize>(
     bounds: Bounds,
     guard: PsdGuard,
 ) -> SMatrix<f64, D, D> {
-    if guard == PsdGuard::Lift && ukf_core::all_finite(a.as_slice()) {
+    match guard_checked(a, bounds, guard) {
+        Guarded::Lifted(c) => *c.matrix(),
+        Guarded::Clipped(m) => m,
+    }
+}
+
+/// What [`guard_checked`] returns: the lifted matrix with its proof, or the
+/// clipped one.
+pub(crate) enum Guarded<const D: usize> {
+    /// The [`PsdGuard::Lift`] path applied.
+    Lifted(CheckedCovariance<D>),
+    /// [`clip_eigenvalues`] (chosen, or the lift's fallback).
+    Clipped(SMatrix<f64, D, D>),
+}
+
+/// [`guard_psd`], keeping the proof of the lift: the factorisation that
+/// decides the lift is the one a filter would otherwise repeat.
+pub(crate) fn guard_checked<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    bounds: Bounds,
+    guard: PsdGuard,
+) -> Guarded<D> {
+    if let Some(c) = (guard == PsdGuard::Lift).then(|| lift(a, bounds)).flatten() {
+        return Guarded::Lifted(c);
+    }
+    Guarded::Clipped(clip_eigenvalues(a, bounds))
+}
+
+/// The [`PsdGuard::Lift`] path: `sym(a) + τI` lifted by the floor, if it
+/// factorises and the Gershgorin bound keeps the result under the ceiling.
+fn lift<const D: usize>(a: &SMatrix<f64, D, D>, bounds: Bounds) -> Option<CheckedCovariance<D>> {
+    if ukf_core::all_finite(a.as_slice()) {
         let sym = ukf_core::symmetrize(a);
         let mut upper = f64::NEG_INFINITY;
         let mut tr = 0.0;
@@ -125,15 +157,12 @@ pub fn guard_psd<const D: usize>(
             for i in 0..D {
                 shifted[(i, i)] += tau;
             }
-            if ukf_core::is_positive_definite(&shifted) {
-                for i in 0..D {
-                    shifted[(i, i)] += bounds.floor;
-                }
-                return shifted;
-            }
+            // Exactly symmetric (mirrored sums plus a diagonal), so the
+            // lift is refused only if the factorisation fails.
+            return CheckedCovariance::lifted(&shifted, bounds.floor);
         }
     }
-    clip_eigenvalues(a, bounds)
+    None
 }
 
 /// Symmetrize `a` and clip its eigenvalues into `[bounds.floor,

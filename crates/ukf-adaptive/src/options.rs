@@ -1,10 +1,11 @@
 //! Options shared by every scheme.
 
 use nalgebra::SMatrix;
+use ukf_core::{CheckedCovariance, Quantity};
 
 use crate::adapter::Noise;
 use crate::error::AdaptError;
-use crate::guard::{Bounds, PsdGuard, guard_psd};
+use crate::guard::{Bounds, Guarded, PsdGuard, guard_checked};
 
 /// Which covariances a scheme adapts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -152,8 +153,46 @@ pub(crate) struct Core<const N: usize, const M: usize> {
     pub options: AdaptOptions,
     pub nominal: Noise<N, M>,
     pub current: Noise<N, M>,
+    /// The proofs of `current` where there are any: the guard's lift, or
+    /// the nominal matrices when `current` holds them.
+    pub checked: Proofs<N, M>,
+    /// The nominal matrices' proofs (none for a nominal matrix that is not
+    /// exactly symmetric, which a filter would store symmetrized).
+    nominal_checked: Proofs<N, M>,
     pub steps: usize,
     pub warmup: usize,
+}
+
+/// Proofs of a [`Noise`] pair, each present or not.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Proofs<const N: usize, const M: usize> {
+    pub q: Option<CheckedCovariance<N>>,
+    pub r: Option<CheckedCovariance<M>>,
+}
+
+impl<const N: usize, const M: usize> Proofs<N, M> {
+    /// Both proofs, if both are present.
+    pub(crate) fn both(&self) -> Option<(&CheckedCovariance<N>, &CheckedCovariance<M>)> {
+        Some((self.q.as_ref()?, self.r.as_ref()?))
+    }
+}
+
+/// The proof of `a` if it passes the filters' test and is stored as it is.
+fn proof_of<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    what: Quantity,
+) -> Option<CheckedCovariance<D>> {
+    CheckedCovariance::new(a, what)
+        .ok()
+        .filter(|c| c.matrix() == a)
+}
+
+/// A guarded matrix and its proof, if the lift gave one.
+fn split<const D: usize>(g: Guarded<D>) -> (SMatrix<f64, D, D>, Option<CheckedCovariance<D>>) {
+    match g {
+        Guarded::Lifted(c) => (*c.matrix(), Some(c)),
+        Guarded::Clipped(m) => (m, None),
+    }
 }
 
 impl<const N: usize, const M: usize> Core<N, M> {
@@ -167,10 +206,16 @@ impl<const N: usize, const M: usize> Core<N, M> {
         check_cov(&q, "nominal Q", false)?;
         check_cov(&r, "nominal R", true)?;
         let nominal = Noise { q, r };
+        let nominal_checked = Proofs {
+            q: proof_of(&q, Quantity::ProcessNoise),
+            r: proof_of(&r, Quantity::MeasurementNoise),
+        };
         Ok(Self {
             options,
             nominal,
             current: nominal,
+            checked: nominal_checked,
+            nominal_checked,
             steps: 0,
             warmup: options.warmup.unwrap_or(default_warmup),
         })
@@ -194,20 +239,26 @@ impl<const N: usize, const M: usize> Core<N, M> {
         self.steps += 1;
         if self.steps < self.warmup {
             self.current = self.nominal;
+            self.checked = self.nominal_checked;
             return &self.current;
         }
         if let (true, Some(q)) = (self.adapts_q(), q) {
-            self.current.q = self.structured_q(&q);
+            (self.current.q, self.checked.q) = self.structured_q(&q);
         }
         if let (true, Some(r)) = (self.adapts_r(), r) {
-            self.current.r = guard_psd(&r, self.options.r_bounds, self.options.guard);
+            let guarded = guard_checked(&r, self.options.r_bounds, self.options.guard);
+            (self.current.r, self.checked.r) = split(guarded);
         }
         &self.current
     }
 
     /// The candidate restricted to the configured structure, with the bounds
-    /// enforced on the adapted part only (the nominal part is kept exactly).
-    pub(crate) fn structured_q(&self, q: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+    /// enforced on the adapted part only (the nominal part is kept exactly),
+    /// and its proof when the guard's lift gave one (the full structure).
+    pub(crate) fn structured_q(
+        &self,
+        q: &SMatrix<f64, N, N>,
+    ) -> (SMatrix<f64, N, N>, Option<CheckedCovariance<N>>) {
         let b = self.options.q_bounds;
         let clamp = |v: f64| {
             if v.is_finite() {
@@ -217,9 +268,9 @@ impl<const N: usize, const M: usize> Core<N, M> {
             }
         };
         match self.options.q_structure {
-            QStructure::Full => guard_psd(q, b, self.options.guard),
+            QStructure::Full => split(guard_checked(q, b, self.options.guard)),
             // A diagonal matrix's eigenvalues are its entries: clamp them.
-            QStructure::Diagonal => SMatrix::from_diagonal(&q.diagonal().map(clamp)),
+            QStructure::Diagonal => (SMatrix::from_diagonal(&q.diagonal().map(clamp)), None),
             QStructure::Block { start, len } => {
                 let inside = |i: usize| i >= start && i < start + len;
                 // Guard blockdiag(Q_block, c I): a matrix function of a block
@@ -237,7 +288,7 @@ impl<const N: usize, const M: usize> Core<N, M> {
                         embedded[(i, i)] = filler;
                     }
                 }
-                let guarded = guard_psd(&embedded, b, self.options.guard);
+                let guarded = crate::guard::guard_psd(&embedded, b, self.options.guard);
                 let mut out = self.nominal.q;
                 for i in 0..N {
                     for j in 0..N {
@@ -248,7 +299,7 @@ impl<const N: usize, const M: usize> Core<N, M> {
                         }
                     }
                 }
-                out
+                (out, None)
             }
             QStructure::DiagonalBlock { start, len } => {
                 let mut out = self.nominal.q;
@@ -259,7 +310,7 @@ impl<const N: usize, const M: usize> Core<N, M> {
                     }
                     out[(i, i)] = clamp(q[(i, i)]);
                 }
-                out
+                (out, None)
             }
         }
     }

@@ -59,6 +59,14 @@ macro_rules! adapter_common {
         fn steps(&self) -> usize {
             self.core.steps
         }
+        fn checked_noise(
+            &self,
+        ) -> Option<(
+            &ukf_core::CheckedCovariance<N>,
+            &ukf_core::CheckedCovariance<M>,
+        )> {
+            self.core.checked.both()
+        }
     };
 }
 

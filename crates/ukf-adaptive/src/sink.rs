@@ -29,9 +29,8 @@ where
     F: SigmaFilter<N, M, U> + ?Sized,
     A: NoiseAdapter<N, M> + ?Sized,
 {
-    let noise = adapter.observe(obs)?;
-    filter.set_noise(noise.q, noise.r)?;
-    Ok(())
+    adapter.observe(obs)?;
+    install(filter, adapter)
 }
 
 /// Observe the filter's own last step (no copy of the record) and install
@@ -51,10 +50,30 @@ where
     F: SigmaFilter<N, M, U> + ?Sized,
     A: NoiseAdapter<N, M> + ?Sized,
 {
-    let noise = adapter.observe(&Observation {
+    adapter.observe(&Observation {
         record: filter.last_step(),
         posterior_spread,
     })?;
-    filter.set_noise(noise.q, noise.r)?;
+    install(filter, adapter)
+}
+
+/// Install the adapter's proposed noise: without a second test when the
+/// adapter has proofs of both matrices
+/// ([`NoiseAdapter::checked_noise`]), else through `set_noise`.
+fn install<const N: usize, const M: usize, const U: usize, F, A>(
+    filter: &mut F,
+    adapter: &A,
+) -> Result<(), AdaptError>
+where
+    F: SigmaFilter<N, M, U> + ?Sized,
+    A: NoiseAdapter<N, M> + ?Sized,
+{
+    match adapter.checked_noise() {
+        Some((q, r)) => filter.set_checked_noise(q, r)?,
+        None => {
+            let noise = adapter.noise();
+            filter.set_noise(noise.q, noise.r)?;
+        }
+    }
     Ok(())
 }

@@ -2,8 +2,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{Repair, check_spd, lower_factor, psd_with_sqrt, symmetrize};
+use crate::chol::{Repair, check_spd, lower_factor, psd_sqrt, psd_with_sqrt, symmetrize};
 use crate::correct::correct;
+use crate::covariance::CheckedCovariance;
 use crate::error::{Quantity, UkfError};
 use crate::filter::{
     Base, Prior, Update, additive_update, check_predict, check_update, commit_prior, fill_prior,
@@ -311,6 +312,11 @@ where
     }
     pub(crate) fn set_q(&mut self, q: SMatrix<f64, W, W>) -> Result<(), UkfError> {
         (self.q, self.q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
+        Ok(())
+    }
+    pub(crate) fn set_checked_q(&mut self, q: &CheckedCovariance<W>) -> Result<(), UkfError> {
+        self.q_sqrt = psd_sqrt(q.matrix(), Quantity::ProcessNoise)?;
+        self.q = *q.matrix();
         Ok(())
     }
     pub(crate) fn skip(&mut self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {

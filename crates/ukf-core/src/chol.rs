@@ -869,6 +869,15 @@ pub(crate) fn check_spd<const D: usize>(
     what: Quantity,
 ) -> Result<SMatrix<f64, D, D>, UkfError> {
     check_symmetric(a, what)?;
+    spd_factor(a, what)
+}
+
+/// The lower factor of a matrix already known to be finite and symmetric,
+/// or [`UkfError::NotPositiveDefinite`].
+pub(crate) fn spd_factor<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    what: Quantity,
+) -> Result<SMatrix<f64, D, D>, UkfError> {
     plain_cholesky(a).ok_or(UkfError::NotPositiveDefinite(what))
 }
 

@@ -5,6 +5,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{Repair, check_spd};
+use crate::covariance::CheckedCovariance;
 use crate::error::{Quantity, UkfError};
 use crate::finite::{check_dt, check_finite};
 use crate::likelihood::nees;
@@ -182,6 +183,42 @@ pub trait SigmaFilter<const N: usize, const M: usize, const U: usize> {
             return Err(e);
         }
         Ok(())
+    }
+
+    /// Replace `Q` and `R` together with covariances checked beforehand
+    /// ([`CheckedCovariance`]), as [`set_noise`](Self::set_noise) does but
+    /// without testing them again: the static filters compute only what
+    /// they keep beside the matrices, the factor of `R` (which must be
+    /// positive definite) and, in the square-root and augmented forms, the
+    /// square root of `Q`. This default re-checks them through
+    /// [`set_noise`](Self::set_noise).
+    ///
+    /// # Errors
+    ///
+    /// [`UkfError::NotPositiveDefinite`] for a singular `R`, or a square
+    /// root of `Q` that fails; the filter keeps its old noise.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use nalgebra::{SMatrix, SVector};
+    /// use ukf_core::{CheckedCovariance, FilterOptions, Quantity, SigmaFilter, Ukf};
+    /// let mut f = Ukf::<2, 2, 1, 5>::new(
+    ///     SVector::zeros(), SMatrix::identity(), SMatrix::identity() * 1e-3,
+    ///     SMatrix::identity() * 1e-2, FilterOptions::default(),
+    /// ).unwrap();
+    /// let q = CheckedCovariance::lifted(&(SMatrix::identity() * 1e-4), 1e-9).unwrap();
+    /// let r = CheckedCovariance::new(&(SMatrix::identity() * 0.1), Quantity::MeasurementNoise).unwrap();
+    /// f.set_checked_noise(&q, &r).unwrap();
+    /// assert_eq!(f.process_noise(), *q.matrix());
+    /// assert_eq!(f.measurement_noise(), *r.matrix());
+    /// ```
+    fn set_checked_noise(
+        &mut self,
+        q: &CheckedCovariance<N>,
+        r: &CheckedCovariance<M>,
+    ) -> Result<(), UkfError> {
+        self.set_noise(*q.matrix(), *r.matrix())
     }
 
     /// Overwrite the state and covariance (e.g. after a reset).
@@ -686,6 +723,28 @@ macro_rules! impl_sigma_filter {
                         let q0 = self.k.q;
                         self.k.set_q(q)?;
                         // Q0 was accepted before, so restoring it cannot fail.
+                        let _ = self.k.set_q(q0);
+                        Err(e)
+                    }
+                }
+            }
+
+            fn set_checked_noise(
+                &mut self,
+                q: &$crate::CheckedCovariance<N>,
+                r: &$crate::CheckedCovariance<M>,
+            ) -> Result<(), $crate::UkfError> {
+                // As `set_noise`, with R's factor the only test left.
+                match $crate::chol::spd_factor(r.matrix(), $crate::Quantity::MeasurementNoise) {
+                    Ok(r_sqrt) => {
+                        self.k.set_checked_q(q)?;
+                        self.k.r_sqrt = r_sqrt;
+                        self.k.r = *r.matrix();
+                        Ok(())
+                    }
+                    Err(e) => {
+                        let q0 = self.k.q;
+                        self.k.set_checked_q(q)?;
                         let _ = self.k.set_q(q0);
                         Err(e)
                     }

@@ -100,6 +100,7 @@ mod augmented;
 mod chol;
 mod columns;
 mod correct;
+mod covariance;
 #[cfg(feature = "dynamic")]
 pub mod dynamic;
 mod error;
@@ -121,6 +122,7 @@ pub use chol::{
     CholeskyPolicy, Factor, FactorOrder, Repair, asymmetry, chol_downdate, chol_update, cholesky,
     cholesky_ordered, is_positive_definite, nearest_spd, psd_sqrt, symmetric_eigen, symmetrize,
 };
+pub use covariance::CheckedCovariance;
 pub use error::{Quantity, UkfError};
 pub use filter::{Sensor, SigmaFilter};
 pub use finite::all_finite;

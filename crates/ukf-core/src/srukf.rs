@@ -4,9 +4,10 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{
     CholeskyPolicy, Repair, back_substitute_transposed, check_spd, chol_downdate, cholesky,
-    downdate_in_place, forward_substitute, psd_with_sqrt, symmetrize,
+    downdate_in_place, forward_substitute, psd_sqrt, psd_with_sqrt, symmetrize,
 };
 use crate::columns::with_count;
+use crate::covariance::CheckedCovariance;
 use crate::error::{Quantity, UkfError};
 use crate::filter::{Base, Update, Work, impl_constructors, impl_sigma_filter};
 use crate::finite::{check_finite, check_finite_mat};
@@ -253,6 +254,11 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
     pub(crate) fn set_q(&mut self, q: SMatrix<f64, N, N>) -> Result<(), UkfError> {
         let (q, q_sqrt) = psd_with_sqrt(q, Quantity::ProcessNoise)?;
         (self.q, self.q_sqrt_t) = (q, q_sqrt.transpose());
+        Ok(())
+    }
+    pub(crate) fn set_checked_q(&mut self, q: &CheckedCovariance<N>) -> Result<(), UkfError> {
+        let q_sqrt = psd_sqrt(q.matrix(), Quantity::ProcessNoise)?;
+        (self.q, self.q_sqrt_t) = (*q.matrix(), q_sqrt.transpose());
         Ok(())
     }
     pub(crate) fn skip(&mut self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {

@@ -3,6 +3,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{Repair, check_psd, check_spd, lower_factor_into, symmetrize};
+use crate::covariance::CheckedCovariance;
 use crate::error::{Quantity, UkfError};
 use crate::filter::{Base, Update, Work, additive_update, impl_constructors, impl_sigma_filter};
 use crate::finite::{check_finite, check_finite_mat};
@@ -115,6 +116,10 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
     pub(crate) fn set_q(&mut self, q: SMatrix<f64, N, N>) -> Result<(), UkfError> {
         check_psd(&q, Quantity::ProcessNoise)?;
         self.q = symmetrize(&q);
+        Ok(())
+    }
+    pub(crate) fn set_checked_q(&mut self, q: &CheckedCovariance<N>) -> Result<(), UkfError> {
+        self.q = *q.matrix();
         Ok(())
     }
     pub(crate) fn skip(&mut self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {

@@ -71,6 +71,38 @@ fn check_psd(p: &SMatrix<f64, N, N>) -> Result<(), TestCaseError> {
 
 proptest! {
     #![proptest_config(ProptestConfig {
+        cases: 256,
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::WithSource("regressions"))),
+        ..ProptestConfig::default()
+    })]
+
+    /// A lifted covariance passes the filters' own test, so installing it
+    /// unchecked installs nothing the checked path would refuse. The
+    /// matrices are nearly singular (`a aᵀ` of a random rank-deficient `a`,
+    /// plus at most 1e-10 · I) so the proof is tested where it is weakest.
+    #[test]
+    fn a_lifted_covariance_passes_the_filters_test(
+        v in prop::collection::vec(-1.0..1.0f64, 6 * 4),
+        eps in 0.0..1e-10f64,
+        lift in prop_oneof![Just(0.0), 0.0..1e-9f64, 0.0..1.0f64],
+    ) {
+        let a = SMatrix::<f64, 6, 4>::from_iterator(v);
+        let sym = ukf_core::symmetrize(&(a * a.transpose() + SMatrix::<f64, 6, 6>::identity() * eps));
+        if let Some(c) = ukf_core::CheckedCovariance::lifted(&sym, lift) {
+            prop_assert!(ukf_core::is_positive_definite(&sym));
+            prop_assert!(
+                ukf_core::CheckedCovariance::new(c.matrix(), ukf_core::Quantity::ProcessNoise).is_ok(),
+                "lifted {lift} but refused: {}", c.matrix()
+            );
+            prop_assert_eq!(*c.matrix(), sym + SMatrix::<f64, 6, 6>::identity() * lift);
+        } else {
+            prop_assert!(!ukf_core::is_positive_definite(&sym));
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
         cases: 64,
         failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::WithSource("regressions"))),
         ..ProptestConfig::default()

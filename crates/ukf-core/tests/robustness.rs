@@ -392,6 +392,65 @@ fn set_noise_is_atomic<F: SigmaFilter<6, 3, 2>>(mut f: F) {
     );
 }
 
+/// `set_checked_noise` on any filter: the pair a filter steps with is the
+/// one `set_noise` installs (the same bits through a predict and an
+/// update), and a singular `R` leaves the old noise.
+fn set_checked_noise_is_set_noise<F: SigmaFilter<6, 3, 2> + Clone>(f: F) {
+    use ukf_core::CheckedCovariance;
+    let (q1, r1) = (q() * 3.0 + SMatrix::identity() * 1e-7, r() * 2.0);
+    let cq = CheckedCovariance::lifted(&(q() * 3.0), 1e-7).unwrap();
+    let cr = CheckedCovariance::new(&r1, Quantity::MeasurementNoise).unwrap();
+    assert_eq!(*cq.matrix(), q1);
+    let (mut plain, mut checked) = (f.clone(), f);
+    plain.set_noise(q1, r1).unwrap();
+    checked.set_checked_noise(&cq, &cr).unwrap();
+    let z = SVector::<f64, 3>::new(0.01, 0.02, 0.3);
+    for g in [&mut plain, &mut checked] {
+        g.predict(&Unicycle, &u(), 0.02).unwrap();
+        g.update(&PoseSensor, &z, &u()).unwrap();
+    }
+    assert_eq!(checked.last_step(), plain.last_step());
+    assert_eq!(checked.covariance(), plain.covariance());
+    // A PSD but singular R passes the check and is refused by the filter,
+    // which keeps both old matrices.
+    let singular = CheckedCovariance::new(&SMatrix::zeros(), Quantity::MeasurementNoise).unwrap();
+    let q2 = CheckedCovariance::lifted(&(q() * 5.0), 0.0).unwrap();
+    assert_eq!(
+        checked.set_checked_noise(&q2, &singular).unwrap_err(),
+        UkfError::NotPositiveDefinite(Quantity::MeasurementNoise)
+    );
+    assert_eq!(checked.process_noise(), plain.process_noise());
+    assert_eq!(checked.measurement_noise(), r1);
+}
+
+#[test]
+fn set_checked_noise_installs_what_set_noise_does() {
+    let opts = FilterOptions::default();
+    set_checked_noise_is_set_noise(filter(opts));
+    set_checked_noise_is_set_noise(
+        SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap(),
+    );
+    set_checked_noise_is_set_noise(
+        AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap(),
+    );
+}
+
 #[test]
 fn set_noise_installs_both_or_neither() {
     let opts = FilterOptions::default();
