@@ -10,9 +10,7 @@ use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use ukf_adaptive::{
-    AdaptOptions, AdaptTarget, NoiseAdapter, Observation, PsdGuard, QStructure, adapt_filter,
-};
+use ukf_adaptive::{AdaptOptions, AdaptTarget, Observation, PsdGuard, QStructure, adapt_filter};
 use ukf_core::{FilterOptions, SigmaFilter, Ukf};
 
 /// Steps per scheme: the window schemes (L = 500) adapt in the last 200.

@@ -19,7 +19,13 @@ use crate::transform::{cross_covariance_into, moments_into, sym_update_into};
 /// `x⁺ = x⁻ ⊕ K (z ⊖ ŷ)`, `P⁺ = P⁻ − K P_yy Kᵀ`; `h_at` evaluates `h` at the
 /// posterior mean for the residual. Prior fields and the noise fields are
 /// the caller's.
+///
+/// Never inlined: once it wrote into the record, inlining it cost the
+/// augmented step (31 points) 2,600 instructions and `adapt_loop`'s step
+/// 730, against 46 for the call in the additive step (`cargo xtask
+/// callgrind`, `docs/performance.md`).
 #[allow(clippy::too_many_arguments)]
+#[inline(never)]
 pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
     space: &X,
     zspace: &Z,

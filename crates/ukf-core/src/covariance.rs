@@ -68,10 +68,9 @@ impl<const D: usize> CheckedCovariance<D> {
     /// The rounded sum `aᵢᵢ + lift` is never below `aᵢᵢ`, so the result is
     /// `a` plus a non-negative diagonal: positive definite.
     pub fn lifted(a: &SMatrix<f64, D, D>, lift: f64) -> Option<Self> {
-        if !(lift >= 0.0 && lift < f64::INFINITY) || !exactly_symmetric(a) {
-            return None;
-        }
-        if !is_positive_definite(a) {
+        let proven =
+            (0.0..f64::INFINITY).contains(&lift) && exactly_symmetric(a) && is_positive_definite(a);
+        if !proven {
             return None;
         }
         let mut m = *a;

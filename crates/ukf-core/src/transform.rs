@@ -282,8 +282,10 @@ pub(crate) fn cross_covariance_into<const D: usize, const E: usize, const S: usi
     if D * E > ACCUMULATORS {
         return blocked_cross_covariance_into(a, b, w, c);
     }
-    c.fill(0.0);
-    let (av, bv, cv) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
+    // Summed in a local and stored once, so the sums may stay in registers
+    // whatever `c` points into (a field of a step record).
+    let mut acc = SMatrix::<f64, D, E>::zeros();
+    let (av, bv, cv) = (a.as_slice(), b.as_slice(), acc.as_mut_slice());
     for k in 0..w.count.min(S) {
         let ak = &av[k * D..(k + 1) * D];
         let bk = &bv[k * E..(k + 1) * E];
@@ -295,6 +297,7 @@ pub(crate) fn cross_covariance_into<const D: usize, const E: usize, const S: usi
             }
         }
     }
+    *c = acc;
 }
 
 /// The most result entries [`cross_covariance_into`] sums in one pass over
