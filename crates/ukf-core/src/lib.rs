@@ -30,6 +30,9 @@
 //! - [`UnscentedRts`] smooths the posteriors of any of them backwards
 //!   (Särkkä 2008), with each step's own `Q`, irregular steps and missing
 //!   measurements.
+//! - A noise covariance checked once ([`CheckedCovariance`], for example
+//!   by an adaptive scheme's PSD guard) is installed without a second test
+//!   ([`SigmaFilter::set_checked_noise`]).
 //! - Cholesky failures follow an explicit [`CholeskyPolicy`]: error, growing
 //!   jitter, or the nearest SPD matrix. A failed step never leaves NaN or a
 //!   half-updated filter.
