@@ -365,6 +365,60 @@ fn heading_across_the_wrap_does_not_jump() {
     assert!(crossed, "the test must actually cross ±π");
 }
 
+/// A check run on the additive, square-root and augmented filters, each
+/// from the same `x0(0.3)`, `P0`, `Q`, `R` and default options.
+trait OnEveryForm {
+    fn run<F: SigmaFilter<6, 3, 2> + Clone>(&self, f: F);
+}
+
+fn on_every_form(check: impl OnEveryForm) {
+    let opts = FilterOptions::default();
+    check.run(filter(opts));
+    check.run(
+        SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap(),
+    );
+    check.run(
+        AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
+            PoseSpace,
+            x0(0.3),
+            p0(),
+            q(),
+            r(),
+            opts,
+        )
+        .unwrap(),
+    );
+}
+
+struct SetCheckedNoiseIsSetNoise;
+impl OnEveryForm for SetCheckedNoiseIsSetNoise {
+    fn run<F: SigmaFilter<6, 3, 2> + Clone>(&self, f: F) {
+        set_checked_noise_is_set_noise(f);
+    }
+}
+
+struct SetNoiseIsAtomic;
+impl OnEveryForm for SetNoiseIsAtomic {
+    fn run<F: SigmaFilter<6, 3, 2> + Clone>(&self, f: F) {
+        set_noise_is_atomic(f);
+    }
+}
+
+struct FailedSensorUpdateChangesNothing;
+impl OnEveryForm for FailedSensorUpdateChangesNothing {
+    fn run<F: SigmaFilter<6, 3, 2> + Clone>(&self, f: F) {
+        a_failed_sensor_update_changes_nothing(f);
+    }
+}
+
 /// `set_noise` on any filter: both or neither, Q's error before R's.
 fn set_noise_is_atomic<F: SigmaFilter<6, 3, 2>>(mut f: F) {
     let (q0, r0) = (f.process_noise(), f.measurement_noise());
@@ -425,58 +479,12 @@ fn set_checked_noise_is_set_noise<F: SigmaFilter<6, 3, 2> + Clone>(f: F) {
 
 #[test]
 fn set_checked_noise_installs_what_set_noise_does() {
-    let opts = FilterOptions::default();
-    set_checked_noise_is_set_noise(filter(opts));
-    set_checked_noise_is_set_noise(
-        SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
-            PoseSpace,
-            x0(0.3),
-            p0(),
-            q(),
-            r(),
-            opts,
-        )
-        .unwrap(),
-    );
-    set_checked_noise_is_set_noise(
-        AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
-            PoseSpace,
-            x0(0.3),
-            p0(),
-            q(),
-            r(),
-            opts,
-        )
-        .unwrap(),
-    );
+    on_every_form(SetCheckedNoiseIsSetNoise);
 }
 
 #[test]
 fn set_noise_installs_both_or_neither() {
-    let opts = FilterOptions::default();
-    set_noise_is_atomic(filter(opts));
-    set_noise_is_atomic(
-        SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
-            PoseSpace,
-            x0(0.3),
-            p0(),
-            q(),
-            r(),
-            opts,
-        )
-        .unwrap(),
-    );
-    set_noise_is_atomic(
-        AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
-            PoseSpace,
-            x0(0.3),
-            p0(),
-            q(),
-            r(),
-            opts,
-        )
-        .unwrap(),
-    );
+    on_every_form(SetNoiseIsAtomic);
 }
 
 /// The pose, measured exactly until the call numbered `fail_at`, then
@@ -545,30 +553,7 @@ fn a_failed_sensor_update_changes_nothing<F: SigmaFilter<6, 3, 2>>(mut f: F) {
 
 #[test]
 fn a_failed_sensor_update_leaves_the_sensors_record() {
-    let opts = FilterOptions::default();
-    a_failed_sensor_update_changes_nothing(filter(opts));
-    a_failed_sensor_update_changes_nothing(
-        SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(
-            PoseSpace,
-            x0(0.3),
-            p0(),
-            q(),
-            r(),
-            opts,
-        )
-        .unwrap(),
-    );
-    a_failed_sensor_update_changes_nothing(
-        AugmentedUkf::<6, 3, 2, 6, 3, 15, 31, PoseSpace>::with_space(
-            PoseSpace,
-            x0(0.3),
-            p0(),
-            q(),
-            r(),
-            opts,
-        )
-        .unwrap(),
-    );
+    on_every_form(FailedSensorUpdateChangesNothing);
 }
 
 /// With `CholeskyPolicy::Fail`, an innovation covariance that does not
