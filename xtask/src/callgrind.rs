@@ -3,7 +3,9 @@
 //! paper's slip model, n = 6, m = 3), and the adaptation overhead in
 //! instructions on `crates/ukf-adaptive/examples/adapt_loop.rs`, and whole
 //! passes (the 20 s closed loops, the robot-log passes of `wmr tune` and
-//! `wmr estimate`) on `crates/wmr-logs/examples/pass_loop.rs`. Two runs of
+//! `wmr estimate`) on `crates/wmr-logs/examples/pass_loop.rs`, and the
+//! faer filter against the `DMatrix` baseline at n = 60 on
+//! `crates/ukf-core/examples/dyn_loop.rs`. Two runs of
 //! different lengths per case; the difference divided by the extra steps
 //! (passes) removes the start-up cost, so the figure is the steady-state
 //! count of one step (pass).
@@ -46,6 +48,21 @@ const PASSES: [&str; 6] = [
     "likelihood",
     "estimate",
 ];
+
+/// The run-time-sized filter on faer and the nalgebra `DMatrix` baseline
+/// on the scaling benchmark's chain at n = 60 (`dyn_loop`), in pairs: the
+/// faer case, then the `DMatrix` one of the same model.
+const DYNAMIC: [&str; 4] = [
+    "faer_sine_60",
+    "dmatrix_sine_60",
+    "faer_rational_60",
+    "dmatrix_rational_60",
+];
+
+/// Step counts of the short and the long run of `dyn_loop` (a step is about
+/// a million instructions at n = 60).
+const SHORT_DYNAMIC: u64 = 10;
+const LONG_DYNAMIC: u64 = 60;
 
 /// Step counts of the short and the long run.
 const SHORT: u64 = 2_000;
@@ -197,6 +214,34 @@ pub fn markdown_passes(counts: &[Count]) -> String {
     s
 }
 
+/// `(case, faer, DMatrix, DMatrix / faer)` for each faer–`DMatrix` pair
+/// of [`DYNAMIC`]'s order; the case is the faer one without its `faer_`.
+pub fn pair_ratios(counts: &[Count]) -> Vec<(&'static str, f64, f64, f64)> {
+    counts
+        .chunks_exact(2)
+        .map(|p| {
+            let case = p[0].form.strip_prefix("faer_").unwrap_or(p[0].form);
+            (
+                case,
+                p[0].per_step,
+                p[1].per_step,
+                p[1].per_step / p[0].per_step,
+            )
+        })
+        .collect()
+}
+
+/// The markdown table of the faer–`DMatrix` pairs.
+pub fn markdown_dynamic(counts: &[Count]) -> String {
+    let mut s = String::from(
+        "| chain model, n = 60 | faer `DynUkf` | nalgebra `DMatrix` | DMatrix / faer |\n|---|---|---|---|\n",
+    );
+    for (case, faer, dmatrix, ratio) in pair_ratios(counts) {
+        s += &format!("| {case} | {faer:.0} | {dmatrix:.0} | {ratio:.2}× |\n");
+    }
+    s
+}
+
 pub fn run() -> Result<(), String> {
     let steps = build("ukf-core", "step_loop")?;
     print!("{}", markdown(&counts(&steps, &FORMS)?));
@@ -213,6 +258,10 @@ pub fn run() -> Result<(), String> {
     println!();
     let adapt = build("ukf-adaptive", "adapt_loop")?;
     print!("{}", markdown_overheads(&counts(&adapt, &SCHEMES)?));
+    println!();
+    let dynamic = build("ukf-core", "dyn_loop")?;
+    let pairs = counts_over(&dynamic, &DYNAMIC, (SHORT_DYNAMIC, LONG_DYNAMIC))?;
+    print!("{}", markdown_dynamic(&pairs));
     println!();
     let passes = build("wmr-logs", "pass_loop")?;
     print!(
@@ -244,5 +293,13 @@ mod tests {
         let o = overheads(&[c("none", 1000.0), c("paper", 1250.0)]);
         assert_eq!(o[1], ("paper", 1250.0, 25.0));
         assert!(markdown_overheads(&[c("none", 1000.0), c("paper", 1250.0)]).contains("+25.0 %"));
+        let pairs = [c("faer_sine_60", 1.0e6), c("dmatrix_sine_60", 2.5e6)];
+        assert_eq!(pair_ratios(&pairs), vec![("sine_60", 1.0e6, 2.5e6, 2.5)]);
+        let table = markdown_dynamic(&pairs);
+        assert!(
+            table.contains("| sine_60 | 1000000 | 2500000 | 2.50× |"),
+            "{table}"
+        );
+        assert_eq!(pair_ratios(&pairs[..1]), vec![]);
     }
 }

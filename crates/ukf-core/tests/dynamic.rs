@@ -310,3 +310,87 @@ fn a_late_failure_leaves_filter_and_record_unchanged() {
     assert_eq!(after.innovation, rec.innovation);
     assert_eq!(after.measured, rec.measured);
 }
+
+/// The default hooks, not declared linear: the filter places the sigma
+/// points through `add`.
+struct Plain;
+impl DynManifold for Plain {}
+
+/// A chain `x'ᵢ = xᵢ + dt·sin(xᵢ₊₁)` measuring every other state.
+struct SineChain;
+impl DynProcessModel for SineChain {
+    fn transition(&self, x: &[f64], _u: &[f64], dt: f64, out: &mut [f64]) {
+        let n = x.len();
+        for i in 0..n {
+            out[i] = x[i] + dt * if i + 1 < n { x[i + 1].sin() } else { 0.0 };
+        }
+    }
+}
+impl DynManifold for SineChain {}
+impl DynMeasurementModel for SineChain {
+    fn measure(&self, x: &[f64], _u: &[f64], out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = x[2 * i];
+        }
+    }
+}
+
+#[test]
+fn the_one_pass_placement_of_a_linear_space_gives_the_hooks_bits() {
+    let (n, m) = (40, 20);
+    let eye = |k: usize, v: f64| Mat::from_fn(k, k, |i, j| if i == j { v } else { 0.0 });
+    let x0: Vec<f64> = (0..n).map(|i| 0.1 * (i as f64).cos()).collect();
+    for family in [
+        SigmaFamily::PAPER,
+        SigmaFamily::Julier { kappa: -1.0 },
+        SigmaFamily::SphericalCubature,
+        SigmaFamily::Simplex,
+    ] {
+        let opts = FilterOptions {
+            family,
+            cholesky: CholeskyPolicy::JITTER,
+            ..FilterOptions::default()
+        };
+        let (p, q, r) = (eye(n, 0.5), eye(n, 1e-3), eye(m, 0.05));
+        let euclidean = ukf_core::dynamic::DynEuclidean;
+        let mut a = DynUkf::new(euclidean, &x0, p.clone(), q.clone(), r.clone(), 1, opts).unwrap();
+        let mut b = DynUkf::new(Plain, &x0, p, q, r, 1, opts).unwrap();
+        const { assert!(ukf_core::dynamic::DynEuclidean::LINEAR && !Plain::LINEAR) };
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let mat = |p: faer::MatRef<'_, f64>| {
+            (0..p.ncols())
+                .flat_map(|j| (0..p.nrows()).map(move |i| p[(i, j)].to_bits()))
+                .collect::<Vec<_>>()
+        };
+        for k in 0..30 {
+            let z: Vec<f64> = (0..m).map(|i| 0.2 * ((k + i) as f64).sin()).collect();
+            for f in [&mut a as &mut dyn Stepper, &mut b] {
+                f.step(&z);
+            }
+            assert_eq!(bits(a.state()), bits(b.state()), "{family:?} step {k}");
+            assert_eq!(
+                mat(a.covariance()),
+                mat(b.covariance()),
+                "{family:?} step {k}"
+            );
+            let (ra, rb) = (a.last_step(), b.last_step());
+            assert_eq!(
+                mat(ra.gain.as_ref()),
+                mat(rb.gain.as_ref()),
+                "{family:?} {k}"
+            );
+            assert_eq!(ra.nis.to_bits(), rb.nis.to_bits(), "{family:?} step {k}");
+        }
+    }
+}
+
+/// One predict+update of the sine chain, whatever the state space.
+trait Stepper {
+    fn step(&mut self, z: &[f64]);
+}
+impl<X: DynManifold> Stepper for DynUkf<X> {
+    fn step(&mut self, z: &[f64]) {
+        self.predict(&SineChain, &[0.0], 0.05).unwrap();
+        self.update(&SineChain, z, &[0.0]).unwrap();
+    }
+}

@@ -8,7 +8,7 @@ use crate::options::FilterOptions;
 use crate::sigma::SigmaFamily;
 
 use super::checks::{finite, finite_mat, length, square};
-use super::linalg::{install_noise, llt_into, lower_product};
+use super::linalg::{copy_mat, install_noise, llt_into, lower_product};
 use super::models::{DynManifold, DynMeasurementModel, DynProcessModel, scale_columns};
 use super::record::DynStepRecord;
 use super::state::DynState;
@@ -126,8 +126,8 @@ impl<X: DynManifold> DynUkf<X> {
         let rec = &mut own.record;
         rec.prior_mean.copy_from_slice(x0);
         rec.posterior_mean.copy_from_slice(x0);
-        rec.prior_cov.copy_from(p0.as_ref());
-        rec.posterior_cov.copy_from(p0.as_ref());
+        copy_mat(&mut rec.prior_cov, p0.as_ref());
+        copy_mat(&mut rec.posterior_cov, p0.as_ref());
         Ok(Self {
             st,
             own_r,
@@ -233,13 +233,18 @@ impl<X: DynManifold> DynUkf<X> {
         }
         // Mean, deviations, P⁻ = dev diag(wc) devᵀ + Q.
         let w = &mut st.w;
-        st.space.mean(w.prop.as_ref(), &st.wm, count, &mut w.xm);
-        for j in 0..count {
-            st.space
-                .residual(w.prop.col_as_slice(j), &w.xm, w.dev.col_as_slice_mut(j));
-        }
+        super::simd::wide(
+            #[inline(always)]
+            || {
+                st.space.mean(w.prop.as_ref(), &st.wm, count, &mut w.xm);
+                for j in 0..count {
+                    st.space
+                        .residual(w.prop.col_as_slice(j), &w.xm, w.dev.col_as_slice_mut(j));
+                }
+            },
+        );
         scale_columns(&mut w.devw, &w.dev, &st.wc, count);
-        w.pm.copy_from(st.q.as_ref());
+        copy_mat(&mut w.pm, st.q.as_ref());
         lower_product(
             &mut w.pm,
             Accum::Add,
@@ -257,9 +262,9 @@ impl<X: DynManifold> DynUkf<X> {
         let rec = &mut self.own.record;
         rec.prior_mean.copy_from_slice(&st.x);
         rec.posterior_mean.copy_from_slice(&st.x);
-        rec.prior_cov.copy_from(st.p.as_ref());
-        rec.posterior_cov.copy_from(st.p.as_ref());
-        rec.process_noise.copy_from(st.q.as_ref());
+        copy_mat(&mut rec.prior_cov, st.p.as_ref());
+        copy_mat(&mut rec.posterior_cov, st.p.as_ref());
+        copy_mat(&mut rec.process_noise, st.q.as_ref());
         rec.predict_repair = rep;
         rec.update_repair = Repair::None;
         rec.measured = false;
@@ -306,7 +311,7 @@ impl<X: DynManifold> DynUkf<X> {
                 let what = Quantity::MeasurementNoise;
                 install_noise(r, m, true, what, &mut c.r, &mut c.ly, &mut c.eig)?;
             }
-            None => c.r.copy_from(self.own_r.as_ref()),
+            None => copy_mat(&mut c.r, self.own_r.as_ref()),
         }
         let rep = c.record.predict_repair;
         self.st.correct(h, z, u, c, rep)?;
@@ -342,7 +347,7 @@ impl<X: DynManifold> DynUkf<X> {
         let c = &mut self.others[i];
         let Some(z) = z else {
             self.st.skip(&mut c.record);
-            c.record.process_noise.copy_from(self.st.q.as_ref());
+            copy_mat(&mut c.record.process_noise, self.st.q.as_ref());
             c.record.predict_repair = self.own.record.predict_repair;
             return Ok(&self.others[i].record);
         };

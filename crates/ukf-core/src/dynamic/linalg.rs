@@ -2,7 +2,7 @@
 //! symmetric product, on faer.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::{Accum, Mat, MatRef, Par};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 use crate::chol::{CholeskyPolicy, PolicyMatrix, Repair, apply_policy};
 use crate::error::{Quantity, UkfError};
@@ -32,9 +32,24 @@ impl Eigen {
     }
 }
 
+/// `dst = src` for matrices of one shape, a column at a time through
+/// `copy_from_slice` (the platform's `memcpy`), where faer's `copy_from`
+/// is an element loop; a strided `src` takes `copy_from`.
+pub(crate) fn copy_mat(dst: &mut Mat<f64>, src: MatRef<'_, f64>) {
+    if (0..src.ncols()).any(|j| src.col(j).try_as_col_major().is_none()) {
+        dst.copy_from(src);
+        return;
+    }
+    for j in 0..src.ncols() {
+        if let Some(c) = src.col(j).try_as_col_major() {
+            dst.col_as_slice_mut(j).copy_from_slice(c.as_slice());
+        }
+    }
+}
+
 /// Lower Cholesky of `a` into `l` (strict upper zeroed); false if not PD.
 pub(crate) fn llt_into(a: MatRef<'_, f64>, l: &mut Mat<f64>, buf: &mut MemBuffer) -> bool {
-    l.copy_from(a);
+    copy_mat(l, a);
     let ok = faer::linalg::cholesky::llt::factor::cholesky_in_place(
         l.as_mut(),
         Default::default(),
@@ -44,10 +59,10 @@ pub(crate) fn llt_into(a: MatRef<'_, f64>, l: &mut Mat<f64>, buf: &mut MemBuffer
     )
     .is_ok();
     let n = l.nrows();
+    // The strict upper triangle, a column's head at a time (indexing entry
+    // by entry cost about as much as the factorisation at n = 60).
     for j in 1..n {
-        for i in 0..j {
-            l[(i, j)] = 0.0;
-        }
+        l.col_as_slice_mut(j)[..j].fill(0.0);
     }
     ok && (0..n).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0)
 }
@@ -157,12 +172,28 @@ pub(crate) fn lower_product(
         alpha,
         Par::Seq,
     );
-    let n = dst.nrows();
-    for j in 0..n {
-        for i in 0..j {
-            dst[(i, j)] = dst[(j, i)];
+    mirror_lower(dst.as_mut());
+}
+
+/// The strict upper triangle of a square `a` set to its lower one's
+/// transpose: the off-diagonal blocks as one transposed block copy, then
+/// the two diagonal blocks in turn (entry-by-entry indexing below 16).
+fn mirror_lower(a: MatMut<'_, f64>) {
+    let n = a.nrows();
+    if n <= 16 {
+        let mut a = a;
+        for j in 1..n {
+            for i in 0..j {
+                a[(i, j)] = a[(j, i)];
+            }
         }
+        return;
     }
+    let k = n / 2;
+    let (top_left, mut top_right, bottom_left, bottom_right) = a.split_at_mut(k, k);
+    top_right.copy_from(bottom_left.as_ref().transpose());
+    mirror_lower(top_left);
+    mirror_lower(bottom_right);
 }
 
 #[cfg(test)]

@@ -14,6 +14,7 @@ mod fixed;
 mod linalg;
 mod models;
 mod record;
+mod simd;
 mod state;
 mod work;
 

@@ -20,19 +20,36 @@ pub trait DynMeasurementModel: DynManifold {
 
 /// Residual / addition / weighted-mean hooks on slices, linear by default.
 pub trait DynManifold {
+    /// Whether all three hooks are the linear defaults (`a − b`, `x + dx`,
+    /// `Σ wᵢ pᵢ`), as [`Manifold::LINEAR`]: with `true`, the filter places
+    /// each sigma point in one pass `xᵢ + f·Lᵢₖ` instead of an offset and
+    /// then [`add`](Self::add) (the same operations, so the same bits).
+    ///
+    /// Default `false`, which is always correct. Set it to `true` only if
+    /// none of the three methods is overridden; [`DynEuclidean`] does.
+    ///
+    /// ```
+    /// use ukf_core::dynamic::{DynAngles, DynEuclidean, DynManifold};
+    /// assert!(DynEuclidean::LINEAR && !DynAngles::LINEAR);
+    /// ```
+    const LINEAR: bool = false;
+
     /// `out = a ⊖ b`.
+    #[inline]
     fn residual(&self, a: &[f64], b: &[f64], out: &mut [f64]) {
         for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
             *o = x - y;
         }
     }
     /// `out = x ⊕ dx`.
+    #[inline]
     fn add(&self, x: &[f64], dx: &[f64], out: &mut [f64]) {
         for ((o, a), d) in out.iter_mut().zip(x).zip(dx) {
             *o = a + d;
         }
     }
     /// `out = Σ wᵢ pᵢ` over the first `count` columns of `points`.
+    #[inline(always)]
     fn mean(&self, points: MatRef<'_, f64>, weights: &[f64], count: usize, out: &mut [f64]) {
         out.fill(0.0);
         for (j, w) in weights.iter().enumerate().take(count) {
@@ -56,17 +73,24 @@ pub trait DynManifold {
 
 /// `dst[:, j] = w_j · src[:, j]` for the first `count` columns.
 pub(crate) fn scale_columns(dst: &mut Mat<f64>, src: &Mat<f64>, weights: &[f64], count: usize) {
-    for (j, w) in weights.iter().enumerate().take(count) {
-        for (d, s) in dst.col_as_slice_mut(j).iter_mut().zip(src.col_as_slice(j)) {
-            *d = w * s;
-        }
-    }
+    super::simd::wide(
+        #[inline(always)]
+        || {
+            for (j, w) in weights.iter().enumerate().take(count) {
+                for (d, s) in dst.col_as_slice_mut(j).iter_mut().zip(src.col_as_slice(j)) {
+                    *d = w * s;
+                }
+            }
+        },
+    );
 }
 
 /// The linear hooks.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct DynEuclidean;
-impl DynManifold for DynEuclidean {}
+impl DynManifold for DynEuclidean {
+    const LINEAR: bool = true;
+}
 
 /// Any static model (and its [`Manifold`] hooks) as a dynamic one, so the
 /// same model types run in both filters. Copies through fixed-size vectors,

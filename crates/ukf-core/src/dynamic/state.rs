@@ -10,7 +10,7 @@ use crate::options::{FilterOptions, SigmaRedraw};
 use crate::sigma::Offset;
 
 use super::checks::{finite, finite_mat, length};
-use super::linalg::{factor, llt_into, lower_product};
+use super::linalg::{copy_mat, factor, llt_into, lower_product};
 use super::models::{DynManifold, DynMeasurementModel, scale_columns};
 use super::record::DynStepRecord;
 use super::work::{SensorWork, StateWork};
@@ -52,7 +52,7 @@ impl<X: DynManifold> DynState<X> {
         let rep = if llt_into(self.p.as_ref(), &mut w.l, &mut w.eig.buf) {
             Repair::None
         } else {
-            w.pm.copy_from(self.p.as_ref());
+            copy_mat(&mut w.pm, self.p.as_ref());
             factor(
                 &mut w.pm,
                 &mut w.l,
@@ -62,10 +62,31 @@ impl<X: DynManifold> DynState<X> {
             )?
         };
         let (n, g) = (self.n, self.gamma);
+        super::simd::wide(
+            #[inline(always)]
+            || self.place(n, g),
+        );
+        Ok(rep)
+    }
+
+    /// The points `x ⊕ offset` of the factor in `w.l` (the loop of
+    /// [`draw`](Self::draw), inlined into the wide dispatch).
+    #[inline(always)]
+    fn place(&mut self, n: usize, g: f64) {
+        let w = &mut self.w;
         for c in 0..self.count {
             match self.options.family.offset(n, c) {
                 Offset::Centre => {
                     w.pts.col_as_slice_mut(c).copy_from_slice(&self.x);
+                    continue;
+                }
+                Offset::Column { k, sign } if X::LINEAR => {
+                    // x + (f·L) in one pass: the operations of the two below.
+                    let (f, l) = (sign * g, w.l.col_as_slice(k));
+                    let pts = w.pts.col_as_slice_mut(c);
+                    for ((p, x), l) in pts.iter_mut().zip(&self.x).zip(l) {
+                        *p = x + l * f;
+                    }
                     continue;
                 }
                 Offset::Column { k, sign } => {
@@ -86,14 +107,13 @@ impl<X: DynManifold> DynState<X> {
             }
             self.space.add(&self.x, &w.dx, w.pts.col_as_slice_mut(c));
         }
-        Ok(rep)
     }
 
     /// The points the update maps: the propagated ones (reuse) or fresh ones.
     pub(crate) fn update_points(&mut self) -> Result<Repair, UkfError> {
         if self.fresh && self.options.redraw == SigmaRedraw::Reuse {
             let w = &mut self.w;
-            w.pts.copy_from(w.prop.as_ref());
+            copy_mat(&mut w.pts, w.prop.as_ref());
             Ok(Repair::None)
         } else {
             self.draw()
@@ -114,12 +134,17 @@ impl<X: DynManifold> DynState<X> {
             h.measure(w.pts.col_as_slice(j), u, c.zs.col_as_slice_mut(j));
             finite(c.zs.col_as_slice(j), Quantity::MeasurementModelOutput)?;
         }
-        h.mean(c.zs.as_ref(), &self.wm, count, &mut c.zm);
-        for j in 0..count {
-            h.residual(c.zs.col_as_slice(j), &c.zm, c.dz.col_as_slice_mut(j));
-            self.space
-                .residual(w.pts.col_as_slice(j), &self.x, w.dev.col_as_slice_mut(j));
-        }
+        super::simd::wide(
+            #[inline(always)]
+            || {
+                h.mean(c.zs.as_ref(), &self.wm, count, &mut c.zm);
+                for j in 0..count {
+                    h.residual(c.zs.col_as_slice(j), &c.zm, c.dz.col_as_slice_mut(j));
+                    self.space
+                        .residual(w.pts.col_as_slice(j), &self.x, w.dev.col_as_slice_mut(j));
+                }
+            },
+        );
         scale_columns(&mut w.devw, &w.dev, &self.wc, count);
         // The weights are folded into `zs` (no longer needed).
         scale_columns(&mut c.zs, &c.dz, &self.wc, count);
@@ -146,10 +171,14 @@ impl<X: DynManifold> DynState<X> {
         let m = c.dim();
         let rep = self.update_points()?;
         self.measure_points(h, u, c)?;
-        c.pyy.copy_from(c.spread.as_ref());
         for b in 0..m {
-            for a in 0..m {
-                c.pyy[(a, b)] += c.r[(a, b)];
+            let (pyy, spread, r) = (
+                c.pyy.col_as_slice_mut(b),
+                c.spread.col_as_slice(b),
+                c.r.col_as_slice(b),
+            );
+            for ((p, s), r) in pyy.iter_mut().zip(spread).zip(r) {
+                *p = s + r;
             }
         }
         faer::linalg::matmul::matmul(
@@ -187,7 +216,7 @@ impl<X: DynManifold> DynState<X> {
         }
         self.space.add(&self.x, &c.dx, &mut c.xp);
         // P⁺ = P⁻ − P_xy Kᵀ.
-        c.pp.copy_from(self.p.as_ref());
+        copy_mat(&mut c.pp, self.p.as_ref());
         lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.kt.as_ref(), -1.0);
         let (nis, ll) = crate::likelihood::nis_and_loglik_of(&c.ly, &c.nu, &mut c.zp);
         h.measure(&c.xp, u, &mut c.zp);
@@ -213,12 +242,12 @@ impl<X: DynManifold> DynState<X> {
         rec.prior_mean.copy_from_slice(&self.x);
         rec.innovation.copy_from_slice(&c.nu);
         rec.predicted_measurement.copy_from_slice(&c.zm);
-        rec.measurement_spread.copy_from(c.spread.as_ref());
-        rec.innovation_cov.copy_from(c.pyy.as_ref());
-        rec.cross_cov.copy_from(c.pxy.as_ref());
+        copy_mat(&mut rec.measurement_spread, c.spread.as_ref());
+        copy_mat(&mut rec.innovation_cov, c.pyy.as_ref());
+        copy_mat(&mut rec.cross_cov, c.pxy.as_ref());
         rec.gain.copy_from(c.kt.transpose());
-        rec.process_noise.copy_from(self.q.as_ref());
-        rec.measurement_noise.copy_from(c.r.as_ref());
+        copy_mat(&mut rec.process_noise, self.q.as_ref());
+        copy_mat(&mut rec.measurement_noise, c.r.as_ref());
         rec.nis = nis;
         rec.log_likelihood = ll;
         rec.measured = true;
@@ -231,7 +260,7 @@ impl<X: DynManifold> DynState<X> {
         core::mem::swap(&mut rec.prior_cov, &mut self.p);
         core::mem::swap(&mut self.p, &mut c.pp);
         rec.posterior_mean.copy_from_slice(&self.x);
-        rec.posterior_cov.copy_from(self.p.as_ref());
+        copy_mat(&mut rec.posterior_cov, self.p.as_ref());
         self.fresh = false;
     }
 
@@ -239,9 +268,9 @@ impl<X: DynManifold> DynState<X> {
     pub(crate) fn skip(&mut self, rec: &mut DynStepRecord) {
         self.fresh = false;
         rec.prior_mean.copy_from_slice(&self.x);
-        rec.prior_cov.copy_from(self.p.as_ref());
+        copy_mat(&mut rec.prior_cov, self.p.as_ref());
         rec.posterior_mean.copy_from_slice(&self.x);
-        rec.posterior_cov.copy_from(self.p.as_ref());
+        copy_mat(&mut rec.posterior_cov, self.p.as_ref());
         rec.innovation.fill(0.0);
         rec.residual.fill(0.0);
         rec.gain.fill(0.0);
