@@ -7,10 +7,11 @@ use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
 use faer::Mat;
 use nalgebra::{DMatrix, DVector, SVector};
 use ukf_core::SigmaFilter;
+use ukf_core::dynamic::DynEuclidean;
 use ukf_core::dynamic::{
     DynAngles, DynManifold, DynMeasurementModel, DynProcessModel, DynUkf, StaticModel,
 };
-use ukf_core::{CholeskyPolicy, FilterOptions, SigmaFamily, Ukf};
+use ukf_core::{CholeskyPolicy, FilterOptions, SigmaFamily, SigmaRedraw, Ukf};
 
 fn to_faer<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Mat<f64> {
     Mat::from_fn(R, C, |i, j| m[(i, j)])
@@ -335,11 +336,17 @@ impl DynMeasurementModel for SineChain {
     }
 }
 
-#[test]
-fn the_one_pass_placement_of_a_linear_space_gives_the_hooks_bits() {
+/// The sine chain at n = 40 on a space declared linear and on one with the
+/// default hooks, for each sigma family, 30 steps; `check` sees both
+/// filters after every step.
+fn linear_against_hooks(
+    redraw: SigmaRedraw,
+    mut check: impl FnMut(SigmaFamily, usize, &DynUkf<DynEuclidean>, &DynUkf<Plain>),
+) {
     let (n, m) = (40, 20);
     let eye = |k: usize, v: f64| Mat::from_fn(k, k, |i, j| if i == j { v } else { 0.0 });
     let x0: Vec<f64> = (0..n).map(|i| 0.1 * (i as f64).cos()).collect();
+    const { assert!(DynEuclidean::LINEAR && !Plain::LINEAR) };
     for family in [
         SigmaFamily::PAPER,
         SigmaFamily::Julier { kappa: -1.0 },
@@ -348,40 +355,94 @@ fn the_one_pass_placement_of_a_linear_space_gives_the_hooks_bits() {
     ] {
         let opts = FilterOptions {
             family,
+            redraw,
             cholesky: CholeskyPolicy::JITTER,
             ..FilterOptions::default()
         };
         let (p, q, r) = (eye(n, 0.5), eye(n, 1e-3), eye(m, 0.05));
-        let euclidean = ukf_core::dynamic::DynEuclidean;
-        let mut a = DynUkf::new(euclidean, &x0, p.clone(), q.clone(), r.clone(), 1, opts).unwrap();
-        let mut b = DynUkf::new(Plain, &x0, p, q, r, 1, opts).unwrap();
-        const { assert!(ukf_core::dynamic::DynEuclidean::LINEAR && !Plain::LINEAR) };
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        let mat = |p: faer::MatRef<'_, f64>| {
-            (0..p.ncols())
-                .flat_map(|j| (0..p.nrows()).map(move |i| p[(i, j)].to_bits()))
-                .collect::<Vec<_>>()
-        };
+        let a = DynUkf::new(DynEuclidean, &x0, p.clone(), q.clone(), r.clone(), 1, opts);
+        let (mut a, mut b) = (
+            a.unwrap(),
+            DynUkf::new(Plain, &x0, p, q, r, 1, opts).unwrap(),
+        );
         for k in 0..30 {
             let z: Vec<f64> = (0..m).map(|i| 0.2 * ((k + i) as f64).sin()).collect();
             for f in [&mut a as &mut dyn Stepper, &mut b] {
                 f.step(&z);
             }
-            assert_eq!(bits(a.state()), bits(b.state()), "{family:?} step {k}");
-            assert_eq!(
-                mat(a.covariance()),
-                mat(b.covariance()),
-                "{family:?} step {k}"
-            );
-            let (ra, rb) = (a.last_step(), b.last_step());
-            assert_eq!(
-                mat(ra.gain.as_ref()),
-                mat(rb.gain.as_ref()),
-                "{family:?} {k}"
-            );
-            assert_eq!(ra.nis.to_bits(), rb.nis.to_bits(), "{family:?} step {k}");
+            check(family, k, &a, &b);
         }
     }
+}
+
+/// The state, covariance, gain and NIS of a filter, as bits.
+fn bits<X: DynManifold>(f: &DynUkf<X>) -> Vec<u64> {
+    let mat = |p: faer::MatRef<'_, f64>| {
+        (0..p.ncols())
+            .flat_map(move |j| (0..p.nrows()).map(move |i| p[(i, j)].to_bits()))
+            .collect::<Vec<_>>()
+    };
+    let mut v: Vec<u64> = f.state().iter().map(|x| x.to_bits()).collect();
+    v.extend(mat(f.covariance()));
+    v.extend(mat(f.last_step().gain.as_ref()));
+    v.push(f.last_step().nis.to_bits());
+    v
+}
+
+#[test]
+fn the_one_pass_placement_of_a_linear_space_gives_the_hooks_bits() {
+    // Reused points: the update does not draw, so the prediction's
+    // placement is the only place where the linear space differs.
+    linear_against_hooks(SigmaRedraw::Reuse, |family, k, a, b| {
+        assert_eq!(bits(a), bits(b), "{family:?} step {k}");
+    });
+}
+
+#[test]
+fn the_triangular_cross_covariance_agrees_with_the_deviations() {
+    // Redrawn points: on the linear space P_xy = γ L Dᵀ, on the hooks the
+    // deviations (x + γLₖ) − x multiplied out; equal up to rounding. The
+    // simplex family takes the deviations on both.
+    let mut differs = std::collections::HashSet::new();
+    linear_against_hooks(SigmaRedraw::Redraw, |family, k, a, b| {
+        let close = |u: f64, v: f64| (u - v).abs() <= 1e-12 * (1.0 + v.abs());
+        let (ra, rb) = (a.last_step(), b.last_step());
+        assert!(close(ra.nis, rb.nis), "{family:?} step {k}");
+        for (u, v) in a.state().iter().zip(b.state()) {
+            assert!(close(*u, *v), "{family:?} step {k}: {u} vs {v}");
+        }
+        let (pa, pb, ga, gb) = (
+            a.covariance(),
+            b.covariance(),
+            ra.gain.as_ref(),
+            rb.gain.as_ref(),
+        );
+        for j in 0..pa.ncols() {
+            for i in 0..pa.nrows() {
+                assert!(
+                    close(pa[(i, j)], pb[(i, j)]),
+                    "{family:?} step {k} P[{i},{j}]"
+                );
+            }
+        }
+        for j in 0..ga.ncols() {
+            for i in 0..ga.nrows() {
+                assert!(
+                    close(ga[(i, j)], gb[(i, j)]),
+                    "{family:?} step {k} K[{i},{j}]"
+                );
+            }
+        }
+        if bits(a) != bits(b) {
+            differs.insert(format!("{family:?}"));
+        }
+    });
+    // The triangular product ran for every family but the simplex.
+    assert_eq!(differs.len(), 3, "{differs:?}");
+    assert!(
+        !differs.iter().any(|f| f.contains("Simplex")),
+        "{differs:?}"
+    );
 }
 
 /// One predict+update of the sine chain, whatever the state space.

@@ -109,19 +109,85 @@ impl<X: DynManifold> DynState<X> {
         }
     }
 
-    /// The points the update maps: the propagated ones (reuse) or fresh ones.
-    pub(crate) fn update_points(&mut self) -> Result<Repair, UkfError> {
+    /// The points the update maps: the propagated ones (reuse) or fresh ones
+    /// (then `true`: `w.l` holds the factor they were drawn from).
+    pub(crate) fn update_points(&mut self) -> Result<(Repair, bool), UkfError> {
         if self.fresh && self.options.redraw == SigmaRedraw::Reuse {
             let w = &mut self.w;
             copy_mat(&mut w.pts, w.prop.as_ref());
-            Ok(Repair::None)
+            Ok((Repair::None, false))
         } else {
-            self.draw()
+            Ok((self.draw()?, true))
         }
     }
 
+    /// `P_xy = Σ Wᶜᵢ (𝒳ᵢ ⊖ x)(𝒴ᵢ ⊖ ȳ)ᵀ` into `c.pxy`, from the weighted
+    /// measurement deviations in `c.zs`. For points just drawn on a linear
+    /// space with the offsets `±γ Lₖ`, the state deviations are the offsets
+    /// themselves, so `P_xy = γ L Dᵀ` with `D[:, k] = Σ ±Wᶜᵢ (𝒴ᵢ ⊖ ȳ)` over
+    /// the points of column `k` (the centre's deviation is zero): a
+    /// triangular product of n²m/2 multiply-adds instead of n·m·(points).
+    /// Otherwise the state deviations are formed and multiplied out.
+    fn cross_covariance(&mut self, c: &mut SensorWork, drawn: bool) {
+        let simplex = matches!(self.options.family, crate::SigmaFamily::Simplex);
+        if !(X::LINEAR && drawn && !simplex) {
+            self.state_deviations();
+            faer::linalg::matmul::matmul(
+                c.pxy.as_mut(),
+                Accum::Replace,
+                self.w.devw.as_ref(),
+                c.dz.transpose(),
+                1.0,
+                Par::Seq,
+            );
+            return;
+        }
+        let (n, family) = (self.n, self.options.family);
+        c.d.fill(0.0);
+        super::simd::wide(
+            #[inline(always)]
+            || {
+                for j in 0..self.count {
+                    if let Offset::Column { k, sign } = family.offset(n, j) {
+                        let d = c.d.col_as_slice_mut(k);
+                        for (d, z) in d.iter_mut().zip(c.zs.col_as_slice(j)) {
+                            *d += sign * z;
+                        }
+                    }
+                }
+            },
+        );
+        use faer::linalg::matmul::triangular::{BlockStructure, matmul};
+        matmul(
+            c.pxy.as_mut(),
+            BlockStructure::Rectangular,
+            Accum::Replace,
+            self.w.l.as_ref(),
+            BlockStructure::TriangularLower,
+            c.d.transpose(),
+            BlockStructure::Rectangular,
+            self.gamma,
+            Par::Seq,
+        );
+    }
+
+    /// The state deviations `w.dev = 𝒳ᵢ ⊖ x` and `w.devw = Wᶜᵢ w.dev`.
+    fn state_deviations(&mut self) {
+        let (count, w) = (self.count, &mut self.w);
+        super::simd::wide(
+            #[inline(always)]
+            || {
+                for j in 0..count {
+                    self.space
+                        .residual(w.pts.col_as_slice(j), &self.x, w.dev.col_as_slice_mut(j));
+                }
+            },
+        );
+        scale_columns(&mut w.devw, &w.dev, &self.wc, count);
+    }
+
     /// Map the points through `h` into `c.zs`, and the weighted deviations:
-    /// `c.dz` (measurement), `w.dev`/`w.devw` (state), `c.spread`.
+    /// `c.dz` (measurement), `c.zs` (weighted), `c.spread`.
     pub(crate) fn measure_points<H: DynMeasurementModel + ?Sized>(
         &mut self,
         h: &H,
@@ -140,12 +206,9 @@ impl<X: DynManifold> DynState<X> {
                 h.mean(c.zs.as_ref(), &self.wm, count, &mut c.zm);
                 for j in 0..count {
                     h.residual(c.zs.col_as_slice(j), &c.zm, c.dz.col_as_slice_mut(j));
-                    self.space
-                        .residual(w.pts.col_as_slice(j), &self.x, w.dev.col_as_slice_mut(j));
                 }
             },
         );
-        scale_columns(&mut w.devw, &w.dev, &self.wc, count);
         // The weights are folded into `zs` (no longer needed).
         scale_columns(&mut c.zs, &c.dz, &self.wc, count);
         lower_product(
@@ -169,8 +232,9 @@ impl<X: DynManifold> DynState<X> {
         predict_repair: Repair,
     ) -> Result<(), UkfError> {
         let m = c.dim();
-        let rep = self.update_points()?;
+        let (rep, drawn) = self.update_points()?;
         self.measure_points(h, u, c)?;
+        self.cross_covariance(c, drawn);
         for b in 0..m {
             let (pyy, spread, r) = (
                 c.pyy.col_as_slice_mut(b),
@@ -181,14 +245,6 @@ impl<X: DynManifold> DynState<X> {
                 *p = s + r;
             }
         }
-        faer::linalg::matmul::matmul(
-            c.pxy.as_mut(),
-            Accum::Replace,
-            self.w.devw.as_ref(),
-            c.dz.transpose(),
-            1.0,
-            Par::Seq,
-        );
         let rep_y = factor(
             &mut c.pyy,
             &mut c.ly,

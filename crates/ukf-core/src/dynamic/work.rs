@@ -47,6 +47,8 @@ pub(crate) struct SensorWork {
     pub(crate) spread: Mat<f64>,
     pub(crate) pxy: Mat<f64>,
     pub(crate) kt: Mat<f64>,
+    /// `D` of the triangular cross covariance (m × n).
+    pub(crate) d: Mat<f64>,
     pub(crate) pp: Mat<f64>,
     pub(crate) zm: Vec<f64>,
     pub(crate) nu: Vec<f64>,
@@ -68,6 +70,7 @@ impl SensorWork {
             spread: Mat::zeros(m, m),
             pxy: Mat::zeros(n, m),
             kt: Mat::zeros(m, n),
+            d: Mat::zeros(m, n),
             pp: Mat::zeros(n, n),
             zm: vec![0.0; m],
             nu: vec![0.0; m],
@@ -89,6 +92,20 @@ impl SensorWork {
             1.0,
         );
         lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.kt.as_ref(), -1.0);
+        {
+            use faer::linalg::matmul::triangular::{BlockStructure, matmul};
+            matmul(
+                c.pxy.as_mut(),
+                BlockStructure::Rectangular,
+                Accum::Replace,
+                c.pp.as_ref(),
+                BlockStructure::TriangularLower,
+                c.d.transpose(),
+                BlockStructure::Rectangular,
+                1.0,
+                Par::Seq,
+            );
+        }
         faer::linalg::matmul::matmul(
             c.pxy.as_mut(),
             Accum::Replace,
