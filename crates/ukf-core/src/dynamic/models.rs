@@ -21,9 +21,13 @@ pub trait DynMeasurementModel: DynManifold {
 /// Residual / addition / weighted-mean hooks on slices, linear by default.
 pub trait DynManifold {
     /// Whether all three hooks are the linear defaults (`a − b`, `x + dx`,
-    /// `Σ wᵢ pᵢ`), as [`Manifold::LINEAR`]: with `true`, the filter places
+    /// `Σ wᵢ pᵢ`), as [`Manifold::LINEAR`]. With `true`, the filter places
     /// each sigma point in one pass `xᵢ + f·Lᵢₖ` instead of an offset and
-    /// then [`add`](Self::add) (the same operations, so the same bits).
+    /// then [`add`](Self::add) (the same operations, so the same bits), and
+    /// an update that has just drawn its points `x ± γ Lₖ` takes their
+    /// offsets as the state deviations: `P_xy = γ L Dᵀ`, a triangular
+    /// product, instead of `(x + γ Lₖ) − x` multiplied out (equal up to
+    /// rounding).
     ///
     /// Default `false`, which is always correct. Set it to `true` only if
     /// none of the three methods is overridden; [`DynEuclidean`] does.

@@ -15,6 +15,13 @@ use super::models::{DynManifold, DynMeasurementModel, scale_columns};
 use super::record::DynStepRecord;
 use super::work::{SensorWork, StateWork};
 
+/// The state size from which the update forms `P_xy` as the triangular
+/// product `γ L Dᵀ`: below it, faer's set-up of the triangular product
+/// costs more than the multiply-adds it saves (`examples/dyn_loop.rs`
+/// under callgrind, sine chain, per step: +694 instructions at n = 12,
+/// +531 at n = 20, −468 at n = 24, −8,367 at n = 30).
+pub(crate) const TRIANGULAR_FROM: usize = 24;
+
 /// The state side of the filter: mean, covariance, noise, weights.
 pub(crate) struct DynState<X> {
     pub(crate) space: X,
@@ -127,10 +134,11 @@ impl<X: DynManifold> DynState<X> {
     /// themselves, so `P_xy = γ L Dᵀ` with `D[:, k] = Σ ±Wᶜᵢ (𝒴ᵢ ⊖ ȳ)` over
     /// the points of column `k` (the centre's deviation is zero): a
     /// triangular product of n²m/2 multiply-adds instead of n·m·(points).
-    /// Otherwise the state deviations are formed and multiplied out.
+    /// Otherwise, and below [`TRIANGULAR_FROM`] states, the state deviations
+    /// are formed and multiplied out.
     fn cross_covariance(&mut self, c: &mut SensorWork, drawn: bool) {
         let simplex = matches!(self.options.family, crate::SigmaFamily::Simplex);
-        if !(X::LINEAR && drawn && !simplex) {
+        if !(X::LINEAR && drawn && !simplex && self.n >= TRIANGULAR_FROM) {
             self.state_deviations();
             faer::linalg::matmul::matmul(
                 c.pxy.as_mut(),
