@@ -36,13 +36,10 @@ impl Eigen {
 /// `copy_from_slice` (the platform's `memcpy`), where faer's `copy_from`
 /// is an element loop; a strided `src` takes `copy_from`.
 pub(crate) fn copy_mat(dst: &mut Mat<f64>, src: MatRef<'_, f64>) {
-    if (0..src.ncols()).any(|j| src.col(j).try_as_col_major().is_none()) {
-        dst.copy_from(src);
-        return;
-    }
     for j in 0..src.ncols() {
-        if let Some(c) = src.col(j).try_as_col_major() {
-            dst.col_as_slice_mut(j).copy_from_slice(c.as_slice());
+        match src.col(j).try_as_col_major() {
+            Some(c) => dst.col_as_slice_mut(j).copy_from_slice(c.as_slice()),
+            None => return dst.copy_from(src),
         }
     }
 }
@@ -204,6 +201,34 @@ mod tests {
         // Eigenvalues ≈ 4.56, 1.0, −0.56 (as in `chol::tests`).
         let v = [[2.0, 1.0, 1.0], [1.0, 2.0, 2.0], [1.0, 2.0, 1.0]];
         Mat::from_fn(3, 3, |i, j| v[i][j])
+    }
+
+    #[test]
+    fn copies_and_mirrors_are_entry_for_entry() {
+        // Contiguous columns through memcpy, a transposed (strided) view
+        // through faer's element copy.
+        let a = Mat::from_fn(5, 5, |i, j| (10 * i + j) as f64);
+        let mut d = Mat::<f64>::zeros(5, 5);
+        copy_mat(&mut d, a.as_ref());
+        assert!((0..5).all(|j| (0..5).all(|i| d[(i, j)] == a[(i, j)])));
+        copy_mat(&mut d, a.transpose());
+        assert!((0..5).all(|j| (0..5).all(|i| d[(i, j)] == a[(j, i)])));
+        // The mirror of the lower triangle at sizes on both sides of the
+        // recursion's leaf (16) and odd halves.
+        for n in [1, 7, 16, 17, 40, 61] {
+            let mut m = Mat::from_fn(n, n, |i, j| if i >= j { (i * n + j) as f64 } else { -1.0 });
+            mirror_lower(m.as_mut());
+            for j in 0..n {
+                for i in 0..n {
+                    let want = if i >= j {
+                        (i * n + j) as f64
+                    } else {
+                        (j * n + i) as f64
+                    };
+                    assert_eq!(m[(i, j)], want, "n = {n}, ({i}, {j})");
+                }
+            }
+        }
     }
 
     #[test]
