@@ -17,8 +17,10 @@ use crate::paths::project_root;
 /// The filter forms the example runs (`linear` and `linear_hooks`: the
 /// additive filter with an unwrapped pose fix, on spaces declared
 /// `Manifold::LINEAR` and through the default hooks; `pipelined` and
-/// `reuse_pipelined`: `additive` and `reuse` with `FactorOrder::Pipelined`).
-const FORMS: [&str; 8] = [
+/// `reuse_pipelined`: `additive` and `reuse` with `FactorOrder::Pipelined`;
+/// `selecting`: `additive` with a pose sensor declaring
+/// `MeasurementModel::SELECTS`, the closed-form update).
+const FORMS: [&str; 9] = [
     "additive",
     "reuse",
     "square_root",
@@ -27,6 +29,7 @@ const FORMS: [&str; 8] = [
     "linear_hooks",
     "pipelined",
     "reuse_pipelined",
+    "selecting",
 ];
 
 /// The adaptation schemes of `adapt_loop` (`none` first: the baseline).

@@ -1,17 +1,19 @@
 //! Many predict+update steps of the n = 6, m = 3 filter on the paper's slip
 //! model, for profiling and instruction counts:
-//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented|linear|linear_hooks|pipelined|reuse_pipelined]`
+//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented|linear|linear_hooks|pipelined|reuse_pipelined|selecting]`
 //! (`cargo xtask callgrind` runs it under valgrind). `linear` is the
 //! additive filter with an unwrapped pose fix on spaces declared
 //! `Manifold::LINEAR` (the fast path), `linear_hooks` the same through the
 //! default hooks; `pipelined` and `reuse_pipelined` are `additive` and
-//! `reuse` with `FactorOrder::Pipelined`.
+//! `reuse` with `FactorOrder::Pipelined`; `selecting` is `additive` with a
+//! pose sensor declaring `MeasurementModel::SELECTS` (the closed-form update).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
 use common::{
-    Hooks, PaperSlip, PoseFixHooks, PoseFixLinear, PoseSensor, PoseSpace, p0, paper_x0, q, r,
+    Hooks, PaperSlip, PoseFixHooks, PoseFixLinear, PoseSelect, PoseSensor, PoseSpace, p0, paper_x0,
+    q, r,
 };
 use nalgebra::SVector;
 use ukf_core::{
@@ -81,6 +83,12 @@ fn main() {
                 steps,
             )
         }
+        "selecting" => run_with(
+            Ukf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x, p0(), q(), r(), opts)
+                .expect("filter"),
+            &PoseSelect,
+            steps,
+        ),
         "square_root" => run(
             SquareRootUkf::<6, 3, 2, 13, PoseSpace>::with_space(PoseSpace, x, p0(), q(), r(), opts)
                 .expect("filter"),
@@ -110,7 +118,7 @@ fn main() {
         ),
         other => {
             eprintln!(
-                "unknown form `{other}` (additive, reuse, square_root, augmented, linear, linear_hooks, pipelined, reuse_pipelined)"
+                "unknown form `{other}` (additive, reuse, square_root, augmented, linear, linear_hooks, pipelined, reuse_pipelined, selecting)"
             );
             std::process::exit(2);
         }

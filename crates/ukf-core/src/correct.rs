@@ -37,7 +37,7 @@ pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
     z: &SVector<f64, M>,
     add_noise: &SMatrix<f64, M, M>,
     factoring: (CholeskyPolicy, FactorOrder),
-    h_at: impl FnOnce(&SVector<f64, N>) -> SVector<f64, M>,
+    h_at: impl Fn(&SVector<f64, N>) -> SVector<f64, M>,
     rec: &mut StepRecord<N, M>,
 ) -> Result<(), UkfError>
 where
@@ -49,6 +49,73 @@ where
     let mut dy = SMatrix::<f64, M, S>::zeros();
     let ym = moments_into(ys, w, zspace, &mut dy, &mut rec.measurement_spread);
     cross_covariance_into(dx, &dy, w, &mut rec.cross_cov);
+    gain_and_posterior(space, zspace, x, p, ym, z, add_noise, factoring, h_at, rec)
+}
+
+/// [`correct`] for a measurement model that selects state components
+/// ([`MeasurementModel::SELECTS`](crate::MeasurementModel::SELECTS) is
+/// `Some(rows)`: `h(x) = [x[r₀], …, x[r_{m−1}]]`), with the moments the
+/// sigma points of `N(x⁻, P⁻)` give in exact arithmetic, taken in closed
+/// form: `ŷ = h(x⁻)`, `P_xy = P⁻[:, rows]`, `Σ Wᶜ dz dzᵀ = P⁻[rows, rows]`
+/// (eq 18 without its points: no factor of `P⁻`, no points, no `h` at
+/// them). The rest is [`correct`]'s.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+pub(crate) fn correct_selected<const N: usize, const M: usize, X, Z>(
+    space: &X,
+    zspace: &Z,
+    rows: &[usize; M],
+    x: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+    z: &SVector<f64, M>,
+    add_noise: &SMatrix<f64, M, M>,
+    factoring: (CholeskyPolicy, FactorOrder),
+    h_at: impl Fn(&SVector<f64, N>) -> SVector<f64, M>,
+    rec: &mut StepRecord<N, M>,
+) -> Result<(), UkfError>
+where
+    X: Manifold<N> + ?Sized,
+    Z: Manifold<M> + ?Sized,
+{
+    let ym = h_at(x);
+    check_finite(&ym, Quantity::MeasurementModelOutput)?;
+    let (pv, cv, sv) = (
+        p.as_slice(),
+        rec.cross_cov.as_mut_slice(),
+        rec.measurement_spread.as_mut_slice(),
+    );
+    for (k, &r) in rows.iter().enumerate() {
+        // Rows below N: checked when the filter's update is compiled.
+        let col = &pv[r * N..(r + 1) * N];
+        cv[k * N..(k + 1) * N].copy_from_slice(col);
+        for (a, &ra) in rows.iter().enumerate() {
+            sv[k * M + a] = col[ra];
+        }
+    }
+    gain_and_posterior(space, zspace, x, p, ym, z, add_noise, factoring, h_at, rec)
+}
+
+/// The part of eq 18 after the moments (`rec.measurement_spread`,
+/// `rec.cross_cov` and `ŷ` are in): `P_yy`, the gain, the posterior and
+/// the scores, into `rec`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gain_and_posterior<const N: usize, const M: usize, X, Z>(
+    space: &X,
+    zspace: &Z,
+    x: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+    ym: SVector<f64, M>,
+    z: &SVector<f64, M>,
+    add_noise: &SMatrix<f64, M, M>,
+    factoring: (CholeskyPolicy, FactorOrder),
+    h_at: impl Fn(&SVector<f64, N>) -> SVector<f64, M>,
+    rec: &mut StepRecord<N, M>,
+) -> Result<(), UkfError>
+where
+    X: Manifold<N> + ?Sized,
+    Z: Manifold<M> + ?Sized,
+{
     // The spread is exactly symmetric; R is symmetric to 1e-9 (validated).
     symmetrized_sum_into(&rec.measurement_spread, add_noise, &mut rec.innovation_cov);
     let (ly, repair) = factor_repairing(

@@ -8,7 +8,10 @@
 //!
 //! - Models are small traits: [`ProcessModel`] (`x' = f(x, u, dt)`),
 //!   [`MeasurementModel`] (`z = h(x, u)`, input-dependent so velocities can be
-//!   measured) and their noisy forms for the augmented filter.
+//!   measured) and their noisy forms for the augmented filter. A
+//!   measurement that picks state components (a pose, a position, a
+//!   heading) can say so ([`MeasurementModel::SELECTS`]); [`Ukf`]'s update
+//!   then takes its moments in closed form, without sigma points.
 //! - [`Manifold`] hooks (residual, addition, weighted mean) with linear
 //!   defaults make headings near ±π work, including with zero or negative
 //!   centre weights ([`mean_with_angles`]).

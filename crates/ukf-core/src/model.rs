@@ -133,8 +133,95 @@ pub trait ProcessModel<const N: usize, const U: usize> {
 /// assert_eq!(z[0], 3.0);
 /// ```
 pub trait MeasurementModel<const N: usize, const M: usize, const U: usize>: Manifold<M> {
+    /// `Some(rows)` when `h` selects state components, whatever `u`:
+    /// `h(x, u) = [x[rows[0]], …, x[rows[M − 1]]]` exactly (a pose, a
+    /// position, a heading). [`Ukf`](crate::Ukf)'s update from points drawn
+    /// afresh (every update under [`SigmaRedraw::Redraw`](crate::SigmaRedraw),
+    /// the default) then takes eq 18's moments in closed form, the values its
+    /// sigma points give in exact arithmetic: `ŷ = h(x⁻)`,
+    /// `P_xy = P⁻[:, rows]` and `Σ Wᶜ (𝒴ᵢ − ŷ)(𝒴ᵢ − ŷ)ᵀ = P⁻[rows, rows]`,
+    /// with no factor of `P⁻`, no points and no `h` at them. The results
+    /// agree with the sigma-point update to rounding (1e-12 in the crate's
+    /// tests), not bit for bit. The default `None` keeps the points.
+    ///
+    /// A row outside the state is a compile-time error where the filter's
+    /// update is instantiated. The square-root and augmented filters, and an
+    /// update on [`SigmaRedraw::Reuse`](crate::SigmaRedraw)'s propagated
+    /// points, use the points whatever this says. The measurement space's
+    /// hooks still apply: the innovation is `z ⊖ ŷ`.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use nalgebra::{SMatrix, SVector};
+    /// use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, SigmaFilter, Ukf};
+    ///
+    /// struct Position;
+    /// impl Manifold<1> for Position {}
+    /// impl MeasurementModel<2, 1, 1> for Position {
+    ///     const SELECTS: Option<[usize; 1]> = Some([0]);
+    ///     fn measure(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>) -> SVector<f64, 1> {
+    ///         SVector::<f64, 1>::new(x[0])
+    ///     }
+    /// }
+    /// struct Still;
+    /// impl ProcessModel<2, 1> for Still {
+    ///     fn transition(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>, _dt: f64) -> SVector<f64, 2> { *x }
+    /// }
+    /// let mut f = Ukf::<2, 1, 1, 5>::new(SVector::zeros(), SMatrix::identity(), SMatrix::identity() * 0.1,
+    ///     SMatrix::identity(), FilterOptions::default()).unwrap();
+    /// let u = SVector::<f64, 1>::zeros();
+    /// f.predict(&Still, &u, 0.1).unwrap();
+    /// let rec = f.update(&Position, &SVector::<f64, 1>::new(2.2), &u).unwrap();
+    /// // The Kalman gain of a scalar position fix: 1.1 / (1.1 + 1).
+    /// assert!((rec.gain[(0, 0)] - 1.1 / 2.1).abs() < 1e-15);
+    /// assert!((rec.posterior_mean[0] - 2.2 * 1.1 / 2.1).abs() < 1e-15);
+    /// ```
+    ///
+    /// A row past the state does not compile:
+    ///
+    /// ```compile_fail
+    /// use nalgebra::{SMatrix, SVector};
+    /// use ukf_core::{FilterOptions, Manifold, MeasurementModel, SigmaFilter, Ukf};
+    ///
+    /// struct Beyond;
+    /// impl Manifold<1> for Beyond {}
+    /// impl MeasurementModel<2, 1, 1> for Beyond {
+    ///     const SELECTS: Option<[usize; 1]> = Some([2]);
+    ///     fn measure(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>) -> SVector<f64, 1> {
+    ///         SVector::<f64, 1>::new(x[1])
+    ///     }
+    /// }
+    /// let mut f = Ukf::<2, 1, 1, 5>::new(SVector::zeros(), SMatrix::identity(), SMatrix::identity(),
+    ///     SMatrix::identity(), FilterOptions::default()).unwrap();
+    /// let u = SVector::<f64, 1>::zeros();
+    /// f.update(&Beyond, &SVector::<f64, 1>::zeros(), &u).unwrap();
+    /// ```
+    ///
+    /// # References
+    ///
+    /// Wan & van der Merwe (2000), the UKF's measurement update (the paper's
+    /// eq 18); for a linear `h` it is the Kalman filter's (Kalman 1960).
+    const SELECTS: Option<[usize; M]> = None;
+
     /// Predict the measurement of state `x` under input `u`.
     fn measure(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, M>;
+}
+
+/// `true` when every row of `rows` (if any) is a state component `< n`:
+/// the compile-time check of [`MeasurementModel::SELECTS`].
+pub(crate) const fn selects_within<const M: usize>(rows: Option<[usize; M]>, n: usize) -> bool {
+    let Some(rows) = rows else {
+        return true;
+    };
+    let mut i = 0;
+    while i < M {
+        if rows[i] >= n {
+            return false;
+        }
+        i += 1;
+    }
+    true
 }
 
 /// A process model with explicit (non-additive) noise `w ∈ ℝ^W`, used by the

@@ -173,6 +173,9 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         H: MeasurementModel<N, K, U> + ?Sized,
     {
         let b = &self.base;
+        if let (Some(rows), false) = (H::SELECTS, b.reuse()) {
+            return self.correct_selected(&rows, up);
+        }
         let ws = &mut self.ws;
         let repair = if b.reuse() {
             Repair::None
@@ -187,6 +190,44 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
             deviations(pts, &b.x, b.weights.count, &b.space, &mut ws.dev);
         }
         additive_update(b, &self.p, pts, &ws.dev, repair, &mut up)?;
+        self.base.x = up.rec.posterior_mean;
+        self.base.fresh = false;
+        self.p = up.rec.posterior_cov;
+        Ok(())
+    }
+
+    /// [`correct`](Self::correct) for a selecting `h`
+    /// ([`MeasurementModel::SELECTS`]) on points that would be drawn
+    /// afresh: eq 18's moments in closed form, no points.
+    fn correct_selected<const U: usize, const K: usize, const M2: usize, H>(
+        &mut self,
+        rows: &[usize; K],
+        up: Update<'_, N, K, U, M2, H>,
+    ) -> Result<(), UkfError>
+    where
+        H: MeasurementModel<N, K, U> + ?Sized,
+    {
+        const {
+            assert!(
+                crate::model::selects_within::<K>(H::SELECTS, N),
+                "MeasurementModel::SELECTS names a row outside the state"
+            );
+        }
+        let (b, (h, u)) = (&self.base, (up.h, up.u));
+        crate::correct::correct_selected(
+            &b.space,
+            h,
+            rows,
+            &b.x,
+            &self.p,
+            up.z,
+            up.r,
+            b.options.factoring(),
+            |x| h.measure(x, u),
+            &mut *up.rec,
+        )?;
+        let mut up = up;
+        up.finish(*up.r, Repair::None);
         self.base.x = up.rec.posterior_mean;
         self.base.fresh = false;
         self.p = up.rec.posterior_cov;

@@ -5,7 +5,7 @@ mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use common::{PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
+use common::{PoseSelect, PoseSensor, PoseSpace, Unicycle, p0, q, r, x0};
 use nalgebra::SVector;
 use ukf_core::SigmaFilter;
 use ukf_core::{AdditiveNoise, AugmentedUkf, CholeskyPolicy, FilterOptions, SquareRootUkf, Ukf};
@@ -75,6 +75,8 @@ fn filter_steps_do_not_allocate() {
         for _ in 0..100 {
             add.predict(&Unicycle, &u, 0.02).unwrap();
             add.update(&PoseSensor, &z, &u).unwrap();
+            // The closed-form update of a selecting sensor.
+            add.update(&PoseSelect, &z, &u).unwrap();
             sr.predict(&Unicycle, &u, 0.02).unwrap();
             sr.update(&PoseSensor, &z, &u).unwrap();
             aug.predict_noisy(&AdditiveNoise(Unicycle), &u, 0.02)

@@ -69,6 +69,32 @@ impl MeasurementModel<6, 3, 2> for PoseSensor {
     }
 }
 
+/// [`PoseSensor`] declaring that it selects `[x, y, θ]`
+/// (`MeasurementModel::SELECTS`): the additive filter's closed-form update.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PoseSelect;
+
+impl Manifold<3> for PoseSelect {
+    fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
+        PoseSensor.residual(a, b)
+    }
+    fn mean<const S: usize>(
+        &self,
+        p: &SMatrix<f64, 3, S>,
+        w: &SVector<f64, S>,
+        n: usize,
+    ) -> SVector<f64, 3> {
+        PoseSensor.mean(p, w, n)
+    }
+}
+
+impl MeasurementModel<6, 3, 2> for PoseSelect {
+    const SELECTS: Option<[usize; 3]> = Some([0, 1, 2]);
+    fn measure(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>) -> SVector<f64, 3> {
+        PoseSensor.measure(x, u)
+    }
+}
+
 pub fn p0() -> SMatrix<f64, 6, 6> {
     SMatrix::<f64, 6, 6>::from_diagonal(&SVector::<f64, 6>::new(0.1, 0.1, 0.05, 0.01, 0.01, 0.01))
 }
