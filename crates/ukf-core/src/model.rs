@@ -143,6 +143,9 @@ pub trait MeasurementModel<const N: usize, const M: usize, const U: usize>: Mani
     /// with no factor of `P⁻`, no points and no `h` at them. The results
     /// agree with the sigma-point update to rounding (1e-12 in the crate's
     /// tests), not bit for bit. The default `None` keeps the points.
+    /// Without the factor, an indefinite `P⁻` (possible with a negative
+    /// centre weight) is not repaired by the update; the next prediction's
+    /// draw applies the Cholesky policy to the posterior.
     ///
     /// A row outside the state is a compile-time error where the filter's
     /// update is instantiated. The square-root and augmented filters, and an
