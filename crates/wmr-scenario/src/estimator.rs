@@ -367,12 +367,20 @@ impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
         let gate = self.gate.as_mut();
         let i = a.stream;
         match &mut self.fuse[a.stream] {
-            Fuse::Own => gated(&mut self.filter, gate, i, 3, |f| {
-                f.update(own, &three, u).map(scores)
+            // Each model by its own type, so a pose's update takes its
+            // closed form (`MeasurementModel::SELECTS`).
+            Fuse::Own => gated(&mut self.filter, gate, i, 3, |f| match own {
+                ThreeQuantitySensor::Pose(h) => f.update(h, &three, u).map(scores),
+                ThreeQuantitySensor::Velocity(h) => f.update(h, &three, u).map(scores),
             }),
             Fuse::ThreeQuantitySensor(h, sensor) => gated(&mut self.filter, gate, i, 3, |f| {
-                f.update_sensor(sensor.as_mut(), &*h, Some(&three), u)
-                    .map(scores)
+                let (sensor, z) = (sensor.as_mut(), Some(&three));
+                match h {
+                    ThreeQuantitySensor::Pose(h) => f.update_sensor(sensor, h, z, u).map(scores),
+                    ThreeQuantitySensor::Velocity(h) => {
+                        f.update_sensor(sensor, h, z, u).map(scores)
+                    }
+                }
             }),
             Fuse::Heading(sensor) => {
                 let z = SVector::<f64, 1>::new(a.z[0]);
@@ -1027,23 +1035,15 @@ pub(crate) fn make_estimator(
         ));
     }
     let s = &sc.sensors;
-    let single = |h, pick| Single { sc, kind, h, pick };
     match s.kind {
-        SensorKind::Pose => filter_estimator_3(
-            kind,
-            sc,
-            &s.pose_std,
-            single(ThreeQuantitySensor::Pose(PoseSensor), pose_of),
-        ),
-        SensorKind::Velocity => filter_estimator_3(
-            kind,
-            sc,
-            &s.velocity_std,
-            single(
-                ThreeQuantitySensor::Velocity(VelocitySensor { robot: sc.robot }),
-                velocity_of,
-            ),
-        ),
+        SensorKind::Pose => {
+            let (h, pick) = (PoseSensor, pose_of);
+            filter_estimator_3(kind, sc, &s.pose_std, Single { sc, kind, h, pick })
+        }
+        SensorKind::Velocity => {
+            let (h, pick) = (VelocitySensor { robot: sc.robot }, velocity_of);
+            filter_estimator_3(kind, sc, &s.velocity_std, Single { sc, kind, h, pick })
+        }
         SensorKind::PoseVelocity => {
             let std: Vec<f64> = s.pose_std.iter().chain(&s.velocity_std).copied().collect();
             let both = Single {

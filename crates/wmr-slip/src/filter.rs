@@ -234,6 +234,9 @@ impl Manifold<3> for PoseSensor {
 }
 
 impl MeasurementModel<6, 3, 2> for PoseSensor {
+    /// `z` is the state's `[x, y, θ]`, so the update takes eq 18's moments
+    /// in closed form.
+    const SELECTS: Option<[usize; 3]> = Some([idx::X, idx::Y, idx::THETA]);
     fn measure(&self, x: &State, _u: &SVector<f64, 2>) -> SVector<f64, 3> {
         SVector::<f64, 3>::new(x[idx::X], x[idx::Y], x[idx::THETA])
     }
@@ -271,6 +274,9 @@ impl Manifold<1> for HeadingSensor {
 }
 
 impl MeasurementModel<6, 1, 2> for HeadingSensor {
+    /// `z` is the state's `θ`, so the update takes eq 18's moments in
+    /// closed form.
+    const SELECTS: Option<[usize; 1]> = Some([idx::THETA]);
     fn measure(&self, x: &State, _u: &SVector<f64, 2>) -> SVector<f64, 1> {
         SVector::<f64, 1>::new(x[idx::THETA])
     }
