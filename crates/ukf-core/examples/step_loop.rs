@@ -25,6 +25,10 @@ fn run<F: SigmaFilter<6, 3, 2>>(f: F, steps: usize) -> f64 {
     run_with(f, &PoseSensor, steps)
 }
 
+// Not inlined into `main`: each form's loop is then compiled on its own, so
+// its count does not move with the other forms' code (inlined, the square-
+// root form's count moved by 700 instructions with no change of its own).
+#[inline(never)]
 fn run_with<F: SigmaFilter<6, 3, 2>, H: MeasurementModel<6, 3, 2>>(
     mut f: F,
     h: &H,

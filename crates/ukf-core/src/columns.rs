@@ -47,6 +47,20 @@ pub(crate) fn put_column<const D: usize, const S: usize>(
 /// Loops over a constant number of points unroll; the arithmetic, and so every
 /// result bit, is the same on both branches (callgrind on the step_loop
 /// example: the square-root step's QR 18,090 → 15,660 instructions).
+/// `g` of each of the first `count` columns of `pts`, into the same columns
+/// of `out` (columns past `count` are left as they are).
+#[inline(always)]
+pub(crate) fn map_columns<const D: usize, const E: usize, const S: usize>(
+    pts: &SMatrix<f64, D, S>,
+    count: usize,
+    mut g: impl FnMut(&SVector<f64, D>) -> SVector<f64, E>,
+    out: &mut SMatrix<f64, E, S>,
+) {
+    for i in 0..count.min(S) {
+        put_column(out, i, &g(&column(pts, i)));
+    }
+}
+
 #[inline(always)]
 pub(crate) fn with_count<const S: usize, R>(count: usize, f: impl FnOnce(usize) -> R) -> R {
     if count >= S { f(S) } else { f(count) }

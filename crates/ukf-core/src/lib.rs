@@ -11,7 +11,12 @@
 //!   measured) and their noisy forms for the augmented filter. A
 //!   measurement that picks state components (a pose, a position, a
 //!   heading) can say so ([`MeasurementModel::SELECTS`]); [`Ukf`]'s update
-//!   then takes its moments in closed form, without sigma points.
+//!   then takes its moments in closed form, without sigma points. The
+//!   filters hand a model all its sigma points at once
+//!   ([`ProcessModel::transition_columns`],
+//!   [`MeasurementModel::measure_columns`]), so a model can share work
+//!   between them (the slip model's points share one heading's sine and
+//!   cosine).
 //! - [`Manifold`] hooks (residual, addition, weighted mean) with linear
 //!   defaults make headings near ±π work, including with zero or negative
 //!   centre weights ([`mean_with_angles`]).

@@ -110,6 +110,77 @@ pub trait Manifold<const D: usize> {
 pub trait ProcessModel<const N: usize, const U: usize> {
     /// Propagate one state over `dt` with input `u` held constant.
     fn transition(&self, x: &SVector<f64, N>, u: &SVector<f64, U>, dt: f64) -> SVector<f64, N>;
+
+    /// Propagate the first `count` columns of `points` (eq 14's `𝒳ᵢ`) into
+    /// the same columns of `out`: column `i` becomes
+    /// `transition(column i, u, dt)`. The filters propagate their sigma
+    /// points through this, once per prediction, so a model can share work
+    /// between the points. The default calls
+    /// [`transition`](Self::transition) per column. An override must give
+    /// every column exactly the bits `transition` gives it; columns past
+    /// `count` are not read and need not be written.
+    ///
+    /// # Example
+    ///
+    /// A model that takes `cos θ` once for the points that share the first
+    /// point's heading (in a lower-triangular factor, the points of the
+    /// columns after θ's do):
+    ///
+    /// ```
+    /// use nalgebra::{SMatrix, SVector};
+    /// use ukf_core::ProcessModel;
+    ///
+    /// struct Forward;
+    /// impl Forward {
+    ///     fn step(x: &SVector<f64, 2>, cos: f64, dt: f64) -> SVector<f64, 2> {
+    ///         SVector::<f64, 2>::new(x[0] + dt * cos, x[1])
+    ///     }
+    /// }
+    /// impl ProcessModel<2, 1> for Forward {
+    ///     fn transition(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>, dt: f64) -> SVector<f64, 2> {
+    ///         Self::step(x, x[1].cos(), dt)
+    ///     }
+    ///     fn transition_columns<const S: usize>(
+    ///         &self,
+    ///         points: &SMatrix<f64, 2, S>,
+    ///         count: usize,
+    ///         _u: &SVector<f64, 1>,
+    ///         dt: f64,
+    ///         out: &mut SMatrix<f64, 2, S>,
+    ///     ) {
+    ///         let first = points[(1, 0)];
+    ///         let cos_first = first.cos();
+    ///         for i in 0..count.min(S) {
+    ///             let x = points.column(i).into_owned();
+    ///             let cos = if x[1].to_bits() == first.to_bits() { cos_first } else { x[1].cos() };
+    ///             out.set_column(i, &Self::step(&x, cos, dt));
+    ///         }
+    ///     }
+    /// }
+    /// let pts = SMatrix::<f64, 2, 3>::new(0.0, 1.0, 2.0, 0.5, 0.5, 0.7);
+    /// let (mut a, u) = (SMatrix::<f64, 2, 3>::zeros(), SVector::<f64, 1>::zeros());
+    /// Forward.transition_columns(&pts, 3, &u, 0.1, &mut a);
+    /// for i in 0..3 {
+    ///     assert_eq!(a.column(i), Forward.transition(&pts.column(i).into_owned(), &u, 0.1));
+    /// }
+    /// ```
+    ///
+    /// # References
+    ///
+    /// Julier & Uhlmann (2004), "Unscented filtering and nonlinear
+    /// estimation": the sigma points are propagated independently, so any
+    /// order or sharing that keeps each point's value is the same transform.
+    #[inline(always)]
+    fn transition_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, N, S>,
+        count: usize,
+        u: &SVector<f64, U>,
+        dt: f64,
+        out: &mut SMatrix<f64, N, S>,
+    ) {
+        crate::columns::map_columns(points, count, |x| self.transition(x, u, dt), out);
+    }
 }
 
 /// A measurement model `z_k = h(x_k, u_k)` (eq 11 without its additive noise
@@ -209,6 +280,48 @@ pub trait MeasurementModel<const N: usize, const M: usize, const U: usize>: Mani
 
     /// Predict the measurement of state `x` under input `u`.
     fn measure(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, M>;
+
+    /// The measurement of each of the first `count` columns of `points`
+    /// (eq 17's `𝒴ᵢ = h(𝒳ᵢ)`), into the same columns of `out`. The
+    /// filters evaluate their sigma points through this, once per update,
+    /// so a model can share work between the points, as
+    /// [`ProcessModel::transition_columns`] does for `f`. The default calls
+    /// [`measure`](Self::measure) per column; an override must give every
+    /// column exactly the bits `measure` gives it.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use nalgebra::{SMatrix, SVector};
+    /// use ukf_core::{Manifold, MeasurementModel};
+    ///
+    /// struct Range;
+    /// impl Manifold<1> for Range {}
+    /// impl MeasurementModel<2, 1, 1> for Range {
+    ///     fn measure(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>) -> SVector<f64, 1> {
+    ///         SVector::<f64, 1>::new(x.norm())
+    ///     }
+    /// }
+    /// let pts = SMatrix::<f64, 2, 2>::new(3.0, 0.0, 4.0, 2.0);
+    /// let mut z = SMatrix::<f64, 1, 2>::zeros();
+    /// Range.measure_columns(&pts, 2, &SVector::<f64, 1>::zeros(), &mut z);
+    /// assert_eq!((z[0], z[1]), (5.0, 2.0));
+    /// ```
+    ///
+    /// # References
+    ///
+    /// Wan & van der Merwe (2000): each sigma point is measured on its own
+    /// (the paper's eq 17).
+    #[inline(always)]
+    fn measure_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, N, S>,
+        count: usize,
+        u: &SVector<f64, U>,
+        out: &mut SMatrix<f64, M, S>,
+    ) {
+        crate::columns::map_columns(points, count, |x| self.measure(x, u), out);
+    }
 }
 
 /// `true` when every row of `rows` (if any) is a state component `< n`:
@@ -354,13 +467,35 @@ impl<const N: usize, const U: usize, T: ProcessModel<N, U> + ?Sized> ProcessMode
     fn transition(&self, x: &SVector<f64, N>, u: &SVector<f64, U>, dt: f64) -> SVector<f64, N> {
         (**self).transition(x, u, dt)
     }
+    #[inline(always)]
+    fn transition_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, N, S>,
+        count: usize,
+        u: &SVector<f64, U>,
+        dt: f64,
+        out: &mut SMatrix<f64, N, S>,
+    ) {
+        (**self).transition_columns(points, count, u, dt, out);
+    }
 }
 
 impl<const N: usize, const M: usize, const U: usize, T: MeasurementModel<N, M, U> + ?Sized>
     MeasurementModel<N, M, U> for &T
 {
+    const SELECTS: Option<[usize; M]> = T::SELECTS;
     fn measure(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, M> {
         (**self).measure(x, u)
+    }
+    #[inline(always)]
+    fn measure_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, N, S>,
+        count: usize,
+        u: &SVector<f64, U>,
+        out: &mut SMatrix<f64, M, S>,
+    ) {
+        (**self).measure_columns(points, count, u, out);
     }
 }
 

@@ -18,7 +18,7 @@ use crate::options::FilterOptions;
 use crate::record::{Records, StepRecord};
 use crate::sigma::SigmaWeights;
 use crate::transform::{
-    Euclidean, cross_covariance, deviations, map_points, measure_points, moments,
+    Euclidean, cross_covariance, deviations, measure_points, moments, propagate_points,
 };
 
 /// The square-root UKF: it propagates a lower-triangular `S` with
@@ -306,13 +306,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         let w = &b.weights;
         let ws = &mut self.ws;
         w.points(&b.x, &self.s, &b.space, &mut ws.pts);
-        map_points(
-            &ws.pts,
-            w.count,
-            |x| f.transition(x, u, dt),
-            Quantity::ProcessModelOutput,
-            &mut ws.prop,
-        )?;
+        propagate_points(f, &ws.pts, w.count, u, dt, &mut ws.prop)?;
         let xm = b.space.mean(&ws.prop, &w.mean, w.count);
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         deviations(&ws.prop, &xm, w.count, &b.space, &mut ws.dev);

@@ -162,6 +162,41 @@ pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
     }
 }
 
+/// Every entry of the first `count` columns of `out` finite, or
+/// `NonFinite(what)`.
+fn check_columns<const E: usize, const S: usize>(
+    out: &SMatrix<f64, E, S>,
+    count: usize,
+    what: Quantity,
+) -> Result<(), UkfError> {
+    let used = with_count::<S, _>(count.min(S), |count| {
+        crate::finite::all_finite(&out.as_slice()[..E * count])
+    });
+    if used {
+        Ok(())
+    } else {
+        Err(UkfError::NonFinite(what))
+    }
+}
+
+/// `f(𝒳ᵢ, u, dt)` of the first `count` points through the model's
+/// [`ProcessModel::transition_columns`](crate::ProcessModel::transition_columns),
+/// checked finite, into `out`.
+pub(crate) fn propagate_points<const N: usize, const U: usize, const S: usize, F>(
+    f: &F,
+    pts: &SMatrix<f64, N, S>,
+    count: usize,
+    u: &SVector<f64, U>,
+    dt: f64,
+    out: &mut SMatrix<f64, N, S>,
+) -> Result<(), UkfError>
+where
+    F: crate::ProcessModel<N, U> + ?Sized,
+{
+    f.transition_columns(pts, count, u, dt, out);
+    check_columns(out, count, Quantity::ProcessModelOutput)
+}
+
 /// `h(𝒳ᵢ, u)` of the first `w.count` points (checked finite), written into
 /// `ys` (the caller's buffer, so the result is never moved).
 pub(crate) fn measure_points<const N: usize, const K: usize, const U: usize, const S: usize, H>(
@@ -174,13 +209,8 @@ pub(crate) fn measure_points<const N: usize, const K: usize, const U: usize, con
 where
     H: crate::MeasurementModel<N, K, U> + ?Sized,
 {
-    map_points(
-        pts,
-        w.count,
-        |x| h.measure(x, u),
-        Quantity::MeasurementModelOutput,
-        ys,
-    )
+    h.measure_columns(pts, w.count, u, ys);
+    check_columns(ys, w.count, Quantity::MeasurementModelOutput)
 }
 
 /// The sigma-point spread `Σ Wᶜ (h(𝒳ᵢ) ⊖ ȳ)(…)ᵀ` of `h` over `pts`.

@@ -10,7 +10,7 @@ use crate::finite::{check_finite, check_finite_mat};
 use crate::model::{Manifold, MeasurementModel, ProcessModel};
 use crate::options::FilterOptions;
 use crate::record::{Records, StepRecord};
-use crate::transform::{Euclidean, deviations, map_points, sym_covariance_into};
+use crate::transform::{Euclidean, deviations, propagate_points, sym_covariance_into};
 
 /// The additive-noise Unscented Kalman Filter of eqs 12–18:
 /// `x_{k+1} = f(x_k, u_k, dt) + w_k`, `z_k = h(x_k, u_k) + v_k`,
@@ -140,13 +140,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         let ws = &mut self.ws;
         let repair = draw(&self.base, &self.p, &mut self.l, &mut ws.pts)?;
         let w = &self.base.weights;
-        map_points(
-            &ws.pts,
-            w.count,
-            |x| f.transition(x, u, dt),
-            Quantity::ProcessModelOutput,
-            &mut ws.prop,
-        )?;
+        propagate_points(f, &ws.pts, w.count, u, dt, &mut ws.prop)?;
         let xm = self.base.space.mean(&ws.prop, &w.mean, w.count);
         deviations(&ws.prop, &xm, w.count, &self.base.space, &mut ws.dev);
         // Q is stored exactly symmetric, so P⁻ is.

@@ -7,7 +7,9 @@ use ukf_core::{
 
 use crate::dynamics::{SlipDynamics, wheel_travel};
 use crate::integrate::Integrator;
-use crate::kinematics::{Pose, WheelSpeeds, body_velocity, pose_rate};
+use crate::kinematics::{
+    HeadingTrig, Pose, WheelSpeeds, body_velocity, columns_sharing_heading, pose_rate_at,
+};
 use crate::params::{Robot, SlipParams};
 use crate::skid::IcrProcess;
 
@@ -175,6 +177,20 @@ impl ProcessModel<6, 2> for Kinematics {
             Kinematics::Icr(p) => p.transition(x, u, dt),
         }
     }
+    #[inline]
+    fn transition_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, 6, S>,
+        count: usize,
+        u: &SVector<f64, 2>,
+        dt: f64,
+        out: &mut SMatrix<f64, 6, S>,
+    ) {
+        match self {
+            Kinematics::SlipRatios(p) => p.transition_columns(points, count, u, dt, out),
+            Kinematics::Icr(p) => p.transition_columns(points, count, u, dt, out),
+        }
+    }
 }
 
 fn wheels(u: &SVector<f64, 2>) -> WheelSpeeds {
@@ -187,6 +203,36 @@ fn wheels(u: &SVector<f64, 2>) -> WheelSpeeds {
 impl ProcessModel<6, 2> for SlipProcess {
     #[inline]
     fn transition(&self, x: &State, u: &SVector<f64, 2>, dt: f64) -> State {
+        self.transition_with(x, u, dt, &mut HeadingTrig::default())
+    }
+    /// Every point with the first point's heading reuses its sine and
+    /// cosine (the same bits as [`transition`](Self::transition)).
+    #[inline]
+    fn transition_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, 6, S>,
+        count: usize,
+        u: &SVector<f64, 2>,
+        dt: f64,
+        out: &mut SMatrix<f64, 6, S>,
+    ) {
+        columns_sharing_heading(points, count, out, |x, trig| {
+            self.transition_with(x, u, dt, trig)
+        });
+    }
+}
+
+impl SlipProcess {
+    /// [`ProcessModel::transition`] with the heading's sine and cosine from
+    /// `trig`.
+    #[inline]
+    fn transition_with(
+        &self,
+        x: &State,
+        u: &SVector<f64, 2>,
+        dt: f64,
+        trig: &mut HeadingTrig,
+    ) -> State {
         // A step that is not a positive, finite time: a non-finite model
         // output, which the filter turns into a typed error. Non-finite
         // states and inputs need no check of their own: they reach the
@@ -198,7 +244,7 @@ impl ProcessModel<6, 2> for SlipProcess {
         }
         let (pose, slip) = split_state(x);
         let body = body_velocity(&self.robot, &slip, &wheels(u));
-        let p = self.integrator.advance(&pose, &slip, &body, dt);
+        let p = self.integrator.advance_with(&pose, &slip, &body, dt, trig);
         let mut y = *x;
         y[idx::X] = p.x;
         y[idx::Y] = p.y;
@@ -292,15 +338,29 @@ pub struct VelocitySensor {
 
 impl Manifold<3> for VelocitySensor {}
 
-fn velocities(robot: &Robot, x: &State, u: &SVector<f64, 2>) -> [f64; 3] {
+fn velocities(robot: &Robot, x: &State, u: &SVector<f64, 2>, trig: &mut HeadingTrig) -> [f64; 3] {
     let (pose, slip) = split_state(x);
-    let r = pose_rate(&pose, &slip, &body_velocity(robot, &slip, &wheels(u)));
+    let body = body_velocity(robot, &slip, &wheels(u));
+    let r = pose_rate_at(trig.of(pose.theta), &slip, &body);
     [r.x, r.y, r.theta]
 }
 
 impl MeasurementModel<6, 3, 2> for VelocitySensor {
     fn measure(&self, x: &State, u: &SVector<f64, 2>) -> SVector<f64, 3> {
-        SVector::<f64, 3>::from(velocities(&self.robot, x, u))
+        SVector::<f64, 3>::from(velocities(&self.robot, x, u, &mut HeadingTrig::default()))
+    }
+    /// The points that share the first point's heading share its sine and
+    /// cosine (the same bits as [`measure`](Self::measure)).
+    fn measure_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, 6, S>,
+        count: usize,
+        u: &SVector<f64, 2>,
+        out: &mut SMatrix<f64, 3, S>,
+    ) {
+        columns_sharing_heading(points, count, out, |x, trig| {
+            SVector::<f64, 3>::from(velocities(&self.robot, x, u, trig))
+        });
     }
 }
 
@@ -325,9 +385,31 @@ impl Manifold<6> for PoseVelocitySensor {
     }
 }
 
+impl PoseVelocitySensor {
+    fn measure_with(
+        &self,
+        x: &State,
+        u: &SVector<f64, 2>,
+        trig: &mut HeadingTrig,
+    ) -> SVector<f64, 6> {
+        let v = velocities(&self.robot, x, u, trig);
+        SVector::<f64, 6>::from([x[idx::X], x[idx::Y], x[idx::THETA], v[0], v[1], v[2]])
+    }
+}
+
 impl MeasurementModel<6, 6, 2> for PoseVelocitySensor {
     fn measure(&self, x: &State, u: &SVector<f64, 2>) -> SVector<f64, 6> {
-        let v = velocities(&self.robot, x, u);
-        SVector::<f64, 6>::from([x[idx::X], x[idx::Y], x[idx::THETA], v[0], v[1], v[2]])
+        self.measure_with(x, u, &mut HeadingTrig::default())
+    }
+    /// As [`VelocitySensor::measure_columns`]: one sine and cosine for the
+    /// points that share the first point's heading.
+    fn measure_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, 6, S>,
+        count: usize,
+        u: &SVector<f64, 2>,
+        out: &mut SMatrix<f64, 6, S>,
+    ) {
+        columns_sharing_heading(points, count, out, |x, trig| self.measure_with(x, u, trig));
     }
 }

@@ -1,7 +1,7 @@
 //! Integrating the pose over one sampling period with the inputs held.
 
 use crate::error::SlipError;
-use crate::kinematics::{BodyVelocity, Pose, pose_rate};
+use crate::kinematics::{BodyVelocity, HeadingTrig, Pose, pose_rate_at};
 use crate::params::SlipParams;
 
 /// How the continuous kinematics (eq 9) are discretised over a step `T`
@@ -79,9 +79,23 @@ impl Integrator {
         body: &BodyVelocity,
         dt: f64,
     ) -> Pose {
+        self.advance_with(pose, slip, body, dt, &mut HeadingTrig::default())
+    }
+
+    /// [`Integrator::advance`] taking the heading's sine and cosine from
+    /// `trig` (the same bits; a batch of sigma points shares one).
+    #[inline]
+    pub(crate) fn advance_with(
+        &self,
+        pose: &Pose,
+        slip: &SlipParams,
+        body: &BodyVelocity,
+        dt: f64,
+        trig: &mut HeadingTrig,
+    ) -> Pose {
         match self {
             Integrator::Euler => {
-                let r = pose_rate(pose, slip, body);
+                let r = pose_rate_at(trig.of(pose.theta), slip, body);
                 Pose {
                     x: pose.x + dt * r.x,
                     y: pose.y + dt * r.y,
@@ -89,7 +103,7 @@ impl Integrator {
                 }
             }
             Integrator::Rk4 => {
-                let f = |p: &Pose| pose_rate(p, slip, body);
+                let mut f = |p: &Pose| pose_rate_at(trig.of(p.theta), slip, body);
                 let add = |p: &Pose, k: &crate::kinematics::PoseRate, h: f64| Pose {
                     x: p.x + h * k.x,
                     y: p.y + h * k.y,

@@ -1,6 +1,6 @@
 //! The slip kinematics (eqs 5–9) and wheel-speed saturation (Remark 6).
 
-use nalgebra::Matrix2;
+use nalgebra::{Matrix2, SMatrix, SVector};
 
 use crate::error::{SlipError, SlipField};
 use crate::params::{Robot, SlipParams};
@@ -156,11 +156,59 @@ pub fn wheel_speeds(
 /// ```
 pub fn pose_rate(pose: &Pose, slip: &SlipParams, body: &BodyVelocity) -> PoseRate {
     // One argument reduction for both (the same kernels as `sin` and `cos`).
-    let (s, c) = libm::sincos(pose.theta);
+    pose_rate_at(libm::sincos(pose.theta), slip, body)
+}
+
+/// [`pose_rate`] (eq 9) with the heading's `(sin θ, cos θ)` given.
+#[inline]
+pub(crate) fn pose_rate_at((s, c): (f64, f64), slip: &SlipParams, body: &BodyVelocity) -> PoseRate {
     PoseRate {
         x: body.v * (c + slip.delta * s),
         y: body.v * (s - slip.delta * c),
         theta: body.omega,
+    }
+}
+
+/// `step` of each of the first `count` columns of `points` into `out`, with
+/// one [`HeadingTrig`] for the batch (the sigma points' shared heading).
+#[inline]
+pub(crate) fn columns_sharing_heading<const D: usize, const E: usize, const S: usize>(
+    points: &SMatrix<f64, D, S>,
+    count: usize,
+    out: &mut SMatrix<f64, E, S>,
+    mut step: impl FnMut(&SVector<f64, D>, &mut HeadingTrig) -> SVector<f64, E>,
+) {
+    let mut trig = HeadingTrig::default();
+    for i in 0..count.min(S) {
+        let x = points.fixed_columns::<1>(i).into_owned();
+        out.set_column(i, &step(&x, &mut trig));
+    }
+}
+
+/// `(sin θ, cos θ)` by `libm::sincos`, kept for the first heading asked
+/// and given back for every later heading with the same bits: a batch of
+/// sigma points shares the centre's heading in every column whose factor
+/// column has no heading entry (with the state order `[x, y, θ, …]` and a
+/// lower-triangular factor, the three slip columns, six of the 13 points).
+/// Each heading gets exactly `libm::sincos`'s bits.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct HeadingTrig {
+    first: Option<(u64, (f64, f64))>,
+}
+
+impl HeadingTrig {
+    /// `libm::sincos(theta)`.
+    #[inline]
+    pub(crate) fn of(&mut self, theta: f64) -> (f64, f64) {
+        match self.first {
+            Some((bits, sc)) if bits == theta.to_bits() => sc,
+            Some(_) => libm::sincos(theta),
+            None => {
+                let sc = libm::sincos(theta);
+                self.first = Some((theta.to_bits(), sc));
+                sc
+            }
+        }
     }
 }
 

@@ -19,10 +19,11 @@
 //! `y_R = −b/2`, `x_v = 0`; a skid-steer robot's effective track `y_L − y_R`
 //! is larger than its geometric one, because its turns are mostly skid.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 use ukf_core::{ProcessModel, wrap_angle};
 
 use crate::dynamics::{SlipDynamics, wheel_travel};
+use crate::kinematics::{HeadingTrig, columns_sharing_heading};
 use crate::params::Robot;
 
 /// The ICR coordinates of a skid-steer robot (m): the left and right
@@ -89,7 +90,7 @@ impl IcrParams {
 /// # Example
 ///
 /// ```
-/// use nalgebra::SVector;
+/// use nalgebra::{SMatrix, SVector};
 /// use ukf_core::ProcessModel;
 /// use wmr_slip::{IcrParams, IcrProcess, Robot, SlipDynamics};
 /// let f = IcrProcess {
@@ -122,13 +123,41 @@ pub struct IcrProcess {
 
 impl ProcessModel<6, 2> for IcrProcess {
     fn transition(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>, dt: f64) -> SVector<f64, 6> {
+        self.transition_with(x, u, dt, &mut HeadingTrig::default())
+    }
+    /// Every point with the first point's heading reuses its sine and
+    /// cosine (the same bits as [`transition`](Self::transition)).
+    fn transition_columns<const S: usize>(
+        &self,
+        points: &SMatrix<f64, 6, S>,
+        count: usize,
+        u: &SVector<f64, 2>,
+        dt: f64,
+        out: &mut SMatrix<f64, 6, S>,
+    ) {
+        columns_sharing_heading(points, count, out, |x, trig| {
+            self.transition_with(x, u, dt, trig)
+        });
+    }
+}
+
+impl IcrProcess {
+    /// [`ProcessModel::transition`] with the heading's sine and cosine from
+    /// `trig`.
+    fn transition_with(
+        &self,
+        x: &SVector<f64, 6>,
+        u: &SVector<f64, 2>,
+        dt: f64,
+        trig: &mut HeadingTrig,
+    ) -> SVector<f64, 6> {
         let icr = IcrParams {
             y_l: x[3],
             y_r: x[4],
             x_v: x[5],
         };
         let [vx, vy, w] = icr.body_velocity(&self.robot, [u[0], u[1]]);
-        let (s, c) = libm::sincos(x[2]);
+        let (s, c) = trig.of(x[2]);
         let mut y = *x;
         y[0] += dt * (vx * c - vy * s);
         y[1] += dt * (vx * s + vy * c);
