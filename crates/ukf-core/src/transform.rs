@@ -144,22 +144,12 @@ pub fn unscented_transform_on<
 pub(crate) fn map_points<const D: usize, const E: usize, const S: usize>(
     pts: &SMatrix<f64, D, S>,
     count: usize,
-    mut g: impl FnMut(&SVector<f64, D>) -> SVector<f64, E>,
+    g: impl FnMut(&SVector<f64, D>) -> SVector<f64, E>,
     what: Quantity,
     out: &mut SMatrix<f64, E, S>,
 ) -> Result<(), UkfError> {
-    let count = count.min(S);
-    for i in 0..count {
-        put_column(out, i, &g(&column(pts, i)));
-    }
-    let used = with_count::<S, _>(count, |count| {
-        crate::finite::all_finite(&out.as_slice()[..E * count])
-    });
-    if used {
-        Ok(())
-    } else {
-        Err(UkfError::NonFinite(what))
-    }
+    crate::columns::map_columns(pts, count, g, out);
+    check_columns(out, count, what)
 }
 
 /// Every entry of the first `count` columns of `out` finite, or
