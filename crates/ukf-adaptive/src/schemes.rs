@@ -22,6 +22,45 @@ fn finite<const R: usize, const C: usize>(
     }
 }
 
+/// `K C Kᵀ`, the matched process noise of eq 19 and of innovation
+/// matching, with nalgebra's bits: each entry of `K C` and of `(K C) Kᵀ` sums
+/// its products in the order `K * C * K.transpose()` does (ascending inner
+/// index, from the first product), but column by column on contiguous
+/// storage, with no call into the generic product (the 20 s AUKF scenario
+/// spent about 1,700 instructions a step there).
+fn sandwich<const N: usize, const M: usize>(
+    k: &SMatrix<f64, N, M>,
+    c: &SMatrix<f64, M, M>,
+) -> SMatrix<f64, N, N> {
+    product(&product(k, c), &k.transpose())
+}
+
+/// `A B`, each column `Σₖ A[:, k] B[k, j]` summed in ascending `k` from its
+/// first product.
+#[inline(always)]
+fn product<const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<f64, R, K>,
+    b: &SMatrix<f64, K, C>,
+) -> SMatrix<f64, R, C> {
+    let mut out = SMatrix::<f64, R, C>::zeros();
+    if K == 0 || R == 0 {
+        return out;
+    }
+    let (av, bv) = (a.as_slice(), b.as_slice());
+    let columns = out.as_mut_slice().chunks_exact_mut(R);
+    for (col, bj) in columns.zip(bv.chunks_exact(K)) {
+        for (o, x) in col.iter_mut().zip(&av[..R]) {
+            *o = x * bj[0];
+        }
+        for (ak, f) in av.chunks_exact(R).zip(bj).skip(1) {
+            for (o, x) in col.iter_mut().zip(ak) {
+                *o += x * f;
+            }
+        }
+    }
+    out
+}
+
 /// Check the fields every scheme reads, before anything is changed.
 fn check_record<const N: usize, const M: usize>(rec: &StepRecord<N, M>) -> Result<(), AdaptError> {
     finite(&rec.innovation, "innovation")?;
@@ -166,9 +205,10 @@ impl<const N: usize, const M: usize, const CAP: usize> NoiseAdapter<N, M>
             Normalisation::Sum => self.window.sum(),
             Normalisation::Mean => self.window.mean(),
         };
-        let q = rec.gain * c * rec.gain.transpose();
-        let r = c + rec.measurement_spread;
-        Ok(self.core.finish(Some(q), Some(r)))
+        // Only what the target adapts is formed (the default adapts `R`).
+        let q = self.core.adapts_q().then(|| sandwich(&rec.gain, &c));
+        let r = self.core.adapts_r().then(|| c + rec.measurement_spread);
+        Ok(self.core.finish(q, r))
     }
     adapter_common!();
     fn name(&self) -> &'static str {
@@ -227,9 +267,9 @@ impl<const N: usize, const M: usize, const CAP: usize> NoiseAdapter<N, M>
         }
         self.window.push(&rec.innovation);
         let c = self.window.mean();
-        let r = c - rec.measurement_spread;
-        let q = rec.gain * c * rec.gain.transpose();
-        Ok(self.core.finish(Some(q), Some(r)))
+        let r = self.core.adapts_r().then(|| c - rec.measurement_spread);
+        let q = self.core.adapts_q().then(|| sandwich(&rec.gain, &c));
+        Ok(self.core.finish(q, r))
     }
     adapter_common!();
     fn name(&self) -> &'static str {
@@ -450,5 +490,45 @@ impl<const N: usize, const M: usize> NoiseAdapter<N, M> for SageHusa<N, M> {
     adapter_common!();
     fn name(&self) -> &'static str {
         "sage-husa"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sandwich;
+    use nalgebra::SMatrix;
+    use proptest::prelude::*;
+
+    fn matrix<const R: usize, const C: usize>() -> impl Strategy<Value = SMatrix<f64, R, C>> {
+        prop::collection::vec(
+            prop_oneof![8 => -1e3..1e3_f64, 1 => Just(0.0), 1 => Just(-0.0)],
+            R * C,
+        )
+        .prop_map(|v| SMatrix::from_column_slice(&v))
+    }
+
+    /// The bits of nalgebra's `K * C * K.transpose()`, entry by entry, at
+    /// the shapes the project runs (a symmetric `C` as the schemes pass it,
+    /// and a general one).
+    fn same_bits<const N: usize, const M: usize>(k: &SMatrix<f64, N, M>, c: &SMatrix<f64, M, M>) {
+        let want = k * c * k.transpose();
+        let got = sandwich(k, c);
+        for (g, w) in got.iter().zip(want.iter()) {
+            assert_eq!(g.to_bits(), w.to_bits(), "{got} against {want}");
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn sandwich_has_nalgebras_bits(
+            k66 in matrix::<6, 6>(), c66 in matrix::<6, 6>(),
+            k63 in matrix::<6, 3>(), c33 in matrix::<3, 3>(),
+            k21 in matrix::<2, 1>(), c11 in matrix::<1, 1>(),
+        ) {
+            same_bits(&k66, &c66);
+            same_bits(&k66, &(c66 * c66.transpose()));
+            same_bits(&k63, &c33);
+            same_bits(&k21, &c11);
+        }
     }
 }

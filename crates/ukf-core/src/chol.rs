@@ -628,7 +628,9 @@ pub fn symmetrize<const D: usize>(a: &SMatrix<f64, D, D>) -> SMatrix<f64, D, D> 
 
 /// [`symmetrize`] of `a + b`, written over `c`: `cᵢⱼ = ((aᵢⱼ + bᵢⱼ) +
 /// (aⱼᵢ + bⱼᵢ)) / 2`, the operations of `symmetrize(&(a + b))` without the
-/// two temporaries.
+/// two temporaries. `cⱼᵢ` is the same sum with its two terms swapped, so the
+/// same bits: each entry on and below the diagonal is computed once and
+/// mirrored.
 #[inline]
 pub(crate) fn symmetrized_sum_into<const D: usize>(
     a: &SMatrix<f64, D, D>,
@@ -636,8 +638,10 @@ pub(crate) fn symmetrized_sum_into<const D: usize>(
     c: &mut SMatrix<f64, D, D>,
 ) {
     for j in 0..D {
-        for i in 0..D {
-            c[(i, j)] = ((a[(i, j)] + b[(i, j)]) + (a[(j, i)] + b[(j, i)])) * 0.5;
+        for i in j..D {
+            let v = ((a[(i, j)] + b[(i, j)]) + (a[(j, i)] + b[(j, i)])) * 0.5;
+            c[(i, j)] = v;
+            c[(j, i)] = v;
         }
     }
 }
@@ -1036,6 +1040,28 @@ pub(crate) fn back_substitute_transposed<const D: usize, const C: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn symmetrized_sum_has_the_bits_of_symmetrize_of_the_sum() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(27);
+        for _ in 0..64 {
+            // Asymmetric both, so a mirrored entry that were not the same sum
+            // would show.
+            let a = SMatrix::<f64, 6, 6>::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            let b = SMatrix::<f64, 6, 6>::from_fn(|_, _| {
+                let x: f64 = StandardNormal.sample(&mut rng);
+                1e-3 * x
+            });
+            let mut c = SMatrix::<f64, 6, 6>::repeat(f64::NAN);
+            symmetrized_sum_into(&a, &b, &mut c);
+            let want = symmetrize(&(a + b));
+            for (g, w) in c.iter().zip(want.iter()) {
+                assert_eq!(g.to_bits(), w.to_bits());
+            }
+        }
+    }
     use approx::assert_relative_eq;
     use nalgebra::{Matrix3, Vector3};
 

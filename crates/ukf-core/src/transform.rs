@@ -478,6 +478,39 @@ mod tests {
         }
     }
 
+    /// The lower triangle of the reference, mirrored: what
+    /// `sym_covariance_into` must give in one pass and in the blocked passes.
+    fn check_sym<const D: usize, const S: usize>(seed: u64) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let d = SMatrix::<f64, D, S>::from_fn(|_, _| StandardNormal.sample(&mut rng));
+        for family in families() {
+            let Ok(w) = family.weights::<S>((S - 1) / 2) else {
+                continue;
+            };
+            let mut want = reference(&d, &d, &w);
+            mirror_lower(&mut want);
+            let mut got = SMatrix::<f64, D, D>::repeat(f64::NAN);
+            sym_covariance_into(&d, &w, &mut got);
+            assert_eq!(got, want, "{D}×{D}, {family:?}");
+        }
+    }
+
+    #[test]
+    fn sym_covariance_is_the_mirrored_lower_triangle_bit_for_bit() {
+        // One pass (3 × 3, 5 × 5) and blocked (6 × 6, 7 × 7 with a last
+        // block of one column, the augmented 15 × 15); the NaN start shows
+        // every entry is written.
+        for seed in 0..8 {
+            check_sym::<3, 7>(seed);
+            check_sym::<5, 11>(seed);
+            check_sym::<6, 13>(seed);
+            check_sym::<7, 15>(seed);
+            check_sym::<15, 31>(seed);
+        }
+    }
+
     fn families() -> [SigmaFamily; 6] {
         [
             SigmaFamily::PAPER,

@@ -225,7 +225,7 @@ impl ProcessModel<6, 2> for SlipProcess {
 impl SlipProcess {
     /// [`ProcessModel::transition`] with the heading's sine and cosine from
     /// `trig`.
-    #[inline]
+    #[inline(always)]
     fn transition_with(
         &self,
         x: &State,

@@ -84,7 +84,7 @@ impl Integrator {
 
     /// [`Integrator::advance`] taking the heading's sine and cosine from
     /// `trig` (the same bits; a batch of sigma points shares one).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn advance_with(
         &self,
         pose: &Pose,

@@ -144,6 +144,7 @@ impl ProcessModel<6, 2> for IcrProcess {
 impl IcrProcess {
     /// [`ProcessModel::transition`] with the heading's sine and cosine from
     /// `trig`.
+    #[inline(always)]
     fn transition_with(
         &self,
         x: &SVector<f64, 6>,
