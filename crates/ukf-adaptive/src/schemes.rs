@@ -22,8 +22,8 @@ fn finite<const R: usize, const C: usize>(
     }
 }
 
-/// `K C Kᵀ`, the matched process noise of eq 19 and of innovation
-/// matching, with nalgebra's bits: each entry of `K C` and of `(K C) Kᵀ` sums
+/// `K C Kᵀ`, the matched process noise of the paper's scheme (eqs 19–20)
+/// and of innovation matching, with nalgebra's bits: each entry of `K C` and of `(K C) Kᵀ` sums
 /// its products in the order `K * C * K.transpose()` does (ascending inner
 /// index, from the first product), but column by column on contiguous
 /// storage, with no call into the generic product (the 20 s AUKF scenario

@@ -1040,6 +1040,8 @@ pub(crate) fn back_substitute_transposed<const D: usize, const C: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use approx::assert_relative_eq;
+    use nalgebra::{Matrix3, Vector3};
 
     #[test]
     fn symmetrized_sum_has_the_bits_of_symmetrize_of_the_sum() {
@@ -1062,8 +1064,6 @@ mod tests {
             }
         }
     }
-    use approx::assert_relative_eq;
-    use nalgebra::{Matrix3, Vector3};
 
     /// The definition of [`asymmetry`], entry by entry with `f64::max`.
     fn asymmetry_by_definition<const D: usize>(a: &SMatrix<f64, D, D>) -> f64 {

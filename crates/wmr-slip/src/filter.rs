@@ -224,7 +224,8 @@ impl ProcessModel<6, 2> for SlipProcess {
 
 impl SlipProcess {
     /// [`ProcessModel::transition`] with the heading's sine and cosine from
-    /// `trig`.
+    /// `trig`. Always inlined into the batch of sigma points: as a call it
+    /// cost about 50 instructions a point (`docs/performance.md`).
     #[inline(always)]
     fn transition_with(
         &self,

@@ -83,7 +83,8 @@ impl Integrator {
     }
 
     /// [`Integrator::advance`] taking the heading's sine and cosine from
-    /// `trig` (the same bits; a batch of sigma points shares one).
+    /// `trig` (the same bits; a batch of sigma points shares one). Always
+    /// inlined: it is called once a sigma point.
     #[inline(always)]
     pub(crate) fn advance_with(
         &self,

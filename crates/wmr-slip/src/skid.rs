@@ -143,7 +143,7 @@ impl ProcessModel<6, 2> for IcrProcess {
 
 impl IcrProcess {
     /// [`ProcessModel::transition`] with the heading's sine and cosine from
-    /// `trig`.
+    /// `trig`. Always inlined, as `SlipProcess`'s is.
     #[inline(always)]
     fn transition_with(
         &self,
