@@ -265,32 +265,27 @@ fn columns_into<const D: usize, const PIPELINED: bool>(
 ) -> bool {
     let (a, s) = (a.as_slice(), l.as_mut_slice());
     let mut inv_d = [0.0_f64; D];
-    for j in 0..D {
-        let (left, right) = s.split_at_mut(j * D);
-        let col_j = &mut right[j..D];
-        col_j.copy_from_slice(&a[j * D + j..(j + 1) * D]);
-        for k in 0..j {
-            let col_k = &left[k * D + j..(k + 1) * D];
-            let f = if PIPELINED {
-                col_k[0] * inv_d[k]
-            } else {
-                col_k[0]
-            };
-            for (x, y) in col_j.iter_mut().zip(col_k) {
-                *x -= f * y;
-            }
-        }
-        let d = col_j[0];
-        // Positive and finite as two comparisons: `d.is_finite()` here
-        // became an integer classification of the bits, about 20
-        // instructions a pivot (`docs/performance.md`).
-        if !(d > 0.0 && d < f64::INFINITY) {
+    // The first columns by constant index, so that every loop inside
+    // `column` has a trip count known at compile time and unrolls. LLVM
+    // had folded the old pivot test `0 < d < ∞` into an integer
+    // classification of the bits (about 17 instructions a pivot) and,
+    // costing that as one operation, unrolled the column loop; with the
+    // test as one comparison of the bits it kept the loop, whose
+    // run-time trip counts cost more than the test saved
+    // (`docs/performance.md`).
+    macro_rules! by_constant_index {
+        ($($j:literal)*) => {
+            $(
+                if $j < D && !column::<D, PIPELINED>($j, a, s, &mut inv_d) {
+                    return false;
+                }
+            )*
+        };
+    }
+    by_constant_index!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+    for j in 16..D {
+        if !column::<D, PIPELINED>(j, a, s, &mut inv_d) {
             return false;
-        }
-        if PIPELINED {
-            inv_d[j] = 1.0 / d;
-        } else {
-            root_and_scale(col_j);
         }
     }
     if PIPELINED {
@@ -304,6 +299,50 @@ fn columns_into<const D: usize, const PIPELINED: bool>(
         }
     }
     true
+}
+
+/// Column `j` of [`columns_into`]: `cⱼ ← aⱼ − Σₖ fₖ cₖ` below the
+/// diagonal, then its pivot tested and (unless `PIPELINED`) rooted and
+/// scaled; `false` if the pivot is not strictly positive and finite.
+#[inline(always)]
+fn column<const D: usize, const PIPELINED: bool>(
+    j: usize,
+    a: &[f64],
+    s: &mut [f64],
+    inv_d: &mut [f64; D],
+) -> bool {
+    let (left, right) = s.split_at_mut(j * D);
+    let col_j = &mut right[j..D];
+    col_j.copy_from_slice(&a[j * D + j..(j + 1) * D]);
+    for k in 0..j {
+        let col_k = &left[k * D + j..(k + 1) * D];
+        let f = if PIPELINED {
+            col_k[0] * inv_d[k]
+        } else {
+            col_k[0]
+        };
+        for (x, y) in col_j.iter_mut().zip(col_k) {
+            *x -= f * y;
+        }
+    }
+    let d = col_j[0];
+    if !positive_finite(d) {
+        return false;
+    }
+    if PIPELINED {
+        inv_d[j] = 1.0 / d;
+    } else {
+        root_and_scale(col_j);
+    }
+    true
+}
+
+/// `0 < d < ∞` as one unsigned comparison of the bits: the positive finite
+/// doubles, subnormals included, are exactly the bit patterns
+/// `1 ..= f64::MAX.to_bits()`.
+#[inline(always)]
+fn positive_finite(d: f64) -> bool {
+    d.to_bits().wrapping_sub(1) < f64::MAX.to_bits()
 }
 
 /// A column below and on the diagonal whose first entry is its pivot `d`:
@@ -972,8 +1011,7 @@ pub(crate) fn downdate_in_place<const D: usize>(
         let lkk = l[(k, k)];
         let xk = x[k];
         let r2 = lkk * lkk - xk * xk;
-        // Two comparisons, as the pivots of `columns_into`.
-        if !(r2 > 0.0 && r2 < f64::INFINITY) {
+        if !positive_finite(r2) {
             return false;
         }
         let r = math::sqrt(r2);
@@ -1132,6 +1170,131 @@ mod tests {
             let indefinite = a - SMatrix::<f64, 6, 6>::identity() * shift;
             proptest::prop_assert!(cholesky_ordered(&indefinite, FactorOrder::Pipelined).is_none());
             proptest::prop_assert!(cholesky_ordered(&indefinite, FactorOrder::Sequential).is_none());
+        }
+    }
+
+    proptest::proptest! {
+        /// The pivot test on the bits is `0 < d < ∞` for every double: any
+        /// bit pattern (NaN payloads, subnormals, both zeros, ±∞ and the
+        /// neighbours of `f64::MAX` among them).
+        #[test]
+        fn positive_finite_is_the_two_comparisons(bits in proptest::num::u64::ANY) {
+            let d = f64::from_bits(bits);
+            proptest::prop_assert_eq!(positive_finite(d), d > 0.0 && d < f64::INFINITY);
+        }
+    }
+
+    #[test]
+    fn positive_finite_at_the_edges() {
+        let max = f64::MAX;
+        for (d, want) in [
+            (f64::from_bits(1), true),
+            (f64::MIN_POSITIVE, true),
+            (max, true),
+            (f64::from_bits(max.to_bits() + 1), false),
+            (0.0, false),
+            (-0.0, false),
+            (-f64::from_bits(1), false),
+            (f64::NAN, false),
+            (-f64::NAN, false),
+        ] {
+            assert_eq!(positive_finite(d), want, "{d:e}");
+        }
+    }
+
+    /// The left-looking factor of both orders entry by entry through
+    /// nalgebra's indexing, in the order `columns_into` must sum: the bits
+    /// the constant-index and the looped columns must both give.
+    fn reference_factor<const D: usize>(
+        a: &SMatrix<f64, D, D>,
+        pipelined: bool,
+    ) -> Option<SMatrix<f64, D, D>> {
+        let mut l = SMatrix::<f64, D, D>::zeros();
+        let mut inv_d = [0.0_f64; D];
+        let root = |l: &mut SMatrix<f64, D, D>, j: usize| {
+            let r = l[(j, j)].sqrt();
+            let inv = 1.0 / r;
+            l[(j, j)] = r;
+            for i in j + 1..D {
+                l[(i, j)] *= inv;
+            }
+        };
+        for j in 0..D {
+            for i in j..D {
+                l[(i, j)] = a[(i, j)];
+            }
+            for k in 0..j {
+                let f = if pipelined {
+                    l[(j, k)] * inv_d[k]
+                } else {
+                    l[(j, k)]
+                };
+                for i in j..D {
+                    l[(i, j)] -= f * l[(i, k)];
+                }
+            }
+            let d = l[(j, j)];
+            if !(d > 0.0 && d < f64::INFINITY) {
+                return None;
+            }
+            if pipelined {
+                inv_d[j] = 1.0 / d;
+            } else {
+                root(&mut l, j);
+            }
+        }
+        if pipelined {
+            for j in 0..D {
+                root(&mut l, j);
+            }
+        }
+        Some(l)
+    }
+
+    /// `B Bᵀ + 0.1 I` (SPD), and with one diagonal entry from the end made
+    /// negative (a pivot fails late, past the constant-index columns when
+    /// `D > 16`), each factorised over a NaN-filled output in both orders.
+    fn check_factor_bits<const D: usize>(seed: u64) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let b = SMatrix::<f64, D, D>::from_fn(|_, _| StandardNormal.sample(&mut rng));
+        let spd = b * b.transpose() + SMatrix::<f64, D, D>::identity() * 0.1;
+        let mut late = spd;
+        late[(D - 1, D - 1)] = -1.0;
+        for (a, order) in [
+            (spd, FactorOrder::Sequential),
+            (spd, FactorOrder::Pipelined),
+        ]
+        .into_iter()
+        .chain([
+            (late, FactorOrder::Sequential),
+            (late, FactorOrder::Pipelined),
+        ]) {
+            let want = reference_factor(&a, order == FactorOrder::Pipelined);
+            let mut l = SMatrix::<f64, D, D>::repeat(f64::NAN);
+            let ok = ordered_cholesky_into(&a, &mut l, order);
+            assert_eq!(ok, want.is_some(), "{D} × {D}, {order:?}");
+            if let Some(want) = want {
+                for (g, w) in l.iter().zip(want.iter()) {
+                    assert_eq!(g.to_bits(), w.to_bits(), "{D} × {D}, {order:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_factor_has_the_bits_of_the_plain_left_looking_loop() {
+        // Constant-index columns only (up to 16) and past them (17, 20).
+        for seed in 0..4 {
+            check_factor_bits::<1>(seed);
+            check_factor_bits::<2>(seed);
+            check_factor_bits::<3>(seed);
+            check_factor_bits::<6>(seed);
+            check_factor_bits::<15>(seed);
+            check_factor_bits::<16>(seed);
+            check_factor_bits::<17>(seed);
+            check_factor_bits::<20>(seed);
         }
     }
 

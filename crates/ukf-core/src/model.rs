@@ -541,7 +541,9 @@ pub fn linear_mean<const D: usize, const S: usize>(
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = 2.0 * core::f64::consts::PI;
-    if (-core::f64::consts::PI..core::f64::consts::PI).contains(&a) {
+    // `|a| < π` is `[-π, π)` but for `a = -π`, which the general branch
+    // returns unchanged (`-π + π = 0` exactly); one comparison, not two.
+    if a.abs() < core::f64::consts::PI {
         return a;
     }
     let r = a - two_pi * math::floor((a + core::f64::consts::PI) / two_pi);
@@ -635,6 +637,7 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
     use core::f64::consts::PI;
+    use proptest::strategy::Strategy;
 
     #[test]
     fn wrap_angle_range_and_identity() {
@@ -646,6 +649,40 @@ mod tests {
             assert_relative_eq!(turns, turns.round(), epsilon = 1e-9);
         }
         assert_eq!(wrap_angle(PI), -PI);
+    }
+
+    /// The two-comparison form `wrap_angle` had: the reference for the
+    /// one-comparison fast path.
+    fn wrap_by_range(a: f64) -> f64 {
+        let two_pi = 2.0 * PI;
+        if (-PI..PI).contains(&a) {
+            return a;
+        }
+        let r = a - two_pi * libm::floor((a + PI) / two_pi);
+        if r >= PI { r - two_pi } else { r }
+    }
+
+    proptest::proptest! {
+        /// `|a| < π` as the fast path gives the bits of `[-π, π)`, for any
+        /// double: angles near ±π, huge ones, and every bit pattern.
+        #[test]
+        fn wrap_angle_has_the_bits_of_the_range_test(
+            a in proptest::prop_oneof![
+                -10.0..10.0_f64,
+                (-4_i64..=4).prop_map(|k| f64::from_bits((PI.to_bits() as i64 + k) as u64)),
+                (-4_i64..=4).prop_map(|k| -f64::from_bits((PI.to_bits() as i64 + k) as u64)),
+                proptest::num::u64::ANY.prop_map(f64::from_bits),
+            ],
+        ) {
+            let (got, want) = (wrap_angle(a), wrap_by_range(a));
+            proptest::prop_assert!(got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()));
+        }
+    }
+
+    #[test]
+    fn wrap_angle_keeps_minus_pi() {
+        assert_eq!(wrap_angle(-PI).to_bits(), (-PI).to_bits());
+        assert_eq!(wrap_angle(PI).to_bits(), (-PI).to_bits());
     }
 
     #[test]

@@ -300,7 +300,7 @@ pub(crate) fn cross_covariance_into<const D: usize, const E: usize, const S: usi
     c: &mut SMatrix<f64, D, E>,
 ) {
     if D * E > ACCUMULATORS {
-        return blocked_cross_covariance_into(a, b, w, c);
+        return blocked_cross_covariance_into::<D, E, S, false>(a, b, w, c);
     }
     // Summed in a local and stored once, so the sums may stay in registers
     // whatever `c` points into (a field of a step record).
@@ -334,35 +334,79 @@ const BLOCK: usize = 3;
 /// [`cross_covariance_into`] for results too large for the registers:
 /// [`BLOCK`] columns per pass over the points. Every entry still sums over
 /// the points in order from zero, so the bits are those of the one-pass form.
+///
+/// With `LOWER` (a symmetric result, mirrored afterwards) each block sums
+/// only its rows from its first column's diagonal down: at 6 × 6, 27 of the
+/// 36 entries. Entries above are left zero.
 #[inline]
-fn blocked_cross_covariance_into<const D: usize, const E: usize, const S: usize>(
+fn blocked_cross_covariance_into<
+    const D: usize,
+    const E: usize,
+    const S: usize,
+    const LOWER: bool,
+>(
     a: &SMatrix<f64, D, S>,
     b: &SMatrix<f64, E, S>,
     w: &SigmaWeights<S>,
     c: &mut SMatrix<f64, D, E>,
 ) {
-    let (av, bv) = (a.as_slice(), b.as_slice());
+    let count = w.count.min(S);
     let mut j0 = 0;
-    while j0 < E {
-        let mut acc = [SVector::<f64, D>::zeros(); BLOCK];
-        for k in 0..w.count.min(S) {
-            let ak = &av[k * D..(k + 1) * D];
-            let wk = w.cov[k];
-            for (jj, acc) in acc.iter_mut().enumerate() {
-                if j0 + jj < E {
-                    let f = wk * bv[k * E + j0 + jj];
-                    for (ci, ai) in acc.as_mut_slice().iter_mut().zip(ak) {
-                        *ci += f * ai;
+    if LOWER {
+        // The first blocks by constant index, so that each block's first
+        // row and the test of which columns it has are constants and its
+        // loops unroll (the row start as a run-time value measured worse
+        // where LLVM inlined it, `docs/performance.md`). The general product
+        // keeps the loop: by constant index it measured worse in the
+        // smoother's step and no better in the scenario's.
+        macro_rules! by_constant_block {
+            ($($block:literal)*) => {
+                $(
+                    if $block * BLOCK < E {
+                        cross_block::<D, E, S, true>($block * BLOCK, count, (a, b, w), c);
                     }
+                )*
+            };
+        }
+        by_constant_block!(0 1 2 3 4);
+        j0 = 5 * BLOCK;
+    }
+    while j0 < E {
+        cross_block::<D, E, S, LOWER>(j0, count, (a, b, w), c);
+        j0 += BLOCK;
+    }
+}
+
+/// Columns `j0 .. j0 + BLOCK` (those below `E`) of
+/// [`blocked_cross_covariance_into`]: one pass over the first `count`
+/// points, each entry summed in point order from zero; with `LOWER`, rows
+/// `j0..D` only.
+#[inline(always)]
+fn cross_block<const D: usize, const E: usize, const S: usize, const LOWER: bool>(
+    j0: usize,
+    count: usize,
+    (a, b, w): (&SMatrix<f64, D, S>, &SMatrix<f64, E, S>, &SigmaWeights<S>),
+    c: &mut SMatrix<f64, D, E>,
+) {
+    let (av, bv) = (a.as_slice(), b.as_slice());
+    let r0 = if LOWER { j0.min(D) } else { 0 };
+    let mut acc = [SVector::<f64, D>::zeros(); BLOCK];
+    for k in 0..count {
+        let ak = &av[k * D + r0..(k + 1) * D];
+        let wk = w.cov[k];
+        for (jj, acc) in acc.iter_mut().enumerate() {
+            if j0 + jj < E {
+                let f = wk * bv[k * E + j0 + jj];
+                for (ci, ai) in acc.as_mut_slice()[r0..].iter_mut().zip(ak) {
+                    *ci += f * ai;
                 }
             }
         }
-        for (jj, acc) in acc.iter().enumerate() {
-            if j0 + jj < E {
-                c.set_column(j0 + jj, acc);
-            }
+    }
+    for (jj, acc) in acc.iter().enumerate() {
+        if j0 + jj < E {
+            c.set_column(j0 + jj, acc);
         }
-        j0 += BLOCK;
     }
 }
 
@@ -375,7 +419,11 @@ pub(crate) fn sym_covariance_into<const D: usize, const S: usize>(
     w: &SigmaWeights<S>,
     c: &mut SMatrix<f64, D, D>,
 ) {
-    cross_covariance_into(d, d, w, c);
+    if D * D > ACCUMULATORS {
+        blocked_cross_covariance_into::<D, D, S, true>(d, d, w, c);
+    } else {
+        cross_covariance_into(d, d, w, c);
+    }
     mirror_lower(c);
 }
 
@@ -475,6 +523,7 @@ mod tests {
             check_cross::<6, 6, 13>(seed);
             check_cross::<6, 7, 13>(seed);
             check_cross::<15, 15, 31>(seed);
+            check_cross::<17, 17, 35>(seed);
         }
     }
 
@@ -500,14 +549,20 @@ mod tests {
     #[test]
     fn sym_covariance_is_the_mirrored_lower_triangle_bit_for_bit() {
         // One pass (3 × 3, 5 × 5) and blocked (6 × 6, 7 × 7 with a last
-        // block of one column, the augmented 15 × 15); the NaN start shows
-        // every entry is written.
+        // block of one column, the augmented 15 × 15), where each block
+        // sums its rows from the diagonal down; the NaN start shows every
+        // entry is written.
         for seed in 0..8 {
             check_sym::<3, 7>(seed);
             check_sym::<5, 11>(seed);
             check_sym::<6, 13>(seed);
             check_sym::<7, 15>(seed);
             check_sym::<15, 31>(seed);
+            // Past the constant-index blocks: a last block of one column
+            // (16), two (17) and a full one (18 = 6 blocks).
+            check_sym::<16, 33>(seed);
+            check_sym::<17, 35>(seed);
+            check_sym::<18, 37>(seed);
         }
     }
 

@@ -575,11 +575,16 @@ impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
         readings: &[(usize, [f64; 3])],
         u: &SVector<f64, 2>,
     ) -> Result<PassStep, StepFailure> {
-        let mut q = self.filter.process_noise();
-        if let Some(dt) = dt {
-            q = predict_slip(&mut self.filter, &self.process, u, dt)?;
-            keep_bounds(&mut self.filter, &self.bounds)?;
-        }
+        // `Q` is read from the filter only when there is no prediction
+        // (the first row): a copy of 288 bytes a row otherwise dropped.
+        let q = match dt {
+            Some(dt) => {
+                let q = predict_slip(&mut self.filter, &self.process, u, dt)?;
+                keep_bounds(&mut self.filter, &self.bounds)?;
+                q
+            }
+            None => self.filter.process_noise(),
+        };
         let mut out = PassStep {
             x: SVector::zeros(),
             p: SMatrix::zeros(),
