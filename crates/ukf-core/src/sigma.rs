@@ -361,6 +361,26 @@ impl<const S: usize> SigmaWeights<S> {
         if first == 1 && count > 0 {
             put(0, None);
         }
+        // The full set (every slot, every state) with its sizes as
+        // constants, so the slot tests fold and the loop unrolls.
+        if n == D && count == S {
+            self.place_pairs(D, S, first, sqrt_cov, &mut put);
+        } else {
+            self.place_pairs(n, count, first, sqrt_cov, &mut put);
+        }
+    }
+
+    /// The `±γ Lₖ` pairs of [`place`](Self::place) for the first `n`
+    /// columns, into the slots below `count`.
+    #[inline(always)]
+    fn place_pairs<const D: usize>(
+        &self,
+        n: usize,
+        count: usize,
+        first: usize,
+        sqrt_cov: &SMatrix<f64, D, D>,
+        put: &mut impl FnMut(usize, Option<&SVector<f64, D>>),
+    ) {
         for k in 0..n {
             let c: SVector<f64, D> = sqrt_cov.column(k) * self.gamma;
             if first + k < count {
