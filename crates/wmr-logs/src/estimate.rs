@@ -9,8 +9,8 @@ use ukf_core::{RtsStep, UnscentedRts};
 use wmr_slip::filter::SlipStateSpace;
 
 use wmr_scenario::{
-    Estimator, LogPass, Quantity, Scenario, ScenarioError, SensorKind, SensorStream, StepFailure,
-    log_pass,
+    Estimator, LogPass, PassScores, Quantity, Scenario, ScenarioError, SensorKind, SensorStream,
+    StepFailure, log_pass,
 };
 
 use crate::error::LogError;
@@ -220,11 +220,13 @@ fn forward(
         log_likelihood: 0.0,
     };
     for (j, s) in log.samples.iter().enumerate() {
-        let step = online.step(s)?;
-        out.log_likelihood += step.log_likelihood;
         if keep {
+            let step = online.step(s)?;
+            out.log_likelihood += step.log_likelihood;
             out.steps.push(step.rts);
             out.counts.push((step.fused, step.gated));
+        } else {
+            out.log_likelihood += online.score(s)?.log_likelihood;
         }
         if j % 1024 == 0 {
             progress(j);
@@ -368,6 +370,42 @@ impl Online {
     /// the filter fails, which leaves it as it was before the failing
     /// operation.
     pub fn step(&mut self, s: &Sample) -> Result<OnlineStep, LogError> {
+        let dt = self.prepare(s)?;
+        let step = self.pass.step(dt, &self.readings, &self.u);
+        let step = self.close(s, step)?;
+        let scores = step.scores;
+        Ok(OnlineStep {
+            rts: RtsStep {
+                mean: step.x,
+                cov: step.p,
+                u: self.u,
+                dt: dt.unwrap_or(1.0),
+                q: step.q,
+            },
+            fused: scores.fused,
+            gated: scores.gated,
+            log_likelihood: scores.log_likelihood,
+            nis: scores.nis,
+            nis_dim: scores.nis_dim,
+        })
+    }
+
+    /// [`step`](Self::step) with only the row's scores returned: the same
+    /// filter, left in the same state, without copying out its posterior
+    /// (what a likelihood over a log needs).
+    ///
+    /// # Errors
+    ///
+    /// As [`step`](Self::step).
+    pub fn score(&mut self, s: &Sample) -> Result<PassScores, LogError> {
+        let dt = self.prepare(s)?;
+        let scores = self.pass.score(dt, &self.readings, &self.u);
+        self.close(s, scores)
+    }
+
+    /// Check the row's time, take its wheel speeds and gather its readings:
+    /// the time step since the previous row (none at the first).
+    fn prepare(&mut self, s: &Sample) -> Result<Option<f64>, LogError> {
         if !s.t.is_finite() || self.prev_t.is_some_and(|p| s.t <= p) {
             let (row, t) = (self.row, s.t);
             return Err(LogError::Unfit(Unfit::TimeNotAfterPrevious { row, t }));
@@ -390,31 +428,20 @@ impl Online {
                 self.readings.push((i, z));
             }
         }
-        let dt = self.prev_t.map(|p| s.t - p);
-        let step = self
-            .pass
-            .step(dt, &self.readings, &self.u)
-            .map_err(|cause| LogError::Estimation {
-                row: self.row,
-                time: s.t,
-                cause,
-            })?;
+        Ok(self.prev_t.map(|p| s.t - p))
+    }
+
+    /// The row's outcome: a failure with the row and time; on success the
+    /// row is counted.
+    fn close<T>(&mut self, s: &Sample, out: Result<T, StepFailure>) -> Result<T, LogError> {
+        let out = out.map_err(|cause| LogError::Estimation {
+            row: self.row,
+            time: s.t,
+            cause,
+        })?;
         self.prev_t = Some(s.t);
         self.row += 1;
-        Ok(OnlineStep {
-            rts: RtsStep {
-                mean: step.x,
-                cov: step.p,
-                u: self.u,
-                dt: dt.unwrap_or(1.0),
-                q: step.q,
-            },
-            fused: step.fused,
-            gated: step.gated,
-            log_likelihood: step.log_likelihood,
-            nis: step.nis,
-            nis_dim: step.nis_dim,
-        })
+        Ok(out)
     }
 }
 

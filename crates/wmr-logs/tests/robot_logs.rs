@@ -1,7 +1,7 @@
 //! Robot logs: the exported format, the log-driven filter against the
 //! closed loop's, the smoother and the tuner on simulated logs.
 
-use wmr_logs::estimate::{TuneOptions, estimate, log_likelihood, tune};
+use wmr_logs::estimate::{Online, TuneOptions, estimate, log_likelihood, tune};
 use wmr_logs::robotlog::{Channel, RobotLog};
 use wmr_logs::{LogError, Unfit, simulate_with_log};
 use wmr_scenario::{Estimator, RunLog, Scenario};
@@ -36,6 +36,76 @@ fn three_streams() -> Scenario {
         + "\n[[sensors.stream]]\nkind = \"camera_heading\"\nstd = [0.01]\n\n\
            [[sensors.stream]]\nkind = \"velocity\"\nstd = [0.05, 0.05, 0.02]\nrate = 25.0\n";
     Scenario::from_toml(&text).unwrap()
+}
+
+/// `paper-line` with the slip as a Gauss–Markov process in the distance
+/// rolled: each prediction scales the slip block of `Q`.
+fn travel_driven() -> Scenario {
+    let mut sc = Scenario::builtin("paper-line").unwrap();
+    sc.estimator.slip.dynamics = wmr_slip::SlipDynamics::GaussMarkov { length: 2.0 };
+    sc
+}
+
+#[test]
+fn scoring_a_row_leaves_the_filter_as_stepping_it_does() {
+    // `Online::score` (the likelihood's pass) against `Online::step` (the
+    // estimate's) on the same rows: the same scores bit for bit, and a
+    // filter that scored every other row steps the rest to the same bits.
+    // The paper's two sensors with the UKF and the AUKF (the adaptation
+    // runs in both), three streams at their own rates, and the
+    // travel-driven slip noise (the prediction's scaled `Q`).
+    let cases = [
+        (Scenario::builtin("paper-line").unwrap(), Estimator::Ukf),
+        (Scenario::builtin("paper-line").unwrap(), Estimator::Aukf),
+        (three_streams(), Estimator::Ukf),
+        (travel_driven(), Estimator::Ukf),
+    ];
+    for (sc, kind) in cases {
+        let (_, log) = simulate_with_log(&sc, kind, 4).unwrap();
+        let mut stepped = Online::new(&sc, kind, &log.channels).unwrap();
+        let mut scored = Online::new(&sc, kind, &log.channels).unwrap();
+        let mut total = 0.0;
+        for (j, s) in log.samples.iter().enumerate() {
+            let a = stepped.step(s).unwrap();
+            total += a.log_likelihood;
+            let scores = (a.log_likelihood, a.nis, a.nis_dim, a.fused, a.gated);
+            if j % 2 == 0 {
+                let b = scored.score(s).unwrap();
+                assert_eq!(
+                    scores,
+                    (b.log_likelihood, b.nis, b.nis_dim, b.fused, b.gated)
+                );
+            } else {
+                assert_eq!(scored.step(s).unwrap(), a, "row {j}");
+            }
+        }
+        let ll = log_likelihood(&sc, kind, &log).unwrap();
+        assert_eq!(ll.to_bits(), total.to_bits());
+        let e = estimate(&sc, kind, &log, &mut |_| {}).unwrap();
+        assert_eq!(e.log_likelihood.to_bits(), ll.to_bits());
+    }
+}
+
+#[test]
+fn a_travel_driven_row_carries_the_scaled_q_it_predicted_with() {
+    // The `Q` of each row's prediction is `S Q S` with `S = diag(1, 1, 1,
+    // √f, √f, √f)` and `f` the dynamics' noise factor of the row's wheel
+    // travel; the first row (no prediction) carries the filter's own `Q`.
+    let sc = travel_driven();
+    let (_, log) = simulate_with_log(&sc, Estimator::Ukf, 4).unwrap();
+    let mut f = Online::new(&sc, Estimator::Ukf, &log.channels).unwrap();
+    let q0 = f.step(&log.samples[0]).unwrap().rts.q;
+    let mut scaled = 0;
+    for s in &log.samples[1..] {
+        let r = f.step(s).unwrap().rts;
+        let travel = wmr_slip::wheel_travel(&sc.robot, [r.u[0], r.u[1]], r.dt);
+        let g = sc.estimator.slip.dynamics.noise_factor(travel).sqrt();
+        let scale = [1.0, 1.0, 1.0, g, g, g];
+        let want = nalgebra::SMatrix::<f64, 6, 6>::from_fn(|i, j| q0[(i, j)] * scale[i] * scale[j]);
+        assert_eq!(r.q, want);
+        scaled += usize::from(r.q != q0);
+    }
+    assert!(scaled > log.samples.len() / 2, "{scaled} rows scaled");
 }
 
 #[test]

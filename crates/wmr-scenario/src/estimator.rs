@@ -98,7 +98,7 @@ fn predict_into<F: SigmaFilter<6, M, 2>, const M: usize>(
     k: usize,
 ) -> Result<(), StepFailure> {
     if k > 0 {
-        predict_slip(filter, process, u, ts)?;
+        predict_slip(filter, process, (u, ts), None)?;
     }
     Ok(())
 }
@@ -108,22 +108,26 @@ fn predict_into<F: SigmaFilter<6, M, 2>, const M: usize>(
 /// travel-driven dynamics scale the slip block of `Q` by the step's
 /// [`SlipDynamics::noise_factor`](wmr_slip::SlipDynamics::noise_factor)
 /// for this prediction only (`S Q S`, `S = diag(1, 1, 1, √f, √f, √f)`), so
-/// an adaptive scheme keeps adapting the nominal `Q`. Returns the `Q` the
-/// prediction used (what the smoother needs).
+/// an adaptive scheme keeps adapting the nominal `Q`. The `Q` the
+/// prediction used (what the smoother needs) goes into `used` when it is
+/// asked for.
 fn predict_slip<F: SigmaFilter<6, M, 2>, const M: usize>(
     filter: &mut F,
     process: &Kinematics,
-    u: &SVector<f64, 2>,
-    dt: f64,
-) -> Result<SMatrix<f64, 6, 6>, StepFailure> {
-    let base = filter.process_noise();
+    (u, dt): (&SVector<f64, 2>, f64),
+    used: Option<&mut SMatrix<f64, 6, 6>>,
+) -> Result<(), StepFailure> {
     let dynamics = process.dynamics();
     if dynamics.is_random_walk() {
+        if let Some(used) = used {
+            *used = filter.process_noise();
+        }
         filter
             .predict(process, u, dt)
             .map_err(StepFailure::Predict)?;
-        return Ok(base);
+        return Ok(());
     }
+    let base = filter.process_noise();
     let travel = wmr_slip::wheel_travel(&process.robot(), [u[0], u[1]], dt);
     let f = dynamics.noise_factor(travel);
     let scale = SVector::<f64, 6>::from([1.0, 1.0, 1.0, f.sqrt(), f.sqrt(), f.sqrt()]);
@@ -136,7 +140,11 @@ fn predict_slip<F: SigmaFilter<6, M, 2>, const M: usize>(
     filter
         .set_process_noise(base)
         .map_err(StepFailure::Predict)?;
-    predicted.map(|_| q)
+    predicted?;
+    if let Some(used) = used {
+        *used = q;
+    }
+    Ok(())
 }
 
 /// The scenario's slip bounds (none for the ICR model, whose states are
@@ -458,7 +466,7 @@ impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
         for i in start..self.history.len() {
             if i > start {
                 let u_in = self.history[i].u_in;
-                predict_slip(&mut self.filter, &self.process, &u_in, self.ts)?;
+                predict_slip(&mut self.filter, &self.process, (&u_in, self.ts), None)?;
                 keep_bounds(&mut self.filter, &self.bounds)?;
                 self.history[i].x = self.filter.state();
                 self.history[i].p = self.filter.covariance();
@@ -526,17 +534,11 @@ impl<F: SigmaFilter<6, 3, 2> + Send> StepEstimator for MultiRateEstimator<F> {
     }
 }
 
-/// What one row of a robot log's pass leaves: the posterior after every
-/// reading of the row, the process noise of the prediction into it, and
-/// the innovation log-likelihood of its readings.
-#[derive(Clone, Copy, Debug)]
-pub struct PassStep {
-    /// The posterior mean.
-    pub x: SVector<f64, 6>,
-    /// The posterior covariance.
-    pub p: SMatrix<f64, 6, 6>,
-    /// The process noise of the prediction into the row.
-    pub q: SMatrix<f64, 6, 6>,
+/// The scores of one row of a robot log's pass: the innovation
+/// log-likelihood and NIS of its fused readings, and how many were fused
+/// and gated.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PassScores {
     /// The innovation log-likelihood of the row's fused readings.
     pub log_likelihood: f64,
     /// The sum of the fused readings' NIS: χ² with [`nis_dim`](Self::nis_dim)
@@ -548,6 +550,21 @@ pub struct PassStep {
     pub fused: usize,
     /// Readings the gate rejected.
     pub gated: usize,
+}
+
+/// What one row of a robot log's pass leaves: the posterior after every
+/// reading of the row, the process noise of the prediction into it, and
+/// the row's scores.
+#[derive(Clone, Copy, Debug)]
+pub struct PassStep {
+    /// The posterior mean.
+    pub x: SVector<f64, 6>,
+    /// The posterior covariance.
+    pub p: SMatrix<f64, 6, 6>,
+    /// The process noise of the prediction into the row.
+    pub q: SMatrix<f64, 6, 6>,
+    /// The row's log-likelihood, NIS and counts.
+    pub scores: PassScores,
 }
 
 /// A filter driven by a robot log: a prediction over the row's own time
@@ -566,35 +583,47 @@ pub trait LogPass {
         readings: &[(usize, [f64; 3])],
         u: &SVector<f64, 2>,
     ) -> Result<PassStep, StepFailure>;
-}
 
-impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
-    fn step(
+    /// [`step`](Self::step) with only the row's scores returned (what a
+    /// likelihood needs): the same filter, left in the same state, without
+    /// copying out its posterior and `Q`.
+    ///
+    /// # Errors
+    ///
+    /// The filter's failure.
+    fn score(
         &mut self,
         dt: Option<f64>,
         readings: &[(usize, [f64; 3])],
         u: &SVector<f64, 2>,
-    ) -> Result<PassStep, StepFailure> {
-        // `Q` is read from the filter only when there is no prediction
-        // (the first row): a copy of 288 bytes a row otherwise dropped.
-        let q = match dt {
+    ) -> Result<PassScores, StepFailure> {
+        self.step(dt, readings, u).map(|s| s.scores)
+    }
+}
+
+impl<F: SigmaFilter<6, 3, 2>> MultiRateEstimator<F> {
+    /// One row of a log's pass ([`LogPass::step`]), with the prediction's
+    /// `Q` written into `q` when it is asked for (the filter's own `Q` at
+    /// the first row, which has no prediction).
+    fn row(
+        &mut self,
+        dt: Option<f64>,
+        readings: &[(usize, [f64; 3])],
+        u: &SVector<f64, 2>,
+        q: Option<&mut SMatrix<f64, 6, 6>>,
+    ) -> Result<PassScores, StepFailure> {
+        match dt {
             Some(dt) => {
-                let q = predict_slip(&mut self.filter, &self.process, u, dt)?;
+                predict_slip(&mut self.filter, &self.process, (u, dt), q)?;
                 keep_bounds(&mut self.filter, &self.bounds)?;
-                q
             }
-            None => self.filter.process_noise(),
-        };
-        let mut out = PassStep {
-            x: SVector::zeros(),
-            p: SMatrix::zeros(),
-            q,
-            log_likelihood: 0.0,
-            nis: 0.0,
-            nis_dim: 0,
-            fused: 0,
-            gated: 0,
-        };
+            None => {
+                if let Some(q) = q {
+                    *q = self.filter.process_noise();
+                }
+            }
+        }
+        let mut out = PassScores::default();
         let mut own_fused = false;
         for &(stream, z) in readings {
             let a = Arrival {
@@ -620,9 +649,34 @@ impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
             adapt(&mut self.filter, self.adapter.as_mut(), &self.own, u)?;
         }
         keep_bounds(&mut self.filter, &self.bounds)?;
-        out.x = self.filter.state();
-        out.p = self.filter.covariance();
         Ok(out)
+    }
+}
+
+impl<F: SigmaFilter<6, 3, 2>> LogPass for MultiRateEstimator<F> {
+    fn step(
+        &mut self,
+        dt: Option<f64>,
+        readings: &[(usize, [f64; 3])],
+        u: &SVector<f64, 2>,
+    ) -> Result<PassStep, StepFailure> {
+        let mut q = SMatrix::zeros();
+        let scores = self.row(dt, readings, u, Some(&mut q))?;
+        Ok(PassStep {
+            x: self.filter.state(),
+            p: self.filter.covariance(),
+            q,
+            scores,
+        })
+    }
+
+    fn score(
+        &mut self,
+        dt: Option<f64>,
+        readings: &[(usize, [f64; 3])],
+        u: &SVector<f64, 2>,
+    ) -> Result<PassScores, StepFailure> {
+        self.row(dt, readings, u, None)
     }
 }
 
@@ -959,7 +1013,10 @@ fn multi_estimator(
 /// let mut pass = log_pass(Estimator::Ukf, &sc)?;
 /// let u = nalgebra::SVector::<f64, 2>::new(8.0, 8.0);
 /// let step = pass.step(None, &[(0, [0.0, 0.0, 0.0])], &u).unwrap();
-/// assert_eq!(step.fused, 1);
+/// assert_eq!(step.scores.fused, 1);
+/// // A row's scores alone (what a likelihood sums).
+/// let scores = pass.score(Some(0.05), &[(0, [0.1, 0.0, 0.0])], &u).unwrap();
+/// assert!(scores.log_likelihood.is_finite());
 /// # Ok::<(), wmr_scenario::ScenarioError>(())
 /// ```
 pub fn log_pass(kind: Estimator, sc: &Scenario) -> Result<Box<dyn LogPass>, ScenarioError> {

@@ -73,7 +73,7 @@ pub use config::{
 };
 pub use control::{Command, Controller, ScenarioReference};
 pub use error::{IoCause, Problem, Quantity, ScenarioError, StepFailure};
-pub use estimator::{LogPass, PassStep, log_pass};
+pub use estimator::{LogPass, PassScores, PassStep, log_pass};
 pub use kind::Estimator;
 pub use mc::{MAX_RUNS, MetricFn, MonteCarlo, SUMMARISED, check_runs, monte_carlo, summary_text};
 pub use metrics::{

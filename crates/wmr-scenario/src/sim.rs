@@ -110,14 +110,12 @@ pub fn simulate_observed(
     let steps = sc.steps();
     let mut rows = Vec::with_capacity(steps);
     for k in 0..steps {
-        let row = cl
-            .step(k, observer)
+        cl.step(k, observer, &mut rows)
             .map_err(|cause| ScenarioError::Simulation {
                 step: k,
                 time: k as f64 * sc.ts,
                 cause,
             })?;
-        rows.push(row);
     }
     Ok(RunLog {
         filter: kind,
@@ -174,16 +172,23 @@ impl<'a> ClosedLoop<'a> {
         self.sc.sensors.kind == SensorKind::MultiRate
     }
 
-    /// One step of the pipeline.
-    fn step(&mut self, k: usize, observer: &mut dyn Observer) -> Result<LogRow, StepFailure> {
+    /// One step of the pipeline, its row pushed onto `rows` (there, not
+    /// returned: a returned row, about 500 bytes, was moved twice more on
+    /// its way into the log).
+    fn step(
+        &mut self,
+        k: usize,
+        observer: &mut dyn Observer,
+        rows: &mut Vec<LogRow>,
+    ) -> Result<(), StepFailure> {
         let s = self.plant.sense()?;
         let est = self.estimate(k, &s)?;
         let c = self.control(s.t, &est)?;
         let wheels = self.plant.actuate(&c.command.wheels)?;
-        let row = self.record(&s, &est, &c, &wheels);
-        observer.observe(&self.view(k, &s, &row));
-        self.plant.advance(&wheels)?;
-        Ok(row)
+        rows.push(self.record(&s, &est, &c, &wheels));
+        let row = &rows[rows.len() - 1];
+        observer.observe(&self.view(k, &s, row));
+        self.plant.advance(&wheels)
     }
 
     /// The estimator's step on this step's readings.
