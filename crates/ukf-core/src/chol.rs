@@ -633,6 +633,56 @@ pub(crate) fn llt_solve<const D: usize, const C: usize>(
     back_substitute_transposed(l, &forward_substitute(l, b))
 }
 
+/// Solve `X (L Lᵀ) = B` for `X` (`R × D`), `L` lower-triangular: the
+/// right-hand solve of a gain, `K = P_xy P_yy⁻¹`.
+///
+/// Every entry has the bits of `llt_solve(l, &b.transpose()).transpose()`:
+/// row `r` of `B` is column `r` of `Bᵀ`, and each entry sums the same
+/// products in the same order and divides by the same pivot. Here one step
+/// is a whole column of `X` (every row at once, contiguous), so the
+/// products, differences and divisions by a pivot run as vector operations
+/// and no transposed copy is made.
+#[inline]
+pub(crate) fn llt_solve_right<const R: usize, const D: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: &SMatrix<f64, R, D>,
+) -> SMatrix<f64, R, D> {
+    let mut x = *b;
+    // Z Lᵀ = B, column by column: z_i = (b_i − Σ_{k<i} L[i, k] z_k) / L[i, i].
+    for i in 0..D {
+        eliminate_column(&mut x, i, 0..i, |k| l[(i, k)], l[(i, i)]);
+    }
+    // X L = Z, last column first: x_i = (z_i − Σ_{k>i} L[k, i] x_k) / L[i, i].
+    for i in (0..D).rev() {
+        eliminate_column(&mut x, i, (i + 1)..D, |k| l[(k, i)], l[(i, i)]);
+    }
+    x
+}
+
+/// One column step of [`llt_solve_right`]: column `i` of `x` minus
+/// `coef(k)` times column `k` for each `k` of `ks` in order, then divided
+/// by `d`, entry by entry.
+#[inline(always)]
+fn eliminate_column<const R: usize, const D: usize>(
+    x: &mut SMatrix<f64, R, D>,
+    i: usize,
+    ks: core::ops::Range<usize>,
+    coef: impl Fn(usize) -> f64,
+    d: f64,
+) {
+    let mut c: SVector<f64, R> = x.column(i).into_owned();
+    for k in ks {
+        let (f, xk) = (coef(k), x.column(k));
+        for r in 0..R {
+            c[r] -= f * xk[r];
+        }
+    }
+    for v in c.iter_mut() {
+        *v /= d;
+    }
+    x.set_column(i, &c);
+}
+
 /// `ln det(L Lᵀ) = 2 Σ ln Lᵢᵢ`.
 #[inline]
 pub(crate) fn llt_ln_det<const D: usize>(l: &SMatrix<f64, D, D>) -> f64 {
@@ -1280,6 +1330,39 @@ mod tests {
                     assert_eq!(g.to_bits(), w.to_bits(), "{D} × {D}, {order:?}");
                 }
             }
+        }
+    }
+
+    /// `llt_solve_right` against the left solve of the transpose, bit for
+    /// bit, and against its definition `X (L Lᵀ) = B`.
+    fn check_right_solve<const R: usize, const D: usize>(seed: u64) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let a = SMatrix::<f64, D, D>::from_fn(|_, _| StandardNormal.sample(&mut rng));
+        let spd = a * a.transpose() + SMatrix::<f64, D, D>::identity() * 0.1;
+        let l = spd.cholesky().expect("SPD").l();
+        let b = SMatrix::<f64, R, D>::from_fn(|_, _| StandardNormal.sample(&mut rng));
+        let x = llt_solve_right(&l, &b);
+        let want = llt_solve(&l, &b.transpose()).transpose();
+        for (g, w) in x.iter().zip(want.iter()) {
+            assert_eq!(g.to_bits(), w.to_bits(), "{R} × {D}, seed {seed}");
+        }
+        let back = x * (l * l.transpose());
+        assert_relative_eq!(back, b, epsilon = 1e-9, max_relative = 1e-9);
+    }
+
+    #[test]
+    fn the_right_solve_has_the_bits_of_the_transposed_left_solve() {
+        // The gains' shapes (N × M: 6 × 3, 6 × 6), the smoother's (6 × 6),
+        // and others on either side.
+        for seed in 0..8 {
+            check_right_solve::<1, 1>(seed);
+            check_right_solve::<6, 3>(seed);
+            check_right_solve::<6, 6>(seed);
+            check_right_solve::<3, 6>(seed);
+            check_right_solve::<2, 5>(seed);
+            check_right_solve::<17, 4>(seed);
         }
     }
 

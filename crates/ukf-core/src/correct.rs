@@ -3,7 +3,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::chol::{CholeskyPolicy, FactorOrder, factor_repairing, llt_solve, symmetrized_sum_into};
+use crate::chol::{
+    CholeskyPolicy, FactorOrder, factor_repairing, llt_solve_right, symmetrized_sum_into,
+};
 use crate::error::{Quantity, UkfError};
 use crate::finite::{check_finite, check_finite_mat};
 use crate::likelihood::nis_and_loglik;
@@ -123,7 +125,7 @@ where
         factoring,
         Quantity::InnovationCovariance,
     )?;
-    rec.gain = llt_solve(&ly, &rec.cross_cov.transpose()).transpose();
+    rec.gain = llt_solve_right(&ly, &rec.cross_cov);
     let nu = zspace.residual(z, &ym);
     let xp = space.add(x, &(rec.gain * nu));
     // P⁺ = P⁻ − K P_yy Kᵀ = P⁻ − P_xy Kᵀ, symmetric by construction.
