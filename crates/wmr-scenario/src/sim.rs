@@ -173,8 +173,8 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// One step of the pipeline, its row pushed onto `rows` (there, not
-    /// returned: a returned row, about 500 bytes, was moved twice more on
-    /// its way into the log).
+    /// returned: a returned row was moved twice more on its way into the
+    /// log).
     fn step(
         &mut self,
         k: usize,
