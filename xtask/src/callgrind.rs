@@ -16,8 +16,9 @@ use crate::paths::project_root;
 
 /// The filter forms the example runs (`linear` and `linear_hooks`: the
 /// additive filter with an unwrapped pose fix, on spaces declared
-/// `Manifold::LINEAR` and through the default hooks; `pipelined` and
-/// `reuse_pipelined`: `additive` and `reuse` with `FactorOrder::Pipelined`;
+/// `Manifold::LINEAR` and through the default hooks; `sequential` and
+/// `reuse_sequential`: `additive` and `reuse` with `FactorOrder::Sequential`,
+/// the order before the default became `Pipelined`;
 /// `selecting`: `additive` with a pose sensor declaring
 /// `MeasurementModel::SELECTS`, the closed-form update).
 const FORMS: [&str; 9] = [
@@ -27,8 +28,8 @@ const FORMS: [&str; 9] = [
     "augmented",
     "linear",
     "linear_hooks",
-    "pipelined",
-    "reuse_pipelined",
+    "sequential",
+    "reuse_sequential",
     "selecting",
 ];
 
@@ -46,7 +47,7 @@ const SCHEMES: [&str; 6] = [
 const PASSES: [&str; 6] = [
     "aukf_line",
     "aukf_line_m3",
-    "aukf_line_pipelined",
+    "aukf_line_sequential",
     "ukf_line",
     "likelihood",
     "estimate",

@@ -1,11 +1,12 @@
 //! Many predict+update steps of the n = 6, m = 3 filter on the paper's slip
 //! model, for profiling and instruction counts:
-//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented|linear|linear_hooks|pipelined|reuse_pipelined|selecting]`
+//! `cargo run --release -p ukf-core --example step_loop -- <steps> [additive|reuse|square_root|augmented|linear|linear_hooks|sequential|reuse_sequential|selecting]`
 //! (`cargo xtask callgrind` runs it under valgrind). `linear` is the
 //! additive filter with an unwrapped pose fix on spaces declared
 //! `Manifold::LINEAR` (the fast path), `linear_hooks` the same through the
-//! default hooks; `pipelined` and `reuse_pipelined` are `additive` and
-//! `reuse` with `FactorOrder::Pipelined`; `selecting` is `additive` with a
+//! default hooks; `sequential` and `reuse_sequential` are `additive` and
+//! `reuse` with `FactorOrder::Sequential` (the default order before issue
+//! 27's twelfth stop; the default is `Pipelined`); `selecting` is `additive` with a
 //! pose sensor declaring `MeasurementModel::SELECTS` (the closed-form update).
 
 #[path = "../tests/common/mod.rs"]
@@ -70,15 +71,15 @@ fn main() {
                 steps,
             )
         }
-        "pipelined" | "reuse_pipelined" => {
-            let redraw = if form == "pipelined" {
+        "sequential" | "reuse_sequential" => {
+            let redraw = if form == "sequential" {
                 SigmaRedraw::Redraw
             } else {
                 SigmaRedraw::Reuse
             };
             let o = FilterOptions {
                 redraw,
-                factor: FactorOrder::Pipelined,
+                factor: FactorOrder::Sequential,
                 ..opts
             };
             run(
@@ -122,7 +123,7 @@ fn main() {
         ),
         other => {
             eprintln!(
-                "unknown form `{other}` (additive, reuse, square_root, augmented, linear, linear_hooks, pipelined, reuse_pipelined, selecting)"
+                "unknown form `{other}` (additive, reuse, square_root, augmented, linear, linear_hooks, sequential, reuse_sequential, selecting)"
             );
             std::process::exit(2);
         }

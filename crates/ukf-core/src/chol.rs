@@ -148,9 +148,9 @@ impl CholeskyPolicy {
 #[non_exhaustive]
 pub enum FactorOrder {
     /// Left-looking by columns, each pivot's square root taken before the
-    /// next column: `Lⱼ ← (aⱼ − Σₖ Lⱼₖ Lₖ) / √(pivot)`. The default, and
-    /// the order every committed result of this repository was computed in.
-    #[default]
+    /// next column: `Lⱼ ← (aⱼ − Σₖ Lⱼₖ Lₖ) / √(pivot)`. The default
+    /// until issue 27's twelfth stop, and the order of every result
+    /// committed before it.
     Sequential,
     /// The unscaled columns and pivots first (`LDLᵀ`'s), the square roots
     /// and the scaling last. About the same instructions, but the chain
@@ -159,6 +159,8 @@ pub enum FactorOrder {
     /// and a subtraction: the paper-setting predict+update 8.6 % (redraw)
     /// and 9.3 % (reuse) faster in one interleaved run on this
     /// repository's machine (`docs/performance.md`), in different last bits.
+    /// The default, and the order of every committed result.
+    #[default]
     Pipelined,
 }
 

@@ -23,7 +23,7 @@ pub struct FilterOptions {
     /// What to do when a Cholesky factorisation fails (default: error).
     pub cholesky: CholeskyPolicy,
     /// The order of the plain Cholesky arithmetic of the additive and
-    /// augmented filters (default: [`FactorOrder::Sequential`], the
+    /// augmented filters (default: [`FactorOrder::Pipelined`], the
     /// committed results' bits; [`FactorOrder`] names who ignores it). A
     /// serialized options set without it gets the default.
     #[cfg_attr(feature = "serde", serde(default))]

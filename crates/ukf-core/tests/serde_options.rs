@@ -10,14 +10,14 @@ fn options_without_the_factor_order_get_the_default() {
     let mut v = serde_json::to_value(FilterOptions {
         redraw: SigmaRedraw::Reuse,
         cholesky: CholeskyPolicy::JITTER,
-        factor: FactorOrder::Pipelined,
+        factor: FactorOrder::Sequential,
         ..FilterOptions::default()
     })
     .expect("serializes");
-    assert_eq!(v["factor"], "pipelined");
+    assert_eq!(v["factor"], "sequential");
     v.as_object_mut().expect("an object").remove("factor");
     let back: FilterOptions = serde_json::from_value(v).expect("reads without `factor`");
-    assert_eq!(back.factor, FactorOrder::Sequential);
+    assert_eq!(back.factor, FactorOrder::Pipelined);
     assert_eq!(back.factor, FilterOptions::default().factor);
     assert_eq!(back.redraw, SigmaRedraw::Reuse);
     assert_eq!(back.cholesky, CholeskyPolicy::JITTER);
@@ -26,7 +26,7 @@ fn options_without_the_factor_order_get_the_default() {
 #[test]
 fn options_with_the_factor_order_round_trip() {
     let o = FilterOptions {
-        factor: FactorOrder::Pipelined,
+        factor: FactorOrder::Sequential,
         ..FilterOptions::default()
     };
     let text = serde_json::to_string(&o).expect("serializes");

@@ -530,3 +530,18 @@ pub struct ControlOutput {
     /// the heading is held and only the along-track error is closed.
     pub parked: bool,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_kanayama_defaults_are_critically_damped_at_the_repaired_laws_gains() {
+        let g = KanayamaGains::default();
+        // k_y = k_θ²/4: the linearised cross-track error's two poles meet.
+        approx::assert_abs_diff_eq!(g.ky, g.ktheta * g.ktheta / 4.0, epsilon = 1e-15);
+        approx::assert_abs_diff_eq!(g.ky, 6.25, epsilon = 1e-15);
+        // Natural frequency v_r √k_y at v_r = 2 m/s: the repaired law's k₂ = 5.
+        approx::assert_abs_diff_eq!(2.0 * g.ky.sqrt(), 5.0, epsilon = 1e-15);
+    }
+}

@@ -6,8 +6,9 @@
 //! Cases, all on the built-in `paper-line` (20 s, 1000 control steps):
 //! - `aukf_line`: the closed loop with the AUKF, the paper's sensors (m = 6);
 //! - `aukf_line_m3`: the same with a pose-only sensor (m = 3);
-//! - `aukf_line_pipelined`: `aukf_line` with the pipelined Cholesky order
-//!   (`estimator.factor = "pipelined"`);
+//! - `aukf_line_sequential`: `aukf_line` with the sequential Cholesky order
+//!   (`estimator.factor = "sequential"`, the default before issue 27's
+//!   twelfth stop);
 //! - `ukf_line`: the closed loop with the fixed-noise UKF;
 //! - `likelihood`: one `wmr tune` likelihood evaluation on a 1000-row log;
 //! - `estimate`: one `wmr estimate` forward pass and smoother on that log.
@@ -19,7 +20,7 @@ use wmr_scenario::{Estimator, Scenario, SensorKind, simulate};
 const CASES: [&str; 6] = [
     "aukf_line",
     "aukf_line_m3",
-    "aukf_line_pipelined",
+    "aukf_line_sequential",
     "ukf_line",
     "likelihood",
     "estimate",
@@ -32,8 +33,8 @@ fn main() {
     let line = Scenario::builtin("paper-line").expect("the built-in paper-line");
     let mut pose_only = line.clone();
     pose_only.sensors.kind = SensorKind::Pose;
-    let mut pipelined = line.clone();
-    pipelined.estimator.factor = ukf_core::FactorOrder::Pipelined;
+    let mut sequential = line.clone();
+    sequential.estimator.factor = ukf_core::FactorOrder::Sequential;
     let (_, log) =
         wmr_logs::simulate_with_log(&line, Estimator::Ukf, 0).expect("a log of the line");
     let t = std::time::Instant::now();
@@ -42,7 +43,7 @@ fn main() {
         acc += match case.as_str() {
             "aukf_line" => rows(&line, Estimator::Aukf),
             "aukf_line_m3" => rows(&pose_only, Estimator::Aukf),
-            "aukf_line_pipelined" => rows(&pipelined, Estimator::Aukf),
+            "aukf_line_sequential" => rows(&sequential, Estimator::Aukf),
             "ukf_line" => rows(&line, Estimator::Ukf),
             "likelihood" => wmr_logs::estimate::log_likelihood(&line, Estimator::Ukf, &log)
                 .expect("the likelihood pass"),

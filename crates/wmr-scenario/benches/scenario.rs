@@ -1,6 +1,7 @@
 //! One closed-loop step and whole paper scenarios, without plotting; the
 //! paper's sensors (pose and velocity, m = 6), a pose-only variant (m = 3)
-//! and the pipelined Cholesky order (`estimator.factor`).
+//! and the sequential Cholesky order (`estimator.factor`; the default is
+//! the pipelined one).
 //!
 //! `cargo bench -p wmr-scenario --bench scenario`
 
@@ -24,11 +25,18 @@ fn bench(c: &mut Criterion) {
     g.bench_function("paper_line_20s_aukf_m3", |b| {
         b.iter(|| black_box(simulate(&pose_only, Estimator::Aukf, 0).unwrap().rows.len()))
     });
-    // The line with the pipelined Cholesky order (`estimator.factor`).
-    let mut pipelined = line.clone();
-    pipelined.estimator.factor = ukf_core::FactorOrder::Pipelined;
-    g.bench_function("paper_line_20s_aukf_pipelined", |b| {
-        b.iter(|| black_box(simulate(&pipelined, Estimator::Aukf, 0).unwrap().rows.len()))
+    // The line with the sequential Cholesky order (`estimator.factor`).
+    let mut sequential = line.clone();
+    sequential.estimator.factor = ukf_core::FactorOrder::Sequential;
+    g.bench_function("paper_line_20s_aukf_sequential", |b| {
+        b.iter(|| {
+            black_box(
+                simulate(&sequential, Estimator::Aukf, 0)
+                    .unwrap()
+                    .rows
+                    .len(),
+            )
+        })
     });
     g.bench_function("paper_circle_40s_aukf", |b| {
         b.iter(|| black_box(simulate(&circle, Estimator::Aukf, 0).unwrap().rows.len()))

@@ -552,8 +552,8 @@ pub struct EstimatorSpec {
     /// What a failed Cholesky does.
     pub cholesky: CholeskyPolicy,
     /// The order of the additive and augmented filters' Cholesky
-    /// arithmetic ([`FactorOrder`]: `sequential`, the default and the
-    /// committed results' bits, or `pipelined`, faster in other last bits);
+    /// arithmetic ([`FactorOrder`]: `pipelined`, the default and the
+    /// committed results' bits, or `sequential`, slower in other last bits);
     /// the square-root and dynamic filters ignore it.
     pub factor: FactorOrder,
     /// Diagonal of P₀ on `[x, y, θ, i_R, i_L, δ]`.

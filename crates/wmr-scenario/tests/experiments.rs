@@ -122,6 +122,9 @@ fn the_wheels_never_exceed_the_gearmotor_limit() {
     sc.controller.omega_max = 20.0;
     sc.validate().unwrap();
     let limit = drive.wheel_speed_limit().unwrap();
+    // 20.42 rad/s at the wheel, 2.55 m/s at its rim (docs/reproduction.md).
+    approx::assert_abs_diff_eq!(limit, 20.42, epsilon = 0.005);
+    approx::assert_abs_diff_eq!(limit * sc.robot.r, 2.55, epsilon = 0.005);
     let log = simulate(&sc, Estimator::Aukf, 0).unwrap();
     assert!(
         log.rows

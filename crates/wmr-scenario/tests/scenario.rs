@@ -442,8 +442,8 @@ fn every_filter_form_runs_from_the_scenario_file() {
     }
 }
 
-/// `estimator.factor` reaches the filter: `sequential` (the default) gives
-/// the default run's log bit for bit, `pipelined` the same run in other
+/// `estimator.factor` reaches the filter: `pipelined` (the default) gives
+/// the default run's log bit for bit, `sequential` the same run in other
 /// last bits (the filter factors in another order) that agree to far below
 /// the run's own errors; an unknown order is refused.
 #[test]
@@ -462,22 +462,22 @@ fn the_factor_order_of_the_scenario_file_reaches_the_filter() {
         3,
     )
     .unwrap();
-    let (seq_order, seq) = with("sequential");
-    assert_eq!(seq_order, ukf_core::FactorOrder::Sequential);
-    assert_eq!(log_csv(&seq.rows).unwrap(), log_csv(&base.rows).unwrap());
     let (pip_order, pip) = with("pipelined");
     assert_eq!(pip_order, ukf_core::FactorOrder::Pipelined);
+    assert_eq!(log_csv(&pip.rows).unwrap(), log_csv(&base.rows).unwrap());
+    let (seq_order, seq) = with("sequential");
+    assert_eq!(seq_order, ukf_core::FactorOrder::Sequential);
     assert_ne!(
-        pip.rows, base.rows,
-        "the pipelined order must change last bits"
+        seq.rows, base.rows,
+        "the sequential order must change last bits"
     );
-    let (a, b) = (pip.rows.last().unwrap(), base.rows.last().unwrap());
+    let (a, b) = (seq.rows.last().unwrap(), base.rows.last().unwrap());
     for (x, y) in [
         (a.est_x, b.est_x),
         (a.est_y, b.est_y),
         (a.est_i_l, b.est_i_l),
     ] {
-        assert!((x - y).abs() < 1e-6, "pipelined {x} against sequential {y}");
+        assert!((x - y).abs() < 1e-6, "sequential {x} against pipelined {y}");
     }
     let bad = PAPER_LINE.replace("[estimator]", "[estimator]\nfactor = \"fast\"");
     let e = Scenario::from_toml(&bad).unwrap_err().to_string();

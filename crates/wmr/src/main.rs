@@ -334,8 +334,8 @@ struct Overrides {
     /// Cholesky failure policy: fail, jitter or nearest_spd.
     #[arg(long)]
     cholesky: Option<String>,
-    /// Cholesky order of the additive and augmented filters: sequential
-    /// (the default) or pipelined (faster, other last bits).
+    /// Cholesky order of the additive and augmented filters: pipelined
+    /// (the default) or sequential (slower, other last bits).
     #[arg(long)]
     factor: Option<String>,
 }
