@@ -156,10 +156,11 @@ pub enum FactorOrder {
     /// and the scaling last. About the same instructions, but the chain
     /// from one pivot to the next is a division, two multiplies and a
     /// subtraction instead of a square root, a division, two multiplies
-    /// and a subtraction: the paper-setting predict+update 8.6 % (redraw)
-    /// and 9.3 % (reuse) faster in one interleaved run on this
-    /// repository's machine (`docs/performance.md`), in different last bits.
-    /// The default, and the order of every committed result.
+    /// and a subtraction: the paper-setting predict+update about 5 %
+    /// faster (best of 16 interleaved rounds on this repository's machine,
+    /// `docs/performance.md`), in different last bits, for about 100 more
+    /// instructions a step. The default, and the order of every committed
+    /// result.
     #[default]
     Pipelined,
 }
