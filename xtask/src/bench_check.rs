@@ -124,19 +124,7 @@ pub fn verdicts(timings: &[Timing]) -> Vec<Verdict<Claim, Evidence>> {
 /// The `(µs per step, checksum)` of a `step_loop` line such as
 /// `additive: 300000 steps, 0.912 µs/step (checksum 178.850148)`.
 pub fn parse(line: &str) -> Option<(f64, String)> {
-    let us = line
-        .split(" µs/step")
-        .next()?
-        .rsplit(' ')
-        .next()?
-        .parse()
-        .ok()?;
-    let sum = line
-        .split("(checksum ")
-        .nth(1)?
-        .trim_end()
-        .trim_end_matches(')');
-    Some((us, sum.to_string()))
+    crate::ab::parse(line, crate::ab::Example::StepLoop.unit())
 }
 
 fn build(b: Build) -> Result<PathBuf, String> {

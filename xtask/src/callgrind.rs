@@ -21,7 +21,7 @@ use crate::paths::project_root;
 /// the order before the default became `Pipelined`;
 /// `selecting`: `additive` with a pose sensor declaring
 /// `MeasurementModel::SELECTS`, the closed-form update).
-const FORMS: [&str; 9] = [
+pub(crate) const FORMS: [&str; 9] = [
     "additive",
     "reuse",
     "square_root",
@@ -44,7 +44,7 @@ const SCHEMES: [&str; 6] = [
 ];
 
 /// The whole passes of `pass_loop`.
-const PASSES: [&str; 6] = [
+pub(crate) const PASSES: [&str; 6] = [
     "aukf_line",
     "aukf_line_m3",
     "aukf_line_sequential",

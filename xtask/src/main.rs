@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod ab;
 mod bench_check;
 mod bench_plot;
 mod callgrind;
@@ -45,6 +46,9 @@ enum Task {
     /// The default, native and x86-64-v3 builds of a predict+update side by
     /// side; fails if one is over 10 % slower than the default.
     BenchCheck(bench_check::Args),
+    /// The working tree against another revision in time: the static
+    /// steps and whole passes of both builds, interleaved round by round.
+    Ab(ab::Args),
     /// After `cargo bench -p ukf-core --bench scaling`: docs/perf/scaling.{md,svg,png}.
     BenchPlot,
     /// Instructions per ukf-core predict+update (valgrind), per filter form.
@@ -79,6 +83,7 @@ fn main() -> ExitCode {
     let result = match Cli::parse().task {
         Task::Reproduce(a) => reproduce::run(&a),
         Task::BenchCheck(a) => bench_check::run(&a),
+        Task::Ab(a) => ab::run(&a),
         Task::BenchPlot => bench_plot::run(),
         Task::Callgrind => callgrind::run(),
         Task::Fuzz(a) => fuzz::run(&a),
@@ -125,6 +130,23 @@ mod tests {
         }
         assert!(Cli::try_parse_from(["xtask", "reproduce", "--runs", "1"]).is_err());
         assert!(Cli::try_parse_from(["xtask", "bench-plot", "extra"]).is_err());
+        let ab = Cli::try_parse_from([
+            "xtask",
+            "ab",
+            "--base",
+            "HEAD~1",
+            "--cases",
+            "additive,likelihood",
+        ])
+        .unwrap();
+        match ab.task {
+            Task::Ab(a) => assert_eq!(
+                (a.base.as_str(), a.cases.len(), a.rounds),
+                ("HEAD~1", 2, 12)
+            ),
+            other => panic!("{other:?}"),
+        }
+        assert!(Cli::try_parse_from(["xtask", "ab", "--rounds", "0"]).is_err());
         let py = Cli::try_parse_from(["xtask", "python", "-k", "filterpy"]).unwrap();
         assert!(matches!(py.task, Task::Python { pytest } if pytest == ["-k", "filterpy"]));
     }
