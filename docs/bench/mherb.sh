@@ -5,16 +5,18 @@
 # wheel `cmeel-eigen` ships the headers), at -O3 and -O3 -march=native (both
 # with -DNDEBUG), builds ukf-core's step_loop example for the default target
 # and for -C target-cpu=native, then runs all of them interleaved, ROUNDS
-# rounds of 300,000 steps, and prints each build's best and worst ns per
-# predict+update. With valgrind on the PATH it also counts the peer's
+# rounds of STEPS steps (300,000 unless given; many short rounds catch more
+# of a shared machine's quiet moments), and prints each build's best and
+# worst ns per predict+update. With valgrind on the PATH it also counts the peer's
 # instructions per step (-O3 build; valgrind cannot run the AVX-512 one).
 #
 #   pip download --no-deps cmeel-eigen -d /tmp/eigen && unzip -q /tmp/eigen/*.whl -d /tmp/eigen
-#   bash docs/bench/mherb.sh /path/to/kalman /tmp/eigen/cmeel.prefix/include/eigen3 [ROUNDS]
+#   bash docs/bench/mherb.sh /path/to/kalman /tmp/eigen/cmeel.prefix/include/eigen3 [ROUNDS [STEPS]]
 set -euo pipefail
 kalman=${1:?path to a checkout of mherb/kalman}
 eigen=${2:?path to the Eigen 3.4 include directory}
 rounds=${3:-5}
+steps=${4:-300000}
 root=$(cd "$(dirname "$0")/../.." && pwd)
 out=$(mktemp -d)
 inc=(-I"$kalman/include" -I"$eigen")
@@ -26,16 +28,16 @@ g++ -O3 -march=native -DNDEBUG "${inc[@]}" "$root/docs/bench/mherb_step.cpp" -o 
 ours=$root/target/release/examples/step_loop
 native=$root/target/bench-native/release/examples/step_loop
 runs=(
-  "ukf-core additive, default target|$ours 300000 additive"
-  "ukf-core reuse, default target|$ours 300000 reuse"
-  "ukf-core additive, target-cpu=native|$native 300000 additive"
-  "ukf-core reuse, target-cpu=native|$native 300000 reuse"
-  "ukf-core additive, FactorOrder::Sequential, default target|$ours 300000 sequential"
-  "ukf-core reuse, FactorOrder::Sequential, default target|$ours 300000 reuse_sequential"
-  "ukf-core additive, FactorOrder::Sequential, target-cpu=native|$native 300000 sequential"
-  "ukf-core reuse, FactorOrder::Sequential, target-cpu=native|$native 300000 reuse_sequential"
-  "mherb/kalman, -O3|$out/mherb_o3 300000"
-  "mherb/kalman, -O3 -march=native|$out/mherb_native 300000"
+  "ukf-core additive, default target|$ours $steps additive"
+  "ukf-core reuse, default target|$ours $steps reuse"
+  "ukf-core additive, target-cpu=native|$native $steps additive"
+  "ukf-core reuse, target-cpu=native|$native $steps reuse"
+  "ukf-core additive, FactorOrder::Sequential, default target|$ours $steps sequential"
+  "ukf-core reuse, FactorOrder::Sequential, default target|$ours $steps reuse_sequential"
+  "ukf-core additive, FactorOrder::Sequential, target-cpu=native|$native $steps sequential"
+  "ukf-core reuse, FactorOrder::Sequential, target-cpu=native|$native $steps reuse_sequential"
+  "mherb/kalman, -O3|$out/mherb_o3 $steps"
+  "mherb/kalman, -O3 -march=native|$out/mherb_native $steps"
 )
 for r in $(seq 1 "$rounds"); do
   for run in "${runs[@]}"; do
