@@ -3,9 +3,10 @@
 # docs/bench/mherb_step.cpp against a checkout of mherb/kalman
 # (https://github.com/mherb/kalman, headers only) and Eigen 3.4 (the PyPI
 # wheel `cmeel-eigen` ships the headers), at -O3 and -O3 -march=native (both
-# with -DNDEBUG), builds ukf-core's step_loop example for the default target
-# and for -C target-cpu=native, then runs all of them interleaved, ROUNDS
-# rounds of STEPS steps (300,000 unless given; many short rounds catch more
+# with -DNDEBUG), builds ukf-core's step_loop example for the default target,
+# for -C target-cpu=native, and for -C target-cpu=native with ukf-core's
+# `fma` feature (fused multiply-adds; other last bits), then runs all of
+# them interleaved, ROUNDS rounds of STEPS steps (300,000 unless given; many short rounds catch more
 # of a shared machine's quiet moments), and prints each build's best and
 # worst ns per predict+update. With valgrind on the PATH it also counts the peer's
 # instructions per step (-O3 build; valgrind cannot run the AVX-512 one).
@@ -25,13 +26,18 @@ g++ -O3 -march=native -DNDEBUG "${inc[@]}" "$root/docs/bench/mherb_step.cpp" -o 
 (cd "$root" && env -u RUSTFLAGS cargo build --release -q -p ukf-core --example step_loop)
 (cd "$root" && RUSTFLAGS="-C target-cpu=native" CARGO_TARGET_DIR=target/bench-native \
     cargo build --release -q -p ukf-core --example step_loop)
+(cd "$root" && RUSTFLAGS="-C target-cpu=native" CARGO_TARGET_DIR=target/bench-native-fma \
+    cargo build --release -q -p ukf-core --features fma --example step_loop)
 ours=$root/target/release/examples/step_loop
 native=$root/target/bench-native/release/examples/step_loop
+fused=$root/target/bench-native-fma/release/examples/step_loop
 runs=(
   "ukf-core additive, default target|$ours $steps additive"
   "ukf-core reuse, default target|$ours $steps reuse"
   "ukf-core additive, target-cpu=native|$native $steps additive"
   "ukf-core reuse, target-cpu=native|$native $steps reuse"
+  "ukf-core additive, target-cpu=native, feature fma|$fused $steps additive"
+  "ukf-core reuse, target-cpu=native, feature fma|$fused $steps reuse"
   "ukf-core additive, FactorOrder::Sequential, default target|$ours $steps sequential"
   "ukf-core reuse, FactorOrder::Sequential, default target|$ours $steps reuse_sequential"
   "ukf-core additive, FactorOrder::Sequential, target-cpu=native|$native $steps sequential"

@@ -325,7 +325,7 @@ fn column<const D: usize, const PIPELINED: bool>(
             col_k[0]
         };
         for (x, y) in col_j.iter_mut().zip(col_k) {
-            *x -= f * y;
+            math::sub_product!(*x, f, y);
         }
     }
     let d = col_j[0];
@@ -677,7 +677,7 @@ fn eliminate_column<const R: usize, const D: usize>(
     for k in ks {
         let (f, xk) = (coef(k), x.column(k));
         for r in 0..R {
-            c[r] -= f * xk[r];
+            math::sub_product!(c[r], f, xk[r]);
         }
     }
     for v in c.iter_mut() {
@@ -1098,7 +1098,7 @@ pub(crate) fn forward_substitute<const D: usize, const C: usize>(
             let row = &ls[i * D..i * D + i];
             let mut s = col[i];
             for (lv, yv) in row.iter().zip(&col[..i]) {
-                s -= lv * yv;
+                math::sub_product!(s, lv, yv);
             }
             col[i] = s / ls[i * D + i];
         }
@@ -1120,7 +1120,7 @@ pub(crate) fn back_substitute_transposed<const D: usize, const C: usize>(
             let lc = &ls[i * D..(i + 1) * D];
             let mut s = col[i];
             for k in (i + 1)..D {
-                s -= lc[k] * col[k];
+                math::sub_product!(s, lc[k], col[k]);
             }
             col[i] = s / lc[i];
         }
@@ -1283,7 +1283,7 @@ mod tests {
                     l[(j, k)]
                 };
                 for i in j..D {
-                    l[(i, j)] -= f * l[(i, k)];
+                    math::sub_product!(l[(i, j)], f, l[(i, k)]);
                 }
             }
             let d = l[(j, j)];

@@ -47,6 +47,8 @@
 //!
 //! `no_std` (math through `libm`, so results are bit-identical with and
 //! without `std`); `std` is the default feature, `serde` is optional.
+//! `fma` (opt-in) fuses the sums of products on a target with hardware
+//! FMA: faster built native, with other last bits ([`math::madd`]).
 //!
 //! # Example
 //!

@@ -523,7 +523,7 @@ pub fn linear_mean<const D: usize, const S: usize>(
     let columns = points.as_slice().chunks_exact(D);
     for (col, w) in columns.zip(weights.as_slice()).take(count.min(S)) {
         for (o, x) in out.iter_mut().zip(col) {
-            *o += w * x;
+            crate::math::add_product!(*o, w, x);
         }
     }
     m
@@ -623,7 +623,7 @@ pub fn mean_with_angles<const D: usize, const S: usize>(
             let row = points.as_slice().iter().skip(k).step_by(D);
             let mut acc = 0.0;
             for (p, w) in row.zip(weights.as_slice()).take(count) {
-                acc += w * wrap_angle(p - reference);
+                crate::math::add_product!(acc, w, wrap_angle(p - reference));
             }
             acc
         });

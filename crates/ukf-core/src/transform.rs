@@ -313,7 +313,7 @@ pub(crate) fn cross_covariance_into<const D: usize, const E: usize, const S: usi
         for (j, bj) in bk.iter().enumerate() {
             let f = wk * bj;
             for (ci, ai) in cv[j * D..(j + 1) * D].iter_mut().zip(ak) {
-                *ci += f * ai;
+                crate::math::add_product!(*ci, f, ai);
             }
         }
     }
@@ -398,7 +398,7 @@ fn cross_block<const D: usize, const E: usize, const S: usize, const LOWER: bool
             if j0 + jj < E {
                 let f = wk * bv[k * E + j0 + jj];
                 for (ci, ai) in acc.as_mut_slice()[r0..].iter_mut().zip(ak) {
-                    *ci += f * ai;
+                    crate::math::add_product!(*ci, f, ai);
                 }
             }
         }
@@ -448,7 +448,8 @@ pub(crate) fn sym_update_into<const D: usize, const E: usize>(
         let f = bv[j];
         let lower = j * D + j..(j + 1) * D;
         for ((ci, pi), ai) in cv[lower.clone()].iter_mut().zip(&pv[lower]).zip(&av[j..D]) {
-            *ci = pi - f * ai;
+            *ci = *pi;
+            crate::math::sub_product!(*ci, f, ai);
         }
     }
     for l in 1..E {
@@ -457,7 +458,7 @@ pub(crate) fn sym_update_into<const D: usize, const E: usize>(
         for j in 0..D {
             let f = bl[j];
             for (ci, ai) in cv[j * D + j..(j + 1) * D].iter_mut().zip(&al[j..]) {
-                *ci -= f * ai;
+                crate::math::sub_product!(*ci, f, ai);
             }
         }
     }
@@ -482,7 +483,9 @@ mod tests {
     use nalgebra::{Matrix2x3, Matrix3, Vector3};
 
     /// `Σ Wᵢᶜ aᵢ bᵢᵀ` entry by entry, each sum over the points in order from
-    /// zero: the rounding both forms of `cross_covariance_into` must give.
+    /// zero, each term added by `math::madd` (fused in a build with the
+    /// `fma` feature on an FMA target): the rounding both forms of
+    /// `cross_covariance_into` must give.
     fn reference<const D: usize, const E: usize, const S: usize>(
         a: &SMatrix<f64, D, S>,
         b: &SMatrix<f64, E, S>,
@@ -491,7 +494,7 @@ mod tests {
         SMatrix::from_fn(|i, j| {
             let mut s = 0.0;
             for k in 0..w.count {
-                s += (w.cov[k] * b[(j, k)]) * a[(i, k)];
+                crate::math::add_product!(s, w.cov[k] * b[(j, k)], a[(i, k)]);
             }
             s
         })
