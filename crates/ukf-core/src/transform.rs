@@ -483,8 +483,9 @@ mod tests {
     use nalgebra::{Matrix2x3, Matrix3, Vector3};
 
     /// `Σ Wᵢᶜ aᵢ bᵢᵀ` entry by entry, each sum over the points in order from
-    /// zero, each term added by `math::madd` (fused in a build with the
-    /// `fma` feature on an FMA target): the rounding both forms of
+    /// zero, each term added by `math::add_product!` as the kernels add it
+    /// (fused in a build with the `fma` feature on an FMA target): the
+    /// rounding both forms of
     /// `cross_covariance_into` must give.
     fn reference<const D: usize, const E: usize, const S: usize>(
         a: &SMatrix<f64, D, S>,
