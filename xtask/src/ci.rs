@@ -33,7 +33,7 @@ pub fn run() -> Result<(), String> {
         "warnings",
     ])?;
     cargo(&["test", "--workspace"])?;
-    crate::python::run_task(&[])?;
+    crate::python::run_task(crate::python::Wheel::Default, &[])?;
     let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string()))
         .args(["doc", "--workspace", "--no-deps"])
         .env("RUSTDOCFLAGS", "-D warnings")

@@ -59,6 +59,10 @@ enum Task {
     /// pip install ./crates/wmr-py[test] into target/python-venv and run its
     /// pytest suite (FilterPy agreement and timing included).
     Python {
+        /// Against a wheel with ukf-core's `fma` feature, built for
+        /// x86-64-v3 (its own venv, target/python-venv-fma).
+        #[arg(long)]
+        fma: bool,
         /// Arguments passed on to pytest.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         pytest: Vec<String>,
@@ -87,7 +91,14 @@ fn main() -> ExitCode {
         Task::BenchPlot => bench_plot::run(),
         Task::Callgrind => callgrind::run(),
         Task::Fuzz(a) => fuzz::run(&a),
-        Task::Python { pytest } => python::run_task(&pytest),
+        Task::Python { fma, pytest } => python::run_task(
+            if fma {
+                python::Wheel::Fused
+            } else {
+                python::Wheel::Default
+            },
+            &pytest,
+        ),
         Task::Ci => ci::run(),
         Task::Structure(a) => structure::run(&a),
         Task::Real(a) => real::run(&a),
@@ -148,6 +159,12 @@ mod tests {
         }
         assert!(Cli::try_parse_from(["xtask", "ab", "--rounds", "0"]).is_err());
         let py = Cli::try_parse_from(["xtask", "python", "-k", "filterpy"]).unwrap();
-        assert!(matches!(py.task, Task::Python { pytest } if pytest == ["-k", "filterpy"]));
+        assert!(
+            matches!(py.task, Task::Python { fma: false, pytest } if pytest == ["-k", "filterpy"])
+        );
+        let fused = Cli::try_parse_from(["xtask", "python", "--fma", "-k", "filterpy"]).unwrap();
+        assert!(
+            matches!(fused.task, Task::Python { fma: true, pytest } if pytest == ["-k", "filterpy"])
+        );
     }
 }

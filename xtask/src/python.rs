@@ -10,6 +10,13 @@
 //! (maturin as the PEP 517 backend, fetched by pip), so CI checks that a
 //! fresh machine can install it. Later runs rebuild incrementally (the wheel
 //! shares the workspace's `target/`).
+//!
+//! `--fma` runs the same suite against a wheel built with ukf-core's `fma`
+//! feature for x86-64-v3 (fused multiply-adds; other last bits), in its own
+//! environment (`target/python-venv-fma`) and target directory
+//! (`target/python-fma`), where the CPU has FMA: the check that the FilterPy
+//! agreement holds when the rounding changes. `WMR_EXPECT_FUSED=1` makes
+//! the suite check that the wheel it imports fuses.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -49,11 +56,55 @@ pub fn host_python_usable() -> bool {
         .is_ok_and(|s| s.success())
 }
 
+/// Which wheel an environment holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wheel {
+    /// The README's install: default features, the default target.
+    Default,
+    /// ukf-core's `fma` feature, built for x86-64-v3.
+    Fused,
+}
+
+impl Wheel {
+    /// The environment's directory under `target/`.
+    fn venv_dir(self) -> &'static str {
+        match self {
+            Wheel::Default => "python-venv",
+            Wheel::Fused => "python-venv-fma",
+        }
+    }
+
+    /// The build's environment variables (none for the default wheel; the
+    /// fused one gets its own target directory, as other RUSTFLAGS rebuild
+    /// every crate).
+    fn build_env(self) -> Vec<(&'static str, String)> {
+        match self {
+            Wheel::Default => Vec::new(),
+            Wheel::Fused => vec![
+                ("RUSTFLAGS", "-C target-cpu=x86-64-v3".to_string()),
+                ("MATURIN_PEP517_ARGS", "--features fma".to_string()),
+                (
+                    "CARGO_TARGET_DIR",
+                    project_root()
+                        .join("target/python-fma")
+                        .display()
+                        .to_string(),
+                ),
+            ],
+        }
+    }
+}
+
 /// The environment `target/python-venv` with the package and its test
 /// extras (pytest, FilterPy, pandas, MuJoCo) installed: its interpreter.
 pub fn venv() -> Result<PathBuf, String> {
+    venv_of(Wheel::Default)
+}
+
+/// [`venv`] for either wheel (the fused one in `target/python-venv-fma`).
+fn venv_of(wheel: Wheel) -> Result<PathBuf, String> {
     let root = project_root();
-    let venv = root.join("target").join("python-venv");
+    let venv = root.join("target").join(wheel.venv_dir());
     let py = venv_python(&venv);
     if !py.exists() {
         run(Command::new(host_python()).arg("-m").arg("venv").arg(&venv))?;
@@ -63,8 +114,23 @@ pub fn venv() -> Result<PathBuf, String> {
     run(Command::new(&py)
         .args(["-m", "pip", "install", "--quiet"])
         .arg(format!("{}[test]", root.join("crates/wmr-py").display()))
+        .envs(wheel.build_env())
         .current_dir(&root))?;
     Ok(py)
+}
+
+/// Whether this CPU runs x86-64-v3 code (the fused wheel's target).
+fn cpu_runs_fused_wheel() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+            && std::arch::is_x86_feature_detected!("bmi2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// The FilterPy release beside the test extras' 1.4.5: the current one,
@@ -74,8 +140,11 @@ const FILTERPY_2: &str = "filterpy==2.0.0";
 /// FilterPy 2.0.0 in its own directory of the environment (`pip install
 /// --target`; one release per environment is all pip allows): the
 /// directory, made once.
-fn filterpy_2(py: &Path) -> Result<PathBuf, String> {
-    let dir = project_root().join("target/python-venv/peers/filterpy-2.0.0");
+fn filterpy_2(py: &Path, wheel: Wheel) -> Result<PathBuf, String> {
+    let dir = project_root()
+        .join("target")
+        .join(wheel.venv_dir())
+        .join("peers/filterpy-2.0.0");
     if !dir.join("filterpy").exists() {
         run(Command::new(py)
             .args(["-m", "pip", "install", "--quiet", "--no-deps", "--target"])
@@ -85,14 +154,21 @@ fn filterpy_2(py: &Path) -> Result<PathBuf, String> {
     Ok(dir)
 }
 
-pub fn run_task(pytest_args: &[String]) -> Result<(), String> {
+pub fn run_task(wheel: Wheel, pytest_args: &[String]) -> Result<(), String> {
+    if wheel == Wheel::Fused && !cpu_runs_fused_wheel() {
+        return Err("--fma: this CPU cannot run x86-64-v3 code with FMA".into());
+    }
     let root = project_root();
-    let py = venv()?;
-    let filterpy_2 = filterpy_2(&py)?;
+    let py = venv_of(wheel)?;
+    let filterpy_2 = filterpy_2(&py, wheel)?;
     run(Command::new(&py)
         .args(["-m", "pytest", "-q"])
         .arg(root.join("crates/wmr-py/tests"))
         .args(pytest_args)
         .env("WMR_FILTERPY_2", filterpy_2)
+        .env(
+            "WMR_EXPECT_FUSED",
+            if wheel == Wheel::Fused { "1" } else { "0" },
+        )
         .current_dir(&root))
 }

@@ -758,6 +758,10 @@ impl SlipFilter {
 fn wmr_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("WmrError", m.py().get_type::<WmrError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // Whether the filter's products are fused multiply-adds in this build
+    // (ukf-core's `fma` feature on a target with FMA): the test suite's
+    // fused run (`cargo xtask python --fma`) checks it is.
+    m.add("FUSED", ukf_core::math::FUSED)?;
     m.add_function(wrap_pyfunction!(scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_toml, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_json, m)?)?;

@@ -115,6 +115,15 @@ def run_ours(log, redraw="Reuse"):
     return f.batch(log["t"], log["omega_l"], log["omega_r"], pose=pose)
 
 
+def test_the_wheel_fuses_exactly_when_expected():
+    """`cargo xtask python --fma` sets WMR_EXPECT_FUSED=1 and builds the
+    wheel with ukf-core's `fma` feature for x86-64-v3, so the agreement
+    below is checked with the fused rounding too; every other run expects
+    the default wheel, which does not fuse."""
+    expected = os.environ.get("WMR_EXPECT_FUSED", "0") == "1"
+    assert wmr._native.FUSED is expected
+
+
 @pytest.mark.parametrize("version", VERSIONS)
 def test_the_ukf_matches_filterpy_to_1e_9_at_every_step(log, version):
     kalman, redraw = peer(version)
