@@ -44,11 +44,12 @@ const SCHEMES: [&str; 6] = [
 ];
 
 /// The whole passes of `pass_loop`.
-pub(crate) const PASSES: [&str; 6] = [
+pub(crate) const PASSES: [&str; 7] = [
     "aukf_line",
     "aukf_line_m3",
     "aukf_line_sequential",
     "ukf_line",
+    "oracle_line",
     "likelihood",
     "estimate",
 ];

@@ -10,6 +10,8 @@
 //!   (`estimator.factor = "sequential"`, the default before issue 27's
 //!   twelfth stop);
 //! - `ukf_line`: the closed loop with the fixed-noise UKF;
+//! - `oracle_line`: the closed loop with the controller given the true
+//!   pose and slip (no filter: what the loop costs besides the estimate);
 //! - `likelihood`: one `wmr tune` likelihood evaluation on a 1000-row log;
 //! - `estimate`: one `wmr estimate` forward pass and smoother on that log.
 
@@ -17,11 +19,12 @@ use std::hint::black_box;
 use wmr_scenario::{Estimator, Scenario, SensorKind, simulate};
 
 /// The cases, in the order `cargo xtask callgrind` prints them.
-const CASES: [&str; 6] = [
+const CASES: [&str; 7] = [
     "aukf_line",
     "aukf_line_m3",
     "aukf_line_sequential",
     "ukf_line",
+    "oracle_line",
     "likelihood",
     "estimate",
 ];
@@ -45,6 +48,7 @@ fn main() {
             "aukf_line_m3" => rows(&pose_only, Estimator::Aukf),
             "aukf_line_sequential" => rows(&sequential, Estimator::Aukf),
             "ukf_line" => rows(&line, Estimator::Ukf),
+            "oracle_line" => rows(&line, Estimator::Oracle),
             "likelihood" => wmr_logs::estimate::log_likelihood(&line, Estimator::Ukf, &log)
                 .expect("the likelihood pass"),
             "estimate" => {
