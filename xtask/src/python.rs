@@ -172,3 +172,22 @@ pub fn run_task(wheel: Wheel, pytest_args: &[String]) -> Result<(), String> {
         )
         .current_dir(&root))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fused_wheel_builds_apart_with_the_feature_for_x86_64_v3() {
+        assert!(Wheel::Default.build_env().is_empty());
+        let env = Wheel::Fused.build_env();
+        let get = |k: &str| env.iter().find(|(n, _)| *n == k).map(|(_, v)| v.as_str());
+        assert_eq!(get("RUSTFLAGS"), Some("-C target-cpu=x86-64-v3"));
+        assert_eq!(get("MATURIN_PEP517_ARGS"), Some("--features fma"));
+        // Its own target directory and environment: other RUSTFLAGS would
+        // rebuild the default wheel's crates, and the two wheels must not
+        // replace each other.
+        assert!(get("CARGO_TARGET_DIR").is_some_and(|d| d.ends_with("target/python-fma")));
+        assert_ne!(Wheel::Default.venv_dir(), Wheel::Fused.venv_dir());
+    }
+}
