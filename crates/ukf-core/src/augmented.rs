@@ -454,7 +454,7 @@ where
             &b.x,
             &self.p,
             &dx,
-            &ys,
+            &mut ys,
             w,
             z,
             &SMatrix::zeros(),

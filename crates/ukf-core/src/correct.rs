@@ -12,11 +12,12 @@ use crate::likelihood::nis_and_loglik;
 use crate::model::Manifold;
 use crate::record::StepRecord;
 use crate::sigma::SigmaWeights;
-use crate::transform::{cross_covariance_into, moments_into, sym_update_into};
+use crate::transform::{cross_covariance_into, moments_in_place, sym_update_into};
 
 /// Sigma-point correction shared by the additive and augmented filters,
 /// written into `rec` (the pending record), from the state deviations
-/// `dx = 𝒳ᵢ ⊖ x⁻` and the measured points `ys`:
+/// `dx = 𝒳ᵢ ⊖ x⁻` and the measured points `ys` (overwritten by their
+/// deviations `dz = 𝒴ᵢ ⊖ ŷ`):
 /// `P_yy = Σ Wᶜ dz dzᵀ + add_noise`, `P_xy = Σ Wᶜ dx dzᵀ`, `K = P_xy P_yy⁻¹`,
 /// `x⁺ = x⁻ ⊕ K (z ⊖ ŷ)`, `P⁺ = P⁻ − K P_yy Kᵀ`; `h_at` evaluates `h` at the
 /// posterior mean for the residual. Prior fields and the noise fields are
@@ -34,7 +35,7 @@ pub(crate) fn correct<const N: usize, const M: usize, const S: usize, X, Z>(
     x: &SVector<f64, N>,
     p: &SMatrix<f64, N, N>,
     dx: &SMatrix<f64, N, S>,
-    ys: &SMatrix<f64, M, S>,
+    ys: &mut SMatrix<f64, M, S>,
     w: &SigmaWeights<S>,
     z: &SVector<f64, M>,
     add_noise: &SMatrix<f64, M, M>,
@@ -48,9 +49,8 @@ where
 {
     // Every matrix of the record is computed where it is kept (the record
     // is the pending one, so a failure below leaves the filter as it was).
-    let mut dy = SMatrix::<f64, M, S>::zeros();
-    let ym = moments_into(ys, w, zspace, &mut dy, &mut rec.measurement_spread);
-    cross_covariance_into(dx, &dy, w, &mut rec.cross_cov);
+    let ym = moments_in_place(ys, w, zspace, &mut rec.measurement_spread);
+    cross_covariance_into(dx, ys, w, &mut rec.cross_cov);
     gain_and_posterior(space, zspace, x, p, ym, z, add_noise, factoring, h_at, rec)
 }
 

@@ -415,7 +415,7 @@ where
         &base.x,
         p,
         dx,
-        &ys,
+        &mut ys,
         &base.weights,
         up.z,
         up.r,
@@ -466,28 +466,32 @@ pub(crate) fn pick_noise<const K: usize>(
     }
 }
 
-/// Write a prediction's `x⁻`, `P⁻` and `Q` into the pending record `rec`
-/// (for kernels that form them as values); [`commit_prior`] finishes it.
+/// Write a prediction's `x⁻`, `P⁻` (as prior and posterior) and `Q` into
+/// the pending record `rec` (for kernels that form them as values);
+/// [`commit_prior`] finishes it.
 pub(crate) fn fill_prior<const N: usize, const M: usize>(
     rec: &mut StepRecord<N, M>,
     (xm, pm, q, repair): Prior<N>,
 ) -> Repair {
     rec.prior_mean = xm;
     rec.prior_cov = pm;
+    rec.posterior_cov = pm;
     rec.process_noise = q;
     repair
 }
 
 /// Commit the pending record of a prediction whose kernel wrote its
-/// `prior_mean`, `prior_cov` and `process_noise`: the posterior is the
-/// prior, nothing was measured.
+/// `prior_mean`, `prior_cov`, `process_noise` and, equal to `prior_cov`,
+/// `posterior_cov` (each kernel writes the covariance where it forms it,
+/// so the record is not copied into itself): the posterior is the prior,
+/// nothing was measured.
 pub(crate) fn commit_prior<const N: usize, const M: usize>(
     records: &mut Records<N, M>,
     repair: Repair,
 ) -> &StepRecord<N, M> {
     let rec = records.pending();
+    debug_assert_eq!(rec.posterior_cov, rec.prior_cov);
     rec.posterior_mean = rec.prior_mean;
-    rec.posterior_cov = rec.prior_cov;
     rec.predict_repair = repair;
     rec.update_repair = Repair::None;
     rec.measured = false;

@@ -75,6 +75,24 @@ impl<const N: usize, const M: usize> StepRecord<N, M> {
         }
     }
 
+    /// A prediction's covariance fields in one pass, with `prior_cov`
+    /// holding the points' spread `Σ Wᶜ dx dxᵀ`: `prior_cov` becomes
+    /// `P⁻ = spread + Q` (eq 15), `posterior_cov` the same `P⁻` (nothing
+    /// measured yet) and `process_noise` `Q`. Each element is stored where
+    /// it is kept as it is formed, instead of a copy of each matrix after.
+    #[inline]
+    pub(crate) fn set_prior_with_noise(&mut self, q: &SMatrix<f64, N, N>) {
+        let (pr, po, qn) = (
+            self.prior_cov.as_mut_slice(),
+            self.posterior_cov.as_mut_slice(),
+            self.process_noise.as_mut_slice(),
+        );
+        for (((a, b), c), &qk) in pr.iter_mut().zip(po).zip(qn).zip(q.as_slice()) {
+            let v = *a + qk;
+            (*a, *b, *c) = (v, v, qk);
+        }
+    }
+
     /// The state correction `K ν` applied in the update.
     pub fn correction(&self) -> SVector<f64, N> {
         self.gain * self.innovation
@@ -163,5 +181,23 @@ impl<const N: usize, const M: usize> Records<N, M> {
         *pend = cur;
         pend.set_skipped_after(x, p, prior);
         self.commit()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_prior_pass_writes_each_field_as_its_own_sum() {
+        let spread = SMatrix::<f64, 3, 3>::from_fn(|i, j| 0.1 + (i * 3 + j) as f64 / 7.0);
+        let q = SMatrix::<f64, 3, 3>::from_fn(|i, j| 1e-3 * (1 + i + j) as f64);
+        let mut rec = StepRecord::<3, 2>::new(SVector::zeros(), SMatrix::repeat(f64::NAN));
+        rec.prior_cov = spread;
+        rec.process_noise = SMatrix::repeat(f64::NAN);
+        rec.set_prior_with_noise(&q);
+        assert_eq!(rec.prior_cov, spread + q);
+        assert_eq!(rec.posterior_cov, spread + q);
+        assert_eq!(rec.process_noise, q);
     }
 }

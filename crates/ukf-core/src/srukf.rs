@@ -322,6 +322,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         self.p = sm * sm.transpose();
         rec.prior_mean = xm;
         rec.prior_cov = self.p;
+        rec.posterior_cov = self.p;
         rec.process_noise = self.q;
         Ok(repair)
     }

@@ -258,23 +258,39 @@ pub(crate) fn moments<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
     dev: &mut SMatrix<f64, D, S>,
 ) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
     let mut cov = SMatrix::zeros();
-    let mean = moments_into(pts, w, space, dev, &mut cov);
+    let mean = space.mean(pts, &w.mean, w.count);
+    deviations(pts, &mean, w.count, space, dev);
+    sym_covariance_into(dev, w, &mut cov);
     (mean, cov)
 }
 
-/// [`moments`] with the covariance written over `cov` (no copy of the
-/// result); returns the mean.
+/// [`moments`] of the points in `pts`, which become their deviations
+/// (a measurement's points are not needed after them, so no second
+/// buffer is zeroed for the deviations), with the covariance written over
+/// `cov`; returns the mean.
 #[inline]
-pub(crate) fn moments_into<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
-    pts: &SMatrix<f64, D, S>,
+pub(crate) fn moments_in_place<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
+    pts: &mut SMatrix<f64, D, S>,
     w: &SigmaWeights<S>,
     space: &Sp,
-    dev: &mut SMatrix<f64, D, S>,
     cov: &mut SMatrix<f64, D, D>,
 ) -> SVector<f64, D> {
     let mean = space.mean(pts, &w.mean, w.count);
-    deviations(pts, &mean, w.count, space, dev);
-    sym_covariance_into(dev, w, cov);
+    let count = w.count.min(S);
+    if Sp::LINEAR {
+        // [`deviations`]' contiguous `a − b`, over the points themselves.
+        for oi in pts.as_mut_slice().chunks_exact_mut(D.max(1)).take(count) {
+            for (o, m) in oi.iter_mut().zip(mean.as_slice()) {
+                *o -= m;
+            }
+        }
+    } else {
+        for i in 0..count {
+            let d = space.residual(&column(pts, i), &mean);
+            put_column(pts, i, &d);
+        }
+    }
+    sym_covariance_into(pts, w, cov);
     mean
 }
 
@@ -567,6 +583,55 @@ mod tests {
             check_sym::<16, 33>(seed);
             check_sym::<17, 35>(seed);
             check_sym::<18, 37>(seed);
+        }
+    }
+
+    /// A heading in the first component: the hooks' path of the deviations.
+    struct Heading;
+    impl Manifold<3> for Heading {
+        fn residual(&self, a: &SVector<f64, 3>, b: &SVector<f64, 3>) -> SVector<f64, 3> {
+            crate::model::residual_with_angles(a, b, &[0])
+        }
+        fn mean<const S: usize>(
+            &self,
+            p: &SMatrix<f64, 3, S>,
+            w: &SVector<f64, S>,
+            n: usize,
+        ) -> SVector<f64, 3> {
+            crate::model::mean_with_angles(p, w, n, &[0])
+        }
+    }
+
+    /// A linear space declared so: the contiguous path.
+    struct Flat;
+    impl Manifold<3> for Flat {
+        const LINEAR: bool = true;
+    }
+
+    /// `moments_in_place` against `moments` (separate deviations): the
+    /// same mean, deviations and covariance, bit for bit, on both paths.
+    fn check_in_place<Sp: Manifold<3>>(space: &Sp, seed: u64) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        // Headings near ±π, so that the residuals wrap.
+        let pts = SMatrix::<f64, 3, 7>::from_fn(|i, _| {
+            let v: f64 = StandardNormal.sample(&mut rng);
+            if i == 0 { 3.0 + v } else { v }
+        });
+        let w = SigmaFamily::PAPER.weights::<7>(3).unwrap();
+        let mut dev = SMatrix::<f64, 3, 7>::zeros();
+        let (mean, cov) = moments(&pts, &w, space, &mut dev);
+        let (mut got, mut got_cov) = (pts, SMatrix::<f64, 3, 3>::repeat(f64::NAN));
+        let got_mean = moments_in_place(&mut got, &w, space, &mut got_cov);
+        assert_eq!((got_mean, got, got_cov), (mean, dev, cov));
+    }
+
+    #[test]
+    fn moments_in_place_match_the_two_buffers_bit_for_bit() {
+        for seed in 0..8 {
+            check_in_place(&Heading, seed);
+            check_in_place(&Flat, seed);
         }
     }
 

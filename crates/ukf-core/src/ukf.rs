@@ -145,13 +145,12 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         deviations(&ws.prop, &xm, w.count, &self.base.space, &mut ws.dev);
         // Q is stored exactly symmetric, so P⁻ is.
         sym_covariance_into(&ws.dev, w, &mut rec.prior_cov);
-        rec.prior_cov += self.q;
+        rec.set_prior_with_noise(&self.q);
         check_finite(&xm, Quantity::ProcessModelOutput)?;
         check_finite_mat(&rec.prior_cov, Quantity::StateCovariance)?;
         self.base.install_prior(xm, &mut ws.prop);
         self.p = rec.prior_cov;
         rec.prior_mean = xm;
-        rec.process_noise = self.q;
         Ok(repair)
     }
 
