@@ -268,7 +268,11 @@ pub(crate) fn moments<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
 /// (a measurement's points are not needed after them, so no second
 /// buffer is zeroed for the deviations), with the covariance written over
 /// `cov`; returns the mean.
-#[inline]
+///
+/// Never inlined: inlined into `correct::correct`, LLVM stopped inlining
+/// the measurement space's mean into it in `adapt_loop` (+104 instructions
+/// a step there, against −11 in `step_loop`; `cargo xtask callgrind`).
+#[inline(never)]
 pub(crate) fn moments_in_place<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
     pts: &mut SMatrix<f64, D, S>,
     w: &SigmaWeights<S>,
