@@ -498,7 +498,7 @@ where
             &self.base.space,
             &mut dx,
         );
-        additive_update(&self.base, &self.p, &pts, &dx, repair, &mut up)?;
+        additive_update(&self.base, &self.p, &pts, &dx, (repair, false), &mut up)?;
         self.install_posterior(up.rec);
         Ok(())
     }

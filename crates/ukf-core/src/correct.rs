@@ -9,10 +9,13 @@ use crate::chol::{
 use crate::error::{Quantity, UkfError};
 use crate::finite::{check_finite, check_finite_mat};
 use crate::likelihood::nis_and_loglik;
-use crate::model::Manifold;
+use crate::model::{Manifold, MeasurementModel};
 use crate::record::StepRecord;
 use crate::sigma::SigmaWeights;
-use crate::transform::{cross_covariance_into, moments_in_place, sym_update_into};
+use crate::transform::{
+    cross_covariance_from, cross_covariance_into, moments_in_place, moments_in_place_from,
+    sym_update_into,
+};
 
 /// Sigma-point correction shared by the additive and augmented filters,
 /// written into `rec` (the pending record), from the state deviations
@@ -95,6 +98,76 @@ where
         }
     }
     gain_and_posterior(space, zspace, x, p, ym, z, add_noise, factoring, h_at, rec)
+}
+
+/// [`correct`] for a measurement model whose leading rows select state
+/// components ([`MeasurementModel::SELECTS_LEADING`] names `rows`, `L` of
+/// them), on points drawn afresh from `N(x⁻, P⁻)`: the other rows' spread
+/// and cross covariance from the points, the leading rows' in closed form
+/// (the values the points give in exact arithmetic): `ŷ[k] = x⁻[rₖ]`,
+/// `P_xy[:, k] = P⁻[:, rₖ]`, spread `P⁻[rₖ, rₗ]` between leading rows and
+/// `P_xy[rₖ, j]` between leading row `k` and another row `j`. The rest is
+/// [`correct`]'s.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+pub(crate) fn correct_leading<
+    const N: usize,
+    const M: usize,
+    const U: usize,
+    const S: usize,
+    X,
+    H,
+>(
+    space: &X,
+    h: &H,
+    x: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+    dx: &SMatrix<f64, N, S>,
+    ys: &mut SMatrix<f64, M, S>,
+    w: &SigmaWeights<S>,
+    (z, add_noise): (&SVector<f64, M>, &SMatrix<f64, M, M>),
+    factoring: (CholeskyPolicy, FactorOrder),
+    u: &SVector<f64, U>,
+    rec: &mut StepRecord<N, M>,
+) -> Result<(), UkfError>
+where
+    X: Manifold<N> + ?Sized,
+    H: MeasurementModel<N, M, U> + ?Sized,
+{
+    const {
+        assert!(
+            crate::model::leading_within(H::SELECTS_LEADING, M, N),
+            "MeasurementModel::SELECTS_LEADING names more rows than h has, or a row outside the state"
+        );
+    }
+    let rows = H::SELECTS_LEADING;
+    let first = rows.len();
+    let mut ym = moments_in_place_from(ys, w, h, first, &mut rec.measurement_spread);
+    cross_covariance_from(dx, ys, w, first, &mut rec.cross_cov);
+    let (cc, sp) = (&mut rec.cross_cov, &mut rec.measurement_spread);
+    for (k, &r) in rows.iter().enumerate() {
+        ym[k] = x[r];
+        cc.set_column(k, &p.column(r));
+        for (l, &rl) in rows.iter().enumerate() {
+            sp[(l, k)] = p[(rl, r)];
+        }
+        for j in first..M {
+            let v = cc[(r, j)];
+            (sp[(j, k)], sp[(k, j)]) = (v, v);
+        }
+    }
+    gain_and_posterior(
+        space,
+        h,
+        x,
+        p,
+        ym,
+        z,
+        add_noise,
+        factoring,
+        |x| h.measure(x, u),
+        rec,
+    )
 }
 
 /// The part of eq 18 after the moments (`rec.measurement_spread`,

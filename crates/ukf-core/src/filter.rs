@@ -385,7 +385,10 @@ impl<const N: usize, const S: usize> Work<N, S> {
 /// The additive-noise correction of eq 18 on the points `pts` (drawn from
 /// `(x, p)` or propagated) with their deviations `dx = pts ⊖ x`: `h` at
 /// every point, then the shared [`correct`](crate::correct::correct) with
-/// the sensor's `R` added to `P_yy`; fills `up.rec` on success.
+/// the sensor's `R` added to `P_yy` (with `drawn`, points drawn afresh from
+/// `(x, p)`, a model's leading selected rows go in closed form:
+/// [`correct_leading`](crate::correct::correct_leading)); fills `up.rec`
+/// on success.
 pub(crate) fn additive_update<
     const N: usize,
     const K: usize,
@@ -399,7 +402,7 @@ pub(crate) fn additive_update<
     p: &SMatrix<f64, N, N>,
     pts: &SMatrix<f64, N, S>,
     dx: &SMatrix<f64, N, S>,
-    repair: Repair,
+    (repair, drawn): (Repair, bool),
     up: &mut Update<'_, N, K, U, M, H>,
 ) -> Result<(), UkfError>
 where
@@ -409,20 +412,36 @@ where
     let (h, u) = (up.h, up.u);
     let mut ys = SMatrix::<f64, K, S>::zeros();
     crate::transform::measure_points(pts, &base.weights, h, u, &mut ys)?;
-    crate::correct::correct(
-        &base.space,
-        h,
-        &base.x,
-        p,
-        dx,
-        &mut ys,
-        &base.weights,
-        up.z,
-        up.r,
-        base.options.factoring(),
-        |x| h.measure(x, u),
-        up.rec,
-    )?;
+    if drawn && !H::SELECTS_LEADING.is_empty() {
+        crate::correct::correct_leading(
+            &base.space,
+            h,
+            &base.x,
+            p,
+            dx,
+            &mut ys,
+            &base.weights,
+            (up.z, up.r),
+            base.options.factoring(),
+            u,
+            up.rec,
+        )?;
+    } else {
+        crate::correct::correct(
+            &base.space,
+            h,
+            &base.x,
+            p,
+            dx,
+            &mut ys,
+            &base.weights,
+            up.z,
+            up.r,
+            base.options.factoring(),
+            |x| h.measure(x, u),
+            up.rec,
+        )?;
+    }
     up.finish(*up.r, repair);
     Ok(())
 }

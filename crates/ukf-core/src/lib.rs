@@ -11,7 +11,10 @@
 //!   measured) and their noisy forms for the augmented filter. A
 //!   measurement that picks state components (a pose, a position, a
 //!   heading) can say so ([`MeasurementModel::SELECTS`]); [`Ukf`]'s update
-//!   then takes its moments in closed form, without sigma points. The
+//!   then takes its moments in closed form, without sigma points. One
+//!   whose leading rows select (a pose beside velocities) says which
+//!   ([`MeasurementModel::SELECTS_LEADING`]): those rows' moments go in
+//!   closed form, the others' through the points. The
 //!   filters hand a model all its sigma points at once
 //!   ([`ProcessModel::transition_columns`],
 //!   [`MeasurementModel::measure_columns`]), so a model can share work

@@ -278,6 +278,83 @@ pub trait MeasurementModel<const N: usize, const M: usize, const U: usize>: Mani
     /// eq 18); for a linear `h` it is the Kalman filter's (Kalman 1960).
     const SELECTS: Option<[usize; M]> = None;
 
+    /// The rows `h` begins with that select state components, when its
+    /// other rows do not: `h(x, u)[k] = x[SELECTS_LEADING[k]]` exactly for
+    /// `k < SELECTS_LEADING.len()`, whatever `u` (a pose fix measured beside
+    /// velocities). [`Ukf`](crate::Ukf)'s update from points drawn afresh
+    /// then takes the moments of those rows in closed form, as
+    /// [`SELECTS`](Self::SELECTS) does for every row: `ŷ[k] = x⁻[rₖ]`,
+    /// `P_xy[:, k] = P⁻[:, rₖ]`, the spread between two leading rows
+    /// `P⁻[rₖ, rₗ]`, and between a leading row `k` and any other row `j`
+    /// `P_xy[rₖ, j]` (the other rows' cross covariance, which the points
+    /// give). Only the other rows' products run over the points. The results
+    /// agree with the sigma-point update to rounding (1e-12 in the crate's
+    /// tests). The default, no rows, keeps the points for every row; with
+    /// [`SELECTS`](Self::SELECTS) given, it is the one that applies.
+    ///
+    /// More rows than `h` has, or a row outside the state, is a compile-time
+    /// error where the filter's update is instantiated. As for `SELECTS`,
+    /// the square-root and augmented filters and an update on
+    /// [`SigmaRedraw::Reuse`](crate::SigmaRedraw)'s propagated points use the
+    /// points whatever this says.
+    ///
+    /// # Example
+    ///
+    /// A position fix beside a range: the position rows in closed form, the
+    /// range through the points.
+    ///
+    /// ```
+    /// use nalgebra::{SMatrix, SVector};
+    /// use ukf_core::{FilterOptions, Manifold, MeasurementModel, ProcessModel, SigmaFilter, Ukf};
+    ///
+    /// struct FixAndRange;
+    /// impl Manifold<3> for FixAndRange {}
+    /// impl MeasurementModel<2, 3, 1> for FixAndRange {
+    ///     const SELECTS_LEADING: &'static [usize] = &[0, 1];
+    ///     fn measure(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>) -> SVector<f64, 3> {
+    ///         SVector::<f64, 3>::new(x[0], x[1], x.norm())
+    ///     }
+    /// }
+    /// struct Still;
+    /// impl ProcessModel<2, 1> for Still {
+    ///     fn transition(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>, _dt: f64) -> SVector<f64, 2> { *x }
+    /// }
+    /// let mut f = Ukf::<2, 3, 1, 5>::new(SVector::<f64, 2>::new(3.0, 4.0), SMatrix::identity() * 0.1,
+    ///     SMatrix::identity() * 0.01, SMatrix::identity() * 0.2, FilterOptions::default()).unwrap();
+    /// let u = SVector::<f64, 1>::zeros();
+    /// f.predict(&Still, &u, 0.1).unwrap();
+    /// let rec = f.update(&FixAndRange, &SVector::<f64, 3>::new(3.1, 3.9, 5.05), &u).unwrap();
+    /// // The leading rows' spread is P⁻'s own block.
+    /// assert_eq!(rec.measurement_spread[(0, 0)], rec.prior_cov[(0, 0)]);
+    /// assert_eq!(rec.cross_cov[(1, 1)], rec.prior_cov[(1, 1)]);
+    /// ```
+    ///
+    /// More leading rows than `h` has does not compile:
+    ///
+    /// ```compile_fail
+    /// use nalgebra::{SMatrix, SVector};
+    /// use ukf_core::{FilterOptions, Manifold, MeasurementModel, SigmaFilter, Ukf};
+    ///
+    /// struct TooMany;
+    /// impl Manifold<1> for TooMany {}
+    /// impl MeasurementModel<2, 1, 1> for TooMany {
+    ///     const SELECTS_LEADING: &'static [usize] = &[0, 1];
+    ///     fn measure(&self, x: &SVector<f64, 2>, _u: &SVector<f64, 1>) -> SVector<f64, 1> {
+    ///         SVector::<f64, 1>::new(x[0])
+    ///     }
+    /// }
+    /// let mut f = Ukf::<2, 1, 1, 5>::new(SVector::zeros(), SMatrix::identity(), SMatrix::identity(),
+    ///     SMatrix::identity(), FilterOptions::default()).unwrap();
+    /// let u = SVector::<f64, 1>::zeros();
+    /// f.update(&TooMany, &SVector::<f64, 1>::zeros(), &u).unwrap();
+    /// ```
+    ///
+    /// # References
+    ///
+    /// Wan & van der Merwe (2000), the UKF's measurement update (the paper's
+    /// eq 18, whose pose-and-velocity sensor of section 5 has this form).
+    const SELECTS_LEADING: &'static [usize] = &[];
+
     /// Predict the measurement of state `x` under input `u`.
     fn measure(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, M>;
 
@@ -332,6 +409,22 @@ pub(crate) const fn selects_within<const M: usize>(rows: Option<[usize; M]>, n: 
     };
     let mut i = 0;
     while i < M {
+        if rows[i] >= n {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+/// `true` when `rows` has at most `m` entries, each a state component
+/// `< n`: the compile-time check of [`MeasurementModel::SELECTS_LEADING`].
+pub(crate) const fn leading_within(rows: &[usize], m: usize, n: usize) -> bool {
+    if rows.len() > m {
+        return false;
+    }
+    let mut i = 0;
+    while i < rows.len() {
         if rows[i] >= n {
             return false;
         }
@@ -484,6 +577,7 @@ impl<const N: usize, const M: usize, const U: usize, T: MeasurementModel<N, M, U
     MeasurementModel<N, M, U> for &T
 {
     const SELECTS: Option<[usize; M]> = T::SELECTS;
+    const SELECTS_LEADING: &'static [usize] = T::SELECTS_LEADING;
     fn measure(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, M> {
         (**self).measure(x, u)
     }

@@ -279,6 +279,45 @@ pub(crate) fn moments_in_place<const D: usize, const S: usize, Sp: Manifold<D> +
     space: &Sp,
     cov: &mut SMatrix<f64, D, D>,
 ) -> SVector<f64, D> {
+    let mean = mean_and_deviations_in_place(pts, w, space);
+    sym_covariance_into(pts, w, cov);
+    mean
+}
+
+/// [`moments_in_place`] with the covariance summed over the points only in
+/// the columns from `first` on (`first ≤ D`; from each column's diagonal
+/// down when `D · D` is past the registers, then mirrored): every entry in
+/// a row or a column before `first` is the caller's to write (the
+/// closed-form rows of
+/// [`MeasurementModel::SELECTS_LEADING`](crate::MeasurementModel::SELECTS_LEADING)).
+/// The mean and every deviation are still the points'. Always inlined, so
+/// `first` is a constant in the sums.
+#[inline(always)]
+pub(crate) fn moments_in_place_from<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
+    pts: &mut SMatrix<f64, D, S>,
+    w: &SigmaWeights<S>,
+    space: &Sp,
+    first: usize,
+    cov: &mut SMatrix<f64, D, D>,
+) -> SVector<f64, D> {
+    let mean = mean_and_deviations_in_place(pts, w, space);
+    if D * D > ACCUMULATORS {
+        blocked_cross_covariance_from::<D, D, S, true>(pts, pts, w, first, cov);
+    } else {
+        cross_covariance_from(pts, pts, w, first, cov);
+    }
+    mirror_lower(cov);
+    mean
+}
+
+/// The points' mean, returned, and their deviations from it, written over
+/// them.
+#[inline(always)]
+fn mean_and_deviations_in_place<const D: usize, const S: usize, Sp: Manifold<D> + ?Sized>(
+    pts: &mut SMatrix<f64, D, S>,
+    w: &SigmaWeights<S>,
+    space: &Sp,
+) -> SVector<f64, D> {
     let mean = space.mean(pts, &w.mean, w.count);
     let count = w.count.min(S);
     if Sp::LINEAR {
@@ -294,7 +333,6 @@ pub(crate) fn moments_in_place<const D: usize, const S: usize, Sp: Manifold<D> +
             put_column(pts, i, &d);
         }
     }
-    sym_covariance_into(pts, w, cov);
     mean
 }
 
@@ -319,8 +357,25 @@ pub(crate) fn cross_covariance_into<const D: usize, const E: usize, const S: usi
     w: &SigmaWeights<S>,
     c: &mut SMatrix<f64, D, E>,
 ) {
+    cross_covariance_from(a, b, w, 0, c);
+}
+
+/// [`cross_covariance_into`] for the columns from `first` on; the columns
+/// before it are zero (one pass) or left as they were (blocked), the
+/// caller's to write. Always inlined, so `first` is a constant in the sums.
+#[inline(always)]
+pub(crate) fn cross_covariance_from<const D: usize, const E: usize, const S: usize>(
+    a: &SMatrix<f64, D, S>,
+    b: &SMatrix<f64, E, S>,
+    w: &SigmaWeights<S>,
+    first: usize,
+    c: &mut SMatrix<f64, D, E>,
+) {
     if D * E > ACCUMULATORS {
-        return blocked_cross_covariance_into::<D, E, S, false>(a, b, w, c);
+        if first == 0 {
+            return blocked_cross_covariance_into::<D, E, S, false>(a, b, w, c);
+        }
+        return blocked_cross_covariance_from::<D, E, S, false>(a, b, w, first, c);
     }
     // Summed in a local and stored once, so the sums may stay in registers
     // whatever `c` points into (a field of a step record).
@@ -330,7 +385,7 @@ pub(crate) fn cross_covariance_into<const D: usize, const E: usize, const S: usi
         let ak = &av[k * D..(k + 1) * D];
         let bk = &bv[k * E..(k + 1) * E];
         let wk = w.cov[k];
-        for (j, bj) in bk.iter().enumerate() {
+        for (j, bj) in bk.iter().enumerate().skip(first) {
             let f = wk * bj;
             for (ci, ai) in cv[j * D..(j + 1) * D].iter_mut().zip(ak) {
                 crate::math::add_product!(*ci, f, ai);
@@ -370,8 +425,27 @@ fn blocked_cross_covariance_into<
     w: &SigmaWeights<S>,
     c: &mut SMatrix<f64, D, E>,
 ) {
+    blocked_cross_covariance_from::<D, E, S, LOWER>(a, b, w, 0, c);
+}
+
+/// [`blocked_cross_covariance_into`] for the columns from `first` on (the
+/// columns before it are left as they were). Always inlined, so `first` is
+/// a constant in the blocks.
+#[inline(always)]
+fn blocked_cross_covariance_from<
+    const D: usize,
+    const E: usize,
+    const S: usize,
+    const LOWER: bool,
+>(
+    a: &SMatrix<f64, D, S>,
+    b: &SMatrix<f64, E, S>,
+    w: &SigmaWeights<S>,
+    first: usize,
+    c: &mut SMatrix<f64, D, E>,
+) {
     let count = w.count.min(S);
-    let mut j0 = 0;
+    let mut j0 = first;
     if LOWER {
         // The first blocks by constant index, so that each block's first
         // row and the test of which columns it has are constants and its
@@ -382,14 +456,14 @@ fn blocked_cross_covariance_into<
         macro_rules! by_constant_block {
             ($($block:literal)*) => {
                 $(
-                    if $block * BLOCK < E {
-                        cross_block::<D, E, S, true>($block * BLOCK, count, (a, b, w), c);
+                    if first + $block * BLOCK < E {
+                        cross_block::<D, E, S, true>(first + $block * BLOCK, count, (a, b, w), c);
                     }
                 )*
             };
         }
         by_constant_block!(0 1 2 3 4);
-        j0 = 5 * BLOCK;
+        j0 = first + 5 * BLOCK;
     }
     while j0 < E {
         cross_block::<D, E, S, LOWER>(j0, count, (a, b, w), c);
@@ -636,6 +710,52 @@ mod tests {
         for seed in 0..8 {
             check_in_place(&Heading, seed);
             check_in_place(&Flat, seed);
+        }
+    }
+
+    /// `moments_in_place_from` and `cross_covariance_from` for each `first`
+    /// against the full sums: the same mean and deviations, and the same
+    /// bits in every entry whose row and column are from `first` on (the
+    /// cross covariance: every column from `first` on). `D = 3` sums in one
+    /// pass, `D = 6` in blocks.
+    fn check_from<const D: usize, Sp: Manifold<D>>(space: &Sp, seed: u64) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut normal = || -> f64 { StandardNormal.sample(&mut rng) };
+        let pts =
+            SMatrix::<f64, D, 13>::from_fn(|i, _| if i == 0 { 3.0 + normal() } else { normal() });
+        let dx = SMatrix::<f64, 6, 13>::from_fn(|_, _| normal());
+        let w = SigmaFamily::PAPER.weights::<13>(6).unwrap();
+        let (mut full, mut cov) = (pts, SMatrix::<f64, D, D>::zeros());
+        let mean = moments_in_place(&mut full, &w, space, &mut cov);
+        let mut cross = SMatrix::<f64, 6, D>::zeros();
+        cross_covariance_into(&dx, &full, &w, &mut cross);
+        for first in 0..=D {
+            let (mut got, mut got_cov) = (pts, SMatrix::<f64, D, D>::repeat(f64::NAN));
+            let got_mean = moments_in_place_from(&mut got, &w, space, first, &mut got_cov);
+            assert_eq!((got_mean, got), (mean, full), "first {first}");
+            let mut got_cross = SMatrix::<f64, 6, D>::repeat(f64::NAN);
+            cross_covariance_from(&dx, &got, &w, first, &mut got_cross);
+            for j in first..D {
+                assert_eq!(got_cross.column(j), cross.column(j), "first {first}");
+                for i in first..D {
+                    assert_eq!(
+                        got_cov[(i, j)].to_bits(),
+                        cov[(i, j)].to_bits(),
+                        "first {first}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_sums_from_a_first_column_match_the_full_sums_bit_for_bit() {
+        for seed in 0..8 {
+            check_from::<3, _>(&Heading, seed);
+            check_from::<3, _>(&Flat, seed);
+            check_from::<6, _>(&Euclidean, seed);
         }
     }
 

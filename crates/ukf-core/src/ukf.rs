@@ -182,7 +182,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         } else {
             deviations(pts, &b.x, b.weights.count, &b.space, &mut ws.dev);
         }
-        additive_update(b, &self.p, pts, &ws.dev, repair, &mut up)?;
+        additive_update(b, &self.p, pts, &ws.dev, (repair, !b.reuse()), &mut up)?;
         self.base.x = up.rec.posterior_mean;
         self.base.fresh = false;
         self.p = up.rec.posterior_cov;

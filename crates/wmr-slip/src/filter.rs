@@ -399,6 +399,9 @@ impl PoseVelocitySensor {
 }
 
 impl MeasurementModel<6, 6, 2> for PoseVelocitySensor {
+    /// The pose rows are the state's `[x, y, θ]`: the filter takes their
+    /// moments in closed form, the velocities' through the points.
+    const SELECTS_LEADING: &'static [usize] = &[idx::X, idx::Y, idx::THETA];
     fn measure(&self, x: &State, u: &SVector<f64, 2>) -> SVector<f64, 6> {
         self.measure_with(x, u, &mut HeadingTrig::default())
     }

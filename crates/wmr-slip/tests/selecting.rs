@@ -1,12 +1,14 @@
-//! The pose and heading sensors declare `MeasurementModel::SELECTS`, so the
-//! filter updates them in closed form. Checked against the same sensors
-//! with the declaration hidden (the sigma-point update), on the joint
-//! slip state with its wrapped heading.
+//! The pose and heading sensors declare `MeasurementModel::SELECTS`, and
+//! the pose-and-velocity sensor `MeasurementModel::SELECTS_LEADING`, so the
+//! filter updates them (the latter's pose rows) in closed form. Checked
+//! against the same sensors with the declaration hidden (the sigma-point
+//! update), on the joint slip state with its wrapped heading.
 
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
 use ukf_core::{FilterOptions, Manifold, MeasurementModel, SigmaFilter, Ukf};
-use wmr_slip::filter::{HeadingSensor, PoseSensor, SlipStateSpace, idx};
+use wmr_slip::Robot;
+use wmr_slip::filter::{HeadingSensor, PoseSensor, PoseVelocitySensor, SlipStateSpace, idx};
 
 /// `H` with its declaration hidden: the update runs on sigma points.
 struct Points<H>(H);
@@ -67,6 +69,15 @@ fn the_declared_rows_are_what_the_sensors_measure() {
     }
     let rows = HeadingSensor::SELECTS.expect("the heading sensor selects");
     assert_eq!(HeadingSensor.measure(&x, &u)[0], x[rows[0]]);
+    let pv = PoseVelocitySensor {
+        robot: Robot::PAPER,
+    };
+    let rows = PoseVelocitySensor::SELECTS_LEADING;
+    assert_eq!(rows, [idx::X, idx::Y, idx::THETA]);
+    let z = pv.measure(&x, &u);
+    for (i, &r) in rows.iter().enumerate() {
+        assert_eq!(z[i].to_bits(), x[r].to_bits());
+    }
 }
 
 proptest! {
@@ -101,5 +112,16 @@ proptest! {
         let ra = *a.update(&HeadingSensor, &zh, &u).expect("closed form");
         let rb = *b.update(&Points(HeadingSensor), &zh, &u).expect("sigma points");
         close(&ra, &rb);
+        let pv = PoseVelocitySensor { robot: Robot::PAPER };
+        let v = pv.measure(&x.into(), &u);
+        let zv = SVector::<f64, 6>::from([
+            zp[0], zp[1], zp[2], v[3] + z[0], v[4] - z[1], v[5] + z[2],
+        ]);
+        let (mut a, mut b) = (filter::<6>(x, spread, r), filter::<6>(x, spread, r));
+        let ra = *a.update(&pv, &zv, &u).expect("leading rows in closed form");
+        let rb = *b.update(&Points(pv), &zv, &u).expect("sigma points");
+        close(&ra, &rb);
+        // The pose rows' spread is P⁻'s own block: the closed form ran.
+        prop_assert_eq!(ra.measurement_spread[(1, 0)], ra.prior_cov[(1, 0)]);
     }
 }
