@@ -179,7 +179,8 @@ pub fn eq33_v(
 ) -> f64 {
     let (_, s_v) = convention.signs();
     let rho = libm::hypot(big_e[0], big_e[1]);
-    s_v * gains.k1 * rho * (libm::cos(e3) + delta_hat * libm::sin(e3))
+    let (s, c) = libm::sincos(e3);
+    s_v * gains.k1 * rho * (c + delta_hat * s)
 }
 
 /// Eq 33, `ω`: `ω = −k₂ e₃ + θ̂̇_r`.
@@ -325,7 +326,8 @@ pub fn r23_theta_r(w: [f64; 2], delta_hat: f64) -> f64 {
 /// The slipping motion direction `d(θ) = (cos θ + δ sin θ, sin θ − δ cos θ)`
 /// of eq 9 (`ż = v d(θ)`).
 fn motion_direction(theta: f64, delta: f64) -> [f64; 2] {
-    let (s, c) = (libm::sin(theta), libm::cos(theta));
+    // `libm::sincos` gives `sin`'s and `cos`'s bits, one reduction for both.
+    let (s, c) = libm::sincos(theta);
     [c + delta * s, s - delta * c]
 }
 
@@ -435,12 +437,13 @@ pub fn kanayama(
     } else {
         (heading, 0.0)
     };
-    let (s, c) = (libm::sin(heading), libm::cos(heading));
+    let (s, c) = libm::sincos(heading);
     let x_e = -(big_e[0] * c + big_e[1] * s);
     let y_e = big_e[0] * s - big_e[1] * c;
     let theta_e = wrap(theta_ref - heading);
-    let v_eff = v_r * libm::cos(theta_e) + gains.kx * x_e;
-    let omega = omega_r + v_r * (gains.ky * y_e + gains.ktheta * libm::sin(theta_e));
+    let (s_e, c_e) = libm::sincos(theta_e);
+    let v_eff = v_r * c_e + gains.kx * x_e;
+    let omega = omega_r + v_r * (gains.ky * y_e + gains.ktheta * s_e);
     let scale = libm::sqrt(1.0 + delta_hat * delta_hat);
     (theta_ref + phi, v_eff / scale, omega)
 }

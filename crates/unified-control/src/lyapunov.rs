@@ -267,7 +267,8 @@ impl ClosedLoop {
         let heading = -e3.abs() * (c.gains.k2 * e3.abs() - eps);
         match c.law {
             Law::Printed => {
-                let k = libm::cos(e3) + self.est_slip.delta * libm::sin(e3);
+                let (sin_e3, cos_e3) = libm::sincos(e3);
+                let k = cos_e3 + self.est_slip.delta * sin_e3;
                 Ok(
                     -c.gains.k1 * rho * rho * k * k - e1 * reference.xdot - e2 * reference.ydot
                         + heading,

@@ -78,20 +78,17 @@ pub struct UnicycleReference {
 impl Trajectory for UnicycleReference {
     fn sample(&self, t: f64) -> RefSample {
         let th = self.theta0 + self.omega * t;
-        let (xdot, ydot) = (self.v * libm::cos(th), self.v * libm::sin(th));
+        // `libm::sincos` gives `sin`'s and `cos`'s bits, one reduction each.
+        let (s, c) = libm::sincos(th);
+        let (s0, c0) = libm::sincos(self.theta0);
+        let (xdot, ydot) = (self.v * c, self.v * s);
         // z̈_r = ω_r × ż_r.
         let (xddot, yddot) = (-self.omega * ydot, self.omega * xdot);
         let (x, y) = if (self.omega * t).abs() < 1e-12 {
-            (
-                self.x0 + self.v * t * libm::cos(self.theta0),
-                self.y0 + self.v * t * libm::sin(self.theta0),
-            )
+            (self.x0 + self.v * t * c0, self.y0 + self.v * t * s0)
         } else {
             let k = self.v / self.omega;
-            (
-                self.x0 + k * (libm::sin(th) - libm::sin(self.theta0)),
-                self.y0 - k * (libm::cos(th) - libm::cos(self.theta0)),
-            )
+            (self.x0 + k * (s - s0), self.y0 - k * (c - c0))
         };
         RefSample {
             x,
@@ -163,13 +160,14 @@ impl<T: Trajectory> TimeScaled<T> {
         }
         let u = ((t - at) / over).min(1.0);
         let pi = core::f64::consts::PI;
+        let (s, c) = libm::sincos(pi * u);
         // ∫ ½(1 + cos(π u')) over dt = over · (u + sin(π u)/π)/2.
-        let tau = k * (at + over * 0.5 * (u + libm::sin(pi * u) / pi));
+        let tau = k * (at + over * 0.5 * (u + s / pi));
         if u >= 1.0 {
             return (tau, 0.0, 0.0);
         }
-        let rate = k * 0.5 * (1.0 + libm::cos(pi * u));
-        let accel = -k * 0.5 * pi / over * libm::sin(pi * u);
+        let rate = k * 0.5 * (1.0 + c);
+        let accel = -k * 0.5 * pi / over * s;
         (tau, rate, accel)
     }
 }
@@ -401,6 +399,27 @@ mod tests {
             assert!((fd(a.y, b.y) - m.ydot).abs() < 1e-8);
             assert!((fd(a.xdot, b.xdot) - m.xddot).abs() < 1e-8);
             assert!((fd(a.ydot, b.ydot) - m.yddot).abs() < 1e-8);
+        }
+    }
+
+    proptest::proptest! {
+        /// The laws take a sine and a cosine of one angle from
+        /// `libm::sincos`, and the committed results were computed with
+        /// `libm::sin` and `libm::cos`: the two give the same bits, for any
+        /// bits of the angle (a `libm` upgrade that broke this would move
+        /// every committed result).
+        #[test]
+        fn libm_sincos_is_sin_and_cos_bit_for_bit(
+            x in proptest::prop_oneof![
+                proptest::num::f64::ANY,
+                -10.0..10.0f64,
+                -1e-7..1e-7f64,
+                -1e9..1e9f64,
+            ],
+        ) {
+            let (s, c) = libm::sincos(x);
+            let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+            proptest::prop_assert!(same(s, libm::sin(x)) && same(c, libm::cos(x)), "{}", x);
         }
     }
 }

@@ -129,13 +129,12 @@ impl Integrator {
                 let w = body.omega;
                 let (dx, dy) = if (w * dt).abs() < 1e-9 {
                     // Second-order series of the arc for tiny turns.
-                    let psi_mid = psi + 0.5 * w * dt;
-                    (s * dt * libm::cos(psi_mid), s * dt * libm::sin(psi_mid))
+                    let (sm, cm) = libm::sincos(psi + 0.5 * w * dt);
+                    (s * dt * cm, s * dt * sm)
                 } else {
-                    (
-                        s / w * (libm::sin(psi + w * dt) - libm::sin(psi)),
-                        -s / w * (libm::cos(psi + w * dt) - libm::cos(psi)),
-                    )
+                    // `libm::sincos` gives `sin`'s and `cos`'s bits.
+                    let ((s1, c1), (s0, c0)) = (libm::sincos(psi + w * dt), libm::sincos(psi));
+                    (s / w * (s1 - s0), -s / w * (c1 - c0))
                 };
                 Pose {
                     x: pose.x + dx,
