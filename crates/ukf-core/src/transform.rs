@@ -357,7 +357,25 @@ pub(crate) fn cross_covariance_into<const D: usize, const E: usize, const S: usi
     w: &SigmaWeights<S>,
     c: &mut SMatrix<f64, D, E>,
 ) {
-    cross_covariance_from(a, b, w, 0, c);
+    if D * E > ACCUMULATORS {
+        return blocked_cross_covariance_into::<D, E, S, false>(a, b, w, c);
+    }
+    // Summed in a local and stored once, so the sums may stay in registers
+    // whatever `c` points into (a field of a step record).
+    let mut acc = SMatrix::<f64, D, E>::zeros();
+    let (av, bv, cv) = (a.as_slice(), b.as_slice(), acc.as_mut_slice());
+    for k in 0..w.count.min(S) {
+        let ak = &av[k * D..(k + 1) * D];
+        let bk = &bv[k * E..(k + 1) * E];
+        let wk = w.cov[k];
+        for (j, bj) in bk.iter().enumerate() {
+            let f = wk * bj;
+            for (ci, ai) in cv[j * D..(j + 1) * D].iter_mut().zip(ak) {
+                crate::math::add_product!(*ci, f, ai);
+            }
+        }
+    }
+    *c = acc;
 }
 
 /// [`cross_covariance_into`] for the columns from `first` on; the columns
@@ -371,22 +389,20 @@ pub(crate) fn cross_covariance_from<const D: usize, const E: usize, const S: usi
     first: usize,
     c: &mut SMatrix<f64, D, E>,
 ) {
+    if first == 0 {
+        // The other products' own function, whose inlining is LLVM's.
+        return cross_covariance_into(a, b, w, c);
+    }
     if D * E > ACCUMULATORS {
-        if first == 0 {
-            return blocked_cross_covariance_into::<D, E, S, false>(a, b, w, c);
-        }
         return blocked_cross_covariance_from::<D, E, S, false>(a, b, w, first, c);
     }
-    // Summed in a local and stored once, so the sums may stay in registers
-    // whatever `c` points into (a field of a step record).
     let mut acc = SMatrix::<f64, D, E>::zeros();
     let (av, bv, cv) = (a.as_slice(), b.as_slice(), acc.as_mut_slice());
     for k in 0..w.count.min(S) {
         let ak = &av[k * D..(k + 1) * D];
-        let bk = &bv[k * E..(k + 1) * E];
         let wk = w.cov[k];
-        for (j, bj) in bk.iter().enumerate().skip(first) {
-            let f = wk * bj;
+        for j in first..E {
+            let f = wk * bv[k * E + j];
             for (ci, ai) in cv[j * D..(j + 1) * D].iter_mut().zip(ak) {
                 crate::math::add_product!(*ci, f, ai);
             }
@@ -425,12 +441,40 @@ fn blocked_cross_covariance_into<
     w: &SigmaWeights<S>,
     c: &mut SMatrix<f64, D, E>,
 ) {
-    blocked_cross_covariance_from::<D, E, S, LOWER>(a, b, w, 0, c);
+    let count = w.count.min(S);
+    let mut j0 = 0;
+    if LOWER {
+        // The first blocks by constant index, so that each block's first
+        // row and the test of which columns it has are constants and its
+        // loops unroll (the row start as a run-time value measured worse
+        // where LLVM inlined it, `docs/performance.md`). The general product
+        // keeps the loop: by constant index it measured worse in the
+        // smoother's step and no better in the scenario's.
+        macro_rules! by_constant_block {
+            ($($block:literal)*) => {
+                $(
+                    if $block * BLOCK < E {
+                        cross_block::<D, E, S, true>($block * BLOCK, count, (a, b, w), c);
+                    }
+                )*
+            };
+        }
+        by_constant_block!(0 1 2 3 4);
+        j0 = 5 * BLOCK;
+    }
+    while j0 < E {
+        cross_block::<D, E, S, LOWER>(j0, count, (a, b, w), c);
+        j0 += BLOCK;
+    }
 }
 
 /// [`blocked_cross_covariance_into`] for the columns from `first` on (the
-/// columns before it are left as they were). Always inlined, so `first` is
-/// a constant in the blocks.
+/// columns before it are left as they were), for
+/// [`MeasurementModel::SELECTS_LEADING`](crate::MeasurementModel::SELECTS_LEADING)'s
+/// trailing rows. Always inlined, so `first` is a constant and the blocks
+/// unroll; a separate function from the one the other products call,
+/// whose inlining a shared body changed (built native, the prediction's
+/// spread inlined into it ran 15 % slower).
 #[inline(always)]
 fn blocked_cross_covariance_from<
     const D: usize,
@@ -446,25 +490,6 @@ fn blocked_cross_covariance_from<
 ) {
     let count = w.count.min(S);
     let mut j0 = first;
-    if LOWER {
-        // The first blocks by constant index, so that each block's first
-        // row and the test of which columns it has are constants and its
-        // loops unroll (the row start as a run-time value measured worse
-        // where LLVM inlined it, `docs/performance.md`). The general product
-        // keeps the loop: by constant index it measured worse in the
-        // smoother's step and no better in the scenario's.
-        macro_rules! by_constant_block {
-            ($($block:literal)*) => {
-                $(
-                    if first + $block * BLOCK < E {
-                        cross_block::<D, E, S, true>(first + $block * BLOCK, count, (a, b, w), c);
-                    }
-                )*
-            };
-        }
-        by_constant_block!(0 1 2 3 4);
-        j0 = first + 5 * BLOCK;
-    }
     while j0 < E {
         cross_block::<D, E, S, LOWER>(j0, count, (a, b, w), c);
         j0 += BLOCK;
