@@ -641,37 +641,58 @@ pub(crate) fn llt_solve<const D: usize, const C: usize>(
 ///
 /// Every entry has the bits of `llt_solve(l, &b.transpose()).transpose()`:
 /// row `r` of `B` is column `r` of `Bᵀ`, and each entry sums the same
-/// products in the same order and divides by the same pivot. Here one step
-/// is a whole column of `X` (every row at once, contiguous), so the
-/// products, differences and divisions by a pivot run as vector operations
-/// and no transposed copy is made.
+/// products in the same order and multiplies by the same reciprocal pivot
+/// ([`reciprocal_diagonal`]). Here one step is a whole column of `X` (every
+/// row at once, contiguous), so the products, differences and scalings run
+/// as vector operations and no transposed copy is made.
 #[inline]
 pub(crate) fn llt_solve_right<const R: usize, const D: usize>(
     l: &SMatrix<f64, D, D>,
     b: &SMatrix<f64, R, D>,
 ) -> SMatrix<f64, R, D> {
     let mut x = *b;
-    // Z Lᵀ = B, column by column: z_i = (b_i − Σ_{k<i} L[i, k] z_k) / L[i, i].
-    for i in 0..D {
-        eliminate_column(&mut x, i, 0..i, |k| l[(i, k)], l[(i, i)]);
+    let inv = reciprocal_diagonal(l);
+    // Z Lᵀ = B, column by column: z_i = (b_i − Σ_{k<i} L[i, k] z_k) · (1 / L[i, i]);
+    // then X L = Z, last column first: x_i = (z_i − Σ_{k>i} L[k, i] x_k) · (1 / L[i, i]).
+    // The first sixteen columns of each pass by constant index (`D − 1 − j`
+    // is one too), so that their loops have trip counts known at compile
+    // time and unroll: rolled, the 6 × 6 solve executed 250 more
+    // instructions.
+    macro_rules! by_constant_index {
+        ($($j:literal)*) => {
+            $(
+                if $j < D {
+                    eliminate_column(&mut x, $j, 0..$j, |k| l[($j, k)], inv[$j]);
+                }
+            )*
+            for i in 16..D {
+                eliminate_column(&mut x, i, 0..i, |k| l[(i, k)], inv[i]);
+            }
+            $(
+                if $j < D {
+                    let i = D - 1 - $j;
+                    eliminate_column(&mut x, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
+                }
+            )*
+            for i in (0..D.saturating_sub(16)).rev() {
+                eliminate_column(&mut x, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
+            }
+        };
     }
-    // X L = Z, last column first: x_i = (z_i − Σ_{k>i} L[k, i] x_k) / L[i, i].
-    for i in (0..D).rev() {
-        eliminate_column(&mut x, i, (i + 1)..D, |k| l[(k, i)], l[(i, i)]);
-    }
+    by_constant_index!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
     x
 }
 
 /// One column step of [`llt_solve_right`]: column `i` of `x` minus
-/// `coef(k)` times column `k` for each `k` of `ks` in order, then divided
-/// by `d`, entry by entry.
+/// `coef(k)` times column `k` for each `k` of `ks` in order, then times
+/// `inv`, entry by entry.
 #[inline(always)]
 fn eliminate_column<const R: usize, const D: usize>(
     x: &mut SMatrix<f64, R, D>,
     i: usize,
     ks: core::ops::Range<usize>,
     coef: impl Fn(usize) -> f64,
-    d: f64,
+    inv: f64,
 ) {
     let mut c: SVector<f64, R> = x.column(i).into_owned();
     for k in ks {
@@ -681,7 +702,7 @@ fn eliminate_column<const R: usize, const D: usize>(
         }
     }
     for v in c.iter_mut() {
-        *v /= d;
+        *v *= inv;
     }
     x.set_column(i, &c);
 }
@@ -1083,6 +1104,17 @@ pub(crate) fn downdate_in_place<const D: usize>(
     true
 }
 
+/// `1 / Lᵢᵢ` for every `i`. The triangular solves multiply by these instead
+/// of dividing by the pivot: the divisions, formed together before the
+/// solve, are then off its chain of dependent operations, which becomes a
+/// multiply a column instead of a division (about 4 and 13 cycles), and an
+/// `R`-row right solve makes `D` divisions instead of `2 R D`. Each entry
+/// differs from the divided one by at most an ulp or so.
+#[inline(always)]
+pub(crate) fn reciprocal_diagonal<const D: usize>(l: &SMatrix<f64, D, D>) -> [f64; D] {
+    core::array::from_fn(|i| 1.0 / l[(i, i)])
+}
+
 /// Solve `L Y = B` for lower-triangular `L`.
 #[inline]
 pub(crate) fn forward_substitute<const D: usize, const C: usize>(
@@ -1092,6 +1124,7 @@ pub(crate) fn forward_substitute<const D: usize, const C: usize>(
     let mut y = *b;
     let lt = l.transpose();
     let ls = lt.as_slice(); // row i of L is contiguous: ls[i*D .. i*D + D]
+    let inv = reciprocal_diagonal(l);
     for c in 0..C {
         let col = &mut y.as_mut_slice()[c * D..(c + 1) * D];
         for i in 0..D {
@@ -1100,7 +1133,7 @@ pub(crate) fn forward_substitute<const D: usize, const C: usize>(
             for (lv, yv) in row.iter().zip(&col[..i]) {
                 math::sub_product!(s, lv, yv);
             }
-            col[i] = s / ls[i * D + i];
+            col[i] = s * inv[i];
         }
     }
     y
@@ -1114,6 +1147,7 @@ pub(crate) fn back_substitute_transposed<const D: usize, const C: usize>(
 ) -> SMatrix<f64, D, C> {
     let mut x = *y;
     let ls = l.as_slice(); // column i of L is contiguous: ls[i*D .. i*D + D]
+    let inv = reciprocal_diagonal(l);
     for c in 0..C {
         let col = &mut x.as_mut_slice()[c * D..(c + 1) * D];
         for i in (0..D).rev() {
@@ -1122,7 +1156,7 @@ pub(crate) fn back_substitute_transposed<const D: usize, const C: usize>(
             for k in (i + 1)..D {
                 math::sub_product!(s, lc[k], col[k]);
             }
-            col[i] = s / lc[i];
+            col[i] = s * inv[i];
         }
     }
     x
@@ -1353,13 +1387,59 @@ mod tests {
         }
         let back = x * (l * l.transpose());
         assert_relative_eq!(back, b, epsilon = 1e-9, max_relative = 1e-9);
+        let reference = reference_right_solve(&l, &b);
+        for (g, w) in x.iter().zip(reference.iter()) {
+            assert_eq!(g.to_bits(), w.to_bits(), "{R} × {D}, seed {seed}");
+        }
+        // nalgebra's own solve divides by the pivots: the reciprocals move
+        // the solution by rounding only.
+        let divided = spd
+            .cholesky()
+            .expect("SPD")
+            .solve(&b.transpose())
+            .transpose();
+        let scale = divided.norm() * spd.norm() * spd.cholesky().expect("SPD").inverse().norm();
+        assert!(
+            (x - divided).norm() <= 1e-14 * scale,
+            "{R} × {D}, seed {seed}"
+        );
+    }
+
+    /// The right solve entry by entry, row by row: the forward pass
+    /// `zᵢ = (bᵢ − Σ_{k<i} Lᵢₖ zₖ) · (1 / Lᵢᵢ)`, then the backward pass
+    /// `xᵢ = (zᵢ − Σ_{k>i} Lₖᵢ xₖ) · (1 / Lᵢᵢ)`, each sum in increasing `k`.
+    fn reference_right_solve<const R: usize, const D: usize>(
+        l: &SMatrix<f64, D, D>,
+        b: &SMatrix<f64, R, D>,
+    ) -> SMatrix<f64, R, D> {
+        let mut x = *b;
+        for r in 0..R {
+            for i in 0..D {
+                let mut s = x[(r, i)];
+                for k in 0..i {
+                    math::sub_product!(s, l[(i, k)], x[(r, k)]);
+                }
+                x[(r, i)] = s * (1.0 / l[(i, i)]);
+            }
+            for i in (0..D).rev() {
+                let mut s = x[(r, i)];
+                for k in (i + 1)..D {
+                    math::sub_product!(s, l[(k, i)], x[(r, k)]);
+                }
+                x[(r, i)] = s * (1.0 / l[(i, i)]);
+            }
+        }
+        x
     }
 
     #[test]
     fn the_right_solve_has_the_bits_of_the_transposed_left_solve() {
         // The gains' shapes (N × M: 6 × 3, 6 × 6), the smoother's (6 × 6),
-        // and others on either side.
+        // others on either side, and past the sixteen columns taken by
+        // constant index (18, 20).
         for seed in 0..8 {
+            check_right_solve::<3, 18>(seed);
+            check_right_solve::<2, 20>(seed);
             check_right_solve::<1, 1>(seed);
             check_right_solve::<6, 3>(seed);
             check_right_solve::<6, 6>(seed);

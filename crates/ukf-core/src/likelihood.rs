@@ -31,7 +31,7 @@ where
         for (j, yj) in y[..i].iter().enumerate() {
             s -= l[(i, j)] * yj;
         }
-        y[i] = s / l[(i, i)];
+        y[i] = s * (1.0 / l[(i, i)]);
         nis += y[i] * y[i];
     }
     (nis, log_likelihood(nis, m, crate::chol::ln_det_of(l, m)))
