@@ -195,6 +195,24 @@ fn split<const D: usize>(g: Guarded<D>) -> (SMatrix<f64, D, D>, Option<CheckedCo
     }
 }
 
+/// [`split`] written over `m` and `proof` (no tuple moved through).
+fn store<const D: usize>(
+    g: Guarded<D>,
+    m: &mut SMatrix<f64, D, D>,
+    proof: &mut Option<CheckedCovariance<D>>,
+) {
+    match g {
+        Guarded::Lifted(c) => {
+            *m = *c.matrix();
+            *proof = Some(c);
+        }
+        Guarded::Clipped(c) => {
+            *m = c;
+            *proof = None;
+        }
+    }
+}
+
 impl<const N: usize, const M: usize> Core<N, M> {
     pub(crate) fn new(
         q: SMatrix<f64, N, N>,
@@ -233,8 +251,8 @@ impl<const N: usize, const M: usize> Core<N, M> {
     /// Until the warm-up is over the nominal noise is kept.
     pub(crate) fn finish(
         &mut self,
-        q: Option<SMatrix<f64, N, N>>,
-        r: Option<SMatrix<f64, M, M>>,
+        q: Option<&SMatrix<f64, N, N>>,
+        r: Option<&SMatrix<f64, M, M>>,
     ) -> &Noise<N, M> {
         self.steps += 1;
         if self.steps < self.warmup {
@@ -243,11 +261,11 @@ impl<const N: usize, const M: usize> Core<N, M> {
             return &self.current;
         }
         if let (true, Some(q)) = (self.adapts_q(), q) {
-            (self.current.q, self.checked.q) = self.structured_q(&q);
+            (self.current.q, self.checked.q) = self.structured_q(q);
         }
         if let (true, Some(r)) = (self.adapts_r(), r) {
-            let guarded = guard_checked(&r, self.options.r_bounds, self.options.guard);
-            (self.current.r, self.checked.r) = split(guarded);
+            let guarded = guard_checked(r, self.options.r_bounds, self.options.guard);
+            store(guarded, &mut self.current.r, &mut self.checked.r);
         }
         &self.current
     }

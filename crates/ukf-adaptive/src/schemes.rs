@@ -208,7 +208,7 @@ impl<const N: usize, const M: usize, const CAP: usize> NoiseAdapter<N, M>
         // Only what the target adapts is formed (the default adapts `R`).
         let q = self.core.adapts_q().then(|| sandwich(&rec.gain, &c));
         let r = self.core.adapts_r().then(|| c + rec.measurement_spread);
-        Ok(self.core.finish(q, r))
+        Ok(self.core.finish(q.as_ref(), r.as_ref()))
     }
     adapter_common!();
     fn name(&self) -> &'static str {
@@ -269,7 +269,7 @@ impl<const N: usize, const M: usize, const CAP: usize> NoiseAdapter<N, M>
         let c = self.window.mean();
         let r = self.core.adapts_r().then(|| c - rec.measurement_spread);
         let q = self.core.adapts_q().then(|| sandwich(&rec.gain, &c));
-        Ok(self.core.finish(q, r))
+        Ok(self.core.finish(q.as_ref(), r.as_ref()))
     }
     adapter_common!();
     fn name(&self) -> &'static str {
@@ -335,7 +335,7 @@ impl<const N: usize, const M: usize, const CAP: usize> NoiseAdapter<N, M>
         self.corrections.push(&dx);
         let r = self.residuals.mean() + hph;
         let q = self.corrections.mean();
-        Ok(self.core.finish(Some(q), Some(r)))
+        Ok(self.core.finish(Some(&q), Some(&r)))
     }
     adapter_common!();
     fn name(&self) -> &'static str {
@@ -406,7 +406,7 @@ impl<const N: usize, const M: usize> NoiseAdapter<N, M> for ForgettingFactor<N, 
         let dx = rec.gain * rec.innovation;
         let r = self.core.current.r * a + (eps * eps.transpose() + hph) * (1.0 - a);
         let q = self.core.current.q * a + (dx * dx.transpose()) * (1.0 - a);
-        Ok(self.core.finish(Some(q), Some(r)))
+        Ok(self.core.finish(Some(&q), Some(&r)))
     }
     adapter_common!();
     fn name(&self) -> &'static str {
@@ -485,7 +485,7 @@ impl<const N: usize, const M: usize> NoiseAdapter<N, M> for SageHusa<N, M> {
         let propagated = rec.prior_cov - rec.process_noise;
         let q = self.core.current.q * (1.0 - d)
             + (kn * kn.transpose() + rec.posterior_cov - propagated) * d;
-        Ok(self.core.finish(Some(q), Some(r)))
+        Ok(self.core.finish(Some(&q), Some(&r)))
     }
     adapter_common!();
     fn name(&self) -> &'static str {

@@ -96,7 +96,11 @@ impl<const D: usize, const CAP: usize> Window<D, CAP> {
             self.filled += 1;
         }
         self.buf[self.head] = *e;
-        self.head = (self.head + 1) % self.cap;
+        // A wrap, not `% cap`: an integer division on every push.
+        self.head += 1;
+        if self.head == self.cap {
+            self.head = 0;
+        }
         self.sum += e * e.transpose();
         self.since_exact += 1;
         if exact || self.since_exact >= self.cap {

@@ -7,8 +7,8 @@ use crate::correct::correct;
 use crate::covariance::CheckedCovariance;
 use crate::error::{Quantity, UkfError};
 use crate::filter::{
-    Base, Prior, Update, additive_update, check_predict, check_update, commit_prior, fill_prior,
-    impl_sigma_filter, pick_noise,
+    Base, Prior, Update, additive_update, check_predict, check_update, commit_prior,
+    factor_or_form, fill_prior, impl_sigma_filter, pick_noise,
 };
 use crate::finite::{check_finite, check_finite_mat};
 use crate::model::{
@@ -413,7 +413,9 @@ where
     where
         H: NoisyMeasurementModel<N, M, U, V> + ?Sized,
     {
-        let (r, r_sqrt) = pick_noise(r, (&self.r, &self.r_sqrt))?;
+        let (r, r_sqrt) = pick_noise(r, (&self.r, Some(&self.r_sqrt)))?;
+        let mut slot = None;
+        let r_sqrt = *factor_or_form(&r, r_sqrt.as_ref(), &mut slot)?;
         let b = &self.base;
         let (pts, vpts, repair) = if b.reuse() {
             let v = if r == self.r {
@@ -498,7 +500,8 @@ where
             &self.base.space,
             &mut dx,
         );
-        additive_update(&self.base, &self.p, &pts, &dx, (repair, false), &mut up)?;
+        let r = up.r;
+        additive_update(&self.base, &self.p, &pts, &dx, (repair, false), r, &mut up)?;
         self.install_posterior(up.rec);
         Ok(())
     }

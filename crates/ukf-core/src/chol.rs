@@ -468,10 +468,7 @@ pub(crate) fn lower_factor_into<const D: usize>(
     if ordered_cholesky_into(a, l, order) {
         return Ok(Repair::None);
     }
-    let mut m = *a;
-    let (f, repair) = repair_static(&mut m, (policy, order), what)?;
-    *l = f;
-    Ok(repair)
+    repair_static(&mut a.clone_owned(), (policy, order), what, l)
 }
 
 /// A square matrix the Cholesky policy can factorise and repair in place:
@@ -599,19 +596,33 @@ pub(crate) fn factor_repairing<const D: usize>(
     what: Quantity,
 ) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
     let mut l = SMatrix::zeros();
-    if ordered_cholesky_into(a, &mut l, order) {
-        return Ok((l, Repair::None));
-    }
-    repair_static(a, (policy, order), what)
+    let repair = factor_repairing_into(a, (policy, order), what, &mut l)?;
+    Ok((l, repair))
 }
 
-/// [`repair`] of a static matrix whose plain factorisation failed; `a` is
-/// left as it was on error.
+/// [`factor_repairing`] written over `l`, which holds the factor on
+/// success (and anything on error): no factor moved out through a tuple.
+#[inline]
+pub(crate) fn factor_repairing_into<const D: usize>(
+    a: &mut SMatrix<f64, D, D>,
+    (policy, order): (CholeskyPolicy, FactorOrder),
+    what: Quantity,
+    l: &mut SMatrix<f64, D, D>,
+) -> Result<Repair, UkfError> {
+    if ordered_cholesky_into(a, l, order) {
+        return Ok(Repair::None);
+    }
+    repair_static(a, (policy, order), what, l)
+}
+
+/// [`repair`] of a static matrix whose plain factorisation failed, the
+/// factor written over `l`; `a` is left as it was on error.
 fn repair_static<const D: usize>(
     a: &mut SMatrix<f64, D, D>,
     (policy, order): (CholeskyPolicy, FactorOrder),
     what: Quantity,
-) -> Result<(SMatrix<f64, D, D>, Repair), UkfError> {
+    l: &mut SMatrix<f64, D, D>,
+) -> Result<Repair, UkfError> {
     let original = *a;
     let mut work = StaticPolicy {
         a,
@@ -619,7 +630,10 @@ fn repair_static<const D: usize>(
         order,
     };
     match repair(&mut work, policy, what) {
-        Ok(repair) => Ok((work.l, repair)),
+        Ok(repair) => {
+            *l = work.l;
+            Ok(repair)
+        }
         Err(e) => {
             *work.a = original;
             Err(e)
@@ -651,6 +665,18 @@ pub(crate) fn llt_solve_right<const R: usize, const D: usize>(
     b: &SMatrix<f64, R, D>,
 ) -> SMatrix<f64, R, D> {
     let mut x = *b;
+    llt_solve_right_in_place(l, &mut x);
+    x
+}
+
+/// [`llt_solve_right`] over `x`, which holds `B` on entry and `X` on
+/// return: the gain solved where it is kept, not formed elsewhere and
+/// moved there.
+#[inline]
+pub(crate) fn llt_solve_right_in_place<const R: usize, const D: usize>(
+    l: &SMatrix<f64, D, D>,
+    x: &mut SMatrix<f64, R, D>,
+) {
     let inv = reciprocal_diagonal(l);
     // Z Lᵀ = B, column by column: z_i = (b_i − Σ_{k<i} L[i, k] z_k) · (1 / L[i, i]);
     // then X L = Z, last column first: x_i = (z_i − Σ_{k>i} L[k, i] x_k) · (1 / L[i, i]).
@@ -662,25 +688,24 @@ pub(crate) fn llt_solve_right<const R: usize, const D: usize>(
         ($($j:literal)*) => {
             $(
                 if $j < D {
-                    eliminate_column(&mut x, $j, 0..$j, |k| l[($j, k)], inv[$j]);
+                    eliminate_column(x, $j, 0..$j, |k| l[($j, k)], inv[$j]);
                 }
             )*
             for i in 16..D {
-                eliminate_column(&mut x, i, 0..i, |k| l[(i, k)], inv[i]);
+                eliminate_column(x, i, 0..i, |k| l[(i, k)], inv[i]);
             }
             $(
                 if $j < D {
                     let i = D - 1 - $j;
-                    eliminate_column(&mut x, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
+                    eliminate_column(x, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
                 }
             )*
             for i in (0..D.saturating_sub(16)).rev() {
-                eliminate_column(&mut x, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
+                eliminate_column(x, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
             }
         };
     }
     by_constant_index!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
-    x
 }
 
 /// One column step of [`llt_solve_right`]: column `i` of `x` minus
@@ -1381,6 +1406,9 @@ mod tests {
         let l = spd.cholesky().expect("SPD").l();
         let b = SMatrix::<f64, R, D>::from_fn(|_, _| StandardNormal.sample(&mut rng));
         let x = llt_solve_right(&l, &b);
+        let mut in_place = b;
+        llt_solve_right_in_place(&l, &mut in_place);
+        assert_eq!(x, in_place, "{R} × {D}, seed {seed}");
         let want = llt_solve(&l, &b.transpose()).transpose();
         for (g, w) in x.iter().zip(want.iter()) {
             assert_eq!(g.to_bits(), w.to_bits(), "{R} × {D}, seed {seed}");

@@ -4,7 +4,8 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{
-    CholeskyPolicy, FactorOrder, factor_repairing, llt_solve_right, symmetrized_sum_into,
+    CholeskyPolicy, FactorOrder, factor_repairing_into, llt_solve_right, llt_solve_right_in_place,
+    symmetrized_sum_into,
 };
 use crate::error::{Quantity, UkfError};
 use crate::finite::{check_finite, check_finite_mat};
@@ -193,12 +194,23 @@ where
 {
     // The spread is exactly symmetric; R is symmetric to 1e-9 (validated).
     symmetrized_sum_into(&rec.measurement_spread, add_noise, &mut rec.innovation_cov);
-    let (ly, repair) = factor_repairing(
+    let mut ly = SMatrix::zeros();
+    let repair = factor_repairing_into(
         &mut rec.innovation_cov,
         factoring,
         Quantity::InnovationCovariance,
+        &mut ly,
     )?;
-    rec.gain = llt_solve_right(&ly, &rec.cross_cov);
+    // The same solve either way. A gain of more than 32 entries (n = m = 6:
+    // 288 bytes) would go into the record through a `memcpy` call, so it is
+    // solved where it is kept; a smaller one is formed and stored (solved
+    // in the record, the n = 6, m = 3 step took 34 more instructions).
+    if N * M > 32 {
+        rec.gain = rec.cross_cov;
+        llt_solve_right_in_place(&ly, &mut rec.gain);
+    } else {
+        rec.gain = llt_solve_right(&ly, &rec.cross_cov);
+    }
     let nu = zspace.residual(z, &ym);
     let xp = space.add(x, &(rec.gain * nu));
     // P⁺ = P⁻ − K P_yy Kᵀ = P⁻ − P_xy Kᵀ, symmetric by construction.

@@ -33,6 +33,8 @@ use crate::error::{Quantity, UkfError};
 /// let lifted = CheckedCovariance::lifted(&spd, 0.5).unwrap();
 /// assert_eq!(*lifted.matrix(), spd + Matrix2::identity() * 0.5);
 /// assert!(CheckedCovariance::lifted(&indefinite, 0.5).is_none());
+/// // Only the lift proves definiteness (`new` accepts a singular matrix).
+/// assert!(lifted.is_definite() && !q.is_definite());
 /// ```
 ///
 /// # References
@@ -43,6 +45,9 @@ use crate::error::{Quantity, UkfError};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CheckedCovariance<const D: usize> {
     m: SMatrix<f64, D, D>,
+    /// Whether a successful Cholesky factorisation proved `m` positive
+    /// definite (not just semi-definite).
+    definite: bool,
 }
 
 impl<const D: usize> CheckedCovariance<D> {
@@ -57,7 +62,10 @@ impl<const D: usize> CheckedCovariance<D> {
     /// [`UkfError::NotPositiveDefinite`], naming `what`.
     pub fn new(a: &SMatrix<f64, D, D>, what: Quantity) -> Result<Self, UkfError> {
         check_psd(a, what)?;
-        Ok(Self { m: symmetrize(a) })
+        Ok(Self {
+            m: symmetrize(a),
+            definite: false,
+        })
     }
 
     /// `a + lift · I` when `a` is exactly symmetric and its Cholesky
@@ -80,12 +88,22 @@ impl<const D: usize> CheckedCovariance<D> {
                 return None;
             }
         }
-        Some(Self { m })
+        Some(Self { m, definite: true })
     }
 
     /// The matrix.
     pub fn matrix(&self) -> &SMatrix<f64, D, D> {
         &self.m
+    }
+
+    /// Whether the matrix is proven positive definite: true for
+    /// [`lifted`](Self::lifted) (a factorisation succeeded and a
+    /// non-negative diagonal was added), false for [`new`](Self::new),
+    /// whose test admits a singular matrix. A filter that needs `R`
+    /// definite but not its factor (the additive [`Ukf`](crate::Ukf))
+    /// installs a definite one without factorising it again.
+    pub fn is_definite(&self) -> bool {
+        self.definite
     }
 }
 

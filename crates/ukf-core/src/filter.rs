@@ -188,10 +188,12 @@ pub trait SigmaFilter<const N: usize, const M: usize, const U: usize> {
     /// Replace `Q` and `R` together with covariances checked beforehand
     /// ([`CheckedCovariance`]), as [`set_noise`](Self::set_noise) does but
     /// without testing them again: the static filters compute only what
-    /// they keep beside the matrices, the factor of `R` (which must be
-    /// positive definite) and, in the square-root and augmented forms, the
-    /// square root of `Q`. This default re-checks them through
-    /// [`set_noise`](Self::set_noise).
+    /// they keep beside the matrices, in the square-root and augmented
+    /// forms the factor of `R` (which must be positive definite) and the
+    /// square root of `Q`. The additive [`Ukf`](crate::Ukf) keeps neither:
+    /// it factorises `R` only to refuse a singular one, and not at all when
+    /// `R` is [definite](CheckedCovariance::is_definite) (a lift). This
+    /// default re-checks them through [`set_noise`](Self::set_noise).
     ///
     /// # Errors
     ///
@@ -403,6 +405,7 @@ pub(crate) fn additive_update<
     pts: &SMatrix<f64, N, S>,
     dx: &SMatrix<f64, N, S>,
     (repair, drawn): (Repair, bool),
+    r: &SMatrix<f64, K, K>,
     up: &mut Update<'_, N, K, U, M, H>,
 ) -> Result<(), UkfError>
 where
@@ -421,7 +424,7 @@ where
             dx,
             &mut ys,
             &base.weights,
-            (up.z, up.r),
+            (up.z, r),
             base.options.factoring(),
             u,
             up.rec,
@@ -436,13 +439,13 @@ where
             &mut ys,
             &base.weights,
             up.z,
-            up.r,
+            r,
             base.options.factoring(),
             |x| h.measure(x, u),
             up.rec,
         )?;
     }
-    up.finish(*up.r, repair);
+    up.finish(*r, repair);
     Ok(())
 }
 
@@ -474,14 +477,28 @@ pub(crate) fn check_update<'z, const U: usize, const K: usize>(
 }
 
 /// The noise of an own-sensor update: a validated per-call `r` with its
-/// factor, or the filter's own pair.
+/// factor, or the filter's own `R` with the factor it keeps (none in the
+/// additive form, which reads only `R`).
 pub(crate) fn pick_noise<const K: usize>(
     r: Option<&SMatrix<f64, K, K>>,
-    own: (&SMatrix<f64, K, K>, &SMatrix<f64, K, K>),
-) -> Result<(SMatrix<f64, K, K>, SMatrix<f64, K, K>), UkfError> {
+    own: (&SMatrix<f64, K, K>, Option<&SMatrix<f64, K, K>>),
+) -> Result<(SMatrix<f64, K, K>, Option<SMatrix<f64, K, K>>), UkfError> {
     match r {
-        Some(r) => Ok((*r, check_spd(r, Quantity::MeasurementNoise)?)),
-        None => Ok((*own.0, *own.1)),
+        Some(r) => Ok((*r, Some(check_spd(r, Quantity::MeasurementNoise)?))),
+        None => Ok((*own.0, own.1.copied())),
+    }
+}
+
+/// The factor `r_sqrt` of `r` an update was given, or, where it was given
+/// none, `r`'s factor formed into `slot`.
+pub(crate) fn factor_or_form<'a, const K: usize>(
+    r: &SMatrix<f64, K, K>,
+    r_sqrt: Option<&'a SMatrix<f64, K, K>>,
+    slot: &'a mut Option<SMatrix<f64, K, K>>,
+) -> Result<&'a SMatrix<f64, K, K>, UkfError> {
+    match r_sqrt {
+        Some(f) => Ok(f),
+        None => Ok(slot.insert(check_spd(r, Quantity::MeasurementNoise)?)),
     }
 }
 
@@ -518,8 +535,9 @@ pub(crate) fn commit_prior<const N: usize, const M: usize>(
 }
 
 /// One measurement update as the kernels of the static filters receive it:
-/// the model and data, the sensor's noise and its factor, the prediction's
-/// record (for its `Q` and repair) and the record to fill.
+/// the model and data, the sensor's noise and its factor (`None` from a
+/// filter that keeps none), the prediction's record (for its `Q` and
+/// repair) and the record to fill.
 pub(crate) struct Update<
     'a,
     const N: usize,
@@ -532,7 +550,7 @@ pub(crate) struct Update<
     pub(crate) z: &'a SVector<f64, K>,
     pub(crate) u: &'a SVector<f64, U>,
     pub(crate) r: &'a SMatrix<f64, K, K>,
-    pub(crate) r_sqrt: &'a SMatrix<f64, K, K>,
+    pub(crate) r_sqrt: Option<&'a SMatrix<f64, K, K>>,
     pub(crate) prior: &'a StepRecord<N, M>,
     pub(crate) rec: &'a mut StepRecord<N, K>,
 }
@@ -628,18 +646,49 @@ pub(crate) use impl_constructors;
 /// kernel `k` (state, covariance, noise) and the records `records`. The
 /// kernel supplies `predict_into`, `correct` (and, for `kernel` own updates,
 /// `correct_own`), `skip`, `current_points`, `cov`, `set_cov` and `set_q`; this one
-/// body turns them into the trait for every static filter.
+/// body turns them into the trait for every static filter. The second
+/// argument names the form: `additive` (`R` added to `P_yy`, no factor of
+/// `R` kept), `factored` (the same, with the factor `r_sqrt` kept beside
+/// `R`) or `kernel` (the kernel's own update, the factor kept).
 macro_rules! impl_sigma_filter {
-    // The own sensor's noise (or a per-call one) added to `P_yy`.
-    (@own additive, $self:ident, $h:ident, $z:ident, $u:ident, $r:ident, $prior:ident, $rec:ident) => {{
-        let (r, r_sqrt) = $crate::filter::pick_noise($r, (&$self.k.r, &$self.k.r_sqrt))?;
-        $self.k.correct($crate::filter::Update {
-            h: $h, z: $z, u: $u, r: &r, r_sqrt: &r_sqrt, prior: $prior, rec: $rec,
-        })
-    }};
     // The kernel's own path (the augmented filter: the noise in the points).
     (@own kernel, $self:ident, $h:ident, $z:ident, $u:ident, $r:ident, $prior:ident, $rec:ident) => {
         $self.k.correct_own($h, $z, $u, $r, $prior, $rec)
+    };
+    // The own sensor's noise (or a per-call one) added to `P_yy`.
+    (@own $any:ident, $self:ident, $h:ident, $z:ident, $u:ident, $r:ident, $prior:ident, $rec:ident) => {{
+        let own = (&$self.k.r, $crate::filter::impl_sigma_filter!(@factor $any, $self));
+        let (r, r_sqrt) = $crate::filter::pick_noise($r, own)?;
+        $self.k.correct($crate::filter::Update {
+            h: $h, z: $z, u: $u, r: &r, r_sqrt: r_sqrt.as_ref(), prior: $prior, rec: $rec,
+        })
+    }};
+    // The factor of `R` the filter keeps: none in the additive form.
+    (@factor additive, $self:ident) => {
+        None
+    };
+    (@factor $any:ident, $self:ident) => {
+        Some(&$self.k.r_sqrt)
+    };
+    // Keep the factor of `R` beside it: not in the additive form, which
+    // reads only `R`.
+    (@keep additive, $self:ident, $r_sqrt:ident) => {
+        let _ = $r_sqrt;
+    };
+    (@keep $any:ident, $self:ident, $r_sqrt:ident) => {
+        $self.k.r_sqrt = $r_sqrt;
+    };
+    // The factor of a checked `R` (the only test left), or `None` where the
+    // form keeps no factor and the lift has proven `R` definite.
+    (@checked_factor additive, $r:ident) => {
+        if $r.is_definite() {
+            Ok(None)
+        } else {
+            $crate::chol::spd_factor($r.matrix(), $crate::Quantity::MeasurementNoise).map(Some)
+        }
+    };
+    (@checked_factor $any:ident, $r:ident) => {
+        $crate::chol::spd_factor($r.matrix(), $crate::Quantity::MeasurementNoise).map(Some)
     };
     ($ty:ty, $own:ident, [$($g:tt)*]) => {
         impl<$($g)*> $crate::SigmaFilter<N, M, U> for $ty {
@@ -683,7 +732,7 @@ macro_rules! impl_sigma_filter {
                 };
                 let $crate::Sensor { r, r_sqrt, records } = sensor;
                 self.k.correct($crate::filter::Update {
-                    h, z, u, r, r_sqrt, prior: self.records.current(), rec: records.pending(),
+                    h, z, u, r, r_sqrt: Some(r_sqrt), prior: self.records.current(), rec: records.pending(),
                 })?;
                 Ok(records.commit())
             }
@@ -723,7 +772,8 @@ macro_rules! impl_sigma_filter {
                 &mut self,
                 r: nalgebra::SMatrix<f64, M, M>,
             ) -> Result<(), $crate::UkfError> {
-                self.k.r_sqrt = $crate::chol::check_spd(&r, $crate::Quantity::MeasurementNoise)?;
+                let r_sqrt = $crate::chol::check_spd(&r, $crate::Quantity::MeasurementNoise)?;
+                $crate::filter::impl_sigma_filter!(@keep $own, self, r_sqrt);
                 self.k.r = r;
                 Ok(())
             }
@@ -738,7 +788,7 @@ macro_rules! impl_sigma_filter {
                 match $crate::chol::check_spd(&r, $crate::Quantity::MeasurementNoise) {
                     Ok(r_sqrt) => {
                         self.k.set_q(q)?;
-                        self.k.r_sqrt = r_sqrt;
+                        $crate::filter::impl_sigma_filter!(@keep $own, self, r_sqrt);
                         self.k.r = r;
                         Ok(())
                     }
@@ -758,10 +808,14 @@ macro_rules! impl_sigma_filter {
                 r: &$crate::CheckedCovariance<M>,
             ) -> Result<(), $crate::UkfError> {
                 // As `set_noise`, with R's factor the only test left.
-                match $crate::chol::spd_factor(r.matrix(), $crate::Quantity::MeasurementNoise) {
+                let factor: Result<Option<nalgebra::SMatrix<f64, M, M>>, $crate::UkfError> =
+                    $crate::filter::impl_sigma_filter!(@checked_factor $own, r);
+                match factor {
                     Ok(r_sqrt) => {
                         self.k.set_checked_q(q)?;
-                        self.k.r_sqrt = r_sqrt;
+                        if let Some(r_sqrt) = r_sqrt {
+                            $crate::filter::impl_sigma_filter!(@keep $own, self, r_sqrt);
+                        }
                         self.k.r = *r.matrix();
                         Ok(())
                     }

@@ -340,6 +340,8 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
         let Update {
             h, z, u, r, r_sqrt, ..
         } = up;
+        let mut slot = None;
+        let r_sqrt = crate::filter::factor_or_form(r, r_sqrt, &mut slot)?;
         let b = &self.base;
         let w = &b.weights;
         let ws = &mut self.ws;
@@ -433,7 +435,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> SquareRoot<
     }
 }
 
-impl_sigma_filter!(SquareRootUkf<N, M, U, S, X>, additive, [const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold<N>]);
+impl_sigma_filter!(SquareRootUkf<N, M, U, S, X>, factored, [const N: usize, const M: usize, const U: usize, const S: usize, X: Manifold<N>]);
 
 #[cfg(test)]
 mod tests {

@@ -63,8 +63,10 @@ pub(crate) struct Additive<const N: usize, const M: usize, const S: usize, X> {
     pub(crate) base: Base<N, S, X>,
     p: SMatrix<f64, N, N>,
     pub(crate) q: SMatrix<f64, N, N>,
+    /// `R`. No factor of it is kept: the additive update reads only `R`
+    /// (tested where it is installed: factorised, or proven definite by a
+    /// lift).
     pub(crate) r: SMatrix<f64, M, M>,
-    pub(crate) r_sqrt: SMatrix<f64, M, M>,
     ws: Work<N, S>,
     /// The factor of `P` the step's points were drawn with.
     l: SMatrix<f64, N, N>,
@@ -96,13 +98,12 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
     ) -> Result<Self, UkfError> {
         check_spd(&p0, Quantity::StateCovariance)?;
         check_psd(&q, Quantity::ProcessNoise)?;
-        let r_sqrt = check_spd(&r, Quantity::MeasurementNoise)?;
+        check_spd(&r, Quantity::MeasurementNoise)?;
         Ok(Self {
             base: Base::new(space, x0, options, N)?,
             p: symmetrize(&p0),
             q: symmetrize(&q),
             r,
-            r_sqrt,
             ws: Work::new(),
             l: SMatrix::zeros(),
         })
@@ -169,6 +170,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         if let (Some(rows), false) = (H::SELECTS, b.reuse()) {
             return self.correct_selected(&rows, up);
         }
+        let r = up.r;
         let ws = &mut self.ws;
         let repair = if b.reuse() {
             Repair::None
@@ -182,7 +184,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
         } else {
             deviations(pts, &b.x, b.weights.count, &b.space, &mut ws.dev);
         }
-        additive_update(b, &self.p, pts, &ws.dev, (repair, !b.reuse()), &mut up)?;
+        additive_update(b, &self.p, pts, &ws.dev, (repair, !b.reuse()), r, &mut up)?;
         self.base.x = up.rec.posterior_mean;
         self.base.fresh = false;
         self.p = up.rec.posterior_cov;
@@ -207,6 +209,7 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
             );
         }
         let (b, (h, u)) = (&self.base, (up.h, up.u));
+        let r = up.r;
         crate::correct::correct_selected(
             &b.space,
             h,
@@ -214,13 +217,13 @@ impl<const N: usize, const M: usize, const S: usize, X: Manifold<N>> Additive<N,
             &b.x,
             &self.p,
             up.z,
-            up.r,
+            r,
             b.options.factoring(),
             |x| h.measure(x, u),
             &mut *up.rec,
         )?;
         let mut up = up;
-        up.finish(*up.r, Repair::None);
+        up.finish(*r, Repair::None);
         self.base.x = up.rec.posterior_mean;
         self.base.fresh = false;
         self.p = up.rec.posterior_cov;

@@ -448,23 +448,35 @@ fn set_noise_is_atomic<F: SigmaFilter<6, 3, 2>>(mut f: F) {
 
 /// `set_checked_noise` on any filter: the pair a filter steps with is the
 /// one `set_noise` installs (the same bits through a predict and an
-/// update), and a singular `R` leaves the old noise.
+/// update), whether `R` was checked (`new`) or proven definite by a lift
+/// (which the additive form installs without factorising it), and a
+/// singular `R` leaves the old noise.
 fn set_checked_noise_is_set_noise<F: SigmaFilter<6, 3, 2> + Clone>(f: F) {
     use ukf_core::CheckedCovariance;
     let (q1, r1) = (q() * 3.0 + SMatrix::identity() * 1e-7, r() * 2.0);
     let cq = CheckedCovariance::lifted(&(q() * 3.0), 1e-7).unwrap();
     let cr = CheckedCovariance::new(&r1, Quantity::MeasurementNoise).unwrap();
+    let cr_lifted = CheckedCovariance::lifted(&r1, 0.0).unwrap();
     assert_eq!(*cq.matrix(), q1);
-    let (mut plain, mut checked) = (f.clone(), f);
+    assert_eq!(*cr_lifted.matrix(), r1);
+    assert!(cr_lifted.is_definite() && !cr.is_definite());
+    let (mut plain, mut checked, mut lifted) = (f.clone(), f.clone(), f);
     plain.set_noise(q1, r1).unwrap();
     checked.set_checked_noise(&cq, &cr).unwrap();
+    lifted.set_checked_noise(&cq, &cr_lifted).unwrap();
     let z = SVector::<f64, 3>::new(0.01, 0.02, 0.3);
-    for g in [&mut plain, &mut checked] {
+    for g in [&mut plain, &mut checked, &mut lifted] {
         g.predict(&Unicycle, &u(), 0.02).unwrap();
         g.update(&PoseSensor, &z, &u()).unwrap();
+        // A per-call R, whose factor the update forms, gives its bits too.
+        g.update_with(&PoseSensor, Some(&z), &u(), Some(&(r1 * 0.5)))
+            .unwrap();
     }
-    assert_eq!(checked.last_step(), plain.last_step());
-    assert_eq!(checked.covariance(), plain.covariance());
+    for g in [&checked, &lifted] {
+        assert_eq!(g.last_step(), plain.last_step());
+        assert_eq!(g.covariance(), plain.covariance());
+        assert_eq!(g.measurement_noise(), r1);
+    }
     // A PSD but singular R passes the check and is refused by the filter,
     // which keeps both old matrices.
     let singular = CheckedCovariance::new(&SMatrix::zeros(), Quantity::MeasurementNoise).unwrap();
