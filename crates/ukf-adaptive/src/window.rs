@@ -91,9 +91,10 @@ impl<const D: usize, const CAP: usize> Window<D, CAP> {
             if o2 > 1e3 * remaining.max(f64::MIN_POSITIVE) {
                 exact = true;
             }
-            self.sum -= old * old.transpose();
+            exchange(&mut self.sum, Some(&old), e);
         } else {
             self.filled += 1;
+            exchange(&mut self.sum, None, e);
         }
         self.buf[self.head] = *e;
         // A wrap, not `% cap`: an integer division on every push.
@@ -101,7 +102,6 @@ impl<const D: usize, const CAP: usize> Window<D, CAP> {
         if self.head == self.cap {
             self.head = 0;
         }
-        self.sum += e * e.transpose();
         self.since_exact += 1;
         if exact || self.since_exact >= self.cap {
             self.recompute();
@@ -111,7 +111,7 @@ impl<const D: usize, const CAP: usize> Window<D, CAP> {
     fn recompute(&mut self) {
         let mut s = SMatrix::<f64, D, D>::zeros();
         for e in &self.buf[..self.filled] {
-            s += e * e.transpose();
+            exchange(&mut s, None, e);
         }
         self.sum = s;
         self.since_exact = 0;
@@ -137,6 +137,31 @@ impl<const D: usize, const CAP: usize> Window<D, CAP> {
         self.filled = 0;
         self.sum = SMatrix::zeros();
         self.since_exact = 0;
+    }
+}
+
+/// `sum ← (sum − o oᵀ) + e eᵀ` (without `o`: `sum + e eᵀ`), each entry
+/// rounded as `sum -= o * o.transpose(); sum += e * e.transpose()` rounds
+/// it, on the lower triangle and mirrored. A product of two entries is the
+/// same either way round, so a sum that starts symmetric (zero) stays
+/// exactly symmetric, and the upper triangle's arithmetic would repeat the
+/// lower's bit for bit.
+#[inline]
+fn exchange<const D: usize>(
+    sum: &mut SMatrix<f64, D, D>,
+    old: Option<&SVector<f64, D>>,
+    e: &SVector<f64, D>,
+) {
+    for j in 0..D {
+        for i in j..D {
+            let mut s = sum[(i, j)];
+            if let Some(o) = old {
+                s -= o[i] * o[j];
+            }
+            s += e[i] * e[j];
+            sum[(i, j)] = s;
+            sum[(j, i)] = s;
+        }
     }
 }
 
@@ -171,5 +196,55 @@ mod tests {
                 capacity: 4
             })
         ));
+    }
+
+    proptest::proptest! {
+        /// The running sum has the bits of nalgebra's outer products,
+        /// `sum -= o * oᵀ; sum += e * eᵀ`, and of their exact sum at every
+        /// recomputation (every `len` pushes, and after a burst), with
+        /// signed zeros and samples whose products round.
+        #[test]
+        fn running_sum_has_the_outer_products_bits(
+            len in 1usize..7,
+            samples in proptest::collection::vec(
+                proptest::array::uniform3(proptest::prop_oneof![
+                    4 => -3.0..3.0f64,
+                    1 => proptest::strategy::Just(-0.0),
+                    1 => proptest::strategy::Just(0.0),
+                    1 => -3e4..3e4f64,
+                ]),
+                1..40,
+            ),
+        ) {
+            let mut w = Window::<3, 8>::new(len).unwrap();
+            // The samples by slot (the oldest is overwritten), which is the
+            // order the exact sum adds them in.
+            let (mut sum, mut held, mut since) = (SMatrix::<f64, 3, 3>::zeros(), Vec::new(), 0);
+            for (k, v) in samples.iter().enumerate() {
+                let e = SVector::<f64, 3>::from(*v);
+                let mut exact = false;
+                if held.len() == len {
+                    let old: SVector<f64, 3> = held[k % len];
+                    let o2 = old.norm_squared();
+                    exact = o2 > 1e3 * (sum.trace() - o2).max(f64::MIN_POSITIVE);
+                    sum -= old * old.transpose();
+                    held[k % len] = e;
+                } else {
+                    held.push(e);
+                }
+                sum += e * e.transpose();
+                since += 1;
+                if exact || since >= len {
+                    sum = SMatrix::zeros();
+                    for h in &held {
+                        sum += h * h.transpose();
+                    }
+                    since = 0;
+                }
+                w.push(&e);
+                let bits = |m: SMatrix<f64, 3, 3>| m.map(f64::to_bits);
+                proptest::prop_assert_eq!(bits(w.sum()), bits(sum));
+            }
+        }
     }
 }

@@ -40,19 +40,22 @@ pub fn all_finite(v: &[f64]) -> bool {
     pair_sum(v, |x| x) * 0.0 == 0.0 || pair_sum(v, |x| x * 0.0) == 0.0
 }
 
-/// `Σ f(xᵢ)` in two independent sums, so pairs go through one packed add.
+/// `Σ f(xᵢ)` in four independent sums, so pairs go through packed adds in
+/// two chains of a quarter of the length each (the sum's latency, not its
+/// adds, is what a check right after the values are written waits on).
 #[inline(always)]
 fn pair_sum(v: &[f64], f: impl Fn(f64) -> f64) -> f64 {
-    let (mut a, mut b) = (0.0_f64, 0.0_f64);
-    let mut pairs = v.chunks_exact(2);
-    for p in &mut pairs {
-        a += f(p[0]);
-        b += f(p[1]);
+    let mut acc = [0.0_f64; 4];
+    let mut quads = v.chunks_exact(4);
+    for q in &mut quads {
+        for (a, x) in acc.iter_mut().zip(q) {
+            *a += f(*x);
+        }
     }
-    for x in pairs.remainder() {
-        a += f(*x);
+    for (a, x) in acc.iter_mut().zip(quads.remainder()) {
+        *a += f(*x);
     }
-    a + b
+    (acc[0] + acc[2]) + (acc[1] + acc[3])
 }
 
 /// Reject NaN/∞ and non-positive `dt`.

@@ -161,23 +161,23 @@ impl<const N: usize, const S: usize, X: Manifold<N>> UnscentedRts<N, S, X> {
         // Step k reads its own filtered values and only the prediction
         // (u, dt, Q) of step k + 1, so the pass can overwrite as it goes.
         for k in (0..steps.len().saturating_sub(1)).rev() {
-            let (m, p) = self.backward(f, &steps[k], &steps[k + 1], k)?;
-            steps[k].mean = m;
-            steps[k].cov = p;
+            let (here, ahead) = steps[k..].split_at_mut(1);
+            self.backward(f, &mut here[0], &ahead[0], k)?;
         }
         Ok(())
     }
 
     /// One backward step (eqs 21–24 of Särkkä 2008) from the filtered
     /// `here` and the already smoothed `ahead` (with the prediction into
-    /// it).
+    /// it), written over `here` (whose filtered values are read first). On
+    /// error `here` is unchanged.
     fn backward<const U: usize, F: ProcessModel<N, U> + ?Sized>(
         &self,
         f: &F,
-        here: &RtsStep<N, U>,
+        here: &mut RtsStep<N, U>,
         ahead: &RtsStep<N, U>,
         k: usize,
-    ) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), UkfError> {
+    ) -> Result<(), UkfError> {
         let at = |quantity| UkfError::Smoothing { step: k, quantity };
         let t = unscented_transform_on(
             &self.weights,
@@ -203,7 +203,8 @@ impl<const N: usize, const S: usize, X: Manifold<N>> UnscentedRts<N, S, X> {
         if !crate::all_finite(m.as_slice()) || !crate::all_finite(p.as_slice()) {
             return Err(at(Quantity::ProcessModelOutput));
         }
-        Ok((m, p))
+        (here.mean, here.cov) = (m, p);
+        Ok(())
     }
 }
 

@@ -263,9 +263,40 @@ pub fn r23_desired_velocity(
     k1: f64,
     limit: Option<f64>,
 ) -> [f64; 2] {
-    let rho = libm::hypot(big_e[0], big_e[1]);
-    let (sigma, _) = r23_feedback(k1, rho, limit);
-    let g = if rho > 0.0 { sigma / rho } else { k1 };
+    r23_desired_velocity_at(reference, big_e, k1, &Feedback::at(big_e, k1, limit))
+}
+
+/// R23's feedback at one `E`: `ρ = ‖E‖`, `σ(ρ)` and `σ'(ρ)`
+/// ([`r23_feedback`]), evaluated once for both [`r23_desired_velocity`] and
+/// [`r23_desired_velocity_rate`] at the same point (the law's point and its
+/// `θ̇_r`), with the same bits as each of them alone.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Feedback {
+    /// `ρ = ‖E‖`.
+    rho: f64,
+    /// `σ(ρ)`.
+    sigma: f64,
+    /// `σ'(ρ)`.
+    dsigma: f64,
+}
+
+impl Feedback {
+    /// The feedback at `E` with gain `k₁` and limit `v̄`.
+    pub(crate) fn at(big_e: [f64; 2], k1: f64, limit: Option<f64>) -> Self {
+        let rho = libm::hypot(big_e[0], big_e[1]);
+        let (sigma, dsigma) = r23_feedback(k1, rho, limit);
+        Self { rho, sigma, dsigma }
+    }
+}
+
+/// [`r23_desired_velocity`] with the feedback at `E` given.
+pub(crate) fn r23_desired_velocity_at(
+    reference: &Reference,
+    big_e: [f64; 2],
+    k1: f64,
+    f: &Feedback,
+) -> [f64; 2] {
+    let g = if f.rho > 0.0 { f.sigma / f.rho } else { k1 };
     [reference.xdot - g * big_e[0], reference.ydot - g * big_e[1]]
 }
 
@@ -290,10 +321,21 @@ pub fn r23_desired_velocity_rate(
     k1: f64,
     limit: Option<f64>,
 ) -> [f64; 2] {
-    let rho = libm::hypot(big_e[0], big_e[1]);
-    let (sigma, dsigma) = r23_feedback(k1, rho, limit);
+    let f = Feedback::at(big_e, k1, limit);
+    r23_desired_velocity_rate_at(reference, big_e, big_e_rate, k1, &f)
+}
+
+/// [`r23_desired_velocity_rate`] with the feedback at `E` given.
+pub(crate) fn r23_desired_velocity_rate_at(
+    reference: &Reference,
+    big_e: [f64; 2],
+    big_e_rate: [f64; 2],
+    k1: f64,
+    f: &Feedback,
+) -> [f64; 2] {
+    let rho = f.rho;
     let (radial, tangential, u) = if rho > 0.0 {
-        (dsigma, sigma / rho, [big_e[0] / rho, big_e[1] / rho])
+        (f.dsigma, f.sigma / rho, [big_e[0] / rho, big_e[1] / rho])
     } else {
         (k1, k1, [1.0, 0.0])
     };
@@ -320,12 +362,17 @@ pub fn r23_desired_velocity_rate(
 ///
 /// `docs/reproduction.md`, R23; Cui et al., eq 9.
 pub fn r23_theta_r(w: [f64; 2], delta_hat: f64) -> f64 {
-    libm::atan2(w[1], w[0]) + libm::atan(delta_hat)
+    r23_theta_r_at(w, libm::atan(delta_hat))
+}
+
+/// [`r23_theta_r`] with the slip offset `atan δ̂` given.
+pub(crate) fn r23_theta_r_at(w: [f64; 2], slip_offset: f64) -> f64 {
+    libm::atan2(w[1], w[0]) + slip_offset
 }
 
 /// The slipping motion direction `d(θ) = (cos θ + δ sin θ, sin θ − δ cos θ)`
 /// of eq 9 (`ż = v d(θ)`).
-fn motion_direction(theta: f64, delta: f64) -> [f64; 2] {
+pub(crate) fn motion_direction(theta: f64, delta: f64) -> [f64; 2] {
     // `libm::sincos` gives `sin`'s and `cos`'s bits, one reduction for both.
     let (s, c) = libm::sincos(theta);
     [c + delta * s, s - delta * c]
@@ -346,7 +393,11 @@ fn motion_direction(theta: f64, delta: f64) -> [f64; 2] {
 ///
 /// `docs/reproduction.md`, R23; Cui et al., eq 9.
 pub fn r23_v(w: [f64; 2], theta: f64, delta_hat: f64) -> f64 {
-    let d = motion_direction(theta, delta_hat);
+    r23_v_along(w, motion_direction(theta, delta_hat))
+}
+
+/// [`r23_v`] with the motion direction `d(θ)` given.
+pub(crate) fn r23_v_along(w: [f64; 2], d: [f64; 2]) -> f64 {
     (w[0] * d[0] + w[1] * d[1]) / (d[0] * d[0] + d[1] * d[1])
 }
 
@@ -376,6 +427,18 @@ pub fn r23_omega(
     delta_hat: f64,
 ) -> f64 {
     let d = motion_direction(theta, delta_hat);
+    r23_omega_along(gains, e3, theta_r_rate, w, big_e, d)
+}
+
+/// [`r23_omega`] with the motion direction `d(θ)` given.
+pub(crate) fn r23_omega_along(
+    gains: &Gains,
+    e3: f64,
+    theta_r_rate: f64,
+    w: [f64; 2],
+    big_e: [f64; 2],
+    d: [f64; 2],
+) -> f64 {
     let dn = libm::hypot(d[0], d[1]);
     let n = [-d[1] / dn, d[0] / dn];
     let sinc = if e3.abs() < 1e-8 {

@@ -2,15 +2,14 @@
 
 use avoidance_potential::{Obstacle, Obstacles};
 use wmr_slip::{
-    BodyVelocity, Integrator, Pose, SlipParams, WheelSpeeds, body_velocity, pose_rate, saturate,
-    t_inverse,
+    BodyVelocity, Integrator, Pose, SlipParams, WheelSpeeds, body_velocity, saturate, t_inverse,
 };
 
 use crate::config::{ControlOutput, ControllerConfig, DiscreteBarrier, Law, Reference, ThetaRate};
 use crate::equations::{
-    ErrorTerms, eq26_error, eq26_theta_r, eq27_direction_rate, eq28_big_e_rate, eq31_e3,
-    eq33_omega, eq33_v, eq40_lyapunov, kanayama, r23_desired_velocity, r23_desired_velocity_rate,
-    r23_omega, r23_theta_r, r23_v,
+    ErrorTerms, Feedback, eq26_error, eq26_theta_r, eq27_direction_rate, eq28_big_e_rate, eq31_e3,
+    eq33_omega, eq33_v, eq40_lyapunov, kanayama, motion_direction, r23_desired_velocity_at,
+    r23_desired_velocity_rate_at, r23_omega_along, r23_theta_r_at, r23_v_along,
 };
 use crate::error::ControlError;
 use wmr_slip::wrap_angle as wrap;
@@ -34,6 +33,36 @@ pub(crate) struct LawPoint {
     /// The Kanayama law's `(v, ω)`, computed with its `θ_r` (zero for the
     /// others).
     pub kanayama_vw: (f64, f64),
+    /// The feed-forward law's feedback at `E` (`w` and, for `θ̇_r`, `ẇ`;
+    /// zero for the others).
+    pub feedback: Feedback,
+    /// The feed-forward law's slip offset `atan δ̂` in `θ_r` (zero for the
+    /// others), which its rate (R29) differences from step to step.
+    pub slip_offset: f64,
+    /// The motion direction `d(θ)` at this point, once asked for.
+    pub direction: Direction,
+}
+
+/// The motion direction `d(θ)` of eq 9 kept for the heading and slip it
+/// was first asked at, and given back with the same bits when they are
+/// asked again: the law's `v`, its `ω` and the model's `ż` for `θ̇_r` all
+/// take it at the same point (one `sincos` instead of three).
+#[derive(Default)]
+pub(crate) struct Direction(core::cell::Cell<Option<(u64, u64, [f64; 2])>>);
+
+impl Direction {
+    /// `d(θ)` with slip offset `δ̂`.
+    pub(crate) fn of(&self, theta: f64, delta: f64) -> [f64; 2] {
+        let key = (theta.to_bits(), delta.to_bits());
+        match self.0.get() {
+            Some((t, d, dir)) if (t, d) == key => dir,
+            _ => {
+                let dir = motion_direction(theta, delta);
+                self.0.set(Some((key.0, key.1, dir)));
+                dir
+            }
+        }
+    }
 }
 
 impl ControllerConfig {
@@ -48,6 +77,7 @@ impl ControllerConfig {
         let terms = eq26_error(pose, reference, obstacles)?;
         let big_e = terms.big_e;
         let nonsingular = |a: [f64; 2]| libm::hypot(a[0], a[1]) > self.singular_eps;
+        let (mut feedback, mut slip_offset) = (Feedback::default(), 0.0);
         let (theta_r, w, kanayama_vw) = match self.law {
             Law::Printed => (
                 nonsingular(big_e).then(|| eq26_theta_r(big_e, self.convention)),
@@ -55,9 +85,11 @@ impl ControllerConfig {
                 (0.0, 0.0),
             ),
             Law::FeedForward => {
-                let w = r23_desired_velocity(reference, big_e, self.gains.k1, self.feedback_limit);
+                feedback = Feedback::at(big_e, self.gains.k1, self.feedback_limit);
+                slip_offset = libm::atan(slip.delta);
+                let w = r23_desired_velocity_at(reference, big_e, self.gains.k1, &feedback);
                 (
-                    nonsingular(w).then(|| r23_theta_r(w, slip.delta)),
+                    nonsingular(w).then(|| r23_theta_r_at(w, slip_offset)),
                     w,
                     (0.0, 0.0),
                 )
@@ -73,6 +105,9 @@ impl ControllerConfig {
             theta_r,
             w,
             kanayama_vw,
+            feedback,
+            slip_offset,
+            direction: Direction::default(),
         })
     }
 
@@ -81,7 +116,7 @@ impl ControllerConfig {
         match self.law {
             Law::Printed if p.theta_r.is_none() => 0.0,
             Law::Printed => eq33_v(&self.gains, p.terms.big_e, e3, slip.delta, self.convention),
-            Law::FeedForward => r23_v(p.w, pose.theta, slip.delta),
+            Law::FeedForward => r23_v_along(p.w, p.direction.of(pose.theta, slip.delta)),
             Law::Kanayama => p.kanayama_vw.0,
         }
     }
@@ -99,14 +134,13 @@ impl ControllerConfig {
             Law::Printed if p.theta_r.is_none() => 0.0,
             Law::Printed => eq33_omega(&self.gains, e3, rate),
             Law::FeedForward if p.theta_r.is_none() => eq33_omega(&self.gains, e3, 0.0),
-            Law::FeedForward => r23_omega(
+            Law::FeedForward => r23_omega_along(
                 &self.gains,
                 e3,
                 rate,
                 p.w,
                 p.terms.big_e,
-                pose.theta,
-                slip.delta,
+                p.direction.of(pose.theta, slip.delta),
             ),
             Law::Kanayama => p.kanayama_vw.1,
         }
@@ -118,12 +152,12 @@ impl ControllerConfig {
         match self.law {
             Law::Printed => eq27_direction_rate(p.terms.big_e, edot),
             Law::FeedForward => {
-                let wdot = r23_desired_velocity_rate(
+                let wdot = r23_desired_velocity_rate_at(
                     reference,
                     p.terms.big_e,
                     edot,
                     self.gains.k1,
-                    self.feedback_limit,
+                    &p.feedback,
                 );
                 eq27_direction_rate(p.w, wdot)
             }
@@ -193,7 +227,7 @@ pub struct UnifiedController {
     /// Whether the robot was parked at the previous step.
     parked: bool,
     /// The slip estimate's δ̂ of the previous step.
-    prev_delta: Option<f64>,
+    prev_slip_offset: Option<f64>,
     /// The low-passed rate of `atan δ̂`.
     slip_rate: f64,
 }
@@ -212,7 +246,7 @@ impl UnifiedController {
             prev_dir: None,
             prev_wheels: None,
             parked: false,
-            prev_delta: None,
+            prev_slip_offset: None,
             slip_rate: 0.0,
         })
     }
@@ -228,7 +262,7 @@ impl UnifiedController {
         self.prev_dir = None;
         self.prev_wheels = None;
         self.parked = false;
-        self.prev_delta = None;
+        self.prev_slip_offset = None;
         self.slip_rate = 0.0;
     }
 
@@ -277,10 +311,12 @@ impl UnifiedController {
         let e3 = eq31_e3(pose.theta, theta_r);
         let v = c.law_v(pose, slip, &point, e3);
         let dir = c.direction_vector(&point);
+        let slip_rate = self.filtered_slip_rate(point.slip_offset);
         let rate = if singular || c.law == Law::Kanayama {
             0.0
         } else {
-            self.theta_rate(unwrapped, dir, pose, slip, v, &point, reference, obstacles)?
+            let seen = (pose, slip, reference, obstacles);
+            self.theta_rate(unwrapped, dir, v, &point, slip_rate, seen)?
         };
         let omega = c.law_omega(pose, slip, &point, e3, rate);
         let parked = self.parks(reference, point.terms.big_e);
@@ -311,8 +347,8 @@ impl UnifiedController {
         self.prev_dir = Some(dir);
         self.prev_wheels = Some(wheels);
         self.parked = parked;
-        self.slip_rate = self.filtered_slip_rate(slip);
-        self.prev_delta = Some(slip.delta);
+        self.slip_rate = slip_rate;
+        self.prev_slip_offset = Some(point.slip_offset);
         Ok(ControlOutput {
             e: [point.terms.e[0], point.terms.e[1], e3],
             big_e: point.terms.big_e,
@@ -336,11 +372,12 @@ impl UnifiedController {
     /// `θ_r = ∠w + atan δ̂` (R23), by a backward difference of the
     /// estimate: the part of `θ̇_r` the model's `Ė` does not hold, and the
     /// heading's lag behind a fast-changing slip without it (R29).
-    fn filtered_slip_rate(&self, slip: &SlipParams) -> f64 {
+    /// `offset` is this step's `atan δ̂` ([`LawPoint::slip_offset`]).
+    fn filtered_slip_rate(&self, offset: f64) -> f64 {
         let c = &self.config;
-        match (c.law, self.prev_delta) {
-            (Law::FeedForward, Some(d)) => {
-                let raw = (libm::atan(slip.delta) - libm::atan(d)) / c.ts;
+        match (c.law, self.prev_slip_offset) {
+            (Law::FeedForward, Some(prev)) => {
+                let raw = (offset - prev) / c.ts;
                 let a = c.ts / (c.ts + SLIP_RATE_TIME);
                 self.slip_rate + a * (raw - self.slip_rate)
             }
@@ -348,24 +385,18 @@ impl UnifiedController {
         }
     }
 
-    /// [`filtered_slip_rate`](Self::filtered_slip_rate) where the
-    /// configured `θ̂̇_r` uses it.
-    fn slip_offset_rate(&self, slip: &SlipParams) -> f64 {
-        self.filtered_slip_rate(slip)
-    }
-
-    /// `θ̂̇_r` by the configured [`ThetaRate`].
-    #[allow(clippy::too_many_arguments)]
+    /// `θ̂̇_r` by the configured [`ThetaRate`], with this step's
+    /// [`filtered_slip_rate`](Self::filtered_slip_rate) where the model's
+    /// rate uses it, at what the controller sees: the pose, the slip, the
+    /// reference and the obstacles.
     fn theta_rate(
         &self,
         unwrapped: f64,
         dir: [f64; 2],
-        pose: &Pose,
-        slip: &SlipParams,
         v: f64,
         point: &LawPoint,
-        reference: &Reference,
-        obstacles: &[Obstacle],
+        slip_rate: f64,
+        (pose, slip, reference, obstacles): (&Pose, &SlipParams, &Reference, &[Obstacle]),
     ) -> Result<f64, ControlError> {
         let c = &self.config;
         Ok(match (c.theta_rate, self.prev_theta_r, self.prev_dir) {
@@ -374,10 +405,11 @@ impl UnifiedController {
                 eq27_direction_rate(dir, [(dir[0] - pd[0]) / c.ts, (dir[1] - pd[1]) / c.ts])
             }
             (ThetaRate::Model, _, _) => {
-                let zdot = pose_rate(pose, slip, &BodyVelocity { v, omega: 0.0 });
+                // Eq 9's `ż = v d(θ)` (`pose_rate`'s bits).
+                let d = point.direction.of(pose.theta, slip.delta);
                 let hessian = Obstacles(obstacles).hessian(pose.x, pose.y)?;
-                let edot = eq28_big_e_rate([zdot.x, zdot.y], reference, &hessian);
-                c.law_rate(reference, point, edot) + self.slip_offset_rate(slip)
+                let edot = eq28_big_e_rate([v * d[0], v * d[1]], reference, &hessian);
+                c.law_rate(reference, point, edot) + slip_rate
             }
             _ => 0.0,
         })
@@ -549,5 +581,54 @@ fn keep_from_one(i: f64, margin: f64) -> f64 {
         1.0 - margin
     } else {
         1.0 + margin
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::equations::{
+        r23_desired_velocity, r23_desired_velocity_rate, r23_omega, r23_theta_r, r23_v,
+    };
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The feed-forward law's point keeps its feedback, slip offset and
+        /// motion direction once, and every quantity made from them has the
+        /// bits of the public equation it stands for, with and without the
+        /// feedback's limit.
+        #[test]
+        fn shared_terms_have_the_public_equations_bits(
+            x in -5.0..5.0f64, y in -5.0..5.0f64, theta in -3.1..3.1f64,
+            delta in -0.6..0.6f64, xdot in -2.0..2.0f64, ydot in -2.0..2.0f64,
+            edot in prop::array::uniform2(-3.0..3.0f64), e3 in -1.0..1.0f64,
+            rate in -2.0..2.0f64, limited in any::<bool>(),
+        ) {
+            let mut c = ControllerConfig::default();
+            prop_assume!(c.law == Law::FeedForward);
+            if !limited {
+                c.feedback_limit = None;
+            }
+            let (pose, slip) = (Pose { x, y, theta }, SlipParams { delta, ..SlipParams::NONE });
+            let r = Reference { xdot, ydot, xddot: 0.3, yddot: -0.2, ..Reference::default() };
+            let p = c.law_point(&pose, &slip, &r, &[]).unwrap();
+            let (k1, lim, e) = (c.gains.k1, c.feedback_limit, p.terms.big_e);
+            let w = r23_desired_velocity(&r, e, k1, lim);
+            prop_assert_eq!(p.w, w);
+            prop_assert_eq!(p.slip_offset.to_bits(), libm::atan(delta).to_bits());
+            if let Some(t) = p.theta_r {
+                prop_assert_eq!(t.to_bits(), r23_theta_r(w, delta).to_bits());
+            }
+            let wdot = r23_desired_velocity_rate(&r, e, edot, k1, lim);
+            let want = eq27_direction_rate(w, wdot);
+            prop_assert_eq!(c.law_rate(&r, &p, edot).to_bits(), want.to_bits());
+            prop_assert_eq!(c.law_v(&pose, &slip, &p, e3).to_bits(), r23_v(w, theta, delta).to_bits());
+            let omega = r23_omega(&c.gains, e3, rate, w, e, theta, delta);
+            prop_assert_eq!(c.law_omega(&pose, &slip, &p, e3, rate).to_bits(), omega.to_bits());
+            // Asked at another heading, the direction is that heading's.
+            let other = Pose { theta: theta + 0.5, ..pose };
+            let v_other = r23_v(w, other.theta, delta);
+            prop_assert_eq!(c.law_v(&other, &slip, &p, e3).to_bits(), v_other.to_bits());
+        }
     }
 }

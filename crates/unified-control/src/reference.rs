@@ -78,9 +78,14 @@ pub struct UnicycleReference {
 impl Trajectory for UnicycleReference {
     fn sample(&self, t: f64) -> RefSample {
         let th = self.theta0 + self.omega * t;
-        // `libm::sincos` gives `sin`'s and `cos`'s bits, one reduction each.
+        // `libm::sincos` gives `sin`'s and `cos`'s bits, one reduction each
+        // (one in all on a line, where the heading stays `θ_r(0)`).
         let (s, c) = libm::sincos(th);
-        let (s0, c0) = libm::sincos(self.theta0);
+        let (s0, c0) = if th.to_bits() == self.theta0.to_bits() {
+            (s, c)
+        } else {
+            libm::sincos(self.theta0)
+        };
         let (xdot, ydot) = (self.v * c, self.v * s);
         // z̈_r = ω_r × ż_r.
         let (xddot, yddot) = (-self.omega * ydot, self.omega * xdot);
