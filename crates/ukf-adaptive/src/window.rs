@@ -122,13 +122,23 @@ impl<const D: usize, const CAP: usize> Window<D, CAP> {
         self.sum
     }
 
-    /// `(1/len) Σ eᵢ eᵢᵀ` over the samples held (zero when empty).
+    /// `(1/len) Σ eᵢ eᵢᵀ` over the samples held (zero when empty). The
+    /// sum is exactly symmetric, so each quotient is formed once, on the
+    /// lower triangle, and mirrored: the bits of `sum / len`, with 15 of a
+    /// 6 × 6 matrix's 36 divisions left out.
     pub fn mean(&self) -> SMatrix<f64, D, D> {
+        let mut m = SMatrix::zeros();
         if self.filled == 0 {
-            SMatrix::zeros()
-        } else {
-            self.sum / self.filled as f64
+            return m;
         }
+        let n = self.filled as f64;
+        for j in 0..D {
+            for i in j..D {
+                let v = self.sum[(i, j)] / n;
+                (m[(i, j)], m[(j, i)]) = (v, v);
+            }
+        }
+        m
     }
 
     /// Forget every sample.
@@ -202,7 +212,8 @@ mod tests {
         /// The running sum has the bits of nalgebra's outer products,
         /// `sum -= o * oᵀ; sum += e * eᵀ`, and of their exact sum at every
         /// recomputation (every `len` pushes, and after a burst), with
-        /// signed zeros and samples whose products round.
+        /// signed zeros and samples whose products round; the mean has the
+        /// bits of `sum / len`.
         #[test]
         fn running_sum_has_the_outer_products_bits(
             len in 1usize..7,
@@ -244,6 +255,7 @@ mod tests {
                 w.push(&e);
                 let bits = |m: SMatrix<f64, 3, 3>| m.map(f64::to_bits);
                 proptest::prop_assert_eq!(bits(w.sum()), bits(sum));
+                proptest::prop_assert_eq!(bits(w.mean()), bits(sum / held.len() as f64));
             }
         }
     }

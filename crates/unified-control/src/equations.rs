@@ -427,15 +427,16 @@ pub fn r23_omega(
     delta_hat: f64,
 ) -> f64 {
     let d = motion_direction(theta, delta_hat);
-    r23_omega_along(gains, e3, theta_r_rate, w, big_e, d)
+    let w_norm = libm::hypot(w[0], w[1]);
+    r23_omega_along(gains, e3, theta_r_rate, w_norm, big_e, d)
 }
 
-/// [`r23_omega`] with the motion direction `d(θ)` given.
+/// [`r23_omega`] with `‖w‖` and the motion direction `d(θ)` given.
 pub(crate) fn r23_omega_along(
     gains: &Gains,
     e3: f64,
     theta_r_rate: f64,
-    w: [f64; 2],
+    w_norm: f64,
     big_e: [f64; 2],
     d: [f64; 2],
 ) -> f64 {
@@ -447,7 +448,7 @@ pub(crate) fn r23_omega_along(
         libm::sin(e3) / e3
     };
     let e_n = big_e[0] * n[0] + big_e[1] * n[1];
-    eq33_omega(gains, e3, theta_r_rate) - libm::hypot(w[0], w[1]) * e_n * sinc
+    eq33_omega(gains, e3, theta_r_rate) - w_norm * e_n * sinc
 }
 
 /// The Kanayama et al. (1990) tracking law on the *virtual* reference

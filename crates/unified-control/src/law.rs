@@ -30,6 +30,8 @@ pub(crate) struct LawPoint {
     pub theta_r: Option<f64>,
     /// The feed-forward law's `w` (zero for the others).
     pub w: [f64; 2],
+    /// `‖w‖` (zero for the other laws).
+    pub w_norm: f64,
     /// The Kanayama law's `(v, ω)`, computed with its `θ_r` (zero for the
     /// others).
     pub kanayama_vw: (f64, f64),
@@ -77,7 +79,7 @@ impl ControllerConfig {
         let terms = eq26_error(pose, reference, obstacles)?;
         let big_e = terms.big_e;
         let nonsingular = |a: [f64; 2]| libm::hypot(a[0], a[1]) > self.singular_eps;
-        let (mut feedback, mut slip_offset) = (Feedback::default(), 0.0);
+        let (mut feedback, mut slip_offset, mut w_norm) = (Feedback::default(), 0.0, 0.0);
         let (theta_r, w, kanayama_vw) = match self.law {
             Law::Printed => (
                 nonsingular(big_e).then(|| eq26_theta_r(big_e, self.convention)),
@@ -88,8 +90,9 @@ impl ControllerConfig {
                 feedback = Feedback::at(big_e, self.gains.k1, self.feedback_limit);
                 slip_offset = libm::atan(slip.delta);
                 let w = r23_desired_velocity_at(reference, big_e, self.gains.k1, &feedback);
+                w_norm = libm::hypot(w[0], w[1]);
                 (
-                    nonsingular(w).then(|| r23_theta_r_at(w, slip_offset)),
+                    (w_norm > self.singular_eps).then(|| r23_theta_r_at(w, slip_offset)),
                     w,
                     (0.0, 0.0),
                 )
@@ -104,6 +107,7 @@ impl ControllerConfig {
             terms,
             theta_r,
             w,
+            w_norm,
             kanayama_vw,
             feedback,
             slip_offset,
@@ -138,7 +142,7 @@ impl ControllerConfig {
                 &self.gains,
                 e3,
                 rate,
-                p.w,
+                p.w_norm,
                 p.terms.big_e,
                 p.direction.of(pose.theta, slip.delta),
             ),
@@ -615,6 +619,7 @@ mod tests {
             let (k1, lim, e) = (c.gains.k1, c.feedback_limit, p.terms.big_e);
             let w = r23_desired_velocity(&r, e, k1, lim);
             prop_assert_eq!(p.w, w);
+            prop_assert_eq!(p.w_norm.to_bits(), libm::hypot(w[0], w[1]).to_bits());
             prop_assert_eq!(p.slip_offset.to_bits(), libm::atan(delta).to_bits());
             if let Some(t) = p.theta_r {
                 prop_assert_eq!(t.to_bits(), r23_theta_r(w, delta).to_bits());
