@@ -53,7 +53,7 @@ pub(crate) struct LawPoint {
 pub(crate) struct Direction(core::cell::Cell<Option<(u64, u64, [f64; 2])>>);
 
 impl Direction {
-    /// `d(θ)` with slip offset `δ̂`.
+    /// `d(θ)` with the lateral slip `δ̂`.
     pub(crate) fn of(&self, theta: f64, delta: f64) -> [f64; 2] {
         let key = (theta.to_bits(), delta.to_bits());
         match self.0.get() {
@@ -230,7 +230,7 @@ pub struct UnifiedController {
     prev_wheels: Option<WheelSpeeds>,
     /// Whether the robot was parked at the previous step.
     parked: bool,
-    /// The slip estimate's δ̂ of the previous step.
+    /// The slip offset `atan δ̂` of the previous step.
     prev_slip_offset: Option<f64>,
     /// The low-passed rate of `atan δ̂`.
     slip_rate: f64,
