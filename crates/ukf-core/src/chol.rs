@@ -266,7 +266,30 @@ fn columns_into<const D: usize, const PIPELINED: bool>(
     a: &SMatrix<f64, D, D>,
     l: &mut SMatrix<f64, D, D>,
 ) -> bool {
-    let (a, s) = (a.as_slice(), l.as_mut_slice());
+    let s = l.as_mut_slice();
+    if !pivots_into::<D, PIPELINED>(a.as_slice(), s) {
+        return false;
+    }
+    if PIPELINED {
+        for j in 0..D {
+            root_and_scale(&mut s[j * D + j..(j + 1) * D]);
+        }
+    }
+    for j in 1..D {
+        for x in &mut s[j * D..j * D + j] {
+            *x = 0.0;
+        }
+    }
+    true
+}
+
+/// The column loop of [`columns_into`] alone: every column of `a`'s lower
+/// triangle eliminated into `s` (rooted and scaled unless `PIPELINED`),
+/// `false` at the first pivot that is not strictly positive and finite.
+/// In the `PIPELINED` order no square root is taken, so the verdict of
+/// [`is_positive_definite`] costs the divisions alone.
+#[inline(always)]
+fn pivots_into<const D: usize, const PIPELINED: bool>(a: &[f64], s: &mut [f64]) -> bool {
     let mut inv_d = [0.0_f64; D];
     // The first columns by constant index, so that every loop inside
     // `column` has a trip count known at compile time and unrolls. LLVM
@@ -289,16 +312,6 @@ fn columns_into<const D: usize, const PIPELINED: bool>(
     for j in 16..D {
         if !column::<D, PIPELINED>(j, a, s, &mut inv_d) {
             return false;
-        }
-    }
-    if PIPELINED {
-        for j in 0..D {
-            root_and_scale(&mut s[j * D + j..(j + 1) * D]);
-        }
-    }
-    for j in 1..D {
-        for x in &mut s[j * D..j * D + j] {
-            *x = 0.0;
         }
     }
     true
@@ -422,9 +435,15 @@ pub fn cholesky_ordered<const D: usize>(
 }
 
 /// Whether `a` has a plain lower Cholesky factor: every pivot of its lower
-/// triangle strictly positive and finite. The test [`cholesky`] makes under
-/// [`CholeskyPolicy::Fail`], without returning the factor or a copy of `a`
-/// (for guards that only need the verdict).
+/// triangle strictly positive and finite, in the [`FactorOrder::Pipelined`]
+/// order the filters factor in by default. The verdict of
+/// [`cholesky_ordered`]`(a, FactorOrder::Pipelined)`, without the square
+/// roots, the scaling, the factor or a copy of `a` (for guards that only
+/// need the verdict). Until issue 27's twenty-first stop it was the
+/// [`FactorOrder::Sequential`] verdict of [`cholesky`], whose chain from
+/// one pivot to the next waits for a square root as well as a division;
+/// the two orders round differently, so they can disagree only for a
+/// matrix that is singular to within rounding.
 ///
 /// # Example
 ///
@@ -439,8 +458,8 @@ pub fn cholesky_ordered<const D: usize>(
 /// Golub & Van Loan, *Matrix Computations*, 4th ed., §4.2 (a symmetric
 /// matrix is positive definite iff its Cholesky factorisation exists).
 pub fn is_positive_definite<const D: usize>(a: &SMatrix<f64, D, D>) -> bool {
-    let mut l = SMatrix::zeros();
-    plain_cholesky_into(a, &mut l)
+    let mut l = SMatrix::<f64, D, D>::zeros();
+    pivots_into::<D, true>(a.as_slice(), l.as_mut_slice())
 }
 
 /// The filters' fast path: the lower factor and the repair, without a copy
@@ -1283,6 +1302,35 @@ mod tests {
             proptest::prop_assert!(cholesky_ordered(&indefinite, FactorOrder::Pipelined).is_none());
             proptest::prop_assert!(cholesky_ordered(&indefinite, FactorOrder::Sequential).is_none());
         }
+    }
+
+    /// The verdict is the pipelined factor's, not the sequential one's, on
+    /// matrices singular to within rounding (`B Bᵀ` of a random rank-5
+    /// `6 × 5` `B`, shifted by a few ulps of its diagonal either way), where
+    /// the two orders' rounding decides and does disagree.
+    #[test]
+    fn the_verdict_is_the_pipelined_factors() {
+        let (mut disagree, mut definite) = (0, 0);
+        for seed in 0..4000_u32 {
+            let b = SMatrix::<f64, 6, 5>::from_fn(|i, j| {
+                (f64::from(seed) * 0.917 + (7 * i + 3 * j) as f64 * 1.113).sin()
+            });
+            let shift = (f64::from(seed % 13) - 6.0) * 1e-16 * (b * b.transpose()).trace();
+            let a = symmetrize(&(b * b.transpose() + SMatrix::<f64, 6, 6>::identity() * shift));
+            let verdict = is_positive_definite(&a);
+            assert_eq!(
+                verdict,
+                cholesky_ordered(&a, FactorOrder::Pipelined).is_some(),
+                "seed {seed}"
+            );
+            disagree +=
+                usize::from(verdict != cholesky_ordered(&a, FactorOrder::Sequential).is_some());
+            definite += usize::from(verdict);
+        }
+        assert!(
+            disagree > 0 && definite > 100 && definite < 3900,
+            "{disagree} disagree, {definite} definite"
+        );
     }
 
     proptest::proptest! {
