@@ -696,6 +696,29 @@ pub(crate) fn llt_solve_right_in_place<const R: usize, const D: usize>(
     l: &SMatrix<f64, D, D>,
     x: &mut SMatrix<f64, R, D>,
 ) {
+    solve_right(l, None, x);
+}
+
+/// [`llt_solve_right`] of `b` written over `x` (whatever it held): the
+/// first pass starts each column from `b`'s, so `B` is neither copied nor
+/// changed (the gain `P_xy P_yy⁻¹` solved into the record beside `P_xy`).
+#[inline]
+pub(crate) fn llt_solve_right_into<const R: usize, const D: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: &SMatrix<f64, R, D>,
+    x: &mut SMatrix<f64, R, D>,
+) {
+    solve_right(l, Some(b), x);
+}
+
+/// The two passes of [`llt_solve_right`] over `x`, the first starting each
+/// column from `b`'s where `b` is given and from `x`'s own otherwise.
+#[inline(always)]
+fn solve_right<const R: usize, const D: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: Option<&SMatrix<f64, R, D>>,
+    x: &mut SMatrix<f64, R, D>,
+) {
     let inv = reciprocal_diagonal(l);
     // Z Lᵀ = B, column by column: z_i = (b_i − Σ_{k<i} L[i, k] z_k) · (1 / L[i, i]);
     // then X L = Z, last column first: x_i = (z_i − Σ_{k>i} L[k, i] x_k) · (1 / L[i, i]).
@@ -707,38 +730,39 @@ pub(crate) fn llt_solve_right_in_place<const R: usize, const D: usize>(
         ($($j:literal)*) => {
             $(
                 if $j < D {
-                    eliminate_column(x, $j, 0..$j, |k| l[($j, k)], inv[$j]);
+                    eliminate_column(x, b, $j, 0..$j, |k| l[($j, k)], inv[$j]);
                 }
             )*
             for i in 16..D {
-                eliminate_column(x, i, 0..i, |k| l[(i, k)], inv[i]);
+                eliminate_column(x, b, i, 0..i, |k| l[(i, k)], inv[i]);
             }
             $(
                 if $j < D {
                     let i = D - 1 - $j;
-                    eliminate_column(x, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
+                    eliminate_column(x, None, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
                 }
             )*
             for i in (0..D.saturating_sub(16)).rev() {
-                eliminate_column(x, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
+                eliminate_column(x, None, i, (i + 1)..D, |k| l[(k, i)], inv[i]);
             }
         };
     }
     by_constant_index!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
 }
 
-/// One column step of [`llt_solve_right`]: column `i` of `x` minus
-/// `coef(k)` times column `k` for each `k` of `ks` in order, then times
-/// `inv`, entry by entry.
+/// One column step of [`llt_solve_right`]: column `i` of `x` (of `start`,
+/// where given) minus `coef(k)` times column `k` of `x` for each `k` of
+/// `ks` in order, then times `inv`, entry by entry, into column `i` of `x`.
 #[inline(always)]
 fn eliminate_column<const R: usize, const D: usize>(
     x: &mut SMatrix<f64, R, D>,
+    start: Option<&SMatrix<f64, R, D>>,
     i: usize,
     ks: core::ops::Range<usize>,
     coef: impl Fn(usize) -> f64,
     inv: f64,
 ) {
-    let mut c: SVector<f64, R> = x.column(i).into_owned();
+    let mut c: SVector<f64, R> = start.unwrap_or(x).column(i).into_owned();
     for k in ks {
         let (f, xk) = (coef(k), x.column(k));
         for r in 0..R {
@@ -1457,6 +1481,11 @@ mod tests {
         let mut in_place = b;
         llt_solve_right_in_place(&l, &mut in_place);
         assert_eq!(x, in_place, "{R} × {D}, seed {seed}");
+        let mut into = SMatrix::<f64, R, D>::from_element(f64::NAN);
+        llt_solve_right_into(&l, &b, &mut into);
+        for (g, w) in into.iter().zip(x.iter()) {
+            assert_eq!(g.to_bits(), w.to_bits(), "{R} × {D}, seed {seed}");
+        }
         let want = llt_solve(&l, &b.transpose()).transpose();
         for (g, w) in x.iter().zip(want.iter()) {
             assert_eq!(g.to_bits(), w.to_bits(), "{R} × {D}, seed {seed}");

@@ -4,7 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::chol::{
-    CholeskyPolicy, FactorOrder, factor_repairing_into, llt_solve_right, llt_solve_right_in_place,
+    CholeskyPolicy, FactorOrder, factor_repairing_into, llt_solve_right, llt_solve_right_into,
     symmetrized_sum_into,
 };
 use crate::error::{Quantity, UkfError};
@@ -203,11 +203,11 @@ where
     )?;
     // The same solve either way. A gain of more than 32 entries (n = m = 6:
     // 288 bytes) would go into the record through a `memcpy` call, so it is
-    // solved where it is kept; a smaller one is formed and stored (solved
-    // in the record, the n = 6, m = 3 step took 34 more instructions).
+    // solved where it is kept, each column started from `P_xy`'s; a smaller
+    // one is formed and stored (solved in the record, the n = 6, m = 3 step
+    // took 34 more instructions).
     if N * M > 32 {
-        rec.gain = rec.cross_cov;
-        llt_solve_right_in_place(&ly, &mut rec.gain);
+        llt_solve_right_into(&ly, &rec.cross_cov, &mut rec.gain);
     } else {
         rec.gain = llt_solve_right(&ly, &rec.cross_cov);
     }

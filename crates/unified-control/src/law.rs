@@ -340,12 +340,13 @@ impl UnifiedController {
             obstacles,
             v0,
         };
-        let (barrier_scale, omega) = if singular || parked {
-            (1.0, omega)
+        let (barrier_scale, omega, realised) = if singular || parked {
+            (1.0, omega, None)
         } else {
             step.guard(v, omega, || c.law_omega(pose, slip, &point, e3, 0.0))
         };
-        let (wheels, saturated, rate_limited, applied) = realiser.realise(v * barrier_scale, omega);
+        let (wheels, saturated, rate_limited, applied) =
+            realised.unwrap_or_else(|| realiser.realise(v * barrier_scale, omega));
         // Commit history.
         self.prev_theta_r = Some(unwrapped);
         self.prev_dir = Some(dir);
@@ -450,6 +451,10 @@ fn check_inputs(
     Ok(())
 }
 
+/// A realised command: the wheels, whether they saturated, whether the
+/// rate limit acted, and the body velocity they give.
+type Realised = (WheelSpeeds, bool, bool, BodyVelocity);
+
 /// How a body command becomes wheel speeds: through `T̂⁻¹` with `î` kept
 /// away from 1 (Remark 6), saturated, and within the wheels' rate limit.
 struct Realiser<'a> {
@@ -485,7 +490,7 @@ impl<'a> Realiser<'a> {
 
     /// The wheels, whether they saturated, whether the rate limit acted,
     /// and the body velocity they give.
-    fn realise(&self, v: f64, w: f64) -> (WheelSpeeds, bool, bool, BodyVelocity) {
+    fn realise(&self, v: f64, w: f64) -> Realised {
         let (c, ti) = (self.c, &self.ti);
         let raw = WheelSpeeds {
             left: ti[0][0] * v + ti[0][1] * w,
@@ -524,14 +529,21 @@ struct Step<'a> {
 }
 
 impl Step<'_> {
-    /// Whether `v · scale` with `w` keeps the clearance (barrier) and, with
-    /// a frozen reference, does not increase `V` (Lyapunov step guard), on
-    /// the (saturated) Euler prediction.
-    fn admissible(&self, v: f64, scale: f64, w: f64) -> bool {
+    /// The realised command `v · scale` with `w` if it keeps the clearance
+    /// (barrier) and, with a frozen reference, does not increase `V`
+    /// (Lyapunov step guard), on the (saturated) Euler prediction; `None`
+    /// if it does not.
+    fn admissible(&self, v: f64, scale: f64, w: f64) -> Option<Realised> {
+        let realised = self.realiser.realise(v * scale, w);
+        self.keeps(&realised.3).then_some(realised)
+    }
+
+    /// Whether the body velocity `body` keeps the clearance and `V`
+    /// ([`admissible`](Self::admissible)'s test).
+    fn keeps(&self, body: &BodyVelocity) -> bool {
         let (c, pose, obstacles) = (self.c, self.pose, self.obstacles);
-        let (_, _, _, body) = self.realiser.realise(v * scale, w);
         let guarded = &self.realiser.guarded;
-        let Ok(next) = Integrator::Euler.step(pose, guarded, &body, c.ts) else {
+        let Ok(next) = Integrator::Euler.step(pose, guarded, body, c.ts) else {
             return false;
         };
         let keeps_clearance = |b: DiscreteBarrier| {
@@ -550,28 +562,33 @@ impl Step<'_> {
         }
     }
 
-    /// The largest v-scale in {1, 1/2, ..., 0} that is admissible, and the
+    /// The largest v-scale in {1, 1/2, ..., 0} that is admissible, the
     /// turn rate (without the `θ̂̇_r` feed-forward, `no_ff`, when turning
-    /// alone raised `V`).
-    fn guard(&self, v: f64, omega: f64, no_ff: impl FnOnce() -> f64) -> (f64, f64) {
+    /// alone raised `V`), and the command the test realised for them, if
+    /// one did (the same bits [`Realiser::realise`] gives them again).
+    fn guard(
+        &self,
+        v: f64,
+        omega: f64,
+        no_ff: impl FnOnce() -> f64,
+    ) -> (f64, f64, Option<Realised>) {
         let c = self.c;
         let frozen = self.reference.is_frozen();
         let guards_on =
             (c.barrier.is_some() && !self.obstacles.is_empty()) || (c.lyapunov_guard && frozen);
-        if !guards_on || self.admissible(v, 1.0, omega) {
-            return (1.0, omega);
+        if !guards_on {
+            return (1.0, omega, None);
         }
-        let mut sc = 0.5;
-        for _ in 0..20 {
-            if self.admissible(v, sc, omega) {
-                return (sc, omega);
+        let mut sc = 1.0;
+        for _ in 0..21 {
+            if let Some(r) = self.admissible(v, sc, omega) {
+                return (sc, omega, Some(r));
             }
             sc *= 0.5;
         }
-        if self.admissible(v, 0.0, omega) {
-            (0.0, omega)
-        } else {
-            (0.0, no_ff())
+        match self.admissible(v, 0.0, omega) {
+            Some(r) => (0.0, omega, Some(r)),
+            None => (0.0, no_ff(), None),
         }
     }
 }
@@ -634,6 +651,44 @@ mod tests {
             let other = Pose { theta: theta + 0.5, ..pose };
             let v_other = r23_v(w, other.theta, delta);
             prop_assert_eq!(c.law_v(&other, &slip, &p, e3).to_bits(), v_other.to_bits());
+        }
+
+        /// The guard's scale is the first of 1, 1/2, …, 2⁻²⁰, 0 whose
+        /// realised command keeps the clearance and `V` (its definition),
+        /// and the command it hands back has exactly the bits realising that
+        /// scale again gives, near an obstacle (the barrier acting or not)
+        /// with a frozen or a moving reference.
+        #[test]
+        fn the_guard_hands_back_the_command_it_tested(
+            phi in -3.1..3.1f64, gap in 0.0005..0.05f64, theta in -3.1..3.1f64,
+            v in -2.0..2.0f64, omega in -2.0..2.0f64, i in -0.2..0.3f64,
+            frozen in any::<bool>(), limited in any::<bool>(),
+        ) {
+            let mut c = ControllerConfig::default();
+            if limited {
+                c.wheel_accel_limit = Some(20.0);
+            }
+            let obstacle = Obstacle::circle(1.0, 0.0, 0.3, 1.0).unwrap();
+            let (x, y) = (1.0 + (0.3 + gap) * libm::cos(phi), (0.3 + gap) * libm::sin(phi));
+            let (pose, slip) = (Pose { x, y, theta }, SlipParams { i_l: i, i_r: 0.5 * i, delta: 0.05 });
+            let xdot = if frozen { 0.0 } else { 0.5 };
+            let reference = Reference { x: 2.0, xdot, ..Reference::default() };
+            let prev = Some(WheelSpeeds { left: 1.0, right: -1.0 });
+            let realiser = Realiser::new(&c, &slip, prev).unwrap();
+            let obstacles = [obstacle];
+            let v0 = crate::lyapunov::lyapunov(&pose, &slip, &reference, &obstacles, &c);
+            let step = Step { c: &c, realiser: &realiser, pose: &pose, slip: &slip,
+                reference: &reference, obstacles: &obstacles, v0 };
+            let (scale, w, realised) = step.guard(v, omega, || 0.25);
+            let scales = (0..=20).map(|k| libm::pow(0.5, f64::from(k))).chain([0.0]);
+            let first = scales.into_iter().find(|&sc| step.keeps(&realiser.realise(v * sc, omega).3));
+            match first {
+                Some(sc) => {
+                    prop_assert_eq!((scale.to_bits(), w.to_bits()), (sc.to_bits(), omega.to_bits()));
+                    prop_assert_eq!(realised, Some(realiser.realise(v * sc, omega)));
+                }
+                None => prop_assert_eq!((scale, w, realised), (0.0, 0.25, None)),
+            }
         }
     }
 }
