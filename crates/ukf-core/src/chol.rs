@@ -457,6 +457,7 @@ pub fn cholesky_ordered<const D: usize>(
 ///
 /// Golub & Van Loan, *Matrix Computations*, 4th ed., §4.2 (a symmetric
 /// matrix is positive definite iff its Cholesky factorisation exists).
+#[inline]
 pub fn is_positive_definite<const D: usize>(a: &SMatrix<f64, D, D>) -> bool {
     let mut l = SMatrix::<f64, D, D>::zeros();
     pivots_into::<D, true>(a.as_slice(), l.as_mut_slice())
