@@ -371,12 +371,9 @@ pub(crate) fn r23_theta_r_at(w: [f64; 2], slip_offset: f64) -> f64 {
 }
 
 /// The slipping motion direction `d(θ) = (cos θ + δ sin θ, sin θ − δ cos θ)`
-/// of eq 9 (`ż = v d(θ)`).
-pub(crate) fn motion_direction(theta: f64, delta: f64) -> [f64; 2] {
-    // `libm::sincos` gives `sin`'s and `cos`'s bits, one reduction for both.
-    let (s, c) = libm::sincos(theta);
-    [c + delta * s, s - delta * c]
-}
+/// of eq 9 (`ż = v d(θ)`): `wmr-slip`'s, the one the pose rate is formed
+/// along.
+pub(crate) use wmr_slip::motion_direction;
 
 /// R23, `v = w·d(θ)/‖d(θ)‖²`: the speed whose motion `v d(θ)` is the
 /// projection of `w` on the direction the robot can move in.

@@ -339,6 +339,7 @@ impl UnifiedController {
             reference,
             obstacles,
             v0,
+            direction: point.direction.of(pose.theta, slip.delta),
         };
         let (barrier_scale, omega, realised) = if singular || parked {
             (1.0, omega, None)
@@ -526,6 +527,8 @@ struct Step<'a> {
     obstacles: &'a [Obstacle],
     /// `V` now (eq 40).
     v0: f64,
+    /// Eq 9's `d(θ)` at the pose's heading and the slip's `δ`.
+    direction: [f64; 2],
 }
 
 impl Step<'_> {
@@ -542,10 +545,15 @@ impl Step<'_> {
     /// ([`admissible`](Self::admissible)'s test).
     fn keeps(&self, body: &BodyVelocity) -> bool {
         let (c, pose, obstacles) = (self.c, self.pose, self.obstacles);
-        let guarded = &self.realiser.guarded;
-        let Ok(next) = Integrator::Euler.step(pose, guarded, body, c.ts) else {
+        // `Integrator::Euler.step` with the guarded slip, whose `δ` is the
+        // estimate's (the guard moves only `î`): along the law's `d(θ)`,
+        // the same bits without a second `sincos`. The pose, the slip and
+        // the step are checked on entry; a non-finite command is refused as
+        // that step refuses it.
+        if !(body.v.is_finite() && body.omega.is_finite()) {
             return false;
-        };
+        }
+        let next = Integrator::euler_along(pose, self.direction, body, c.ts);
         let keeps_clearance = |b: DiscreteBarrier| {
             obstacles.iter().all(|o| {
                 o.segment_distance(pose.x, pose.y, next.x, next.y) - o.l
@@ -677,11 +685,22 @@ mod tests {
             let realiser = Realiser::new(&c, &slip, prev).unwrap();
             let obstacles = [obstacle];
             let v0 = crate::lyapunov::lyapunov(&pose, &slip, &reference, &obstacles, &c);
+            let direction = motion_direction(pose.theta, slip.delta);
             let step = Step { c: &c, realiser: &realiser, pose: &pose, slip: &slip,
-                reference: &reference, obstacles: &obstacles, v0 };
+                reference: &reference, obstacles: &obstacles, v0, direction };
             let (scale, w, realised) = step.guard(v, omega, || 0.25);
             let scales = (0..=20).map(|k| libm::pow(0.5, f64::from(k))).chain([0.0]);
             let first = scales.into_iter().find(|&sc| step.keeps(&realiser.realise(v * sc, omega).3));
+            // The guard's Euler prediction along `d(θ)` is the integrator's.
+            for sc in [1.0, 0.5, 0.0] {
+                let body = realiser.realise(v * sc, omega).3;
+                let along = Integrator::euler_along(&pose, direction, &body, c.ts);
+                let euler = Integrator::Euler.step(&pose, &realiser.guarded, &body, c.ts).unwrap();
+                prop_assert_eq!(
+                    [along.x.to_bits(), along.y.to_bits(), along.theta.to_bits()],
+                    [euler.x.to_bits(), euler.y.to_bits(), euler.theta.to_bits()]
+                );
+            }
             match first {
                 Some(sc) => {
                     prop_assert_eq!((scale.to_bits(), w.to_bits()), (sc.to_bits(), omega.to_bits()));

@@ -1,7 +1,7 @@
 //! Integrating the pose over one sampling period with the inputs held.
 
 use crate::error::SlipError;
-use crate::kinematics::{BodyVelocity, HeadingTrig, Pose, pose_rate_at};
+use crate::kinematics::{BodyVelocity, HeadingTrig, Pose, direction_at, pose_rate_at};
 use crate::params::SlipParams;
 
 /// How the continuous kinematics (eq 9) are discretised over a step `T`
@@ -64,6 +64,36 @@ impl Integrator {
         Ok(self.advance(pose, slip, body, dt))
     }
 
+    /// The [`Euler`](Self::Euler) step along a motion direction already
+    /// formed: `z + T v d`, `θ + T ω`, where `d` is
+    /// [`motion_direction`](crate::motion_direction)`(θ, δ)` of the pose's
+    /// heading and the slip's `δ` (a caller that has it, such as a
+    /// controller that formed it for its own law, saves the `sincos`).
+    /// With that `d`, the bits of `Integrator::Euler.step`; unchecked:
+    /// non-finite input gives a non-finite pose.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use wmr_slip::{motion_direction, BodyVelocity, Integrator, Pose, SlipParams};
+    /// let (pose, slip) = (Pose { x: 1.0, y: -2.0, theta: 0.4 }, SlipParams { delta: 0.1, ..SlipParams::NONE });
+    /// let body = BodyVelocity { v: 0.8, omega: -0.5 };
+    /// let along = Integrator::euler_along(&pose, motion_direction(pose.theta, slip.delta), &body, 0.02);
+    /// assert_eq!(along, Integrator::Euler.step(&pose, &slip, &body, 0.02).unwrap());
+    /// ```
+    ///
+    /// # References
+    ///
+    /// Cui et al., eq 9 and section 5.1 (the forward Euler discretisation).
+    #[inline]
+    pub fn euler_along(pose: &Pose, direction: [f64; 2], body: &BodyVelocity, dt: f64) -> Pose {
+        Pose {
+            x: pose.x + dt * (body.v * direction[0]),
+            y: pose.y + dt * (body.v * direction[1]),
+            theta: pose.theta + dt * body.omega,
+        }
+    }
+
     /// [`Integrator::step`] without its checks, for the filter's process
     /// model (which runs it on every sigma point, after the filter has
     /// checked `u` and `dt`): the same arithmetic, so the same bits for
@@ -95,14 +125,12 @@ impl Integrator {
         trig: &mut HeadingTrig,
     ) -> Pose {
         match self {
-            Integrator::Euler => {
-                let r = pose_rate_at(trig.of(pose.theta), slip, body);
-                Pose {
-                    x: pose.x + dt * r.x,
-                    y: pose.y + dt * r.y,
-                    theta: pose.theta + dt * r.theta,
-                }
-            }
+            Integrator::Euler => Self::euler_along(
+                pose,
+                direction_at(trig.of(pose.theta), slip.delta),
+                body,
+                dt,
+            ),
             Integrator::Rk4 => {
                 let mut f = |p: &Pose| pose_rate_at(trig.of(p.theta), slip, body);
                 let add = |p: &Pose, k: &crate::kinematics::PoseRate, h: f64| Pose {

@@ -161,12 +161,44 @@ pub fn pose_rate(pose: &Pose, slip: &SlipParams, body: &BodyVelocity) -> PoseRat
 
 /// [`pose_rate`] (eq 9) with the heading's `(sin θ, cos θ)` given.
 #[inline]
-pub(crate) fn pose_rate_at((s, c): (f64, f64), slip: &SlipParams, body: &BodyVelocity) -> PoseRate {
+pub(crate) fn pose_rate_at(sc: (f64, f64), slip: &SlipParams, body: &BodyVelocity) -> PoseRate {
+    let d = direction_at(sc, slip.delta);
     PoseRate {
-        x: body.v * (c + slip.delta * s),
-        y: body.v * (s - slip.delta * c),
+        x: body.v * d[0],
+        y: body.v * d[1],
         theta: body.omega,
     }
+}
+
+/// The direction of eq 9's motion per unit `v`,
+/// `d(θ) = [cos θ + δ sin θ, sin θ − δ cos θ]`: the pose rate's position
+/// part is `v d(θ)` ([`pose_rate`] forms it with these bits), along
+/// `θ − α` with `‖d‖ = √(1 + δ²)`.
+///
+/// # Example
+///
+/// ```
+/// use wmr_slip::{motion_direction, pose_rate, BodyVelocity, Pose, SlipParams};
+/// let (theta, delta) = (0.7, -0.2);
+/// let d = motion_direction(theta, delta);
+/// assert!((d[0].hypot(d[1]) - (1.0 + delta * delta).sqrt()).abs() < 1e-15);
+/// let body = BodyVelocity { v: 1.5, omega: 0.3 };
+/// let r = pose_rate(&Pose { x: 0.0, y: 0.0, theta }, &SlipParams { delta, ..SlipParams::NONE }, &body);
+/// assert_eq!((r.x, r.y), (1.5 * d[0], 1.5 * d[1]));
+/// ```
+///
+/// # References
+///
+/// Cui et al., eq 9.
+pub fn motion_direction(theta: f64, delta: f64) -> [f64; 2] {
+    // `libm::sincos` gives `sin`'s and `cos`'s bits, one reduction for both.
+    direction_at(libm::sincos(theta), delta)
+}
+
+/// [`motion_direction`] with the heading's `(sin θ, cos θ)` given.
+#[inline(always)]
+pub(crate) fn direction_at((s, c): (f64, f64), delta: f64) -> [f64; 2] {
+    [c + delta * s, s - delta * c]
 }
 
 /// `step` of each of the first `count` columns of `points` into `out`, with

@@ -69,7 +69,7 @@ pub use error::{SlipError, SlipField};
 pub use integrate::Integrator;
 pub use kinematics::{
     BodyVelocity, Pose, PoseRate, Saturation, WheelLimits, WheelSpeeds, body_velocity, kinematics,
-    pose_rate, saturate, t_inverse, t_matrix, wheel_speeds,
+    motion_direction, pose_rate, saturate, t_inverse, t_matrix, wheel_speeds,
 };
 pub use params::{Robot, SlipParams};
 pub use profile::{Profile, Segment, SlipNoise, SlipProfile};

@@ -397,6 +397,31 @@ proptest! {
         }
     }
 
+    /// The Euler step along eq 9's direction is the Euler step, bit for
+    /// bit, and the direction is what `pose_rate` moves along per unit
+    /// `v`; against the closed form of the direction, `(cos θ + δ sin θ,
+    /// sin θ − δ cos θ)` with `f64`'s own sine and cosine, to rounding.
+    #[test]
+    fn euler_along_the_direction_is_the_euler_step(
+        pose in proptest::array::uniform3(-10.0..10.0f64),
+        slip in proptest::array::uniform3(-0.9..0.9f64),
+        body in proptest::array::uniform2(-5.0..5.0f64),
+        dt in 1e-4..0.5f64,
+    ) {
+        let p = wmr_slip::Pose { x: pose[0], y: pose[1], theta: pose[2] };
+        let s = wmr_slip::SlipParams { i_l: slip[0], i_r: slip[1], delta: slip[2] };
+        let b = wmr_slip::BodyVelocity { v: body[0], omega: body[1] };
+        let d = wmr_slip::motion_direction(p.theta, s.delta);
+        let along = wmr_slip::Integrator::euler_along(&p, d, &b, dt);
+        let euler = wmr_slip::Integrator::Euler.step(&p, &s, &b, dt).unwrap();
+        let bits = |q: &wmr_slip::Pose| [q.x.to_bits(), q.y.to_bits(), q.theta.to_bits()];
+        prop_assert_eq!(bits(&along), bits(&euler));
+        let r = wmr_slip::pose_rate(&p, &s, &b);
+        prop_assert_eq!([r.x.to_bits(), r.y.to_bits()], [(b.v * d[0]).to_bits(), (b.v * d[1]).to_bits()]);
+        let (sn, cs) = p.theta.sin_cos();
+        prop_assert!((d[0] - (cs + s.delta * sn)).abs() <= 1e-15 && (d[1] - (sn - s.delta * cs)).abs() <= 1e-15);
+    }
+
     /// A NaN or an infinity anywhere in the state or the input reaches
     /// the output: the filter's finiteness check catches it without a
     /// check per sigma point in the model.
