@@ -455,3 +455,120 @@ impl<X: DynManifold> Stepper for DynUkf<X> {
         self.update(&SineChain, z, &[0.0]).unwrap();
     }
 }
+
+/// The heading alone, `z = θ` (a second sensor dimension).
+struct DynHeading;
+impl DynManifold for DynHeading {}
+impl DynMeasurementModel for DynHeading {
+    fn measure(&self, x: &[f64], _u: &[f64], out: &mut [f64]) {
+        out[0] = x[2];
+    }
+}
+
+/// Every record field of an update, as bits.
+fn record_bits(rec: &ukf_core::dynamic::DynStepRecord) -> Vec<u64> {
+    let mats = [
+        &rec.prior_cov,
+        &rec.posterior_cov,
+        &rec.measurement_spread,
+        &rec.innovation_cov,
+        &rec.cross_cov,
+        &rec.gain,
+        &rec.process_noise,
+        &rec.measurement_noise,
+    ];
+    let vecs = [
+        &rec.prior_mean,
+        &rec.posterior_mean,
+        &rec.predicted_measurement,
+        &rec.innovation,
+        &rec.residual,
+    ];
+    let mut b: Vec<u64> = vecs
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.to_bits()))
+        .collect();
+    for m in mats {
+        for j in 0..m.ncols() {
+            b.extend(m.col_as_slice(j).iter().map(|x| x.to_bits()));
+        }
+    }
+    b.extend([rec.nis.to_bits(), rec.log_likelihood.to_bits()]);
+    b
+}
+
+/// The record's `Q` and `R` (copied once per change, not once per step)
+/// are the ones in force after every kind of change: `set_process_noise`,
+/// `set_measurement_noise`, a per-call `R`, a failed change, another
+/// sensor's update and its missing measurement. Each own update is also
+/// compared, field by field and bit for bit, with a filter built afresh
+/// with the noise in force from the same prior: it fails if an update used
+/// a stale `R` or the record kept a stale buffer (`P_yy`, `P_xy` and the
+/// spread move into it by swapping).
+#[test]
+fn the_record_holds_the_noise_in_force() {
+    let opts = FilterOptions::default();
+    let build = |q: Mat<f64>, r: Mat<f64>| {
+        DynUkf::new(
+            DynAngles(&[2]),
+            x0(0.3).as_slice(),
+            to_faer(&p0()),
+            q,
+            r,
+            2,
+            opts,
+        )
+        .unwrap()
+    };
+    let (qm, rm) = (to_faer(&q()), to_faer(&r()));
+    let mut d = build(qm.clone(), rm.clone());
+    d.reserve_sensor(1);
+    let f = StaticModel::<_, 6, 3, 2>(Unicycle);
+    let (u, z) = ([1.0, 0.3], [0.02, 0.01, 0.3]);
+    // An own update of `d` against a fresh twin with `q` and `r`.
+    let own_update = |d: &mut DynUkf<DynAngles<'static>>, q: &Mat<f64>, r: &Mat<f64>| {
+        d.predict(&f, &u, 0.02).unwrap();
+        assert!(d.last_step().process_noise == *q, "the predict's Q");
+        let mut twin = build(q.clone(), r.clone());
+        twin.set_state(d.state(), d.covariance()).unwrap();
+        let want = record_bits(twin.update(&DynPose, &z, &u).unwrap());
+        let rec = d.update(&DynPose, &z, &u).unwrap();
+        assert!(rec.process_noise == *q && rec.measurement_noise == *r);
+        // The twin's prior covariance is `set_state`'s, the same bits.
+        assert_eq!(record_bits(rec), want, "the update against a fresh filter");
+    };
+    own_update(&mut d, &qm, &rm);
+    own_update(&mut d, &qm, &rm);
+    let q2 = &qm * 2.0;
+    d.set_process_noise(q2.as_ref()).unwrap();
+    own_update(&mut d, &q2, &rm);
+    // A per-call R is in the record, and the own R is back after it.
+    d.predict(&f, &u, 0.02).unwrap();
+    let r3 = &rm * 3.0;
+    let rec = d
+        .update_with(&DynPose, Some(&z), &u, Some(r3.as_ref()))
+        .unwrap();
+    assert!(rec.measurement_noise == r3);
+    own_update(&mut d, &q2, &rm);
+    let r5 = &rm * 5.0;
+    d.set_measurement_noise(r5.as_ref()).unwrap();
+    own_update(&mut d, &q2, &r5);
+    let bad = Mat::<f64>::from_fn(3, 3, |i, j| if i == j { f64::NAN } else { 0.0 });
+    assert!(d.set_measurement_noise(bad.as_ref()).is_err());
+    assert!(d.set_process_noise(bad.as_ref()).is_err());
+    own_update(&mut d, &q2, &r5);
+    // Another sensor: its per-call R, then Q changed and a missing
+    // measurement.
+    let r1 = Mat::<f64>::from_fn(1, 1, |_, _| 0.004);
+    d.predict(&f, &u, 0.02).unwrap();
+    let rec = d
+        .update_sensor(&DynHeading, Some(&[0.31]), &u, r1.as_ref())
+        .unwrap();
+    assert!(rec.process_noise == q2 && rec.measurement_noise == r1);
+    let q7 = &qm * 7.0;
+    d.set_process_noise(q7.as_ref()).unwrap();
+    d.predict(&f, &u, 0.02).unwrap();
+    let rec = d.update_sensor(&DynHeading, None, &u, r1.as_ref()).unwrap();
+    assert!(rec.process_noise == q7 && !rec.measured);
+    own_update(&mut d, &q7, &r5);
+}

@@ -12,7 +12,7 @@ use super::linalg::{copy_mat, install_noise, llt_into, lower_product};
 use super::models::{DynManifold, DynMeasurementModel, DynProcessModel, scale_columns};
 use super::record::DynStepRecord;
 use super::state::DynState;
-use super::work::{SensorWork, StateWork};
+use super::work::{SensorWork, Stamp, Stamps, StateWork, copy_stamped};
 
 /// The run-time-sized additive UKF (eqs 14–18) on faer.
 ///
@@ -52,6 +52,8 @@ pub struct DynUkf<X> {
     pub(crate) st: DynState<X>,
     /// The own sensor's `R`.
     pub(crate) own_r: Mat<f64>,
+    /// The version of `own_r`.
+    pub(crate) own_r_stamp: Stamp,
     pub(crate) own: SensorWork,
     pub(crate) others: Vec<SensorWork>,
 }
@@ -89,6 +91,8 @@ impl<X: DynManifold> DynUkf<X> {
             x: x0.to_vec(),
             p: Mat::zeros(n, n),
             q: Mat::zeros(n, n),
+            q_stamp: Stamp::NONE,
+            stamps: Stamps::default(),
             options,
             wm,
             wc,
@@ -128,9 +132,12 @@ impl<X: DynManifold> DynUkf<X> {
         rec.posterior_mean.copy_from_slice(x0);
         copy_mat(&mut rec.prior_cov, p0.as_ref());
         copy_mat(&mut rec.posterior_cov, p0.as_ref());
+        st.q_stamp = st.stamps.next();
+        let own_r_stamp = st.stamps.next();
         Ok(Self {
             st,
             own_r,
+            own_r_stamp,
             own,
             others: Vec::new(),
         })
@@ -178,7 +185,9 @@ impl<X: DynManifold> DynUkf<X> {
     /// Unless `q` is `n × n`, finite, symmetric and PSD; nothing changes then.
     pub fn set_process_noise(&mut self, q: MatRef<'_, f64>) -> Result<(), UkfError> {
         let (st, what) = (&mut self.st, Quantity::ProcessNoise);
-        install_noise(q, st.n, false, what, &mut st.q, &mut st.w.l, &mut st.w.eig)
+        install_noise(q, st.n, false, what, &mut st.q, &mut st.w.l, &mut st.w.eig)?;
+        st.q_stamp = st.stamps.next();
+        Ok(())
     }
 
     /// Replace the own sensor's `R`.
@@ -189,7 +198,9 @@ impl<X: DynManifold> DynUkf<X> {
     pub fn set_measurement_noise(&mut self, r: MatRef<'_, f64>) -> Result<(), UkfError> {
         let (c, m) = (&mut self.own, self.own_r.nrows());
         let what = Quantity::MeasurementNoise;
-        install_noise(r, m, true, what, &mut self.own_r, &mut c.ly, &mut c.eig)
+        install_noise(r, m, true, what, &mut self.own_r, &mut c.ly, &mut c.eig)?;
+        self.own_r_stamp = self.st.stamps.next();
+        Ok(())
     }
 
     /// Overwrite the state and covariance.
@@ -264,7 +275,8 @@ impl<X: DynManifold> DynUkf<X> {
         rec.posterior_mean.copy_from_slice(&st.x);
         copy_mat(&mut rec.prior_cov, st.p.as_ref());
         copy_mat(&mut rec.posterior_cov, st.p.as_ref());
-        copy_mat(&mut rec.process_noise, st.q.as_ref());
+        let q_at = &mut self.own.record_stamps.0;
+        copy_stamped((&mut rec.process_noise, q_at), (st.q.as_ref(), st.q_stamp));
         rec.predict_repair = rep;
         rec.update_repair = Repair::None;
         rec.measured = false;
@@ -309,9 +321,14 @@ impl<X: DynManifold> DynUkf<X> {
         match r {
             Some(r) => {
                 let what = Quantity::MeasurementNoise;
+                c.r_stamp = Stamp::NONE;
                 install_noise(r, m, true, what, &mut c.r, &mut c.ly, &mut c.eig)?;
+                c.r_stamp = self.st.stamps.next();
             }
-            None => copy_mat(&mut c.r, self.own_r.as_ref()),
+            None => copy_stamped(
+                (&mut c.r, &mut c.r_stamp),
+                (self.own_r.as_ref(), self.own_r_stamp),
+            ),
         }
         let rep = c.record.predict_repair;
         self.st.correct(h, z, u, c, rep)?;
@@ -347,12 +364,16 @@ impl<X: DynManifold> DynUkf<X> {
         let c = &mut self.others[i];
         let Some(z) = z else {
             self.st.skip(&mut c.record);
-            copy_mat(&mut c.record.process_noise, self.st.q.as_ref());
+            let q_at = &mut c.record_stamps.0;
+            let q = (self.st.q.as_ref(), self.st.q_stamp);
+            copy_stamped((&mut c.record.process_noise, q_at), q);
             c.record.predict_repair = self.own.record.predict_repair;
             return Ok(&self.others[i].record);
         };
         let what = Quantity::MeasurementNoise;
+        c.r_stamp = Stamp::NONE;
         install_noise(r, k, true, what, &mut c.r, &mut c.ly, &mut c.eig)?;
+        c.r_stamp = self.st.stamps.next();
         let rep = self.own.record.predict_repair;
         self.st.correct(h, z, u, c, rep)?;
         Ok(&self.others[i].record)

@@ -13,7 +13,7 @@ use super::checks::{finite, finite_mat, length};
 use super::linalg::{copy_mat, factor, llt_into, lower_product};
 use super::models::{DynManifold, DynMeasurementModel, scale_columns};
 use super::record::DynStepRecord;
-use super::work::{SensorWork, StateWork};
+use super::work::{SensorWork, Stamp, Stamps, StateWork, copy_stamped};
 
 /// The state size from which the update forms `P_xy` as the triangular
 /// product `γ L Dᵀ`: below it, faer's set-up of the triangular product
@@ -30,6 +30,10 @@ pub(crate) struct DynState<X> {
     pub(crate) x: Vec<f64>,
     pub(crate) p: Mat<f64>,
     pub(crate) q: Mat<f64>,
+    /// The version of `q`.
+    pub(crate) q_stamp: Stamp,
+    /// The stamps of the noise matrices installed so far.
+    pub(crate) stamps: Stamps,
     pub(crate) options: FilterOptions,
     pub(crate) wm: Vec<f64>,
     pub(crate) wc: Vec<f64>,
@@ -306,12 +310,22 @@ impl<X: DynManifold> DynState<X> {
         rec.prior_mean.copy_from_slice(&self.x);
         rec.innovation.copy_from_slice(&c.nu);
         rec.predicted_measurement.copy_from_slice(&c.zm);
-        copy_mat(&mut rec.measurement_spread, c.spread.as_ref());
-        copy_mat(&mut rec.innovation_cov, c.pyy.as_ref());
-        copy_mat(&mut rec.cross_cov, c.pxy.as_ref());
+        // The spread, `P_yy` and `P_xy` move into the record by swapping
+        // buffers: the scratch that takes the record's old ones is written
+        // whole by the next update (or spread) before it is read.
+        core::mem::swap(&mut rec.measurement_spread, &mut c.spread);
+        core::mem::swap(&mut rec.innovation_cov, &mut c.pyy);
+        core::mem::swap(&mut rec.cross_cov, &mut c.pxy);
         rec.gain.copy_from(c.kt.transpose());
-        copy_mat(&mut rec.process_noise, self.q.as_ref());
-        copy_mat(&mut rec.measurement_noise, c.r.as_ref());
+        let (q_at, r_at) = &mut c.record_stamps;
+        copy_stamped(
+            (&mut rec.process_noise, q_at),
+            (self.q.as_ref(), self.q_stamp),
+        );
+        copy_stamped(
+            (&mut rec.measurement_noise, r_at),
+            (c.r.as_ref(), c.r_stamp),
+        );
         rec.nis = nis;
         rec.log_likelihood = ll;
         rec.measured = true;

@@ -1,10 +1,49 @@
 //! Preallocated scratch: the state side's, the eigen repair's, and one
 //! sensor dimension's.
 
-use faer::{Accum, Mat, Par};
+use faer::{Accum, Mat, MatRef, Par};
 
-use super::linalg::{Eigen, lower_product};
+use super::linalg::{Eigen, copy_mat, lower_product};
 use super::record::DynStepRecord;
+
+/// The version of a noise matrix that a copy of it holds. `Q` and the own
+/// sensor's `R` take a new stamp whenever they are installed, so a copy
+/// still carrying the source's stamp is that matrix bit for bit and is not
+/// made again: the record's `Q` and `R`, and the update's `R`, are copied
+/// once per change instead of once per step (at n = 60, m = 30, two n × n
+/// and two m × m copies a predict+update fewer). [`Stamp::NONE`] matches
+/// nothing, so a copy carrying it is always made again.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct Stamp(u64);
+
+impl Stamp {
+    /// A copy of no known version.
+    pub(crate) const NONE: Stamp = Stamp(0);
+}
+
+/// Issues each installed matrix a stamp of its own.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Stamps(u64);
+
+impl Stamps {
+    /// A stamp not issued before.
+    pub(crate) fn next(&mut self) -> Stamp {
+        self.0 += 1;
+        Stamp(self.0)
+    }
+}
+
+/// `dst = src`, unless `dst` already holds `src` under `stamp`; `dst`
+/// then carries `stamp`.
+pub(crate) fn copy_stamped(
+    (dst, held): (&mut Mat<f64>, &mut Stamp),
+    (src, stamp): (MatRef<'_, f64>, Stamp),
+) {
+    if stamp == Stamp::NONE || *held != stamp {
+        copy_mat(dst, src);
+        *held = stamp;
+    }
+}
 
 /// The state side's scratch (sizes n and the point count).
 pub(crate) struct StateWork {
@@ -57,6 +96,10 @@ pub(crate) struct SensorWork {
     pub(crate) dx: Vec<f64>,
     pub(crate) eig: Eigen,
     pub(crate) record: DynStepRecord,
+    /// The version of the noise `r` holds.
+    pub(crate) r_stamp: Stamp,
+    /// The versions of `Q` and `R` the record holds.
+    pub(crate) record_stamps: (Stamp, Stamp),
 }
 
 impl SensorWork {
@@ -79,6 +122,8 @@ impl SensorWork {
             dx: vec![0.0; n],
             eig: Eigen::new(m),
             record: DynStepRecord::new(n, m),
+            r_stamp: Stamp::NONE,
+            record_stamps: (Stamp::NONE, Stamp::NONE),
         };
         // Touch the GEMM paths once with these shapes, so any lazily created
         // (thread-local) packing buffer of the matmul kernels is allocated
