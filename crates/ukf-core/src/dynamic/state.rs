@@ -264,28 +264,28 @@ impl<X: DynManifold> DynState<X> {
             Quantity::InnovationCovariance,
             &mut c.eig,
         )?;
-        // Kᵀ = P_yy⁻¹ P_xyᵀ.
-        c.kt.copy_from(c.pxy.transpose());
+        // K = P_xy P_yy⁻¹, solved as Kᵀ = P_yy⁻¹ P_xyᵀ through the transposed
+        // view of `c.k` (n × m, the record's layout), so that neither `P_xy`
+        // nor the gain is copied transposed.
+        copy_mat(&mut c.k, c.pxy.as_ref());
         faer::linalg::cholesky::llt::solve::solve_in_place(
             c.ly.as_ref(),
-            c.kt.as_mut(),
+            c.k.as_mut().transpose_mut(),
             Par::Seq,
             MemStack::new(&mut []),
         );
-        // ν, x⁺ = x ⊕ K ν.
+        // ν, x⁺ = x ⊕ K ν (each entry summed over the columns in order).
         h.residual(z, &c.zm, &mut c.nu);
-        for (i, d) in c.dx.iter_mut().enumerate() {
-            *d =
-                c.kt.col_as_slice(i)
-                    .iter()
-                    .zip(&c.nu)
-                    .map(|(k, v)| k * v)
-                    .sum();
+        c.dx.fill(0.0);
+        for (j, v) in c.nu.iter().enumerate() {
+            for (d, k) in c.dx.iter_mut().zip(c.k.col_as_slice(j)) {
+                *d += k * v;
+            }
         }
         self.space.add(&self.x, &c.dx, &mut c.xp);
         // P⁺ = P⁻ − P_xy Kᵀ.
         copy_mat(&mut c.pp, self.p.as_ref());
-        lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.kt.as_ref(), -1.0);
+        lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.k.transpose(), -1.0);
         let (nis, ll) = crate::likelihood::nis_and_loglik_of(&c.ly, &c.nu, &mut c.zp);
         h.measure(&c.xp, u, &mut c.zp);
         finite(&c.xp, Quantity::State)?;
@@ -316,7 +316,7 @@ impl<X: DynManifold> DynState<X> {
         core::mem::swap(&mut rec.measurement_spread, &mut c.spread);
         core::mem::swap(&mut rec.innovation_cov, &mut c.pyy);
         core::mem::swap(&mut rec.cross_cov, &mut c.pxy);
-        rec.gain.copy_from(c.kt.transpose());
+        core::mem::swap(&mut rec.gain, &mut c.k);
         let (q_at, r_at) = &mut c.record_stamps;
         copy_stamped(
             (&mut rec.process_noise, q_at),

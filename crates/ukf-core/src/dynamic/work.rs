@@ -85,7 +85,8 @@ pub(crate) struct SensorWork {
     pub(crate) pyy: Mat<f64>,
     pub(crate) spread: Mat<f64>,
     pub(crate) pxy: Mat<f64>,
-    pub(crate) kt: Mat<f64>,
+    /// The gain `K` (n × m).
+    pub(crate) k: Mat<f64>,
     /// `D` of the triangular cross covariance (m × n).
     pub(crate) d: Mat<f64>,
     pub(crate) pp: Mat<f64>,
@@ -112,7 +113,7 @@ impl SensorWork {
             pyy: Mat::zeros(m, m),
             spread: Mat::zeros(m, m),
             pxy: Mat::zeros(n, m),
-            kt: Mat::zeros(m, n),
+            k: Mat::zeros(n, m),
             d: Mat::zeros(m, n),
             pp: Mat::zeros(n, n),
             zm: vec![0.0; m],
@@ -136,7 +137,7 @@ impl SensorWork {
             c.dz.transpose(),
             1.0,
         );
-        lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.kt.as_ref(), -1.0);
+        lower_product(&mut c.pp, Accum::Add, c.pxy.as_ref(), c.k.transpose(), -1.0);
         {
             use faer::linalg::matmul::triangular::{BlockStructure, matmul};
             matmul(
