@@ -7,7 +7,7 @@ use crate::error::{Quantity, UkfError};
 use crate::options::FilterOptions;
 use crate::sigma::SigmaFamily;
 
-use super::checks::{finite, finite_mat, length, square};
+use super::checks::{finite, finite_mirrored, length, square};
 use super::linalg::{copy_mat, install_noise, llt_into, lower_product};
 use super::models::{DynManifold, DynMeasurementModel, DynProcessModel, scale_columns};
 use super::record::DynStepRecord;
@@ -264,7 +264,7 @@ impl<X: DynManifold> DynUkf<X> {
             1.0,
         );
         finite(&w.xm, Quantity::ProcessModelOutput)?;
-        finite_mat(w.pm.as_ref(), Quantity::StateCovariance)?;
+        finite_mirrored(&w.pm, Quantity::StateCovariance)?;
         st.x.copy_from_slice(&w.xm);
         // P⁻ is installed by swapping buffers (`pm` is scratch, rewritten
         // before every read).

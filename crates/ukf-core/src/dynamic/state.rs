@@ -9,7 +9,7 @@ use crate::error::{Quantity, UkfError};
 use crate::options::{FilterOptions, SigmaRedraw};
 use crate::sigma::Offset;
 
-use super::checks::{finite, finite_mat, length};
+use super::checks::{finite, finite_mirrored, length};
 use super::linalg::{copy_mat, factor, llt_into, lower_product};
 use super::models::{DynManifold, DynMeasurementModel, scale_columns};
 use super::record::DynStepRecord;
@@ -289,7 +289,7 @@ impl<X: DynManifold> DynState<X> {
         let (nis, ll) = crate::likelihood::nis_and_loglik_of(&c.ly, &c.nu, &mut c.zp);
         h.measure(&c.xp, u, &mut c.zp);
         finite(&c.xp, Quantity::State)?;
-        finite_mat(c.pp.as_ref(), Quantity::StateCovariance)?;
+        finite_mirrored(&c.pp, Quantity::StateCovariance)?;
         finite(&c.zp, Quantity::MeasurementModelOutput)?;
         // Commit: nothing above changed the filter or the record.
         self.commit_update(h, z, c, (nis, ll), (predict_repair, rep.or(rep_y)));
