@@ -274,9 +274,10 @@ impl<X: DynManifold> DynState<X> {
             Par::Seq,
             MemStack::new(&mut []),
         );
-        // ν, x⁺ = x ⊕ K ν (each entry summed over the columns in order).
+        // ν, x⁺ = x ⊕ K ν: each entry summed over the columns in order from
+        // −0, as `Iterator::sum` of the rows of `Kᵀ` did (the same bits).
         h.residual(z, &c.zm, &mut c.nu);
-        c.dx.fill(0.0);
+        c.dx.fill(-0.0);
         for (j, v) in c.nu.iter().enumerate() {
             for (d, k) in c.dx.iter_mut().zip(c.k.col_as_slice(j)) {
                 *d += k * v;
