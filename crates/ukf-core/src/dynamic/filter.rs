@@ -319,12 +319,7 @@ impl<X: DynManifold> DynUkf<X> {
         };
         let c = &mut self.own;
         match r {
-            Some(r) => {
-                let what = Quantity::MeasurementNoise;
-                c.r_stamp = Stamp::NONE;
-                install_noise(r, m, true, what, &mut c.r, &mut c.ly, &mut c.eig)?;
-                c.r_stamp = self.st.stamps.next();
-            }
+            Some(r) => c.install_r(r, &mut self.st.stamps)?,
             None => copy_stamped(
                 (&mut c.r, &mut c.r_stamp),
                 (self.own_r.as_ref(), self.own_r_stamp),
@@ -370,10 +365,7 @@ impl<X: DynManifold> DynUkf<X> {
             c.record.predict_repair = self.own.record.predict_repair;
             return Ok(&self.others[i].record);
         };
-        let what = Quantity::MeasurementNoise;
-        c.r_stamp = Stamp::NONE;
-        install_noise(r, k, true, what, &mut c.r, &mut c.ly, &mut c.eig)?;
-        c.r_stamp = self.st.stamps.next();
+        c.install_r(r, &mut self.st.stamps)?;
         let rep = self.own.record.predict_repair;
         self.st.correct(h, z, u, c, rep)?;
         Ok(&self.others[i].record)

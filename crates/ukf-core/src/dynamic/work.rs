@@ -3,8 +3,9 @@
 
 use faer::{Accum, Mat, MatRef, Par};
 
-use super::linalg::{Eigen, copy_mat, lower_product};
+use super::linalg::{Eigen, copy_mat, install_noise, lower_product};
 use super::record::DynStepRecord;
+use crate::error::{Quantity, UkfError};
 
 /// The version of a noise matrix that a copy of it holds. `Q` and the own
 /// sensor's `R` take a new stamp whenever they are installed, so a copy
@@ -164,6 +165,21 @@ impl SensorWork {
     }
     pub(crate) fn dim(&self) -> usize {
         self.r.nrows()
+    }
+
+    /// Validate a per-call `R` into `r` under a new stamp from `stamps`;
+    /// `r` carries no known stamp while it is written, and is unchanged on
+    /// error.
+    pub(crate) fn install_r(
+        &mut self,
+        r: MatRef<'_, f64>,
+        stamps: &mut Stamps,
+    ) -> Result<(), UkfError> {
+        let (m, what) = (self.dim(), Quantity::MeasurementNoise);
+        self.r_stamp = Stamp::NONE;
+        install_noise(r, m, true, what, &mut self.r, &mut self.ly, &mut self.eig)?;
+        self.r_stamp = stamps.next();
+        Ok(())
     }
 }
 
